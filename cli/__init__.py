@@ -1,0 +1,1 @@
+"""The `oih` command line (Typer)."""

@@ -1,0 +1,39 @@
+"""Entry point of `oih`: mounts the sub-command groups and turns user errors into one line."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import typer
+
+from cli import bench, drive, nets, report
+
+app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+                  help="oih: optimistic, imaginative and harmonious RL on PyBullet houses "
+                       "and SUMO roads.")
+app.add_typer(nets.app, name="nets")
+app.add_typer(drive.app, name="drive")
+app.add_typer(report.app, name="report")
+app.add_typer(bench.app, name="bench")
+
+# Errors a user can cause. Anything else is a bug and keeps its traceback.
+_USER_ERRORS = (ValueError, FileNotFoundError, FileExistsError, NotADirectoryError,
+                IsADirectoryError, PermissionError)
+
+
+def main() -> None:
+    try:
+        app(standalone_mode=True)
+    except _USER_ERRORS as exc:
+        if os.environ.get("OIH_DEBUG"):
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""The house world: procedural houses on PyBullet and the ObjectNav Gymnasium env."""

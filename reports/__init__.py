@@ -1,0 +1,1 @@
+"""Run records, metrics, tables and figures. Reads run directories, never live objects."""

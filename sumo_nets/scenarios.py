@@ -1,0 +1,140 @@
+"""Scenario specs: which network, how many agents, where agents enter and where they go.
+
+Geometry (spawn slots, routes, lane tables) is read from the built network with sumolib,
+never written by hand, so it stays true when a source changes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import sumolib
+
+from sumo_nets.build import build_network
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """A driving scenario: network, default population and entry -> exit movements."""
+
+    name: str
+    network: str
+    num_agents: int
+    movements: dict[str, tuple[str, ...]]  # entry edge -> exit edges reachable from it
+    spawn_length: float = 40.0  # spawn slots cover this many metres at the start of an entry
+    slot_length: float = 8.0  # MetaDrive: 8 m x lane width per spawn slot
+    description: str = ""
+
+
+SCENARIOS: dict[str, ScenarioSpec] = {
+    "bottleneck": ScenarioSpec(
+        "bottleneck", "bottleneck", 20,
+        {"we_in": ("we_out",), "ew_in": ("ew_out",)},
+        description="4 lanes each way narrow to a 20 m single-lane neck and widen again"),
+    "t-intersection": ScenarioSpec(
+        "t-intersection", "t-intersection", 30,
+        {"w_in": ("e_out", "s_out"), "e_in": ("w_out", "s_out"), "s_in": ("e_out", "w_out")},
+        description="2-lane main road east-west, 2-lane minor road from the south that yields"),
+    "roundabout": ScenarioSpec(
+        "roundabout", "roundabout", 40,
+        {f"{a}_in": tuple(f"{b}_out" for b in ("east", "north", "west", "south") if b != a)
+         for a in ("east", "north", "west", "south")},
+        description="4 arms of 2 lanes each way on a 2-lane ring (inner radius about 30 m)"),
+}
+
+
+class ScenarioError(ValueError):
+    """Unknown scenario name."""
+
+
+def get_spec(name: str) -> ScenarioSpec:
+    if name not in SCENARIOS:
+        raise ScenarioError(f"unknown scenario {name!r}; valid choices: {', '.join(SCENARIOS)}")
+    return SCENARIOS[name]
+
+
+@dataclass(frozen=True)
+class SpawnSlot:
+    entry: str
+    lane: int
+    pos: float  # front-bumper lane position at departure (m)
+    xy: tuple[float, float]
+
+
+@dataclass
+class Geometry:
+    """Everything the env needs about the network, precomputed once per process."""
+
+    net_file: Path
+    slots: list[SpawnSlot]
+    routes: dict[tuple[str, str], tuple[str, ...]]  # (entry, exit) -> edge ids
+    route_length: dict[tuple[str, str], float]
+    destination_xy: dict[str, tuple[float, float]]  # exit edge -> end point of its centre
+    lane_index: dict[str, int]  # lane id -> row in the lane arrays below
+    lane_width: np.ndarray
+    lane_right_offset: np.ndarray  # distance of the lane's centre from the edge's right side
+    edge_width: np.ndarray  # width of the lane's edge
+    lane_length: np.ndarray
+    lane_next_edges: dict[str, frozenset[str]] = field(default_factory=dict)
+    bounds: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    def leads_on(self, lane_id: str, route: tuple[str, ...], edge_pos: int) -> bool:
+        """Whether `lane_id` (on route edge `edge_pos`) connects to the next route edge."""
+        if lane_id.startswith(":") or edge_pos >= len(route) - 1:
+            return True
+        return route[edge_pos + 1] in self.lane_next_edges.get(lane_id, frozenset())
+
+
+def _lane_end_xy(shape: list[tuple[float, float]]) -> tuple[float, float]:
+    return float(shape[-1][0]), float(shape[-1][1])
+
+
+@lru_cache(maxsize=None)
+def load_geometry(name: str) -> Geometry:
+    spec = get_spec(name)
+    net_file = build_network(spec.network)
+    net = sumolib.net.readNet(str(net_file), withInternal=True)
+    slots: list[SpawnSlot] = []
+    for entry in spec.movements:
+        edge = net.getEdge(entry)
+        for lane in edge.getLanes():
+            n = int(min(spec.spawn_length, lane.getLength() - 1.0) // spec.slot_length)
+            for k in range(n):
+                pos = spec.slot_length * (k + 1) - 1.0
+                x, y = sumolib.geomhelper.positionAtShapeOffset(lane.getShape(), pos - 2.25)
+                slots.append(SpawnSlot(entry, lane.getIndex(), pos, (x, y)))
+    routes, lengths, dest = {}, {}, {}
+    for entry, exits in spec.movements.items():
+        for ex in exits:
+            path, _cost = net.getShortestPath(net.getEdge(entry), net.getEdge(ex))
+            if path is None:
+                raise ScenarioError(f"{name}: no route from {entry} to {ex}")
+            ids = tuple(e.getID() for e in path)
+            routes[(entry, ex)] = ids
+            lengths[(entry, ex)] = float(sum(e.getLength() for e in path))
+            lanes = net.getEdge(ex).getLanes()
+            ends = np.array([_lane_end_xy(ln.getShape()) for ln in lanes])
+            dest[ex] = tuple(float(v) for v in ends.mean(axis=0))
+    lane_ids, widths, right_off, edge_w, lens, nxt = [], [], [], [], [], {}
+    for edge in net.getEdges(withInternal=True):
+        lanes = edge.getLanes()
+        total = float(sum(ln.getWidth() for ln in lanes))
+        acc = 0.0
+        for ln in lanes:  # index 0 is the rightmost lane
+            lane_ids.append(ln.getID())
+            widths.append(ln.getWidth())
+            right_off.append(acc + ln.getWidth() / 2)
+            acc += ln.getWidth()
+            edge_w.append(total)
+            lens.append(ln.getLength())
+            nxt[ln.getID()] = frozenset(c.getTo().getID() for c in ln.getOutgoing())
+    xmin, ymin, xmax, ymax = net.getBoundary()
+    return Geometry(
+        net_file=net_file, slots=slots, routes=routes, route_length=lengths,
+        destination_xy=dest, lane_index={lid: i for i, lid in enumerate(lane_ids)},
+        lane_width=np.array(widths), lane_right_offset=np.array(right_off),
+        edge_width=np.array(edge_w), lane_length=np.array(lens), lane_next_edges=nxt,
+        bounds=(xmin, ymin, xmax, ymax))
