@@ -37,9 +37,12 @@ def build(names: list[str] = typer.Argument(None, help="networks (default: all)"
 def show(name: str = typer.Argument(..., help="network name"),
          out: Path = typer.Option(Path("net.png"), help="output image (.png, .pdf, .svg)")) -> None:
     """Draw a network from its shapes, with spawn points and destinations marked."""
-    from reports.figures import draw_network_file
-    from sumo_nets import SCENARIOS, list_networks
+    from reports.figures import draw_network
+    from sumo_nets import list_networks, load_geometry
 
     choice(name, list_networks(), "network")
-    draw_network_file(SCENARIOS[name].name, out)
+    geo = load_geometry(name)
+    draw_network(geo.lane_shapes, out, junctions=geo.junction_shapes,
+                 spawn_xy=[s.xy for s in geo.slots],
+                 destinations=geo.destination_xy, title=name)
     typer.echo(f"wrote {out}")

@@ -79,6 +79,9 @@ class Geometry:
     edge_width: np.ndarray  # width of the lane's edge
     lane_length: np.ndarray
     lane_next_edges: dict[str, frozenset[str]] = field(default_factory=dict)
+    # (shape, width) of every non-internal lane, for drawing
+    lane_shapes: list[tuple[list[tuple[float, float]], float]] = field(default_factory=list)
+    junction_shapes: list[list[tuple[float, float]]] = field(default_factory=list)
     bounds: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
     def leads_on(self, lane_id: str, route: tuple[str, ...], edge_pos: int) -> bool:
@@ -131,10 +134,14 @@ def load_geometry(name: str) -> Geometry:
             edge_w.append(total)
             lens.append(ln.getLength())
             nxt[ln.getID()] = frozenset(c.getTo().getID() for c in ln.getOutgoing())
+    shapes = [([tuple(map(float, p)) for p in ln.getShape()], float(ln.getWidth()))
+              for e in net.getEdges(withInternal=False) for ln in e.getLanes()]
+    junctions = [[tuple(map(float, p)) for p in n.getShape()] for n in net.getNodes()
+                 if len(n.getShape()) >= 3]
     xmin, ymin, xmax, ymax = net.getBoundary()
     return Geometry(
         net_file=net_file, slots=slots, routes=routes, route_length=lengths,
         destination_xy=dest, lane_index={lid: i for i, lid in enumerate(lane_ids)},
         lane_width=np.array(widths), lane_right_offset=np.array(right_off),
         edge_width=np.array(edge_w), lane_length=np.array(lens), lane_next_edges=nxt,
-        bounds=(xmin, ymin, xmax, ymax))
+        lane_shapes=shapes, junction_shapes=junctions, bounds=(xmin, ymin, xmax, ymax))
