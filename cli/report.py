@@ -1,7 +1,55 @@
-"""`oih report ...`."""
+"""`oih report ...`: tables from run directories."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
-app = typer.Typer(no_args_is_help=True)
+from cli.errors import UserError
+
+app = typer.Typer(no_args_is_help=True, help="Tables from run directories.")
+
+TABLE_SUFFIXES = (".md", ".csv")
+
+
+def _check_table_out(out: Path | None) -> None:
+    """Refuse an --out whose suffix names no table format, before any work is done."""
+    if out is not None and out.suffix.lower() not in TABLE_SUFFIXES:
+        raise UserError(f"--out {out}: unknown table format {out.suffix or '(no suffix)'!r}; "
+                        f"use {' or '.join(TABLE_SUFFIXES)}")
+    if out is not None and not out.parent.is_dir():
+        raise UserError(f"--out {out}: folder {out.parent} does not exist")
+
+
+def _warn_unfinished(runs) -> None:
+    for run in runs:
+        if run.run.status != "complete":
+            typer.echo(f"warning: {run.path} is {run.run.status}; its episodes so far are "
+                       "included", err=True)
+
+
+@app.command("drive")
+def drive(run_dirs: list[Path] = typer.Argument(..., help="drive run directories"),
+          out: Path | None = typer.Option(None, help="also write the table (.md or .csv)"),
+          ) -> None:
+    """Driving table: one row per (scenario, method, emotion), mean ± std over runs."""
+    from reports.records import atomic_write_text
+    from reports.tables import (
+        drive_summary,
+        format_summary,
+        load_drive_run,
+        summary_to_csv,
+        to_markdown,
+    )
+
+    _check_table_out(out)
+    runs = [load_drive_run(p) for p in run_dirs]
+    _warn_unfinished(runs)
+    summary = drive_summary(runs)
+    markdown = to_markdown(format_summary(summary))
+    typer.echo(markdown, nl=False)
+    if out is not None:
+        text = summary_to_csv(summary) if out.suffix.lower() == ".csv" else markdown
+        atomic_write_text(out, text)
+        typer.echo(f"wrote {out}", err=True)
