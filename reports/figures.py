@@ -17,6 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
+from matplotlib.colors import LinearSegmentedColormap  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.path import Path as MplPath  # noqa: E402
@@ -33,6 +34,11 @@ GROUND = "#eef2e6"
 
 _LEGEND = dict(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, framealpha=0.9,
                borderaxespad=0.0)
+
+
+# Light to dark blue, skipping the near-white start so early steps stay visible on grey.
+_TIME_CMAP = LinearSegmentedColormap.from_list(
+    "oih_time", plt.get_cmap("Blues")(np.linspace(0.35, 1.0, 256)))
 
 
 class FigureError(ValueError):
@@ -253,11 +259,12 @@ def plot_trajectories(run_dir, lanes: Sequence[Lane], out: str | Path, *,
             colours.extend((steps[:-1] + steps[1:]) / 2)
     horizon = run.horizon
     if lines:
-        lc = LineCollection(lines, array=np.asarray(colours, float), cmap="Blues",
-                            norm=plt.Normalize(-0.25 * horizon, horizon), linewidths=0.9,
-                            alpha=0.75, zorder=3)
+        lc = LineCollection(lines, array=np.asarray(colours, float), cmap=_TIME_CMAP,
+                            norm=plt.Normalize(0, horizon), linewidths=0.9, alpha=0.8,
+                            zorder=3)
         ax.add_collection(lc)
-        bar = fig.colorbar(lc, ax=ax, fraction=0.03, pad=0.01)
+        bar = fig.colorbar(lc, ax=ax, location="bottom", fraction=0.05, pad=0.12, aspect=50,
+                           shrink=0.6)
         bar.set_label("decision step")
         handles.append(Line2D([], [], color="#2b6cb0", lw=1.2, label="trajectories"))
     outcome = ep_rows["outcome"].astype(str)
