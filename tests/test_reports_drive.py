@@ -1,0 +1,246 @@
+"""Drive metrics, tables and `oih report drive` on hand-made run directories."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import sys
+
+import pandas as pd
+import pytest
+
+from reports.metrics import episode_metrics, run_metrics
+from reports.records import RunDir, RunDirError
+from reports.tables import drive_runs_frame, drive_summary, drive_table, summary_to_csv, to_markdown
+
+HORIZON = 100
+
+
+def row(ep, agent, outcome, ret, speed, **extra):
+    base = dict(episode=ep, agent=agent, spawn_step=0, end_step=50, outcome=outcome,
+                distance_m=100.0, mean_speed_kmh=speed, irrational=0, mean_emotion=0.0,
+                max_emotion=0.0, entry="w_in", exit="e_out", end_x=1.0, end_y=2.0)
+    base["return"] = ret
+    base.update(extra)
+    # keep the contract's column order
+    order = ["episode", "agent", "spawn_step", "end_step", "outcome", "return", "distance_m",
+             "mean_speed_kmh", "irrational", "mean_emotion", "max_emotion", "entry", "exit",
+             "end_x", "end_y"]
+    return {k: base[k] for k in order}
+
+
+# Run A: episode 0 has one of each outcome, episode 1 two successes.
+ROWS_A = [row(0, "a0", "success", 10.0, 20.0), row(0, "a1", "crash", 20.0, 30.0),
+          row(0, "a2", "off_route", 30.0, 40.0), row(0, "a3", "timeout", 40.0, 10.0),
+          row(1, "a0", "success", 10.0, 50.0), row(1, "a1", "success", 30.0, 30.0)]
+# Run B (same group as A): one episode, equal returns.
+ROWS_B = [row(0, "a0", "success", 30.0, 30.0), row(0, "a1", "success", 30.0, 30.0),
+          row(0, "a2", "crash", 30.0, 60.0)]
+# Run C (emotion obs): one episode of a single agent (CV undefined).
+ROWS_C = [row(0, "a0", "success", 12.0, 24.0)]
+
+# Hand-computed values.
+CV_A0 = math.sqrt(500 / 3) / 25  # returns 10,20,30,40: std(ddof=1) = sqrt(500/3), mean 25
+CV_A1 = math.sqrt(200) / 20  # returns 10,30
+RUN_A = dict(episode_return=70.0, cv=(CV_A0 + CV_A1) / 2, success_rate=0.625, safety=0.25,
+             crash_rate=0.125, off_route_rate=0.125, avg_velocity_kmh=32.5, efficiency=0.005)
+RUN_B = dict(episode_return=90.0, cv=0.0, success_rate=2 / 3, safety=1 / 3, crash_rate=1 / 3,
+             off_route_rate=0.0, avg_velocity_kmh=40.0, efficiency=0.01)
+
+
+def make_run(path, rows, *, emotion="off", policy="ippo", method=None, world="drive",
+             status="complete", scenario="t-intersection"):
+    cfg = dict(scenario=scenario, emotion=emotion, horizon=HORIZON, num_agents=4,
+               decision_repeat=5, step_length=0.1)
+    cfg["method" if method else "policy"] = method or policy
+    run = RunDir.create(path, world=world, command="test", config=cfg, seed=0)
+    if rows:
+        run.append_rows("episodes.csv", rows)
+    if status != "running":
+        run.set_status(status)
+    return path
+
+
+@pytest.fixture
+def runs(tmp_path):
+    return [make_run(tmp_path / "a", ROWS_A), make_run(tmp_path / "b", ROWS_B),
+            make_run(tmp_path / "c", ROWS_C, emotion="obs")]
+
+
+# ---- metrics ----------------------------------------------------------------------------
+def test_episode_metrics_by_hand():
+    m = episode_metrics(pd.DataFrame(ROWS_A), HORIZON)
+    assert list(m.index) == [0, 1]
+    e0, e1 = m.loc[0], m.loc[1]
+    assert e0["episode_return"] == pytest.approx(100.0)
+    assert e0["cv"] == pytest.approx(CV_A0)
+    assert e0["success_rate"] == pytest.approx(0.25)
+    assert e0["crash_rate"] == pytest.approx(0.25)
+    assert e0["off_route_rate"] == pytest.approx(0.25)
+    assert e0["safety"] == pytest.approx(0.5)  # crash + off-route, timeouts are no failure
+    assert e0["avg_velocity_kmh"] == pytest.approx(25.0)
+    assert e0["efficiency"] == pytest.approx((1 - 1 - 1) / HORIZON)
+    assert e0["agents"] == 4
+    assert e1["cv"] == pytest.approx(CV_A1)
+    assert e1["safety"] == 0.0
+    assert e1["efficiency"] == pytest.approx(2 / HORIZON)
+
+
+def test_run_metrics_mean_over_episodes():
+    m = run_metrics(pd.DataFrame(ROWS_A), HORIZON)
+    for k, v in RUN_A.items():
+        assert m[k] == pytest.approx(v), k
+    assert m["episodes"] == 2
+
+
+def test_cv_undefined_cases_are_nan_and_skipped():
+    rows = [row(0, "a0", "success", 5.0, 10.0),  # one agent: CV undefined
+            row(1, "a0", "crash", -1.0, 10.0), row(1, "a1", "crash", 1.0, 10.0),  # mean 0
+            row(2, "a0", "success", 2.0, 10.0), row(2, "a1", "success", 4.0, 10.0)]
+    m = episode_metrics(pd.DataFrame(rows), HORIZON)
+    assert math.isnan(m.loc[0, "cv"]) and math.isnan(m.loc[1, "cv"])
+    assert m.loc[2, "cv"] == pytest.approx(math.sqrt(2) / 3)
+    assert run_metrics(pd.DataFrame(rows), HORIZON)["cv"] == pytest.approx(math.sqrt(2) / 3)
+
+
+# ---- tables -----------------------------------------------------------------------------
+def test_summary_groups_by_emotion_mean_and_std_over_runs(runs):
+    s = drive_summary(runs)
+    assert list(s.index) == [("t-intersection", "ippo", "off"), ("t-intersection", "ippo", "obs")]
+    g = s.loc[("t-intersection", "ippo", "off")]
+    assert g["runs"] == 2
+    for k in RUN_A:
+        assert g[f"{k}_mean"] == pytest.approx((RUN_A[k] + RUN_B[k]) / 2), k
+        assert g[f"{k}_std"] == pytest.approx(abs(RUN_A[k] - RUN_B[k]) / math.sqrt(2)), k
+    one = s.loc[("t-intersection", "ippo", "obs")]
+    assert one["runs"] == 1 and math.isnan(one["success_rate_std"])
+    assert math.isnan(one["cv_mean"])  # single agent
+
+
+def test_three_runs_std_ddof1(tmp_path):
+    # success rates 0, 0.5, 1 -> mean 0.5, sample std 0.5
+    paths = [make_run(tmp_path / "r0", [row(0, "a", "crash", 1.0, 10.0),
+                                        row(0, "b", "crash", 3.0, 10.0)]),
+             make_run(tmp_path / "r1", [row(0, "a", "success", 1.0, 10.0),
+                                        row(0, "b", "crash", 3.0, 10.0)]),
+             make_run(tmp_path / "r2", [row(0, "a", "success", 1.0, 10.0),
+                                        row(0, "b", "success", 3.0, 10.0)])]
+    s = drive_summary(paths)
+    assert s["success_rate_mean"].iloc[0] == pytest.approx(0.5)
+    assert s["success_rate_std"].iloc[0] == pytest.approx(0.5)
+    assert drive_table(paths)["Success Rate"].iloc[0] == "0.50 ± 0.50"
+
+
+def test_display_table(runs):
+    t = drive_table(runs)
+    assert list(t.columns) == ["Scenario", "Policy", "Emotion", "Episode Return", "CV",
+                               "Success Rate", "Safety", "Crash Rate", "Off-route Rate",
+                               "Average Velocity (km/h)", "Efficiency", "Runs"]
+    first, single = t.iloc[0], t.iloc[1]
+    assert first["Emotion"] == "off" and first["Runs"] == 2
+    assert first["Episode Return"] == "80.00 ± 14.14"
+    assert first["Safety"] == f"{(0.25 + 1 / 3) / 2:.2f} ± {(1 / 3 - 0.25) / math.sqrt(2):.2f}"
+    assert first["Efficiency"] == "0.007 ± 0.004"
+    # one run: no ± (std undefined), Runs says 1; undefined CV shows n/a
+    assert single["Success Rate"] == "1.00" and single["Runs"] == 1
+    assert single["CV"] == "n/a"
+    md = to_markdown(t)
+    assert "| Scenario" in md and "80.00 ± 14.14" in md and "ddof=1" in md
+
+
+def test_method_key_and_custom_group_by(tmp_path):
+    a = make_run(tmp_path / "a", ROWS_A, method="copo")
+    b = make_run(tmp_path / "b", ROWS_B, method="nepo", emotion="act")
+    t = drive_table([a, b])
+    assert "Method" in t.columns and list(t["Method"]) == ["copo", "nepo"]
+    s = drive_summary([a, b], group_by=["scenario"])
+    assert list(s.index) == ["t-intersection"] and s["runs"].iloc[0] == 2
+    mixed = drive_table([a, make_run(tmp_path / "c", ROWS_C)])
+    assert "Method / Policy" in mixed.columns
+
+
+def test_csv_is_numeric(runs):
+    frame = pd.read_csv(io.StringIO(summary_to_csv(drive_summary(runs))))
+    assert frame["Episode Return mean"].iloc[0] == pytest.approx(80.0)
+    assert frame["Episode Return std"].iloc[0] == pytest.approx(math.sqrt(200))
+    assert frame["Runs"].tolist() == [2, 1]
+
+
+def test_runs_frame_keeps_status(tmp_path):
+    p = make_run(tmp_path / "r", ROWS_B, status="interrupted")
+    f = drive_runs_frame([p])
+    assert f["status"].iloc[0] == "interrupted" and f["episodes"].iloc[0] == 1
+
+
+# ---- errors -----------------------------------------------------------------------------
+def test_errors_are_run_dir_errors(tmp_path):
+    with pytest.raises(RunDirError, match="not a run directory"):
+        drive_table([tmp_path / "missing"])
+    (tmp_path / "plain").mkdir()
+    with pytest.raises(RunDirError, match="no run.json"):
+        drive_table([tmp_path / "plain"])
+    (tmp_path / "corrupt").mkdir()
+    (tmp_path / "corrupt" / "run.json").write_text("{not json")
+    with pytest.raises(RunDirError, match="corrupt"):
+        drive_table([tmp_path / "corrupt"])
+    with pytest.raises(RunDirError, match="no episodes.csv"):
+        drive_table([make_run(tmp_path / "empty", [], status="running")])
+    with pytest.raises(RunDirError, match="not a drive run"):
+        drive_table([make_run(tmp_path / "nav", ROWS_A, world="nav")])
+    bad = make_run(tmp_path / "bad", [row(0, "a", "exploded", 1.0, 1.0)])
+    with pytest.raises(RunDirError, match="unknown outcome"):
+        drive_table([bad])
+    nohz = make_run(tmp_path / "nohz", ROWS_A)
+    meta = json.loads((nohz / "run.json").read_text())
+    del meta["config"]["horizon"]
+    (nohz / "run.json").write_text(json.dumps(meta))
+    with pytest.raises(RunDirError, match="horizon"):
+        drive_table([nohz])
+    header_only = make_run(tmp_path / "hdr", [])
+    (header_only / "episodes.csv").write_text(",".join(ROWS_A[0]) + "\n")
+    with pytest.raises(RunDirError, match="no episodes yet"):
+        drive_table([header_only])
+
+
+# ---- CLI --------------------------------------------------------------------------------
+def run_oih(monkeypatch, capsys, *args):
+    """Run `oih ...` in-process through cli.main.main (user errors -> exit 2)."""
+    from cli.main import main
+
+    monkeypatch.setattr(sys, "argv", ["oih", *map(str, args)])
+    with pytest.raises(SystemExit) as exc:
+        main()
+    out = capsys.readouterr()
+    return exc.value.code, out.out, out.err
+
+
+def test_cli_prints_and_writes(runs, tmp_path, monkeypatch, capsys):
+    code, out, _ = run_oih(monkeypatch, capsys, "report", "drive", *runs)
+    assert code == 0 and "80.00 ± 14.14" in out
+    md, csv = tmp_path / "t.md", tmp_path / "t.csv"
+    code, out, _ = run_oih(monkeypatch, capsys, "report", "drive", *runs, "--out", md)
+    assert code == 0 and md.read_text() == out
+    code, _, _ = run_oih(monkeypatch, capsys, "report", "drive", *runs, "--out", csv)
+    assert code == 0 and pd.read_csv(csv)["Runs"].tolist() == [2, 1]
+
+
+def test_cli_warns_about_unfinished_runs(tmp_path, monkeypatch, capsys):
+    p = make_run(tmp_path / "r", ROWS_B, status="running")
+    code, _, err = run_oih(monkeypatch, capsys, "report", "drive", p)
+    assert code == 0 and "warning" in err and "running" in err
+
+
+@pytest.mark.parametrize("case", ["missing", "corrupt", "suffix"])
+def test_cli_errors_one_line_exit_2(case, runs, tmp_path, monkeypatch, capsys):
+    args = {"missing": [tmp_path / "nope"],
+            "corrupt": [tmp_path / "corrupt"],
+            "suffix": [runs[0], "--out", tmp_path / "t.txt"]}[case]
+    (tmp_path / "corrupt").mkdir()
+    (tmp_path / "corrupt" / "run.json").write_text("[1, 2")
+    code, out, err = run_oih(monkeypatch, capsys, "report", "drive", *args)
+    assert code == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ")
+    if case == "suffix":
+        assert ".md" in err and ".csv" in err and not (tmp_path / "t.txt").exists()
