@@ -1,0 +1,195 @@
+"""CoPO (Peng et al. 2021): neighbourhood and global rewards, the local coordination
+factor (LCF) φ, the coordinated advantage and the LCF meta-gradient update.
+
+φ ∈ [−1, 1] is an angle in units of π/2 ("angle" mode): φ = 0 is selfish, φ = 1 cares
+only about the neighbours, φ = −1 about their loss. The coordinated advantage is
+cos(φπ/2)·A_ego + sin(φπ/2)·A_nei.
+
+Meta-gradient, first order, for one policy step θ' = θ + α ∇θ J_φ(θ) with the LCF
+objective J_φ(θ) = mean_i log π_θ(a_i|o_i) · A_φ,i: the global objective after the step,
+J_G(θ'), changes with φ as
+
+    dJ_G/dφ_i ∝ (g · ∇θ log π_θ(a_i|o_i)) · ∂A_φ,i/∂φ_i,    g = ∇θ' J_G(θ'),
+
+g the gradient of the *new* policy's surrogate with the global advantage, dotted with
+the gradient of the *old* policy's log-probability per sample. ``grad_dots_per_sample``
+computes these dots with one forward-mode pass (a Jacobian-vector product), not one
+backward pass per sample; ``lcf_meta_update`` then ascends the resulting objective with
+a reparameterised φ sample.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+
+import numpy as np
+import torch
+from numpy.typing import ArrayLike, NDArray
+from torch import Tensor, nn
+from torch.func import functional_call, jvp
+
+NEIGHBOUR_RADIUS_M = 40.0
+
+
+def neighbour_mask(positions: ArrayLike, radius: float = NEIGHBOUR_RADIUS_M) -> NDArray[np.bool_]:
+    """(N, N) boolean: j is a neighbour of i when their distance is ≤ ``radius`` and
+    j ≠ i. ``positions`` is (N, 2) or (N, 3), in metres, one row per live agent."""
+    p = np.asarray(positions, dtype=np.float64)
+    if p.ndim != 2:
+        raise ValueError(f"positions must be (N, dims), got shape {p.shape}")
+    diff = p[:, None, :] - p[None, :, :]
+    dist2 = np.einsum("ijk,ijk->ij", diff, diff)
+    mask = dist2 <= radius * radius
+    np.fill_diagonal(mask, False)
+    return mask
+
+
+def neighbourhood_reward(
+    rewards: ArrayLike, positions: ArrayLike, radius: float = NEIGHBOUR_RADIUS_M
+) -> NDArray[np.float64]:
+    """Per agent, the mean reward of its neighbours within ``radius`` (itself
+    excluded), 0 for an agent with no neighbour."""
+    r = np.asarray(rewards, dtype=np.float64)
+    mask = neighbour_mask(positions, radius)
+    if r.shape != (mask.shape[0],):
+        raise ValueError("rewards must have one entry per row of positions")
+    count = mask.sum(axis=1)
+    total = mask.astype(np.float64) @ r
+    return np.divide(total, count, out=np.zeros_like(total), where=count > 0)
+
+
+def global_reward(rewards: ArrayLike) -> NDArray[np.float64]:
+    """The mean reward over all agents, broadcast to each agent (0 when there are none)."""
+    r = np.asarray(rewards, dtype=np.float64)
+    return np.full_like(r, r.mean() if r.size else 0.0)
+
+
+def coordinated_advantage(adv_ego: Tensor, adv_nei: Tensor, phi: Tensor) -> Tensor:
+    """cos(φπ/2)·A_ego + sin(φπ/2)·A_nei (CoPO's "angle" mode)."""
+    angle = phi * (math.pi / 2.0)
+    return torch.cos(angle) * adv_ego + torch.sin(angle) * adv_nei
+
+
+class LCFDistribution(nn.Module):
+    """φ ~ N(μ, σ²) clipped to [−1, 1]; one draw per agent per episode.
+
+    σ is stored as log σ so it stays positive under Adam. Clipping (not squashing)
+    follows CoPO; a reparameterised draw that lands outside [−1, 1] gets no gradient,
+    which with σ ≈ 0.1 is rare unless μ approaches ±1.
+    """
+
+    def __init__(self, init_mean: float = 0.0, init_std: float = 0.1) -> None:
+        super().__init__()
+        self.mean = nn.Parameter(torch.tensor(float(init_mean)))
+        self.log_std = nn.Parameter(torch.tensor(math.log(init_std)))
+
+    @property
+    def std(self) -> Tensor:
+        """σ."""
+        return self.log_std.exp()
+
+    def rsample(self, n: int, generator: torch.Generator | None = None) -> Tensor:
+        """n reparameterised draws μ + σ·ε, clipped; differentiable in μ and σ."""
+        eps = torch.randn(n, generator=generator)
+        return torch.clamp(self.mean + self.std * eps, -1.0, 1.0)
+
+    @torch.no_grad()
+    def sample(self, n: int, generator: torch.Generator | None = None) -> Tensor:
+        """n draws without gradient, for assigning φ to new agents."""
+        return self.rsample(n, generator)
+
+
+def grad_dots_per_sample(
+    log_prob_fn: Callable[[Mapping[str, Tensor]], Tensor],
+    params: Mapping[str, Tensor],
+    direction: Mapping[str, Tensor],
+) -> Tensor:
+    """c_i = direction · ∇_params log_prob_i for every sample i, via one Jacobian-vector
+    product. ``log_prob_fn(params)`` returns the per-sample log-probabilities (batch,)
+    of the stored actions under ``params`` (the old policy's), ``direction`` is g (same
+    keys and shapes as ``params``)."""
+    keys = list(direction)
+    primals = {k: params[k].detach() for k in keys}
+    tangents = {k: direction[k].detach() for k in keys}
+    _, dots = jvp(lambda p: log_prob_fn(p), (primals,), (tangents,))
+    return dots.detach()
+
+
+class _LogProb(nn.Module):
+    """Wraps an actor so ``functional_call`` can evaluate log π(raw | obs) under any
+    parameter values (it only calls ``forward``)."""
+
+    def __init__(self, policy: nn.Module) -> None:
+        super().__init__()
+        self.policy = policy
+
+    def forward(self, obs: Tensor, raw: Tensor) -> Tensor:
+        return self.policy.distribution(obs).log_prob(raw)
+
+
+def policy_log_prob_fn(
+    policy: nn.Module, obs: Tensor, raw: Tensor
+) -> Callable[[Mapping[str, Tensor]], Tensor]:
+    """``log_prob_fn`` for ``grad_dots_per_sample`` over an ``ActorCritic``: parameter
+    names are the policy's own (``policy.named_parameters()``); missing names keep the
+    module's current values."""
+    wrapper = _LogProb(policy)
+
+    def fn(params: Mapping[str, Tensor]) -> Tensor:
+        named = {f"policy.{k}": v for k, v in params.items()}
+        return functional_call(wrapper, named, (obs, raw), strict=False)
+
+    return fn
+
+
+def lcf_meta_loss(
+    lcf: LCFDistribution,
+    adv_ego: Tensor,
+    adv_nei: Tensor,
+    grad_dots: Tensor,
+    generator: torch.Generator | None = None,
+) -> Tensor:
+    """−mean_i c_i · A_φi with φ_i a fresh reparameterised draw per sample; its gradient
+    in (μ, log σ) is minus the first-order meta-gradient of the global objective."""
+    phi = lcf.rsample(adv_ego.shape[0], generator)
+    adv = coordinated_advantage(adv_ego.detach(), adv_nei.detach(), phi)
+    return -(grad_dots.detach() * adv).mean()
+
+
+def lcf_meta_update(
+    lcf: LCFDistribution,
+    optimizer: torch.optim.Optimizer,
+    adv_ego: Tensor,
+    adv_nei: Tensor,
+    grad_dots: Tensor,
+    iterations: int = 5,
+    generator: torch.Generator | None = None,
+) -> list[float]:
+    """CoPO's LCF step: ``iterations`` optimiser steps (CoPO: 5, Adam lr 1e-4) on
+    ``lcf_meta_loss``; returns the loss of each step."""
+    losses: list[float] = []
+    for _ in range(iterations):
+        loss = lcf_meta_loss(lcf, adv_ego, adv_nei, grad_dots, generator)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    return losses
+
+
+def global_surrogate_grad(
+    policy: nn.Module,
+    obs: Tensor,
+    raw: Tensor,
+    old_log_prob: Tensor,
+    adv_global: Tensor,
+) -> dict[str, Tensor]:
+    """g = ∇θ' mean(π_θ'(a|o)/π_old(a|o) · A_G) at the policy's current (new)
+    parameters, keyed by parameter name; only parameters the surrogate depends on (the
+    actor's) are returned."""
+    named = [(k, p) for k, p in policy.named_parameters() if p.requires_grad]
+    log_prob = policy.distribution(obs).log_prob(raw)
+    surrogate = (torch.exp(log_prob - old_log_prob.detach()) * adv_global.detach()).mean()
+    grads = torch.autograd.grad(surrogate, [p for _, p in named], allow_unused=True)
+    return {k: g for (k, _), g in zip(named, grads, strict=True) if g is not None}

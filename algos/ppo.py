@@ -1,0 +1,139 @@
+"""PPO's losses (clipped surrogate, clipped value loss, entropy bonus) and minibatching.
+
+Every loss here is a quantity to *minimise*, averaged over the minibatch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+
+@dataclass
+class PPOConfig:
+    """PPO hyper-parameters; defaults are CoPO's IPPO settings (issue 5)."""
+
+    clip: float = 0.2
+    """Clip range ε of the probability ratio in the surrogate objective."""
+    gae_lambda: float = 0.95
+    """λ of GAE(λ): bias/variance trade-off of the advantage estimate."""
+    gamma: float = 0.99
+    """Discount factor γ of the individual (and neighbourhood) returns."""
+    lr: float = 3e-4
+    """Adam learning rate of the policy and value networks."""
+    minibatch_size: int = 512
+    """Transitions per SGD minibatch."""
+    epochs: int = 5
+    """SGD passes over each training batch."""
+    value_clip: float = 10.0
+    """Clip range of the value change per update, in return units (RLlib's vf_clip_param);
+    absolute rather than 0.2 because driving returns are tens to hundreds."""
+    value_coef: float = 0.5
+    """Weight of the value loss in the total loss."""
+    entropy_coef: float = 0.0
+    """Weight of the entropy bonus (CoPO's IPPO uses none; raise it to explore more)."""
+    max_grad_norm: float = 0.5
+    """Global gradient-norm clip applied before each optimiser step."""
+    normalize_advantages: bool = True
+    """Standardise advantages per minibatch (mean 0, std 1) before the surrogate."""
+
+
+def normalize(adv: Tensor, eps: float = 1e-8) -> Tensor:
+    """Standardise to mean 0 and std 1; a single-element batch is only centred."""
+    if adv.numel() < 2:
+        return adv - adv.mean()
+    return (adv - adv.mean()) / (adv.std() + eps)
+
+
+def clipped_surrogate_loss(
+    log_prob: Tensor, old_log_prob: Tensor, advantages: Tensor, clip: float = 0.2
+) -> Tensor:
+    """−mean(min(ρ·A, clip(ρ, 1−ε, 1+ε)·A)), ρ = exp(log_prob − old_log_prob)."""
+    ratio = torch.exp(log_prob - old_log_prob)
+    unclipped = ratio * advantages
+    clipped = torch.clamp(ratio, 1.0 - clip, 1.0 + clip) * advantages
+    return -torch.min(unclipped, clipped).mean()
+
+
+def clipped_value_loss(
+    values: Tensor, old_values: Tensor, returns: Tensor, clip: float = 10.0
+) -> Tensor:
+    """0.5·mean(max((V − R)², (V_old + clip(V − V_old, ±c) − R)²)), PPO2's value loss:
+    the pessimistic of the unclipped and clipped errors, so the critic cannot profit
+    from moving further than ``clip`` from its rollout-time prediction."""
+    v_clipped = old_values + torch.clamp(values - old_values, -clip, clip)
+    err = (values - returns) ** 2
+    err_clipped = (v_clipped - returns) ** 2
+    return 0.5 * torch.max(err, err_clipped).mean()
+
+
+def entropy_loss(entropy: Tensor) -> Tensor:
+    """−mean entropy: adding ``coef × this`` to the loss is the entropy bonus."""
+    return -entropy.mean()
+
+
+@dataclass
+class PPOLoss:
+    """The total loss to backpropagate and its detached parts for logging."""
+
+    total: Tensor
+    policy: float
+    value: float
+    entropy: float
+    approx_kl: float
+    """Mean of (ρ − 1) − log ρ, a low-variance, non-negative KL(old‖new) estimate."""
+    clip_fraction: float
+    """Share of samples whose ratio lies outside [1 − ε, 1 + ε]."""
+
+
+def ppo_loss(
+    log_prob: Tensor,
+    old_log_prob: Tensor,
+    advantages: Tensor,
+    values: Tensor,
+    old_values: Tensor,
+    returns: Tensor,
+    entropy: Tensor,
+    cfg: PPOConfig,
+) -> PPOLoss:
+    """Surrogate + value_coef · value loss − entropy_coef · entropy, with statistics.
+
+    ``values``/``old_values``/``returns`` may carry extra trailing dimensions (one column
+    per critic, as CoPO's ego/neighbour/global critics); the value loss averages them.
+    """
+    adv = normalize(advantages) if cfg.normalize_advantages else advantages
+    pg = clipped_surrogate_loss(log_prob, old_log_prob, adv, cfg.clip)
+    vf = clipped_value_loss(values, old_values, returns, cfg.value_clip)
+    ent = entropy_loss(entropy)
+    total = pg + cfg.value_coef * vf + cfg.entropy_coef * ent
+    with torch.no_grad():
+        log_ratio = log_prob - old_log_prob
+        ratio = log_ratio.exp()
+        approx_kl = ((ratio - 1.0) - log_ratio).mean().item()
+        clip_fraction = ((ratio - 1.0).abs() > cfg.clip).float().mean().item()
+    return PPOLoss(total, pg.item(), vf.item(), -ent.item(), approx_kl, clip_fraction)
+
+
+def minibatch_indices(
+    n: int,
+    minibatch_size: int,
+    epochs: int = 1,
+    generator: torch.Generator | None = None,
+    drop_last: bool = False,
+) -> Iterator[Tensor]:
+    """Index tensors of SGD minibatches: ``epochs`` passes over a fresh permutation of
+    ``range(n)``; each pass covers every sample once. The last minibatch of a pass is
+    smaller when ``minibatch_size`` does not divide ``n``, unless ``drop_last`` (then it
+    is skipped, except when it is the only one)."""
+    if n <= 0 or minibatch_size <= 0:
+        raise ValueError("n and minibatch_size must be positive")
+    for _ in range(epochs):
+        perm = torch.randperm(n, generator=generator)
+        for start in range(0, n, minibatch_size):
+            idx = perm[start : start + minibatch_size]
+            if drop_last and idx.numel() < minibatch_size and start > 0:
+                continue
+            yield idx

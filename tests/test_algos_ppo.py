@@ -1,0 +1,96 @@
+"""PPO's clipped surrogate, clipped value loss, total loss and minibatching."""
+
+import math
+
+import pytest
+import torch
+
+from algos.ppo import (
+    PPOConfig,
+    clipped_surrogate_loss,
+    clipped_value_loss,
+    minibatch_indices,
+    ppo_loss,
+)
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    torch.set_num_threads(1)
+
+
+# Ratios inside and outside [0.8, 1.2], with positive and negative advantages.
+RATIOS = [1.1, 1.5, 0.5, 1.5, 0.5, 0.9]
+ADVS = [1.0, 1.0, 1.0, -1.0, -1.0, -1.0]
+# min(ρA, clip(ρ)A) per sample: inside → ρA; A>0 & ρ>1.2 → 1.2; A>0 & ρ<0.8 → ρA (the
+# pessimistic, unclipped term); A<0 & ρ>1.2 → ρA; A<0 & ρ<0.8 → −0.8.
+OBJECTIVES = [1.1, 1.2, 0.5, -1.5, -0.8, -0.9]
+CLIPPED = [False, True, False, False, True, False]
+
+
+def _log_probs():
+    old = torch.zeros(len(RATIOS))
+    new = torch.tensor([math.log(r) for r in RATIOS], requires_grad=True)
+    return new, old
+
+
+def test_clipped_surrogate_hand_example():
+    new, old = _log_probs()
+    loss = clipped_surrogate_loss(new, old, torch.tensor(ADVS), clip=0.2)
+    assert loss.item() == pytest.approx(-sum(OBJECTIVES) / 6, abs=1e-6)
+
+
+def test_clipped_samples_get_no_gradient():
+    new, old = _log_probs()
+    clipped_surrogate_loss(new, old, torch.tensor(ADVS), clip=0.2).backward()
+    for i, clipped in enumerate(CLIPPED):
+        # d(−ρA/6)/d log π = −ρA/6 where the unclipped term is active.
+        expected = 0.0 if clipped else -RATIOS[i] * ADVS[i] / 6
+        assert new.grad[i].item() == pytest.approx(expected, abs=1e-6)
+
+
+def test_clipped_value_loss_hand_example():
+    values = torch.tensor([1.0, 3.0])
+    old = torch.tensor([0.0, 0.0])
+    returns = torch.tensor([2.0, 0.0])
+    # Sample 0: unclipped (1−2)² = 1, clipped (0.5−2)² = 2.25 → 2.25.
+    # Sample 1: unclipped (3−0)² = 9, clipped (0.5−0)² = 0.25 → 9.
+    loss = clipped_value_loss(values, old, returns, clip=0.5)
+    assert loss.item() == pytest.approx(0.5 * (2.25 + 9.0) / 2)
+
+
+def test_config_defaults_match_issue():
+    cfg = PPOConfig()
+    assert (cfg.clip, cfg.gae_lambda, cfg.gamma, cfg.lr) == (0.2, 0.95, 0.99, 3e-4)
+    assert (cfg.minibatch_size, cfg.epochs) == (512, 5)
+
+
+def test_ppo_loss_combines_terms_and_reports_stats():
+    cfg = PPOConfig(entropy_coef=0.01, value_clip=0.5, normalize_advantages=False)
+    new, old = _log_probs()
+    values = torch.tensor([1.0, 3.0, 0.0, 0.0, 0.0, 0.0])
+    entropy = torch.full((6,), 2.0)
+    out = ppo_loss(new, old, torch.tensor(ADVS), values, torch.zeros(6), torch.zeros(6),
+                   entropy, cfg)
+    pg = -sum(OBJECTIVES) / 6
+    vf = 0.5 * (1.0 + 9.0) / 6  # max(unclipped 1, 9; clipped 0.25, 0.25) on the non-zero two
+    assert out.policy == pytest.approx(pg, abs=1e-6)
+    assert out.value == pytest.approx(vf, abs=1e-6)
+    assert out.total.item() == pytest.approx(pg + 0.5 * vf - 0.01 * 2.0, abs=1e-6)
+    # Ratios 1.5, 0.5, 1.5, 0.5 lie outside [0.8, 1.2].
+    assert out.clip_fraction == pytest.approx(4 / 6)
+    assert out.approx_kl > 0
+
+
+def test_minibatches_cover_every_sample_once_per_epoch():
+    g = torch.Generator().manual_seed(0)
+    batches = list(minibatch_indices(1100, 512, epochs=5, generator=g))
+    assert [b.numel() for b in batches] == [512, 512, 76] * 5
+    for e in range(5):
+        seen = torch.cat(batches[3 * e : 3 * e + 3]).sort().values
+        assert torch.equal(seen, torch.arange(1100))
+    dropped = list(minibatch_indices(1100, 512, epochs=1, drop_last=True))
+    assert [b.numel() for b in dropped] == [512, 512]
+    g2 = torch.Generator().manual_seed(0)
+    again = list(minibatch_indices(1100, 512, epochs=5, generator=g2))
+    assert all(torch.equal(a, b) for a, b in zip(batches, again, strict=True))
