@@ -18,8 +18,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 from matplotlib.colors import LinearSegmentedColormap  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.path import Path as MplPath  # noqa: E402
 
 Point = tuple[float, float]
@@ -135,7 +133,7 @@ def _new_axes(lanes: Sequence[Lane], junctions: Iterable[Sequence[Point]]):
         ratio = 1.0
     width = 10.0 if ratio >= 1 else 7.0
     height = max(3.0, min(10.0, width / ratio + 1.2))
-    fig, ax = plt.subplots(figsize=(width, height))
+    fig, ax = plt.subplots(figsize=(width, height), layout="constrained")
     return fig, ax
 
 
@@ -160,7 +158,7 @@ def draw_network(lanes: Sequence[Lane], out: str | Path | None = None, *, ax=Non
     polygons = [_lane_polygon(s, w) for s, w in lanes]
     road = [p for p in polygons if p is not None] + [np.asarray(j, float) for j in junctions]
     ax.add_collection(PolyCollection(road, facecolors=ROAD, edgecolors=ROAD, linewidths=0.3,
-                                     zorder=1))
+                                     zorder=1, label="road"))
     if markings and lanes:
         dashed, solid = _lane_markings(lanes, polygons)
         if dashed:
@@ -168,22 +166,18 @@ def draw_network(lanes: Sequence[Lane], out: str | Path | None = None, *, ax=Non
                                              linestyles=(0, (4, 4)), zorder=2))
         if solid:  # drawn once per side, so the two copies overlap into one line
             ax.add_collection(LineCollection(solid, colors=CENTRE, linewidths=0.9, zorder=2))
-    handles: list = [Patch(facecolor=ROAD, label="road")]
     spawn = np.asarray(list(spawn_xy), dtype=float).reshape(-1, 2)
     if len(spawn):
         ax.scatter(spawn[:, 0], spawn[:, 1], s=6, marker="s", color="#1f5fbf", zorder=4,
-                   linewidths=0)
-        handles.append(Line2D([], [], ls="", marker="s", ms=3, color="#1f5fbf",
-                              label="spawn points"))
+                   linewidths=0, label="spawn points")
     if destinations:
+        dest = np.asarray(list(destinations.values()), dtype=float).reshape(-1, 2)
+        ax.scatter(dest[:, 0], dest[:, 1], s=140, marker="*", color="#f2b01e",
+                   edgecolors="black", linewidths=0.6, zorder=5, label="destinations")
         for name, (x, y) in destinations.items():
-            ax.scatter([x], [y], s=140, marker="*", color="#f2b01e", edgecolors="black",
-                       linewidths=0.6, zorder=5)
             ax.annotate(name, (x, y), xytext=(4, 6), textcoords="offset points", fontsize=7,
                         zorder=6, bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none",
                                             alpha=0.8))
-        handles.append(Line2D([], [], ls="", marker="*", ms=10, color="#f2b01e",
-                              markeredgecolor="black", label="destinations"))
     ax.set_aspect("equal")
     ax.autoscale_view()
     ax.margins(0.03)
@@ -191,8 +185,7 @@ def draw_network(lanes: Sequence[Lane], out: str | Path | None = None, *, ax=Non
     ax.set_ylabel("y (m)")
     if title:
         ax.set_title(title)
-    ax.legend(handles=handles, **_LEGEND)
-    ax._oih_handles = handles  # for callers that add entries (plot_trajectories)
+    ax.legend(**_LEGEND)
     if out is not None:
         return _save(fig if fig is not None else ax.figure, out)
     return ax
@@ -247,7 +240,6 @@ def plot_trajectories(run_dir, lanes: Sequence[Lane], out: str | Path, *,
     ax = draw_network(lanes, None, junctions=junctions, spawn_xy=spawn_xy,
                       destinations=destinations)
     fig = ax.figure
-    handles = list(ax._oih_handles)
     lines, colours = [], []
     spawn_steps = ep_rows.groupby("agent")["spawn_step"] if "spawn_step" in ep_rows else None
     for agent, group in ep_traj.groupby("agent", sort=False):
@@ -263,26 +255,22 @@ def plot_trajectories(run_dir, lanes: Sequence[Lane], out: str | Path, *,
                             norm=plt.Normalize(0, horizon), linewidths=0.9, alpha=0.8,
                             zorder=3)
         ax.add_collection(lc)
-        bar = fig.colorbar(lc, ax=ax, location="bottom", fraction=0.05, pad=0.12, aspect=50,
+        bar = fig.colorbar(lc, ax=ax, location="bottom", fraction=0.05, pad=0.02, aspect=50,
                            shrink=0.6)
         bar.set_label("decision step")
-        handles.append(Line2D([], [], color="#2b6cb0", lw=1.2, label="trajectories"))
+        ax.plot([], [], color="#2b6cb0", lw=1.2, label="trajectories")  # legend entry
     outcome = ep_rows["outcome"].astype(str)
     has_end = {"end_x", "end_y"} <= set(ep_rows.columns)
     if has_end:
         crash = ep_rows[outcome == "crash"]
         off = ep_rows[outcome == "off_route"]
         ax.scatter(crash["end_x"], crash["end_y"], s=22, color="#d62728", edgecolors="white",
-                   linewidths=0.4, zorder=7)
+                   linewidths=0.4, zorder=7, label=f"crashes ({len(crash)})")
         ax.scatter(off["end_x"], off["end_y"], s=28, marker="x", color="#ff7f0e",
-                   linewidths=1.3, zorder=7)
-        handles.append(Line2D([], [], ls="", marker="o", ms=5, color="#d62728",
-                              label=f"crashes ({len(crash)})"))
-        handles.append(Line2D([], [], ls="", marker="x", ms=6, mew=1.3, color="#ff7f0e",
-                              label=f"off-route ({len(off)})"))
+                   linewidths=1.3, zorder=7, label=f"off-route ({len(off)})")
     n = len(ep_rows)
     sr = float((outcome == "success").sum()) / n if n else float("nan")
     ax.set_title(f"{run.key('scenario')} · {run.key('method')} · emotion {run.key('emotion')}"
                  f" — episode {episode}: success rate {sr:.2f} ({n} agents)")
-    ax.legend(handles=handles, **_LEGEND)
+    ax.legend(**_LEGEND)
     return _save(fig, out)

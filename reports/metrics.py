@@ -40,6 +40,12 @@ def check_episodes(episodes: pd.DataFrame) -> None:
     missing = [c for c in REQUIRED_COLUMNS if c not in episodes.columns]
     if missing:
         raise MetricsError(f"episodes table lacks column(s): {', '.join(missing)}")
+    for col in ("episode", "return", "mean_speed_kmh"):
+        values = pd.to_numeric(episodes[col], errors="coerce")
+        if values.isna().any():
+            first = int(values.isna().to_numpy().argmax())
+            raise MetricsError(f"column {col!r} has a missing or non-numeric value in data "
+                               f"row {first + 1}: {episodes[col].iloc[first]!r}")
     bad = sorted(set(episodes["outcome"].astype(str)) - set(OUTCOMES))
     if bad:
         raise MetricsError(f"episodes table has unknown outcome(s) {', '.join(bad)}; "

@@ -191,6 +191,9 @@ def test_errors_are_run_dir_errors(tmp_path):
     bad = make_run(tmp_path / "bad", [row(0, "a", "exploded", 1.0, 1.0)])
     with pytest.raises(RunDirError, match="unknown outcome"):
         drive_table([bad])
+    text = make_run(tmp_path / "text", [row(0, "a", "success", "lots", 1.0)])
+    with pytest.raises(RunDirError, match="non-numeric"):
+        drive_table([text])
     nohz = make_run(tmp_path / "nohz", ROWS_A)
     meta = json.loads((nohz / "run.json").read_text())
     del meta["config"]["horizon"]
