@@ -83,6 +83,13 @@ class Geometry:
     lane_shapes: list[tuple[list[tuple[float, float]], float]] = field(default_factory=list)
     junction_shapes: list[list[tuple[float, float]]] = field(default_factory=list)
     bounds: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    # lane id -> (cumulative lengths along the shape, direction of each segment in radians)
+    lane_polyline: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+
+    def lane_angle(self, lane_id: str, pos: float) -> float:
+        cum, ang = self.lane_polyline[lane_id]
+        k = int(np.searchsorted(cum, pos, side="right")) - 1
+        return float(ang[min(max(k, 0), len(ang) - 1)])
 
     def leads_on(self, lane_id: str, route: tuple[str, ...], edge_pos: int) -> bool:
         """Whether `lane_id` (on route edge `edge_pos`) connects to the next route edge."""
@@ -121,7 +128,7 @@ def load_geometry(name: str) -> Geometry:
             lanes = net.getEdge(ex).getLanes()
             ends = np.array([_lane_end_xy(ln.getShape()) for ln in lanes])
             dest[ex] = tuple(float(v) for v in ends.mean(axis=0))
-    lane_ids, widths, right_off, edge_w, lens, nxt = [], [], [], [], [], {}
+    lane_ids, widths, right_off, edge_w, lens, nxt, polylines = [], [], [], [], [], {}, {}
     for edge in net.getEdges(withInternal=True):
         lanes = edge.getLanes()
         total = float(sum(ln.getWidth() for ln in lanes))
@@ -134,6 +141,15 @@ def load_geometry(name: str) -> Geometry:
             edge_w.append(total)
             lens.append(ln.getLength())
             nxt[ln.getID()] = frozenset(c.getTo().getID() for c in ln.getOutgoing())
+            pts = np.asarray(ln.getShape(), dtype=float)
+            seg = np.diff(pts, axis=0)
+            if len(seg) == 0:
+                seg = np.array([[1.0, 0.0]])
+            # shapes are drawn lengths; SUMO lane positions use the lane's length, so scale
+            seglen = np.hypot(seg[:, 0], seg[:, 1])
+            scale = ln.getLength() / max(seglen.sum(), 1e-9)
+            polylines[ln.getID()] = (np.concatenate([[0.0], np.cumsum(seglen * scale)]),
+                                     np.arctan2(seg[:, 1], seg[:, 0]))
     shapes = [([tuple(map(float, p)) for p in ln.getShape()], float(ln.getWidth()))
               for e in net.getEdges(withInternal=False) for ln in e.getLanes()]
     junctions = [[tuple(map(float, p)) for p in n.getShape()] for n in net.getNodes()
@@ -144,4 +160,4 @@ def load_geometry(name: str) -> Geometry:
         destination_xy=dest, lane_index={lid: i for i, lid in enumerate(lane_ids)},
         lane_width=np.array(widths), lane_right_offset=np.array(right_off),
         edge_width=np.array(edge_w), lane_length=np.array(lens), lane_next_edges=nxt,
-        lane_shapes=shapes, junction_shapes=junctions, bounds=(xmin, ymin, xmax, ymax))
+        lane_polyline=polylines, lane_shapes=shapes, junction_shapes=junctions, bounds=(xmin, ymin, xmax, ymax))

@@ -1,0 +1,114 @@
+"""Options of the driving env, as one dataclass the CLI builds and run.json stores."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+EMOTION_MODES = ("off", "obs", "act", "both")
+DRIVERS = ("learning", "sumo")
+
+
+@dataclass
+class DriveConfig:
+    """Everything that defines a driving episode besides the scenario and the seed."""
+
+    num_agents: int | None = None
+    """Agents kept on the road until the horizon (None: the scenario's default)."""
+    horizon: int = 1000
+    """Decisions during which agents respawn (MetaDrive: 1000)."""
+    end_factor: int = 5
+    """The episode is cut at end_factor x horizon decisions (MetaDrive: 5)."""
+    decision_repeat: int = 5
+    """SUMO steps per decision."""
+    step_length: float = 0.02
+    """SUMO step length (s); 5 x 0.02 s = one 0.1 s decision, as MetaDrive."""
+    respawn: bool = True
+    """Replace agents that leave, at free spawn slots, until the horizon."""
+    max_spawns: int | None = None
+    """Size of the agent-id pool (None: 20 x num_agents); no respawn once it is used up."""
+    driver: str = "learning"
+    """'learning': actions drive, safety checks off; 'sumo': SUMO's driver model drives."""
+    background_vehicles: int = 0
+    """SUMO-driven vehicles kept on the road besides the agents (mixed autonomy)."""
+    emotion: str = "off"
+    """Emotion-driven noise for irrational agents: off | obs | act | both."""
+    irrational_fraction: float = 0.3
+    """Probability that a spawned agent is irrational (its noise scales with its emotion)."""
+    max_speed: float = 20.0
+    """Speed cap and reward normaliser (m/s)."""
+    max_accel: float = 3.0
+    """Acceleration at action +1 (m/s^2)."""
+    max_decel: float = 5.0
+    """Deceleration at action -1 (m/s^2)."""
+    max_lat_speed: float = 1.5
+    """Lateral speed at action +-1 (m/s), through SUMO's sublane model."""
+    lateral_resolution: float = 0.8
+    """SUMO sublane width (m)."""
+    lidar_beams: int = 72
+    """Pseudo-lidar beams over 360 degrees."""
+    lidar_range: float = 40.0
+    """Pseudo-lidar range (m)."""
+    num_neighbours: int = 4
+    """K nearest vehicles in the observation."""
+    neighbour_radius: float = 40.0
+    """Neighbourhood radius (m) for observation and infos['neighbours'] (CoPO: 40 m)."""
+    share_sa: bool = False
+    """Append the K neighbours' SA to the observation (centralised training only)."""
+    success_reward: float = 10.0
+    """Reward on reaching the destination (eq. 6.7)."""
+    speed_coef: float = 0.1
+    """alpha of eq. 6.7: weight of speed / max_speed while on route."""
+    distance_coef: float = 1.0
+    """beta of eq. 6.7: weight of metres progressed while on route."""
+    crash_penalty: float = 10.0
+    """Subtracted on a crash (MetaDrive: 10)."""
+    off_route_penalty: float = 10.0
+    """Subtracted when the agent can no longer follow its route (MetaDrive: 10)."""
+    sa_gamma: float = 0.98
+    """Discount of the self-awareness sum (eq. 6.3, speed term only), per decision."""
+    emotion_window: int = 10
+    """Decisions over which SA must rise to count as improving."""
+    emotion_gain: float = 3.0
+    """kappa in e = min(1, exp(kappa * SA drop) - 1)."""
+    obs_noise_std: float = 0.2
+    """Std of Gaussian observation noise at emotion 1."""
+    obs_drop_prob: float = 0.5
+    """Probability of dropping a lidar return or a neighbour at emotion 1."""
+    act_noise_std: float = 0.5
+    """Std of Gaussian action noise at emotion 1."""
+
+    def validate(self) -> DriveConfig:
+        if self.emotion not in EMOTION_MODES:
+            raise ValueError(f"unknown emotion mode {self.emotion!r}; valid choices: "
+                             f"{', '.join(EMOTION_MODES)}")
+        if self.driver not in DRIVERS:
+            raise ValueError(f"unknown driver {self.driver!r}; valid choices: {', '.join(DRIVERS)}")
+        for name in ("horizon", "decision_repeat", "end_factor", "lidar_beams", "emotion_window"):
+            if int(getattr(self, name)) <= 0:
+                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
+        if self.num_agents is not None and self.num_agents <= 0:
+            raise ValueError(f"num_agents must be a positive integer, got {self.num_agents}")
+        for name in ("step_length", "max_speed", "max_accel", "max_decel", "max_lat_speed",
+                     "lidar_range", "neighbour_radius"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.background_vehicles < 0 or self.num_neighbours < 0:
+            raise ValueError("background_vehicles and num_neighbours must be zero or positive")
+        if not 0.0 <= self.irrational_fraction <= 1.0:
+            raise ValueError(f"irrational_fraction must lie in [0, 1], got "
+                             f"{self.irrational_fraction}")
+        if not 0.0 < self.sa_gamma < 1.0:
+            raise ValueError(f"sa_gamma must lie in (0, 1), got {self.sa_gamma}")
+        return self
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_options(cls, **options) -> DriveConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ValueError(f"unknown env option(s) {', '.join(unknown)}; valid: "
+                             f"{', '.join(sorted(known))}")
+        return cls(**options).validate()

@@ -1,0 +1,449 @@
+"""The PettingZoo ParallelEnv of the driving world, over libsumo.
+
+Observation of each agent (float32, all entries in [-1, 1]), in this order:
+
+| slice            | size | content                                                       |
+|------------------|------|---------------------------------------------------------------|
+| 0                | 1    | speed / max_speed                                             |
+| 1-2              | 2    | last action (longitudinal, lateral)                           |
+| 3-4              | 2    | sin, cos of heading minus lane direction                      |
+| 5                | 1    | lateral offset from the lane centre / half lane width         |
+| 6-7              | 2    | gap to the right and left road edges / 10 m                   |
+| 8                | 1    | on-route indicator: the current lane leads on along the route |
+| 9                | 1    | distance to the end of the current lane / 100 m               |
+| 10-11            | 2    | route fraction driven; distance left / 300 m                  |
+| 12-13            | 2    | unit vector to the destination in the ego frame               |
+| 14 .. 14+B       | B    | pseudo-lidar, B beams (72) over 360 deg from forward, CCW:    |
+|                  |      | distance to the nearest vehicle body / range (40 m), 1 = none |
+| next 5K          | 5K   | K (4) nearest vehicles within the radius, nearest first:      |
+|                  |      | dx, dy / radius, dvx, dvy / (2 max_speed) in the ego frame,   |
+|                  |      | present flag (all zero when the slot is empty)                |
+| next 1           | 1    | own self-awareness SA in [0, 1]                               |
+| next K (option)  | K    | the K neighbours' SA (share_sa=True, centralised training)    |
+
+Action: Box([-1, 1]^2): longitudinal (x max_accel forward, x max_decel braking) and lateral
+(x max_lat_speed, SUMO's sublane model, positive = left). Learning vehicles run with speed
+mode 0 and lane-change mode 0: SUMO neither brakes nor yields for them, and its collision
+detection (junctions included) decides crashes.
+
+Each agent leaves on success (end of its route: +success_reward), crash, off-route (at the
+end of a lane that does not lead on along its route) or timeout (the episode is cut at
+end_factor x horizon decisions: truncation). New agents take free spawn slots until the
+horizon; agent ids are never reused within an episode. ``infos[agent]`` carries outcome,
+SA, emotion, irrational flag, the noise applied, position and neighbours' agent ids.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import libsumo
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from sumo_nets import observe, sim
+from sumo_nets.config import DriveConfig
+from sumo_nets.emotion import Mood, noisy_action, noisy_observation
+from sumo_nets.scenarios import get_spec, load_geometry
+
+OUTCOMES = ("success", "crash", "off_route", "timeout")
+_FREE_RADIUS = 8.0  # a spawn slot is free when no vehicle centre is this close (m)
+_LANE_END_MARGIN = 1.0  # at the end of a dead-end lane within this margin -> off route (m)
+
+
+@dataclass
+class AgentRecord:
+    """Book-keeping for one agent over its life."""
+
+    aid: str
+    entry: str
+    exit: str
+    route: tuple[str, ...]
+    route_length: float
+    dest_xy: tuple[float, float]
+    spawn_step: int
+    irrational: bool
+    mood: Mood
+    odometer0: float = float("nan")
+    odometer: float = 0.0
+    last_action: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    on_route: bool = True
+    ret: float = 0.0
+    speed_sum: float = 0.0
+    decisions: int = 0
+    emotion_sum: float = 0.0
+    emotion_max: float = 0.0
+    xy: tuple[float, float] = (0.0, 0.0)
+    outcome: str | None = None
+    crash_with: str | None = None
+
+
+class DrivingEnv(ParallelEnv):
+    metadata = {"name": "oih_drive_v0", "render_modes": []}
+
+    def __init__(self, scenario: str, **options):
+        self.spec_ = get_spec(scenario)
+        self.scenario = scenario
+        self.cfg = DriveConfig.from_options(**options)
+        if self.cfg.num_agents is None:
+            self.cfg.num_agents = self.spec_.num_agents
+        self.geo = load_geometry(scenario)
+        if self.cfg.num_agents + self.cfg.background_vehicles > len(self.geo.slots):
+            raise ValueError(f"{scenario} has {len(self.geo.slots)} spawn slots; "
+                             f"num_agents + background_vehicles must not exceed it")
+        pool = self.cfg.max_spawns or 20 * self.cfg.num_agents
+        self.possible_agents = [f"agent{i}" for i in range(pool)]
+        k, beams = self.cfg.num_neighbours, self.cfg.lidar_beams
+        self._obs_dim = observe.obs_size(beams, k, self.cfg.share_sa)
+        self._obs_space = spaces.Box(-1.0, 1.0, (self._obs_dim,), np.float32)
+        self._act_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        n_ego = len(observe.EGO_FEATURES)
+        self._lidar = slice(n_ego, n_ego + beams)
+        self._nbrs = slice(n_ego + beams, n_ego + beams + k * len(observe.NEIGHBOUR_FEATURES))
+        self._routes = {key: f"r_{key[0]}_{key[1]}" for key in self.geo.routes}
+        self._rng = np.random.default_rng()
+        self._open = False
+        self.agents: list[str] = []
+        self.finished: list[dict] = []
+        self.t = 0
+
+    # ---- PettingZoo API ---------------------------------------------------------------
+    def observation_space(self, agent):
+        return self._obs_space
+
+    def action_space(self, agent):
+        return self._act_space
+
+    @property
+    def decision_dt(self) -> float:
+        return self.cfg.step_length * self.cfg.decision_repeat
+
+    def reset(self, seed=None, options=None):
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        sumo_seed = int(self._rng.integers(0, 2**31 - 1))
+        sim.start(self, str(self.geo.net_file), self.cfg, sumo_seed)
+        self._open = True
+        for (entry, ex), rid in self._routes.items():
+            libsumo.route.add(rid, list(self.geo.routes[(entry, ex)]))
+        self.t = 0
+        self._next_id = 0
+        self._next_bg = 0
+        self._recs: dict[str, AgentRecord] = {}
+        self._background: set[str] = set()
+        self.finished = []
+        self._state = sim.read_state()
+        self._taken: set[int] = set()
+        new = self._spawn(self.cfg.num_agents)
+        self._refill_background()
+        self._advance(1)
+        new = self._confirm_departures(new)
+        self.agents = new
+        obs, noise = self._observe(self.agents)
+        infos = {a: self._info(self._recs[a], noise.get(a, {})) for a in self.agents}
+        return obs, infos
+
+    def step(self, actions):
+        if not self._open:
+            raise RuntimeError("call reset() before step()")
+        self.t += 1
+        acting = list(self.agents)
+        noise: dict[str, dict] = {a: {} for a in acting}
+        for aid in acting:
+            noise[aid].update(self._apply_action(self._recs[aid], actions.get(aid)))
+        spawned = []
+        self._taken = set()
+        if self.cfg.respawn and self.t < self.cfg.horizon:
+            spawned = self._spawn(self.cfg.num_agents - len(acting))
+        self._refill_background()
+        self._advance(self.cfg.decision_repeat)
+        spawned = self._confirm_departures(spawned)
+        state = self._state
+        rewards, terms, truncs = {}, {}, {}
+        cut = self.t >= self.cfg.end_factor * self.cfg.horizon
+        alive = []
+        for aid in acting:
+            rec = self._recs[aid]
+            row = state.index.get(aid)
+            if rec.outcome is None and row is None:
+                rec.outcome = "crash"  # removed by SUMO without a recorded reason
+            if rec.outcome is None:
+                self._update_kinematics(rec, row)
+                if self.cfg.driver == "learning" and not rec.on_route and self.geo.lane_length[
+                        self.geo.lane_index.get(state.lane[row], 0)] - state.lane_pos[row] \
+                        <= _LANE_END_MARGIN and not state.lane[row].startswith(":"):
+                    rec.outcome = "off_route"
+            r = self._reward(rec, row)
+            rec.ret += r
+            rewards[aid] = r
+            terms[aid] = rec.outcome in ("success", "crash", "off_route")
+            truncs[aid] = cut and not terms[aid]
+            if truncs[aid]:
+                rec.outcome = "timeout"
+            if rec.outcome is None:
+                alive.append(aid)
+            else:
+                self._finish(rec, row)
+        for aid in spawned:
+            rewards[aid], terms[aid], truncs[aid] = 0.0, False, cut
+            if cut:
+                self._recs[aid].outcome = "timeout"
+                self._finish(self._recs[aid], state.index.get(aid))
+            else:
+                alive.append(aid)
+        obs, obs_noise = self._observe(acting + spawned)
+        for aid, extra in obs_noise.items():
+            noise.setdefault(aid, {}).update(extra)
+        infos = {a: self._info(self._recs[a], noise.get(a, {})) for a in obs}
+        self.agents = [] if cut else alive
+        if not self.agents:
+            self._remove_leftovers()
+        return obs, rewards, terms, truncs, infos
+
+    def close(self):
+        if self._open:
+            sim.close(self)
+            self._open = False
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+    # ---- staging (tests and scripted experiments) -----------------------------------
+    def add_agent(self, entry: str, exit_: str, lane: int, pos: float, speed: float = 0.0,
+                  irrational: bool | None = None) -> str:
+        """Place an agent by hand (takes effect with the next step); returns its id."""
+        if (entry, exit_) not in self._routes:
+            raise ValueError(f"no movement {entry} -> {exit_} in {self.scenario}; valid: "
+                             f"{', '.join(f'{a}->{b}' for a, b in self._routes)}")
+        aid = self._new_agent(entry, exit_, lane, pos, speed, irrational)
+        self._pending_manual.append(aid)
+        return aid
+
+    # ---- internals ----------------------------------------------------------------------
+    @property
+    def _pending_manual(self) -> list[str]:
+        if not hasattr(self, "_manual"):
+            self._manual = []
+        return self._manual
+
+    def _new_agent(self, entry, exit_, lane, pos, speed, irrational=None) -> str:
+        if self._next_id >= len(self.possible_agents):
+            raise ValueError("agent-id pool used up (raise max_spawns)")
+        aid = self.possible_agents[self._next_id]
+        self._next_id += 1
+        libsumo.vehicle.add(aid, self._routes[(entry, exit_)], typeID=sim.AGENT_TYPE,
+                            departLane=str(lane), departPos=f"{pos:.2f}",
+                            departSpeed=f"{speed:.2f}", arrivalPos="max")
+        if self.cfg.driver == "learning":
+            libsumo.vehicle.setSpeedMode(aid, 0)
+            libsumo.vehicle.setLaneChangeMode(aid, 0)
+        else:
+            libsumo.vehicle.setSpeedMode(aid, sim.SUMO_SPEED_MODE)
+            libsumo.vehicle.setLaneChangeMode(aid, sim.SUMO_LANE_CHANGE_MODE)
+        if irrational is None:
+            irrational = bool(self._rng.random() < self.cfg.irrational_fraction)
+        self._recs[aid] = AgentRecord(
+            aid, entry, exit_, self.geo.routes[(entry, exit_)],
+            self.geo.route_length[(entry, exit_)], self.geo.destination_xy[exit_], self.t,
+            irrational and self.cfg.emotion != "off", Mood(self.cfg.emotion_window))
+        return aid
+
+    def _free_slots(self):
+        centres = self._state.centre
+        free = []
+        for i, slot in enumerate(self.geo.slots):
+            if i in self._taken:
+                continue
+            if len(centres) and np.min(np.hypot(centres[:, 0] - slot.xy[0],
+                                                centres[:, 1] - slot.xy[1])) < _FREE_RADIUS:
+                continue
+            free.append(i)
+        return free
+
+    def _spawn(self, count: int) -> list[str]:
+        new = list(self._pending_manual)
+        self._pending_manual.clear()
+        count -= len(new)
+        if count <= 0:
+            return new
+        free = self._free_slots()
+        room = len(self.possible_agents) - self._next_id
+        for i in self._rng.permutation(free)[:min(count, room)]:
+            slot = self.geo.slots[int(i)]
+            exits = self.spec_.movements[slot.entry]
+            ex = exits[int(self._rng.integers(len(exits)))]
+            new.append(self._new_agent(slot.entry, ex, slot.lane, slot.pos, 0.0))
+            self._taken.add(int(i))
+        return new
+
+    def _refill_background(self) -> None:
+        missing = self.cfg.background_vehicles - len(self._background)
+        if missing <= 0 or (self.t >= self.cfg.horizon):
+            return
+        for i in self._rng.permutation(self._free_slots())[:missing]:
+            slot = self.geo.slots[int(i)]
+            exits = self.spec_.movements[slot.entry]
+            ex = exits[int(self._rng.integers(len(exits)))]
+            vid = f"bg{self._next_bg}"
+            self._next_bg += 1
+            libsumo.vehicle.add(vid, self._routes[(slot.entry, ex)], typeID=sim.BACKGROUND_TYPE,
+                                departLane=str(slot.lane), departPos=f"{slot.pos:.2f}",
+                                departSpeed="0", arrivalPos="max")
+            self._background.add(vid)
+            self._taken.add(int(i))
+
+    def _advance(self, steps: int) -> None:
+        """Run SUMO steps, recording arrivals (success) and collisions (crash) of agents."""
+        for _ in range(steps):
+            departed, arrived, collisions = sim.step_and_collect()
+            sim.subscribe(departed)
+            # collisions first: SUMO also lists vehicles it removed after a crash as arrived
+            for collider, victim, _kind in collisions:
+                for vid, other in ((collider, victim), (victim, collider)):
+                    rec = self._recs.get(vid)
+                    if rec is not None and rec.outcome is None:
+                        rec.outcome = "crash"
+                        rec.crash_with = other
+                    self._background.discard(vid)
+            for vid in arrived:
+                rec = self._recs.get(vid)
+                if rec is not None and rec.outcome is None:
+                    rec.outcome = "success"
+                self._background.discard(vid)
+        self._state = sim.read_state()
+
+    def _confirm_departures(self, new: list[str]) -> list[str]:
+        """Drop agents SUMO could not insert (blocked slot): their ids were never exposed."""
+        ok = []
+        for aid in new:
+            row = self._state.index.get(aid)
+            if row is None and self._recs[aid].outcome is None:
+                sim.remove(aid)
+                del self._recs[aid]
+                continue
+            rec = self._recs[aid]
+            if row is not None:
+                rec.odometer0 = rec.odometer = float(self._state.odometer[row])
+                self._update_kinematics(rec, row)
+            ok.append(aid)
+        return ok
+
+    def _update_kinematics(self, rec: AgentRecord, row: int) -> None:
+        st = self._state
+        rec.xy = (float(st.centre[row, 0]), float(st.centre[row, 1]))
+        rec.on_route = self.geo.leads_on(st.lane[row], rec.route, int(st.route_index[row]))
+
+    def _apply_action(self, rec: AgentRecord, action) -> dict:
+        a = np.zeros(2) if action is None else np.clip(np.asarray(action, dtype=float)
+                                                       .reshape(2), -1.0, 1.0)
+        info = {}
+        if rec.irrational and self.cfg.emotion in ("act", "both"):
+            a, info = noisy_action(a, rec.mood.emotion, self._rng, self.cfg.act_noise_std)
+        rec.last_action = a
+        if self.cfg.driver == "learning":
+            acc = a[0] * (self.cfg.max_accel if a[0] >= 0 else self.cfg.max_decel)
+            # SUMO does not cap a commanded acceleration at the type's max speed
+            speed = float(self._state.speed[self._state.index[rec.aid]])
+            acc = min(acc, (self.cfg.max_speed - speed) / self.decision_dt)
+            libsumo.vehicle.setAcceleration(rec.aid, float(acc), self.decision_dt)
+            lat = float(a[1]) * self.cfg.max_lat_speed * self.decision_dt
+            if abs(lat) > 1e-3:
+                libsumo.vehicle.changeSublane(rec.aid, lat)
+        return info
+
+    def _reward(self, rec: AgentRecord, row: int | None) -> float:
+        cfg = self.cfg
+        if rec.outcome == "success":
+            return cfg.success_reward
+        if rec.outcome == "crash":
+            return -cfg.crash_penalty
+        if rec.outcome == "off_route":
+            return -cfg.off_route_penalty
+        st = self._state
+        speed = float(st.speed[row])
+        odo = float(st.odometer[row])
+        progress = max(odo - rec.odometer, 0.0)
+        rec.odometer = odo
+        on = float(rec.on_route)
+        r_speed = min(speed / cfg.max_speed, 1.0) * on
+        rec.mood.update(r_speed, cfg.sa_gamma, cfg.emotion_gain)
+        rec.speed_sum += speed
+        rec.decisions += 1
+        rec.emotion_sum += rec.mood.emotion
+        rec.emotion_max = max(rec.emotion_max, rec.mood.emotion)
+        return cfg.speed_coef * r_speed + cfg.distance_coef * progress * on
+
+    def _finish(self, rec: AgentRecord, row: int | None) -> None:
+        if row is not None and rec.outcome in ("off_route", "timeout"):
+            sim.remove(rec.aid)
+        self.finished.append(self.episode_record(rec))
+
+    def episode_record(self, rec: AgentRecord) -> dict:
+        n = max(rec.decisions, 1)
+        return {"agent": rec.aid, "spawn_step": rec.spawn_step, "end_step": self.t,
+                "outcome": rec.outcome, "return": round(rec.ret, 6),
+                "distance_m": round(rec.odometer - rec.odometer0, 3)
+                if rec.odometer0 == rec.odometer0 else 0.0,
+                "mean_speed_kmh": round(3.6 * rec.speed_sum / n, 4),
+                "irrational": int(rec.irrational), "mean_emotion": round(rec.emotion_sum / n, 6),
+                "max_emotion": round(rec.emotion_max, 6), "entry": rec.entry, "exit": rec.exit,
+                "end_x": round(rec.xy[0], 3), "end_y": round(rec.xy[1], 3),
+                "crash_with": rec.crash_with or ""}
+
+    def _remove_leftovers(self) -> None:
+        for vid in list(self._background):
+            sim.remove(vid)
+        self._background.clear()
+
+    def _observe(self, aids: list[str]):
+        """Observations (and obs-noise infos) for `aids`; finished agents get their last view."""
+        st = self._state
+        present = [a for a in aids if a in st.index]
+        obs: dict[str, np.ndarray] = {}
+        noise: dict[str, dict] = {}
+        if present:
+            rows = np.array([st.index[a] for a in present])
+            recs = [self._recs[a] for a in present]
+            cfg = self.cfg
+            nrows, nmask, dist = observe.nearest(st, rows, cfg.neighbour_radius,
+                                                 cfg.num_neighbours)
+            parts = [observe.ego_block(st, rows, self.geo, recs, cfg),
+                     observe.lidar(st, rows, dist, cfg.lidar_beams, cfg.lidar_range),
+                     observe.neighbour_block(st, rows, nrows, nmask, cfg.neighbour_radius,
+                                             cfg.max_speed).reshape(len(rows), -1),
+                     np.array([[r.mood.sa] for r in recs])]
+            if cfg.share_sa:
+                ids = st.ids
+                parts.append(np.array([[self._recs[ids[j]].mood.sa if ok and ids[j] in
+                                        self._recs else 0.0 for j, ok in zip(rr, mm,
+                                                                             strict=True)]
+                                       for rr, mm in zip(nrows, nmask, strict=True)]))
+            full = np.concatenate(parts, axis=1).astype(np.float32)
+            near = dist <= cfg.neighbour_radius
+            for i, (aid, rec) in enumerate(zip(present, recs, strict=True)):
+                o = full[i]
+                if rec.irrational and cfg.emotion in ("obs", "both"):
+                    o, noise[aid] = noisy_observation(
+                        o, rec.mood.emotion, self._rng, lidar=self._lidar, neighbours=self._nbrs,
+                        neighbour_width=len(observe.NEIGHBOUR_FEATURES),
+                        std=cfg.obs_noise_std, drop_prob=cfg.obs_drop_prob)
+                    o = o.astype(np.float32)
+                obs[aid] = o
+                rec.neighbours = [st.ids[j] for j in np.flatnonzero(near[i])
+                                  if st.ids[j] in self._recs and st.ids[j] != aid]
+        for aid in aids:
+            if aid not in obs:
+                obs[aid] = getattr(self._recs[aid], "last_obs", np.zeros(self._obs_dim,
+                                                                         np.float32))
+            self._recs[aid].last_obs = obs[aid]
+        return obs, noise
+
+    def _info(self, rec: AgentRecord, noise: dict) -> dict:
+        return {"outcome": rec.outcome, "sa": rec.mood.sa, "emotion": rec.mood.emotion,
+                "irrational": rec.irrational, "noise": noise, "x": rec.xy[0], "y": rec.xy[1],
+                "neighbours": list(getattr(rec, "neighbours", [])), "entry": rec.entry,
+                "exit": rec.exit}

@@ -1,0 +1,165 @@
+"""One libsumo simulation per process: start, vehicle types, subscriptions, state arrays.
+
+libsumo is a process-global singleton, so this module owns it: a second env in the same
+process must close the first (parallel envs are processes).
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import libsumo
+import numpy as np
+from libsumo import constants as tc
+
+from sumo_nets.config import DriveConfig
+
+VEHICLE_LENGTH = 4.5
+VEHICLE_WIDTH = 1.8
+# Read once per decision for every vehicle through subscriptions (not one getter per value).
+SUBSCRIBED = (tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_LANE_ID,
+              tc.VAR_LANEPOSITION, tc.VAR_LANEPOSITION_LAT, tc.VAR_DISTANCE, tc.VAR_ROUTE_INDEX)
+AGENT_TYPE = "oih_agent"
+BACKGROUND_TYPE = "oih_background"
+# SUMO's defaults: all safety checks on, strategic/cooperative/speed-gain changes on.
+SUMO_SPEED_MODE = 31
+SUMO_LANE_CHANGE_MODE = 1621
+
+_owner: weakref.ref | None = None
+
+
+class SimulationBusy(RuntimeError):
+    """Another env of this process holds the libsumo simulation."""
+
+
+def sumo_binary() -> str:
+    try:
+        import sumo
+        from pathlib import Path
+
+        exe = Path(sumo.SUMO_HOME) / "bin" / "sumo"
+        if exe.exists():
+            return str(exe)
+    except ImportError:
+        pass
+    return "sumo"
+
+
+def start(owner: object, net_file: str, cfg: DriveConfig, seed: int) -> None:
+    """(Re)start the process' simulation for `owner`."""
+    global _owner
+    current = _owner() if _owner is not None else None
+    if current is not None and current is not owner:
+        raise SimulationBusy("libsumo runs one simulation per process: close the other "
+                             "driving env first (use processes for parallel envs)")
+    if _owner is not None:
+        close(owner)
+    args = [sumo_binary(), "--net-file", net_file,
+            "--step-length", str(cfg.step_length),
+            "--lateral-resolution", str(cfg.lateral_resolution),
+            "--collision.action", "remove", "--collision.check-junctions", "true",
+            # crash = bodies touch, not "closer than minGap" (SUMO's default factor 1)
+            "--collision.mingap-factor", "0",
+            "--time-to-teleport", "-1", "--no-step-log", "true", "--no-warnings", "true",
+            "--duration-log.disable", "true", "--seed", str(int(seed) % (2**31 - 1))]
+    libsumo.start(args)
+    _owner = weakref.ref(owner)
+    _add_types(cfg)
+
+
+def close(owner: object) -> None:
+    global _owner
+    current = _owner() if _owner is not None else None
+    if current is not None and current is not owner:
+        return
+    try:
+        libsumo.close()
+    except Exception:  # noqa: BLE001 - closing a simulation that never started
+        pass
+    _owner = None
+
+
+def _add_types(cfg: DriveConfig) -> None:
+    for tid, sigma in ((AGENT_TYPE, 0.0), (BACKGROUND_TYPE, 0.5)):
+        libsumo.vehicletype.copy("DEFAULT_VEHTYPE", tid)
+        libsumo.vehicletype.setLength(tid, VEHICLE_LENGTH)
+        libsumo.vehicletype.setWidth(tid, VEHICLE_WIDTH)
+        libsumo.vehicletype.setMaxSpeed(tid, cfg.max_speed)
+        libsumo.vehicletype.setAccel(tid, cfg.max_accel)
+        libsumo.vehicletype.setDecel(tid, cfg.max_decel)
+        libsumo.vehicletype.setMaxSpeedLat(tid, cfg.max_lat_speed)
+        libsumo.vehicletype.setImperfection(tid, sigma)
+    # the background and the "sumo" reference drivers share SUMO's human-like defaults
+    libsumo.vehicletype.setColor(BACKGROUND_TYPE, (160, 160, 160, 255))
+
+
+@dataclass
+class State:
+    """Subscribed state of every vehicle in the simulation, as arrays in one order."""
+
+    ids: list[str]
+    index: dict[str, int]
+    front: np.ndarray  # (m, 2) front-bumper position
+    centre: np.ndarray  # (m, 2)
+    heading: np.ndarray  # (m,) radians, math convention (0 = east, counter-clockwise)
+    speed: np.ndarray  # (m,)
+    lane: list[str]
+    lane_pos: np.ndarray
+    lat_pos: np.ndarray
+    odometer: np.ndarray
+    route_index: np.ndarray
+
+
+def subscribe(vids) -> None:
+    for vid in vids:
+        libsumo.vehicle.subscribe(vid, SUBSCRIBED)
+
+
+def remove(vid: str) -> None:
+    """Take a vehicle out; its subscription goes first or the next step fails on it."""
+    try:
+        libsumo.vehicle.unsubscribe(vid)
+    except libsumo.TraCIException:
+        pass
+    try:
+        libsumo.vehicle.remove(vid)
+    except libsumo.TraCIException:
+        pass
+
+
+def read_state() -> State:
+    res = libsumo.vehicle.getAllSubscriptionResults()
+    ids = list(res)
+    m = len(ids)
+    front = np.empty((m, 2))
+    angle = np.empty(m)
+    speed = np.empty(m)
+    lane_pos = np.empty(m)
+    lat_pos = np.empty(m)
+    odo = np.empty(m)
+    ridx = np.empty(m, dtype=np.int64)
+    lanes = []
+    for i, vid in enumerate(ids):
+        r = res[vid]
+        front[i] = r[tc.VAR_POSITION]
+        angle[i] = r[tc.VAR_ANGLE]
+        speed[i] = r[tc.VAR_SPEED]
+        lanes.append(r[tc.VAR_LANE_ID])
+        lane_pos[i] = r[tc.VAR_LANEPOSITION]
+        lat_pos[i] = r[tc.VAR_LANEPOSITION_LAT]
+        odo[i] = r[tc.VAR_DISTANCE]
+        ridx[i] = r[tc.VAR_ROUTE_INDEX]
+    heading = np.radians(90.0 - angle)  # SUMO: degrees, 0 = north, clockwise
+    direction = np.stack([np.cos(heading), np.sin(heading)], axis=-1) if m else front
+    centre = front - 0.5 * VEHICLE_LENGTH * direction
+    return State(ids, {v: i for i, v in enumerate(ids)}, front, centre, heading, speed, lanes,
+                 lane_pos, lat_pos, odo, ridx)
+
+
+def step_and_collect() -> tuple[list[str], list[str], list[tuple[str, str, str]]]:
+    """One SUMO step; returns (departed, arrived, collisions as (collider, victim, type))."""
+    libsumo.simulation.step()
+    cols = [(c.collider, c.victim, c.type) for c in libsumo.simulation.getCollisions()]
+    return (list(libsumo.simulation.getDepartedIDList()),
+            list(libsumo.simulation.getArrivedIDList()), cols)
