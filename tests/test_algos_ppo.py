@@ -70,8 +70,9 @@ def test_ppo_loss_combines_terms_and_reports_stats():
     new, old = _log_probs()
     values = torch.tensor([1.0, 3.0, 0.0, 0.0, 0.0, 0.0])
     entropy = torch.full((6,), 2.0)
-    out = ppo_loss(new, old, torch.tensor(ADVS), values, torch.zeros(6), torch.zeros(6),
-                   entropy, cfg)
+    out = ppo_loss(
+        new, old, torch.tensor(ADVS), values, torch.zeros(6), torch.zeros(6), entropy, cfg
+    )
     pg = -sum(OBJECTIVES) / 6
     vf = 0.5 * (1.0 + 9.0) / 6  # max(unclipped 1, 9; clipped 0.25, 0.25) on the non-zero two
     assert out.policy == pytest.approx(pg, abs=1e-6)

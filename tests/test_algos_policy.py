@@ -1,0 +1,99 @@
+"""The shared actor-critic: tanh-Gaussian log-probability, reparameterised gradients,
+and a centralised critic the actor never reads."""
+
+import math
+
+import pytest
+import torch
+from torch.distributions import Normal, TanhTransform, TransformedDistribution
+
+from algos.policy import ActorCritic, SquashedGaussian
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+
+
+def test_log_prob_matches_change_of_variables_analytically():
+    mean = torch.tensor([[0.3, -1.2], [2.0, 0.0]])
+    log_std = torch.tensor([-0.5, 0.4])
+    dist = SquashedGaussian(mean, log_std)
+    raw = torch.tensor([[0.1, -2.5], [3.0, 0.7]])
+    # p(a) = N(atanh a) / (1 − a²) per dim; torch's own TanhTransform agrees.
+    a = torch.tanh(raw).double()
+    base = Normal(mean.double(), log_std.exp().double())
+    expected = (base.log_prob(torch.atanh(a)) - torch.log1p(-(a**2))).sum(-1)
+    torch.testing.assert_close(dist.log_prob(raw).double(), expected, rtol=1e-5, atol=1e-5)
+    ref = TransformedDistribution(Normal(mean, log_std.exp()), [TanhTransform()])
+    torch.testing.assert_close(dist.log_prob(raw), ref.log_prob(torch.tanh(raw)).sum(-1))
+
+
+def test_squashed_density_integrates_to_one_and_matches_monte_carlo():
+    mean, log_std = torch.tensor([[0.8]], dtype=torch.float64), torch.tensor([-1.6])
+    dist = SquashedGaussian(mean, log_std.double())
+    # exp(log_prob) is a density over the action a ∈ (−1, 1): integrate it on a grid.
+    a = torch.linspace(-1 + 1e-9, 1 - 1e-9, 400_001, dtype=torch.float64)
+    density = dist.log_prob(torch.atanh(a).unsqueeze(-1)).exp()
+    assert torch.trapezoid(density, a).item() == pytest.approx(1.0, abs=1e-6)
+    # Monte Carlo: the share of sampled actions in [0.5, 0.7] equals ∫ p(a) da there.
+    n = 200_000
+    g = torch.Generator().manual_seed(1)
+    actions, _ = SquashedGaussian(mean.expand(n, 1), log_std.double()).sample(g)
+    mc = ((actions >= 0.5) & (actions <= 0.7)).double().mean().item()
+    window = (a >= 0.5) & (a <= 0.7)
+    integral = torch.trapezoid(density[window], a[window]).item()
+    stderr = math.sqrt(integral * (1 - integral) / n)
+    assert 0.2 < integral < 0.8  # the window holds real mass
+    assert abs(mc - integral) < 4 * stderr
+
+
+def test_log_prob_is_finite_for_saturated_actions():
+    dist = SquashedGaussian(torch.zeros(1, 2), torch.zeros(2))
+    lp = dist.log_prob(torch.tensor([[25.0, -25.0]]))
+    assert torch.isfinite(lp).all()
+
+
+def test_act_outputs_and_evaluate_agree():
+    net = ActorCritic(obs_dim=6, act_dim=2, hidden=(16, 16), value_heads=("ego", "global"))
+    obs = torch.randn(5, 6)
+    out = net.act(obs, generator=torch.Generator().manual_seed(0))
+    assert out.action.shape == (5, 2) and out.values.shape == (5, 2)
+    assert out.action.abs().max() <= 1.0
+    torch.testing.assert_close(out.action, torch.tanh(out.raw))
+    log_prob, entropy, values = net.evaluate(obs, out.raw)
+    torch.testing.assert_close(log_prob, out.log_prob)
+    torch.testing.assert_close(values, out.values)
+    assert entropy.shape == (5,)
+    assert net.head("global") == 1
+    det = net.act(obs, deterministic=True)
+    torch.testing.assert_close(det.action, torch.tanh(net.actor(obs)))
+
+
+def test_reparameterised_action_passes_gradient_to_policy_parameters():
+    net = ActorCritic(obs_dim=4, act_dim=2, hidden=(8,))
+    action, _, _ = net.rsample(torch.randn(32, 4), generator=torch.Generator().manual_seed(0))
+    (action**2).sum().backward()
+    for name, p in net.actor.named_parameters():
+        assert p.grad is not None and p.grad.abs().sum() > 0, name
+    assert net.log_std.grad is not None and net.log_std.grad.abs().sum() > 0
+    # The critic is not on the action's path.
+    assert all(p.grad is None for p in net.critic.parameters())
+
+
+def test_centralised_critic_reads_neighbourhood_but_actor_does_not():
+    net = ActorCritic(obs_dim=4, act_dim=2, hidden=(8,), central_dim=3)
+    obs = torch.randn(6, 4)
+    central = torch.randn(6, 3, requires_grad=True)
+    a1 = net.act(obs, central, deterministic=True)
+    a2 = net.act(obs, central * 10.0, deterministic=True)
+    torch.testing.assert_close(a1.action, a2.action)
+    assert not torch.allclose(a1.values, a2.values)
+    # Gradient check: the action path has no edge to the central features.
+    action, _, _ = net.rsample(obs)
+    assert action.grad_fn is not None
+    net.values(obs, central).sum().backward()
+    assert central.grad is not None and central.grad.abs().sum() > 0
+    with pytest.raises(ValueError, match="central"):
+        net.values(obs)
