@@ -21,6 +21,7 @@ a reparameterised φ sample.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Mapping
 
 import numpy as np
@@ -112,7 +113,11 @@ def grad_dots_per_sample(
     keys = list(direction)
     primals = {k: params[k].detach() for k in keys}
     tangents = {k: direction[k].detach() for k in keys}
-    _, dots = jvp(lambda p: log_prob_fn(p), (primals,), (tangents,))
+    with warnings.catch_warnings():
+        # torch's first forward-mode call scripts its JVP decompositions and warns that
+        # torch.jit.script is deprecated: torch-internal, nothing for the caller to do.
+        warnings.filterwarnings("ignore", message=".*torch.jit.script.*deprecated")
+        _, dots = jvp(lambda p: log_prob_fn(p), (primals,), (tangents,))
     return dots.detach()
 
 

@@ -1,0 +1,110 @@
+"""CoPO: neighbourhood and global rewards on hand-made positions, the LCF distribution,
+the coordinated advantage and the LCF meta-gradient."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from algos.copo import (
+    LCFDistribution,
+    coordinated_advantage,
+    global_reward,
+    global_surrogate_grad,
+    grad_dots_per_sample,
+    lcf_meta_update,
+    neighbour_mask,
+    neighbourhood_reward,
+    policy_log_prob_fn,
+)
+from algos.policy import ActorCritic
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+
+
+# A–B 30 m apart; A–F 35 m; B–F √(30² + 35²) ≈ 46 m (not neighbours); C–D exactly 40 m
+# (neighbours: the radius is inclusive); B–C 70 m; E far from everyone.
+POSITIONS = np.array(
+    [[0.0, 0.0], [30.0, 0.0], [100.0, 0.0], [100.0, 40.0], [200.0, 200.0], [0.0, 35.0]]
+)
+REWARDS = np.array([1.0, 3.0, 5.0, 7.0, 9.0, 11.0])  # A B C D E F
+
+
+def test_neighbour_mask_hand_made_positions():
+    expected = np.zeros((6, 6), dtype=bool)
+    for i, j in [(0, 1), (0, 5), (2, 3)]:
+        expected[i, j] = expected[j, i] = True
+    np.testing.assert_array_equal(neighbour_mask(POSITIONS, 40.0), expected)
+
+
+def test_neighbourhood_reward_hand_made_positions():
+    # A: mean(B, F) = 7; B: A = 1; C: D = 7; D: C = 5; E: no neighbour → 0; F: A = 1.
+    np.testing.assert_allclose(
+        neighbourhood_reward(REWARDS, POSITIONS), [7.0, 1.0, 7.0, 5.0, 0.0, 1.0]
+    )
+    # A smaller radius cuts A–F (35 m) and C–D (40 m).
+    np.testing.assert_allclose(
+        neighbourhood_reward(REWARDS, POSITIONS, radius=32.0), [3.0, 1.0, 0.0, 0.0, 0.0, 0.0]
+    )
+
+
+def test_global_reward_is_the_mean_over_all_agents():
+    np.testing.assert_allclose(global_reward(REWARDS), np.full(6, 6.0))
+
+
+def test_coordinated_advantage_angle_mode():
+    ego, nei = torch.tensor([2.0, 2.0, 2.0, 2.0]), torch.tensor([4.0, 4.0, 4.0, 4.0])
+    phi = torch.tensor([0.0, 1.0, 0.5, -1.0])
+    expected = torch.tensor([2.0, 4.0, 6.0 / math.sqrt(2.0), -4.0])
+    torch.testing.assert_close(coordinated_advantage(ego, nei, phi), expected)
+
+
+def test_lcf_distribution_starts_at_std_01_and_clips_to_unit_interval():
+    lcf = LCFDistribution()
+    assert lcf.std.item() == pytest.approx(0.1)
+    phi = lcf.sample(20_000, generator=torch.Generator().manual_seed(0))
+    assert phi.std().item() == pytest.approx(0.1, rel=0.05)
+    edge = LCFDistribution(init_mean=0.95).sample(20_000, torch.Generator().manual_seed(0))
+    assert edge.max().item() == 1.0 and edge.min().item() >= -1.0
+    assert (edge == 1.0).float().mean().item() == pytest.approx(0.31, abs=0.03)  # P(z > 0.5)
+
+
+def _policy_batch(n: int = 16):
+    policy = ActorCritic(obs_dim=3, act_dim=2, hidden=(8,))
+    obs = torch.randn(n, 3)
+    out = policy.act(obs, generator=torch.Generator().manual_seed(0))
+    return policy, obs, out
+
+
+def test_grad_dots_per_sample_match_explicit_per_sample_gradients():
+    policy, obs, out = _policy_batch()
+    adv_global = torch.randn(16)
+    g = global_surrogate_grad(policy, obs, out.raw, out.log_prob, adv_global)
+    assert g and all(not k.startswith("critic") for k in g)
+    params = dict(policy.named_parameters())
+    dots = grad_dots_per_sample(policy_log_prob_fn(policy, obs, out.raw), params, g)
+    names = list(g)
+    for i in range(16):
+        lp = policy.distribution(obs[i : i + 1]).log_prob(out.raw[i : i + 1]).sum()
+        grads = torch.autograd.grad(lp, [params[k] for k in names])
+        explicit = sum((gr * g[k]).sum() for gr, k in zip(grads, names, strict=True))
+        assert dots[i].item() == pytest.approx(explicit.item(), rel=1e-4, abs=1e-6)
+
+
+def test_lcf_meta_update_moves_phi_towards_helping_the_global_objective():
+    n = 256
+    g = torch.Generator().manual_seed(0)
+    adv_ego, adv_nei = torch.randn(n, generator=g), torch.randn(n, generator=g)
+    # c_i aligned with A_nei: the global objective gains when the policy weights the
+    # neighbours' advantage more, so μ must rise; anti-aligned, it must fall.
+    for sign in (1.0, -1.0):
+        lcf = LCFDistribution()
+        opt = torch.optim.Adam(lcf.parameters(), lr=1e-2)
+        losses = lcf_meta_update(lcf, opt, adv_ego, adv_nei, sign * adv_nei, 5, g)
+        assert len(losses) == 5
+        assert sign * lcf.mean.item() > 0.04  # Adam moves ≈ lr per step: 5 × 0.01
