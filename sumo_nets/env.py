@@ -77,6 +77,7 @@ class AgentRecord:
     xy: tuple[float, float] = (0.0, 0.0)
     outcome: str | None = None
     crash_with: str | None = None
+    crash_kind: str | None = None
 
 
 class DrivingEnv(ParallelEnv):
@@ -135,7 +136,8 @@ class DrivingEnv(ParallelEnv):
         self.finished = []
         self._state = sim.read_state()
         self._taken: set[int] = set()
-        new = self._spawn(self.cfg.num_agents)
+        initial = (options or {}).get("initial_agents", self.cfg.num_agents)
+        new = self._spawn(int(initial))
         self._refill_background()
         self._advance(1)
         new = self._confirm_departures(new)
@@ -302,12 +304,13 @@ class DrivingEnv(ParallelEnv):
             departed, arrived, collisions = sim.step_and_collect()
             sim.subscribe(departed)
             # collisions first: SUMO also lists vehicles it removed after a crash as arrived
-            for collider, victim, _kind in collisions:
+            for collider, victim, kind in collisions:
                 for vid, other in ((collider, victim), (victim, collider)):
                     rec = self._recs.get(vid)
                     if rec is not None and rec.outcome is None:
                         rec.outcome = "crash"
                         rec.crash_with = other
+                        rec.crash_kind = kind
                     self._background.discard(vid)
             for vid in arrived:
                 rec = self._recs.get(vid)
@@ -392,7 +395,7 @@ class DrivingEnv(ParallelEnv):
                 "irrational": int(rec.irrational), "mean_emotion": round(rec.emotion_sum / n, 6),
                 "max_emotion": round(rec.emotion_max, 6), "entry": rec.entry, "exit": rec.exit,
                 "end_x": round(rec.xy[0], 3), "end_y": round(rec.xy[1], 3),
-                "crash_with": rec.crash_with or ""}
+                "crash_with": rec.crash_with or "", "crash_kind": rec.crash_kind or ""}
 
     def _remove_leftovers(self) -> None:
         for vid in list(self._background):
@@ -443,7 +446,8 @@ class DrivingEnv(ParallelEnv):
         return obs, noise
 
     def _info(self, rec: AgentRecord, noise: dict) -> dict:
-        return {"outcome": rec.outcome, "sa": rec.mood.sa, "emotion": rec.mood.emotion,
+        return {"outcome": rec.outcome, "crash_with": rec.crash_with, "sa": rec.mood.sa,
+                "emotion": rec.mood.emotion,
                 "irrational": rec.irrational, "noise": noise, "x": rec.xy[0], "y": rec.xy[1],
                 "neighbours": list(getattr(rec, "neighbours", [])), "entry": rec.entry,
                 "exit": rec.exit}

@@ -7,7 +7,7 @@ never written by hand, so it stays true when a source changes.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -102,7 +102,7 @@ def _lane_end_xy(shape: list[tuple[float, float]]) -> tuple[float, float]:
     return float(shape[-1][0]), float(shape[-1][1])
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_geometry(name: str) -> Geometry:
     spec = get_spec(name)
     net_file = build_network(spec.network)
@@ -160,4 +160,5 @@ def load_geometry(name: str) -> Geometry:
         destination_xy=dest, lane_index={lid: i for i, lid in enumerate(lane_ids)},
         lane_width=np.array(widths), lane_right_offset=np.array(right_off),
         edge_width=np.array(edge_w), lane_length=np.array(lens), lane_next_edges=nxt,
-        lane_polyline=polylines, lane_shapes=shapes, junction_shapes=junctions, bounds=(xmin, ymin, xmax, ymax))
+        lane_polyline=polylines, lane_shapes=shapes, junction_shapes=junctions,
+        bounds=(xmin, ymin, xmax, ymax))

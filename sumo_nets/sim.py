@@ -35,8 +35,9 @@ class SimulationBusy(RuntimeError):
 
 def sumo_binary() -> str:
     try:
-        import sumo
         from pathlib import Path
+
+        import sumo
 
         exe = Path(sumo.SUMO_HOME) / "bin" / "sumo"
         if exe.exists():
