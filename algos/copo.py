@@ -198,3 +198,19 @@ def global_surrogate_grad(
     surrogate = (torch.exp(log_prob - old_log_prob.detach()) * adv_global.detach()).mean()
     grads = torch.autograd.grad(surrogate, [p for _, p in named], allow_unused=True)
     return {k: g for (k, _), g in zip(named, grads, strict=True) if g is not None}
+
+
+def lcf_grad_dots(
+    policy: nn.Module,
+    old_params: Mapping[str, Tensor],
+    obs: Tensor,
+    raw: Tensor,
+    old_log_prob: Tensor,
+    adv_global: Tensor,
+) -> Tensor:
+    """The per-sample c_i for ``lcf_meta_update``, after the PPO step: g from the
+    policy's current (new) parameters, dotted with ∇ log π under ``old_params`` (a
+    snapshot such as ``{k: v.clone() for k, v in policy.named_parameters()}`` taken
+    before the PPO step)."""
+    g = global_surrogate_grad(policy, obs, raw, old_log_prob, adv_global)
+    return grad_dots_per_sample(policy_log_prob_fn(policy, obs, raw), old_params, g)

@@ -13,6 +13,7 @@ from algos.copo import (
     global_reward,
     global_surrogate_grad,
     grad_dots_per_sample,
+    lcf_grad_dots,
     lcf_meta_update,
     neighbour_mask,
     neighbourhood_reward,
@@ -108,3 +109,35 @@ def test_lcf_meta_update_moves_phi_towards_helping_the_global_objective():
         losses = lcf_meta_update(lcf, opt, adv_ego, adv_nei, sign * adv_nei, 5, g)
         assert len(losses) == 5
         assert sign * lcf.mean.item() > 0.04  # Adam moves ≈ lr per step: 5 × 0.01
+
+
+def test_lcf_meta_gradient_equals_differentiating_through_one_policy_step():
+    # Exact check of the first-order meta-gradient: take one SGD step on
+    # J_φ(θ) = mean log π_θ · A_φ with autograd keeping the graph, evaluate the global
+    # surrogate at θ', and differentiate it in φ; CoPO's formula must give the same
+    # dJ_G/dφ_i = (α / n) · c_i · ∂A_φi/∂φ_i.
+    n, alpha = 12, 0.3
+    policy = ActorCritic(obs_dim=3, act_dim=2, hidden=(6,)).double()
+    obs = torch.randn(n, 3, dtype=torch.float64)
+    out = policy.act(obs, generator=torch.Generator().manual_seed(0))
+    old_log_prob = out.log_prob
+    adv_ego, adv_nei, adv_global = torch.randn(3, n, dtype=torch.float64)
+    phi = torch.full((n,), 0.2, dtype=torch.float64, requires_grad=True)
+
+    log_prob = policy_log_prob_fn(policy, obs, out.raw)
+    theta = {k: v for k, v in policy.named_parameters() if k.startswith(("actor", "log_std"))}
+    j_phi = (log_prob(theta) * coordinated_advantage(adv_ego, adv_nei, phi)).mean()
+    grads = torch.autograd.grad(j_phi, list(theta.values()), create_graph=True)
+    theta_new = {k: v + alpha * gr for (k, v), gr in zip(theta.items(), grads, strict=True)}
+    j_global = (torch.exp(log_prob(theta_new) - old_log_prob) * adv_global).mean()
+    (exact,) = torch.autograd.grad(j_global, phi)
+
+    old_params = {k: v.detach().clone() for k, v in theta.items()}
+    with torch.no_grad():
+        for k, p in policy.named_parameters():
+            if k in theta_new:
+                p.copy_(theta_new[k])
+    dots = lcf_grad_dots(policy, old_params, obs, out.raw, old_log_prob, adv_global)
+    angle = phi.detach() * math.pi / 2
+    d_adv = math.pi / 2 * (-torch.sin(angle) * adv_ego + torch.cos(angle) * adv_nei)
+    torch.testing.assert_close(alpha / n * dots * d_adv, exact, rtol=1e-8, atol=1e-10)
