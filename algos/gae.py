@@ -29,6 +29,15 @@ def _as_1d(name: str, x: ArrayLike, n: int | None = None) -> NDArray[np.float64]
     return a
 
 
+def contiguous_order(agent_keys: ArrayLike) -> NDArray[np.intp]:
+    """Permutation from a time-major multi-agent buffer (rows appended env step by env
+    step, agents interleaved) to the contiguous layout above: a *stable* sort by agent
+    key, so each agent's rows keep their time order. A key must name one trajectory
+    (the env never reuses agent ids; if ids were reused, pair them with an episode
+    index)."""
+    return np.argsort(np.asarray(agent_keys), kind="stable")
+
+
 def next_values_from(
     values: ArrayLike, segment_end: ArrayLike, final_values: ArrayLike
 ) -> NDArray[np.float64]:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from algos.gae import compute_gae, next_values_from
+from algos.gae import compute_gae, contiguous_order, next_values_from
 
 GAMMA, LAM = 0.9, 0.5
 
@@ -65,3 +65,18 @@ def test_terminated_and_truncated_together_count_as_termination():
 def test_unflagged_last_step_is_an_error():
     with pytest.raises(ValueError, match="last step"):
         compute_gae([1.0, 1.0], [0.0, 0.0], [0.0, 0.0], [False, False], [True, False])
+
+
+def test_interleaved_buffer_reordered_per_agent_gives_the_same_advantages():
+    # The same two trajectories as stored by a rollout, step by step: agent "b" (2 steps)
+    # spawned one step after agent "a" (3 steps).
+    keys = np.array(["a", "a", "b", "a", "b"])
+    src = [0, 1, 3, 2, 4]  # row k of the buffer is row src[k] of the contiguous layout
+    order = contiguous_order(keys)
+    np.testing.assert_array_equal(order, [0, 1, 3, 2, 4])
+    r, v = np.take(REWARDS, src), np.take(VALUES, src)
+    term, trunc = np.take(TERMINATED, src), np.take(TRUNCATED, src)
+    r, v, term, trunc = r[order], v[order], term[order], trunc[order]
+    nxt = next_values_from(v, term | trunc, FINAL_VALUES)
+    adv, _ = compute_gae(r, v, nxt, term, trunc, GAMMA, LAM)
+    np.testing.assert_allclose(adv, _gae()[0])

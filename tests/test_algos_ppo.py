@@ -95,3 +95,12 @@ def test_minibatches_cover_every_sample_once_per_epoch():
     g2 = torch.Generator().manual_seed(0)
     again = list(minibatch_indices(1100, 512, epochs=5, generator=g2))
     assert all(torch.equal(a, b) for a, b in zip(batches, again, strict=True))
+
+
+def test_package_exports_resolve_lazily():
+    import algos
+
+    for name in algos.__all__:
+        assert getattr(algos, name) is not None
+    with pytest.raises(AttributeError):
+        _ = algos.no_such_thing
