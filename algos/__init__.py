@@ -37,6 +37,7 @@ _EXPORTS: dict[str, str] = {
     ),
     **dict.fromkeys(
         [
+            "PPOBatch",
             "PPOConfig",
             "PPOLoss",
             "clipped_surrogate_loss",
@@ -45,6 +46,7 @@ _EXPORTS: dict[str, str] = {
             "minibatch_indices",
             "normalize",
             "ppo_loss",
+            "ppo_update",
         ],
         "algos.ppo",
     ),

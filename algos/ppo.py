@@ -5,7 +5,7 @@ Every loss here is a quantity to *minimise*, averaged over the minibatch.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import torch
@@ -137,3 +137,75 @@ def minibatch_indices(
             if drop_last and idx.numel() < minibatch_size and start > 0:
                 continue
             yield idx
+
+
+@dataclass
+class PPOBatch:
+    """One training batch, flat over agents and steps (rollout-time quantities)."""
+
+    obs: Tensor
+    """Observations, (n, obs_dim)."""
+    raw: Tensor
+    """Pre-squash actions, (n, act_dim)."""
+    log_prob: Tensor
+    """log π_old(a | o), (n,)."""
+    advantages: Tensor
+    """Advantages the surrogate uses (CoPO: the coordinated advantage), (n,)."""
+    values: Tensor
+    """V_old per value head, (n, heads)."""
+    returns: Tensor
+    """Value targets per head (GAE λ-returns), (n, heads)."""
+    central: Tensor | None = None
+    """Centralised critic features, (n, central_dim), or None."""
+
+    def __len__(self) -> int:
+        return self.obs.shape[0]
+
+
+def ppo_update(
+    policy: torch.nn.Module,
+    optimizer: torch.optim.Optimizer,
+    batch: PPOBatch,
+    cfg: PPOConfig,
+    generator: torch.Generator | None = None,
+    extra_loss: Callable[[Tensor], Tensor] | None = None,
+) -> dict[str, float]:
+    """``cfg.epochs`` passes of minibatch SGD on the PPO loss; returns the mean of each
+    logged statistic. ``policy`` is an ``ActorCritic`` (anything with ``evaluate``).
+    ``extra_loss(idx)`` adds a term per minibatch (NePO: −coef · MI bound of the
+    minibatch's reparameterised actions)."""
+    totals: dict[str, float] = {}
+    count = 0
+    for idx in minibatch_indices(len(batch), cfg.minibatch_size, cfg.epochs, generator):
+        central = None if batch.central is None else batch.central[idx]
+        log_prob, entropy, values = policy.evaluate(batch.obs[idx], batch.raw[idx], central)
+        out = ppo_loss(
+            log_prob,
+            batch.log_prob[idx],
+            batch.advantages[idx],
+            values,
+            batch.values[idx],
+            batch.returns[idx],
+            entropy,
+            cfg,
+        )
+        total = out.total
+        stats = {
+            "policy_loss": out.policy,
+            "value_loss": out.value,
+            "entropy": out.entropy,
+            "approx_kl": out.approx_kl,
+            "clip_fraction": out.clip_fraction,
+        }
+        if extra_loss is not None:
+            extra = extra_loss(idx)
+            total = total + extra
+            stats["extra_loss"] = extra.item()
+        optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.max_grad_norm)
+        optimizer.step()
+        for k, v in stats.items():
+            totals[k] = totals.get(k, 0.0) + v
+        count += 1
+    return {k: v / count for k, v in totals.items()}
