@@ -134,7 +134,8 @@ class DrivingEnv(ParallelEnv):
         self._recs: dict[str, AgentRecord] = {}
         self._background: set[str] = set()
         self.finished = []
-        self._state = sim.read_state()
+        # not read_state(): libsumo may still hold the last simulation's subscription results
+        self._state = sim.empty_state()
         self._taken: set[int] = set()
         initial = (options or {}).get("initial_agents", self.cfg.num_agents)
         new = self._spawn(int(initial))
@@ -154,10 +155,11 @@ class DrivingEnv(ParallelEnv):
         noise: dict[str, dict] = {a: {} for a in acting}
         for aid in acting:
             noise[aid].update(self._apply_action(self._recs[aid], actions.get(aid)))
-        spawned = []
         self._taken = set()
+        spawned = list(self._pending_manual)
+        self._pending_manual.clear()
         if self.cfg.respawn and self.t < self.cfg.horizon:
-            spawned = self._spawn(self.cfg.num_agents - len(acting))
+            spawned += self._spawn(self.cfg.num_agents - len(acting) - len(spawned))
         self._refill_background()
         self._advance(self.cfg.decision_repeat)
         spawned = self._confirm_departures(spawned)
@@ -267,9 +269,7 @@ class DrivingEnv(ParallelEnv):
         return free
 
     def _spawn(self, count: int) -> list[str]:
-        new = list(self._pending_manual)
-        self._pending_manual.clear()
-        count -= len(new)
+        new: list[str] = []
         if count <= 0:
             return new
         free = self._free_slots()

@@ -117,6 +117,12 @@ def subscribe(vids) -> None:
         libsumo.vehicle.subscribe(vid, SUBSCRIBED)
 
 
+def empty_state() -> State:
+    z = np.zeros((0, 2))
+    e = np.zeros(0)
+    return State([], {}, z, z, e, e, [], e, e, e, np.zeros(0, dtype=np.int64))
+
+
 def remove(vid: str) -> None:
     """Take a vehicle out; its subscription goes first or the next step fails on it."""
     try:

@@ -1,0 +1,261 @@
+"""The driving env: PettingZoo conformance, determinism, staged crashes, outcomes, emotion."""
+
+import re
+import warnings
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test
+
+import sumo_nets
+import sumo_nets.env as env_module
+from sumo_nets import make_env
+from sumo_nets.observe import EGO_FEATURES, obs_size
+
+
+@pytest.fixture
+def env_factory():
+    made = []
+
+    def make(scenario, **kw):
+        env = make_env(scenario, **kw)
+        made.append(env)
+        return env
+
+    yield make
+    for env in made:
+        env.close()
+
+
+@pytest.mark.parametrize("scenario", ["bottleneck", "t-intersection", "roundabout"])
+@pytest.mark.parametrize("emotion", ["off", "both"])
+def test_parallel_api(env_factory, scenario, emotion):
+    env = env_factory(scenario, horizon=40, num_agents=6, emotion=emotion,
+                      irrational_fraction=1.0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        parallel_api_test(env, num_cycles=400)
+    # dict keys must match the live agents exactly; the only tolerated warning is that
+    # unused ids of the bounded pool are never terminated
+    bad = [str(w.message) for w in caught if "Live agent" in str(w.message)
+           or "dead last turn" in str(w.message)]
+    assert not bad
+
+
+def test_observation_table_matches_layout(env_factory):
+    env = env_factory("t-intersection", num_agents=3, horizon=20)
+    obs, _ = env.reset(seed=0)
+    k, beams = env.cfg.num_neighbours, env.cfg.lidar_beams
+    assert env.observation_space("agent0").shape == (obs_size(beams, k, False),)
+    assert len(EGO_FEATURES) == 14 and obs_size(72, 4, False) == 14 + 72 + 20 + 1
+    for o in obs.values():
+        assert o.dtype == np.float32 and env.observation_space("agent0").contains(o)
+    # the docstring table documents every ego feature row and the default sizes
+    doc = env_module.__doc__
+    assert re.search(r"B beams \(72\)", doc) and re.search(r"K \(4\) nearest", doc)
+    table_rows = [ln for ln in doc.splitlines() if ln.startswith("| ") and "slice" not in ln]
+    assert sum(int(r.split("|")[2]) for r in table_rows[:9]) == len(EGO_FEATURES)
+
+
+def test_share_sa_appends_neighbour_sa():
+    env = make_env("bottleneck", num_agents=4, horizon=20, share_sa=True)
+    try:
+        obs, _ = env.reset(seed=1)
+        assert next(iter(obs.values())).shape == (obs_size(72, 4, True),)
+    finally:
+        env.close()
+
+
+def _random_run(seed, steps=300, **kw):
+    env = make_env("t-intersection", num_agents=8, horizon=200, emotion="both",
+                   irrational_fraction=0.5, background_vehicles=2, **kw)
+    act_rng = np.random.default_rng(123)
+    trace = []
+    try:
+        obs, _ = env.reset(seed=seed)
+        trace.append(sorted((a, o.tobytes()) for a, o in obs.items()))
+        for _ in range(steps):
+            if not env.agents:
+                break
+            actions = {a: act_rng.uniform(-1, 1, 2) * [1.0, 0.3] + [0.4, 0.0]
+                       for a in sorted(env.agents)}
+            obs, rew, term, trunc, info = env.step(actions)
+            trace.append((sorted((a, o.tobytes()) for a, o in obs.items()),
+                          sorted(rew.items()), sorted(term.items()),
+                          sorted((a, i["outcome"]) for a, i in info.items())))
+        return trace, list(env.finished), env.t
+    finally:
+        env.close()
+
+
+def test_same_seed_same_trajectory_over_300_steps():
+    a, fin_a, t_a = _random_run(seed=7)
+    b, fin_b, t_b = _random_run(seed=7)
+    assert t_a == t_b >= 300
+    assert a == b
+    assert fin_a == fin_b and len(fin_a) > 5
+    c, fin_c, _ = _random_run(seed=8)
+    assert c != a
+
+
+def test_staged_rear_end_crash_both_vehicles(env_factory):
+    env = env_factory("bottleneck", respawn=False)
+    env.reset(seed=0, options={"initial_agents": 0})
+    front = env.add_agent("we_in", "we_out", lane=1, pos=60.0, speed=5.0)
+    rear = env.add_agent("we_in", "we_out", lane=1, pos=40.0, speed=0.0)
+    env.step({})
+    assert set(env.agents) == {front, rear}
+    for _ in range(200):
+        _, rew, term, _, info = env.step({front: np.array([-1.0, 0.0]),
+                                          rear: np.array([1.0, 0.0])})
+        if any(term.values()):
+            break
+    assert term == {front: True, rear: True}
+    assert info[front]["outcome"] == info[rear]["outcome"] == "crash"
+    assert info[front]["crash_with"] == rear and info[rear]["crash_with"] == front
+    assert rew[front] == rew[rear] == -env.cfg.crash_penalty
+    kinds = {r["agent"]: r["crash_kind"] for r in env.finished}
+    assert kinds == {front: "collision", rear: "collision"}
+    assert env.agents == []
+
+
+def test_staged_junction_crash_both_vehicles(env_factory):
+    env = env_factory("t-intersection", respawn=False)
+    env.reset(seed=0, options={"initial_agents": 0})
+    main = env.add_agent("w_in", "e_out", lane=0, pos=100.0, speed=10.0)
+    minor = env.add_agent("s_in", "w_out", lane=1, pos=96.0, speed=10.0)
+    env.step({})
+    while env.agents:
+        env.step({a: np.zeros(2) for a in env.agents})
+    rec = {r["agent"]: r for r in env.finished}
+    assert rec[main]["outcome"] == rec[minor]["outcome"] == "crash"
+    assert rec[main]["crash_kind"] == rec[minor]["crash_kind"] == "junction"
+    assert {rec[main]["crash_with"], rec[minor]["crash_with"]} == {main, minor}
+
+
+def test_same_movement_without_conflict_succeeds(env_factory):
+    env = env_factory("t-intersection", respawn=False)
+    env.reset(seed=0, options={"initial_agents": 0})
+    main = env.add_agent("w_in", "e_out", lane=0, pos=100.0, speed=10.0)
+    minor = env.add_agent("s_in", "w_out", lane=1, pos=120.0, speed=10.0)
+    env.step({})
+    total = {main: 0.0, minor: 0.0}
+    while env.agents:
+        _, rew, *_ = env.step({a: np.zeros(2) for a in env.agents})
+        for a, r in rew.items():
+            total[a] += r
+    rec = {r["agent"]: r for r in env.finished}
+    assert rec[main]["outcome"] == rec[minor]["outcome"] == "success"
+    # eq. 6.7: +10 on success, about one reward unit per metre on route, plus the speed term
+    assert rec[main]["return"] == pytest.approx(total[main])
+    assert 10 + 0.9 * rec[main]["distance_m"] < total[main] < 10 + 1.1 * rec[main]["distance_m"] \
+        + 0.1 * 1000
+
+
+def test_wrong_lane_at_lane_end_is_off_route(env_factory):
+    env = env_factory("t-intersection", respawn=False)
+    env.reset(seed=0, options={"initial_agents": 0})
+    # lane 1 of the western approach only leads straight on, not south
+    aid = env.add_agent("w_in", "s_out", lane=1, pos=60.0, speed=8.0)
+    env.step({})
+    obs = None
+    while env.agents:
+        obs, rew, term, _, info = env.step({aid: np.zeros(2)})
+        assert obs[aid][8] == 0.0  # on-route indicator: this lane does not lead on
+    assert info[aid]["outcome"] == "off_route" and term[aid]
+    assert rew[aid] == -env.cfg.off_route_penalty
+
+
+def test_agents_respawn_with_fresh_ids_until_horizon(env_factory):
+    env = env_factory("bottleneck", num_agents=6, horizon=400, driver="sumo")
+    env.reset(seed=3)
+    seen, max_alive = set(env.agents), len(env.agents)
+    while env.agents:
+        env.step({})
+        assert not (set(env.agents) - seen) & {r["agent"] for r in env.finished}
+        seen |= set(env.agents)
+        max_alive = max(max_alive, len(env.agents))
+    ids = [r["agent"] for r in env.finished]
+    assert len(ids) == len(set(ids)) == len(seen) > 6  # respawned, never reused
+    assert max_alive <= 6
+    assert max(r["spawn_step"] for r in env.finished) < 400
+
+
+def test_waiting_irrational_agent_gets_angry_and_noisy(env_factory):
+    env = env_factory("bottleneck", respawn=False, emotion="act", irrational_fraction=1.0)
+    env.reset(seed=0, options={"initial_agents": 0})
+    aid = env.add_agent("we_in", "we_out", lane=0, pos=20.0, speed=0.0, irrational=True)
+    env.step({})
+    emotions, stds, prev = [], [], 0.0
+    for t in range(260):
+        accel = 1.0 if t < 40 else -1.0  # drive towards the neck, then stop and wait
+        _, _, _, _, info = env.step({aid: np.array([accel, 0.0])})
+        i = info[aid]
+        assert i["irrational"]
+        # the action noise of this step scales with the emotion before it
+        assert i["noise"]["act_std"] == pytest.approx(env.cfg.act_noise_std * prev)
+        assert len(i["noise"]["act_noise"]) == 2
+        prev = i["emotion"]
+        emotions.append(i["emotion"])
+        stds.append(i["noise"]["act_std"])
+    emotions = np.array(emotions)
+    assert emotions[:35].max() == 0.0  # improving: calm
+    wait = emotions[60:]
+    assert wait[-1] == 1.0 and np.all(np.diff(wait) >= 0)  # rising while waiting, capped
+    assert max(stds) == pytest.approx(env.cfg.act_noise_std)
+
+
+def test_emotion_obs_noise_is_recorded(env_factory):
+    env = env_factory("bottleneck", respawn=False, emotion="obs", irrational_fraction=1.0)
+    env.reset(seed=0, options={"initial_agents": 0})
+    aid = env.add_agent("we_in", "we_out", lane=0, pos=20.0, speed=0.0, irrational=True)
+    env.step({})
+    info = None
+    for t in range(160):
+        _, _, _, _, info = env.step({aid: np.array([1.0 if t < 40 else -1.0, 0.0])})
+    noise = info[aid]["noise"]
+    assert info[aid]["emotion"] > 0.5
+    assert noise["obs_std"] == pytest.approx(env.cfg.obs_noise_std * info[aid]["emotion"])
+    assert {"dropped_beams", "dropped_neighbours"} <= set(noise)
+
+
+def test_rational_agents_get_no_noise(env_factory):
+    env = env_factory("bottleneck", num_agents=6, horizon=30, emotion="both",
+                      irrational_fraction=0.0)
+    env.reset(seed=0)
+    for _ in range(30):
+        _, _, _, _, info = env.step({a: np.array([0.3, 0.0]) for a in env.agents})
+        assert all(not i["irrational"] and i["noise"] == {} for i in info.values())
+
+
+@pytest.mark.parametrize("bad, match", [
+    ({"emotion": "angry"}, "valid choices: off, obs, act, both"),
+    ({"num_agents": 0}, "num_agents must be a positive"),
+    ({"horizon": -3}, "horizon must be a positive"),
+    ({"irrational_fraction": 1.5}, "irrational_fraction"),
+    ({"warp_speed": 9}, "unknown env option"),
+    ({"num_agents": 500}, "spawn slots"),
+])
+def test_bad_options_fail_clearly(bad, match):
+    with pytest.raises(ValueError, match=match):
+        make_env("bottleneck", **bad)
+
+
+def test_unknown_scenario_names_choices():
+    with pytest.raises(ValueError, match="valid choices: bottleneck, t-intersection, roundabout"):
+        sumo_nets.make_env("highway")
+
+
+def test_one_simulation_per_process():
+    a = make_env("bottleneck", num_agents=2, horizon=5)
+    b = make_env("bottleneck", num_agents=2, horizon=5)
+    try:
+        a.reset(seed=0)
+        with pytest.raises(RuntimeError, match="one simulation per process"):
+            b.reset(seed=0)
+        a.close()
+        b.reset(seed=0)  # free once the first is closed
+        assert b.agents
+    finally:
+        a.close()
+        b.close()
