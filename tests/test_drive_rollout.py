@@ -1,0 +1,119 @@
+"""Reference-policy rollouts: regression figures, run directories, the CLI and bad input."""
+
+import json
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from algos.drive_rollout import RolloutConfig, run_drive_rollout
+from reports.metrics import run_metrics
+from reports.records import RunDir
+
+SCENARIOS = ["bottleneck", "t-intersection", "roundabout"]
+OPTS = {"horizon": 200}  # the cut stays at MetaDrive's 5 x horizon
+
+
+@pytest.fixture(scope="module")
+def rollouts(tmp_path_factory):
+    root = tmp_path_factory.mktemp("rollouts")
+    out = {}
+    for scenario in SCENARIOS:
+        for policy in ("sumo", "random"):
+            run = run_drive_rollout(RolloutConfig(scenario, policy, episodes=1, seed=11),
+                                    root / f"{scenario}-{policy}", OPTS)
+            out[scenario, policy] = run
+    return out
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+def test_sumo_drivers_succeed_without_crashes(rollouts, scenario):
+    eps = rollouts[scenario, "sumo"].read_table("episodes.csv")
+    assert len(eps) >= 20
+    assert (eps["outcome"] == "success").mean() >= 0.9
+    assert (eps["outcome"] == "crash").sum() == 0
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+def test_random_fails_more_often_than_sumo(rollouts, scenario):
+    rnd = run_metrics(rollouts[scenario, "random"].read_table("episodes.csv"), OPTS["horizon"])
+    ref = run_metrics(rollouts[scenario, "sumo"].read_table("episodes.csv"), OPTS["horizon"])
+    assert 1 - rnd["success_rate"] > 1 - ref["success_rate"]
+    assert rnd["safety"] > ref["safety"]
+
+
+def test_run_directory_contract(rollouts):
+    run = RunDir.open(rollouts["t-intersection", "sumo"].path)
+    assert run.status == "complete" and run.meta["world"] == "drive"
+    assert run.config["scenario"] == "t-intersection" and run.config["policy"] == "sumo"
+    assert run.config["horizon"] == 200 and run.meta["seed"] == 11
+    eps = run.read_table("episodes.csv")
+    for col in ("episode", "agent", "spawn_step", "end_step", "outcome", "return", "distance_m",
+                "mean_speed_kmh", "irrational", "mean_emotion", "max_emotion"):
+        assert col in eps.columns
+    assert eps["agent"].is_unique
+    assert set(eps["outcome"]) <= {"success", "crash", "off_route", "timeout"}
+    traj = run.read_table("trajectories.csv")
+    assert set(traj["agent"]) <= set(eps["agent"]) and len(traj) > len(eps)
+
+
+def test_same_seed_same_records(tmp_path):
+    cfg = RolloutConfig("bottleneck", "random", episodes=1, seed=5)
+    opts = {"horizon": 60, "num_agents": 6, "emotion": "both", "end_factor": 2}
+    a = run_drive_rollout(cfg, tmp_path / "a", opts).read_table("episodes.csv")
+    b = run_drive_rollout(cfg, tmp_path / "b", opts).read_table("episodes.csv")
+    pd.testing.assert_frame_equal(a, b)
+
+
+def oih(*args):
+    return subprocess.run([sys.executable, "-m", "cli.main", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_cli_rollout_report_and_plot(tmp_path):
+    out = tmp_path / "run"
+    res = oih("drive", "rollout", "--scenario", "bottleneck", "--agents", "6", "--horizon",
+              "80", "--seed", "2", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    assert "success" in res.stdout and (out / "episodes.csv").is_file()
+    assert json.loads((out / "run.json").read_text())["status"] == "complete"
+    rep = oih("report", "drive", str(out))
+    assert rep.returncode == 0 and "bottleneck" in rep.stdout and "Success Rate" in rep.stdout
+    png = tmp_path / "traj.png"
+    res = oih("drive", "plot", str(out), "--out", str(png))
+    assert res.returncode == 0, res.stderr
+    assert png.stat().st_size > 5000
+    # a complete run is never overwritten without --force, and stays intact
+    before = (out / "episodes.csv").read_bytes()
+    res = oih("drive", "rollout", "--agents", "6", "--horizon", "80", "--out", str(out))
+    assert res.returncode != 0 and "--force" in res.stderr
+    assert (out / "episodes.csv").read_bytes() == before
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--scenario", "highway"], "valid choices: bottleneck, t-intersection, roundabout"),
+    (["--policy", "greedy"], "valid choices: random, sumo"),
+    (["--emotion", "angry"], "valid choices: off, obs, act, both"),
+    (["--episodes", "0"], "--episodes must be a positive"),
+    (["--agents", "-4"], "--agents must be a positive"),
+    (["--horizon", "0"], "--horizon must be a positive"),
+])
+def test_cli_bad_input_one_line(tmp_path, args, needle):
+    res = oih("drive", "rollout", *args, "--out", str(tmp_path / "x"))
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in res.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_cli_unwritable_output_and_not_a_run_dir(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    res = oih("drive", "rollout", "--agents", "2", "--horizon", "5", "--out",
+              str(blocker / "run"))
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+    res = oih("drive", "plot", str(tmp_path))
+    assert res.returncode == 2 and "not a run directory" in res.stderr
+    res = oih("report", "drive", str(tmp_path / "missing"))
+    assert res.returncode == 2 and "not a run directory" in res.stderr
