@@ -1,0 +1,242 @@
+"""`ObjectNavEnv`: object-goal navigation in the procedural rooms, as a Gymnasium env.
+
+Observation: ``{"rgb": uint8 HxWx3, "target": category index}`` plus ``"features"``
+(float32, the frozen encoder's 512-d vector) when `cached`. Actions: MoveAhead,
+RotateLeft, RotateRight, LookDown, LookUp, Stop. Reward +5 for a successful Stop, -0.01
+for every other step. Stop always ends the episode; so does the step limit (50 in
+training, 200 in evaluation), as a truncation.
+
+`info["shortest_path"]` is L*: the fewest actions from the start state to a state where
+Stop succeeds, *counting that final Stop* (the same way `steps` counts it), so an oracle
+scores SPL = 1. `info["visible_objects"]` lists the categories in view, from the
+observation's own segmentation mask; success uses the resolution-independent rule of
+`navsim.visibility`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from navsim import truth
+from navsim.catalog import (
+    CATEGORIES,
+    CATEGORY_INDEX,
+    ROOM_TYPES,
+    SPLITS,
+    TARGETS,
+    CatalogError,
+    check_index,
+    check_split,
+    parse_rooms,
+)
+from navsim.episodes import Episode, fixed_episodes, sample_episode
+from navsim.grid import ACTIONS, STOP
+from navsim.views import LiveViews
+
+SUCCESS_REWARD = 5.0
+STEP_PENALTY = -0.01
+FEATURE_DIM = 512
+
+
+@dataclass
+class NavConfig:
+    """Options of the ObjectNav env."""
+
+    split: str = "train"  # train | val | test
+    rooms: tuple[str, ...] = ROOM_TYPES  # room types episodes are drawn from
+    setup: int = 1  # 1: success within 1.0 m; 2: within 1.5 m
+    resolution: int = 128  # square RGB observation side (16..300 px)
+    max_steps: int | None = None  # step limit; None -> 50 for train, 200 for val/test
+    cached: bool = False  # read views and features from the offline cache
+    cache_dir: str | None = None  # cache folder; None -> the default under the oih cache
+    scenes: tuple[int, ...] | None = None  # restrict to these scene indices of the split
+    targets: tuple[str, ...] | None = None  # restrict to these target categories
+    extra: dict = field(default_factory=dict)  # free-form notes kept in run.json
+
+    def __post_init__(self) -> None:
+        check_split(self.split)
+        self.rooms = parse_rooms(self.rooms)
+        truth.setup_distance(self.setup)
+        if not 16 <= int(self.resolution) <= 300:
+            raise ValueError(f"resolution must be within 16..300, got {self.resolution}")
+        if self.max_steps is None:
+            self.max_steps = 50 if self.split == "train" else 200
+        if int(self.max_steps) <= 0:
+            raise ValueError(f"max steps must be a positive number, got {self.max_steps}")
+        if self.scenes is not None:
+            self.scenes = tuple(check_index(i) for i in self.scenes)
+            bad = [i for i in self.scenes if i not in SPLITS[self.split]]
+            if bad:
+                r = SPLITS[self.split]
+                raise CatalogError(
+                    f"scene {bad[0]} is not in the {self.split} split ({r.start}..{r.stop - 1})"
+                )
+        if self.targets is not None:
+            known = {t for r in self.rooms for t in TARGETS[r]}
+            for t in self.targets:
+                if t not in known:
+                    raise CatalogError(
+                        f"unknown target {t!r} for rooms {', '.join(self.rooms)}; "
+                        f"valid choices: {', '.join(sorted(known))}"
+                    )
+
+    @property
+    def distance(self) -> float:
+        return truth.setup_distance(self.setup)
+
+    @property
+    def scene_indices(self) -> tuple[int, ...]:
+        return self.scenes or tuple(SPLITS[self.split])
+
+    def room_targets(self) -> dict[str, tuple[str, ...]]:
+        out = {}
+        for r in self.rooms:
+            ts = tuple(t for t in TARGETS[r] if self.targets is None or t in self.targets)
+            if ts:
+                out[r] = ts
+        return out
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class ObjectNavEnv(gym.Env):
+    """Object-goal navigation in PyBullet rooms (see the module docstring)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self, config: NavConfig | None = None, render_mode: str | None = None, **options
+    ) -> None:
+        self.config = config if config is not None else NavConfig(**options)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"unknown render mode {render_mode!r}; valid: rgb_array")
+        self.render_mode = render_mode
+        cfg = self.config
+        self._room_targets = cfg.room_targets()
+        if not self._room_targets:
+            raise CatalogError("no room type has any of the requested targets")
+        self._rooms = tuple(self._room_targets)
+        if cfg.cached:
+            from navsim.cache import CachedViews
+
+            self.views = CachedViews(cfg.resolution, cfg.cache_dir)
+        else:
+            self.views = LiveViews(cfg.resolution)
+        res = cfg.resolution
+        obs = {"target": spaces.Discrete(len(CATEGORIES))}
+        if self.views.has_rgb:
+            obs["rgb"] = spaces.Box(0, 255, (res, res, 3), np.uint8)
+        if cfg.cached:
+            obs["features"] = spaces.Box(-np.inf, np.inf, (FEATURE_DIM,), np.float32)
+        self.observation_space = spaces.Dict(obs)
+        self.action_space = spaces.Discrete(len(ACTIONS))
+        self.eval_episodes: tuple[Episode, ...] = ()
+        if cfg.split != "train":
+            self.eval_episodes = tuple(
+                e
+                for r in self._rooms
+                for e in fixed_episodes(cfg.split, r, cfg.distance)
+                if e.target in self._room_targets[r] and e.scene in cfg.scene_indices
+            )
+        self.episode: Episode | None = None
+        self._state = 0
+        self._steps = 0
+        self._done = True
+
+    # ---- episodes -------------------------------------------------------------------
+    def _pick(self, options: dict | None) -> Episode:
+        options = options or {}
+        ep = options.get("episode")
+        if isinstance(ep, Episode):
+            return ep
+        if ep is not None:
+            if not self.eval_episodes:
+                raise ValueError("options['episode'] as an index needs a val or test split")
+            if not 0 <= int(ep) < len(self.eval_episodes):
+                raise ValueError(
+                    f"episode index {ep} out of range 0..{len(self.eval_episodes) - 1}"
+                )
+            return self.eval_episodes[int(ep)]
+        if self.eval_episodes:
+            return self.eval_episodes[int(self.np_random.integers(len(self.eval_episodes)))]
+        return sample_episode(
+            self.np_random,
+            self._rooms,
+            self.config.scene_indices,
+            self._room_targets,
+            self.config.distance,
+        )
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        ep = self._pick(options)
+        self.episode = ep
+        self._scene = self.views.load(ep.room_type, ep.scene)
+        self._dist = truth.distances(ep.room_type, ep.scene, ep.target, self.config.distance)
+        self._goal = self._dist == 0
+        self._target = CATEGORY_INDEX[ep.target]
+        self._state = ep.start_state
+        self._steps = 0
+        self._done = False
+        self._shortest = int(self._dist[self._state]) + 1
+        return self._observe(), self._info(False)
+
+    # ---- stepping -------------------------------------------------------------------
+    def step(self, action):
+        if self._done:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        a = int(action)
+        if not 0 <= a < len(ACTIONS):
+            raise ValueError(f"action {action} out of range 0..{len(ACTIONS) - 1}")
+        self._steps += 1
+        success = False
+        if a == STOP:
+            success = bool(self._goal[self._state])
+            terminated = True
+        else:
+            self._state = int(self.views.transitions[self._state, a])
+            terminated = False
+        reward = SUCCESS_REWARD if success else STEP_PENALTY
+        truncated = not terminated and self._steps >= self.config.max_steps
+        self._done = terminated or truncated
+        return self._observe(), reward, terminated, truncated, self._info(success)
+
+    def _observe(self) -> dict:
+        obs = self.views.observe(self._state)
+        obs["target"] = self._target
+        return obs
+
+    def _info(self, success: bool) -> dict:
+        ep = self.episode
+        return {
+            "shortest_path": self._shortest,
+            "success": success,
+            "steps": self._steps,
+            "state": self._state,
+            "position": self.views.pose(self._state),
+            "visible_objects": self.views.visible(self._state),
+            "target_visible": bool(self._goal[self._state]),
+            "room_type": ep.room_type,
+            "scene": ep.scene,
+            "target": ep.target,
+        }
+
+    def oracle_action(self) -> int:
+        """A shortest-path action from the current state (Stop when Stop succeeds)."""
+        if self._goal[self._state]:
+            return STOP
+        nxt = self.views.transitions[self._state, :STOP]
+        return int(np.argmin(np.where(self._dist[nxt] < 0, 1 << 30, self._dist[nxt])))
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self.views.rgb(self._state)
+        return None
+
+    def close(self) -> None:
+        self.views.close()

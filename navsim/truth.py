@@ -1,0 +1,84 @@
+"""Ground truth per scene: success states per target and BFS distances to them.
+
+Success sets cost about a second of rendering per scene, so they are memoised in memory
+and on disk (under the oih cache folder), keyed by a hash of the scene itself, the success
+distance and the visibility settings: a changed generator or setting never reuses them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from navsim.catalog import TARGETS
+from navsim.generator import Scene, generate_scene
+from navsim.visibility import VisibilityConfig, success_sets
+from navsim.world import World
+
+SETUP_DISTANCE = {1: 1.0, 2: 1.5}
+
+
+def cache_root() -> Path:
+    root = (
+        os.environ.get("OIH_CACHE")
+        or Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "oih"
+    )
+    return Path(root) / "nav"
+
+
+def setup_distance(setup: int) -> float:
+    if setup not in SETUP_DISTANCE:
+        raise ValueError(f"unknown setup {setup}; valid choices: 1 (1.0 m), 2 (1.5 m)")
+    return SETUP_DISTANCE[setup]
+
+
+def scene_hash(scene: Scene) -> str:
+    return hashlib.sha1(repr(scene).encode()).hexdigest()[:16]
+
+
+_world: World | None = None
+
+
+def _shared_world() -> World:
+    global _world
+    if _world is None:
+        _world = World()
+    return _world
+
+
+@lru_cache(maxsize=512)
+def scene_success(
+    room: str, index: int, distance: float, vis: VisibilityConfig = VisibilityConfig()
+) -> dict[str, np.ndarray]:
+    """target -> success states of scene (room, index), from disk when already computed."""
+    scene = generate_scene(room, index)
+    key = f"{scene.name}-{scene_hash(scene)}-d{distance:g}-r{vis.resolution}-p{vis.min_pixels}"
+    path = cache_root() / "success" / f"{key}.npz"
+    if path.is_file():
+        try:
+            with np.load(path) as data:
+                return {t: data[t] for t in TARGETS[room]}
+        except (OSError, KeyError, ValueError):
+            pass
+    sets = success_sets(scene, scene.grid(), _shared_world(), TARGETS[room], distance, vis)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+        np.savez(tmp, **sets)
+        os.replace(tmp, path)
+    except OSError:
+        pass  # a read-only cache only costs time
+    return sets
+
+
+@lru_cache(maxsize=2048)
+def distances(
+    room: str, index: int, target: str, distance: float, vis: VisibilityConfig = VisibilityConfig()
+) -> np.ndarray:
+    """BFS distance (actions, Stop excluded) from every state to the nearest success state."""
+    goal = scene_success(room, index, distance, vis)[target]
+    return generate_scene(room, index).grid().distances_to(goal)

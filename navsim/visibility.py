@@ -1,0 +1,114 @@
+"""Which objects the agent sees, and the states where Stop succeeds.
+
+An item is *visible* in a state when at least `min_pixels` pixels of the segmentation mask
+(rendered at `resolution`, a setting independent of the observation size) belong to it.
+A state *satisfies the success rule* for a target category when an instance of the target
+is visible and the agent's position is within `distance` metres (on the floor plane) of
+the instance's footprint.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from navsim.generator import Scene
+from navsim.grid import HORIZONS, N_YAW, NavGrid, rect_distance
+from navsim.world import EYE_HEIGHT, NEAR, World
+
+
+@dataclass(frozen=True)
+class VisibilityConfig:
+    """How visibility is decided (part of every cache fingerprint)."""
+
+    resolution: int = 64  # side of the segmentation image used for visibility (px)
+    min_pixels: int = 2  # pixels an item needs in it to count as visible
+
+
+def pixel_counts(seg: np.ndarray) -> dict[int, int]:
+    """item index -> number of pixels, for every item in a segmentation image."""
+    ids, counts = np.unique(seg[seg >= 0], return_counts=True)
+    return dict(zip(ids.tolist(), counts.tolist(), strict=True))
+
+
+def visible_items(seg: np.ndarray, min_pixels: int) -> list[int]:
+    return [k for k, n in pixel_counts(seg).items() if n >= min_pixels]
+
+
+def _corners(item, margin: float = 0.08) -> np.ndarray:
+    x0, y0, x1, y1 = item.footprint
+    z0, z1 = item.pos[2] - margin, item.pos[2] + item.size[2] + margin
+    return np.array(
+        [
+            (x, y, z)
+            for x in (x0 - margin, x1 + margin)
+            for y in (y0 - margin, y1 + margin)
+            for z in (z0, z1)
+        ]
+    )
+
+
+def may_see(corners: np.ndarray, x: float, y: float, yaw_deg: float, hor_deg: float) -> bool:
+    """Conservative frustum test (FOV 90°): False only if the box is surely out of view."""
+    yaw, hor = math.radians(yaw_deg), math.radians(hor_deg)
+    f = np.array([math.cos(yaw) * math.cos(hor), math.sin(yaw) * math.cos(hor), -math.sin(hor)])
+    r = np.array([math.sin(yaw), -math.cos(yaw), 0.0])
+    u = np.cross(r, f)
+    v = corners - np.array([x, y, EYE_HEIGHT])
+    zc, xc, yc = v @ f, v @ r, v @ u
+    return not (
+        np.all(xc > zc)
+        or np.all(xc < -zc)
+        or np.all(yc > zc)
+        or np.all(yc < -zc)
+        or np.all(zc < NEAR)
+    )
+
+
+def candidate_states(scene: Scene, grid: NavGrid, targets, distance: float) -> dict[int, list]:
+    """state -> target items it may see within `distance` (the frustum test is conservative)."""
+    px, py = grid.xy[:, 0], grid.xy[:, 1]
+    out: dict[int, list] = {}
+    for target in targets:
+        for k in scene.instances(target):
+            item = scene.items[k]
+            corners = _corners(item)
+            for cell in np.flatnonzero(rect_distance(px, py, item.footprint) <= distance):
+                x, y = grid.xy[cell]
+                for yaw in range(N_YAW):
+                    for h, hor in enumerate(HORIZONS):
+                        if may_see(corners, x, y, 45.0 * yaw, hor):
+                            out.setdefault(grid.state(int(cell), yaw, h), []).append(k)
+    return out
+
+
+def success_sets(
+    scene: Scene, grid: NavGrid, world: World, targets, distance: float, vis: VisibilityConfig
+) -> dict[str, np.ndarray]:
+    """target -> every state where Stop succeeds (sorted state ids); one render per state."""
+    world.load(scene)
+    found: dict[str, list[int]] = {t: [] for t in targets}
+    for s, items in sorted(candidate_states(scene, grid, targets, distance).items()):
+        x, y, yaw, hor = grid.pose(s)
+        _, seg = world.render(x, y, yaw, hor, vis.resolution)
+        counts = pixel_counts(seg)
+        for k in items:
+            if counts.get(k, 0) >= vis.min_pixels:
+                found[scene.items[k].category].append(s)
+    return {t: np.unique(np.asarray(v, np.int64)) for t, v in found.items()}
+
+
+def success_from_visibility(
+    scene: Scene, grid: NavGrid, target: str, distance: float, visible: list[np.ndarray]
+) -> np.ndarray:
+    """The same set as `success_states`, from a cached per-state visible-item list."""
+    px, py = grid.xy[:, 0], grid.xy[:, 1]
+    out = []
+    for k in scene.instances(target):
+        near = set(np.flatnonzero(rect_distance(px, py, scene.items[k].footprint) <= distance))
+        for s, items in enumerate(visible):
+            if s // (N_YAW * len(HORIZONS)) in near and k in items:
+                out.append(s)
+    return np.unique(np.asarray(out, np.int64))
