@@ -1,7 +1,44 @@
-"""`oih bench ...`."""
+"""`oih bench ...`: speed and memory benchmarks that print their figures."""
 
 from __future__ import annotations
 
+import json
+
 import typer
 
-app = typer.Typer(no_args_is_help=True)
+from cli.errors import choice, int_list, positive
+
+app = typer.Typer(no_args_is_help=True, help="Benchmarks (figures printed, never asserted).")
+
+
+@app.command("drive")
+def drive(scenario: str = typer.Option("roundabout", help="scenario to measure"),
+          agents: str = typer.Option("10,20,40,80", help="comma-separated agent counts"),
+          decisions: int = typer.Option(150, help="decisions timed per agent count"),
+          seed: int = typer.Option(0, help="seed of both runs"),
+          as_json: bool = typer.Option(False, "--json", help="print one JSON object")) -> None:
+    """env.step against a raw libsumo loop on the same simulation, per agent count."""
+    from sumo_nets import SCENARIOS
+    from sumo_nets.bench import bench_drive
+
+    choice(scenario, SCENARIOS, "scenario")
+    counts = int_list(agents, "--agents")
+    positive(decisions, "--decisions")
+    res = bench_drive(scenario, counts, decisions=decisions, seed=seed)
+    if as_json:
+        typer.echo(json.dumps(res))
+        return
+    import pandas as pd
+
+    table = pd.DataFrame(res["rows"]).rename(columns={
+        "agents": "agents", "env_ms": "env.step ms", "raw_ms": "raw loop ms",
+        "env_over_raw": "env / raw", "learning_ms": "env.step ms (learning)",
+        "env_vehicles": "vehicles (env)",
+        "raw_vehicles": "vehicles (raw)", "agent_steps_per_s": "agent-steps/s",
+        "us_per_agent_step": "us / agent-step"})
+    typer.echo(f"scenario {scenario}, {decisions} decisions per count, "
+               f"{res['decision_repeat']} SUMO steps per decision")
+    typer.echo(table.drop(columns=["decisions"]).to_markdown(index=False))
+    typer.echo(f"env_over_raw at 40 agents: {res['env_over_raw']}   "
+               f"step-time growth exponent in agents: {res.get('step_time_growth_exponent')}   "
+               f"peak RSS: {res['peak_rss_mb']} MB")

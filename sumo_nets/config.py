@@ -24,6 +24,8 @@ class DriveConfig:
     """SUMO step length (s); 5 x 0.02 s = one 0.1 s decision, as MetaDrive."""
     respawn: bool = True
     """Replace agents that leave, at free spawn slots, until the horizon."""
+    spawn_length: float | None = None
+    """Spawn slots cover this many metres of each entry (None: the scenario's 40 m)."""
     max_spawns: int | None = None
     """Size of the agent-id pool (None: 20 x num_agents); no respawn once it is used up."""
     driver: str = "learning"
@@ -92,6 +94,8 @@ class DriveConfig:
                      "lidar_range", "neighbour_radius"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.spawn_length is not None and not self.spawn_length >= 8.0:
+            raise ValueError(f"spawn_length must be at least one 8 m slot, got {self.spawn_length}")
         if self.background_vehicles < 0 or self.num_neighbours < 0:
             raise ValueError("background_vehicles and num_neighbours must be zero or positive")
         if not 0.0 <= self.irrational_fraction <= 1.0:

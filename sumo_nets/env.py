@@ -89,10 +89,11 @@ class DrivingEnv(ParallelEnv):
         self.cfg = DriveConfig.from_options(**options)
         if self.cfg.num_agents is None:
             self.cfg.num_agents = self.spec_.num_agents
-        self.geo = load_geometry(scenario)
+        self.geo = load_geometry(scenario, self.cfg.spawn_length)
         if self.cfg.num_agents + self.cfg.background_vehicles > len(self.geo.slots):
             raise ValueError(f"{scenario} has {len(self.geo.slots)} spawn slots; "
-                             f"num_agents + background_vehicles must not exceed it")
+                             f"num_agents + background_vehicles must not exceed it "
+                             f"(or raise spawn_length)")
         pool = self.cfg.max_spawns or 20 * self.cfg.num_agents
         self.possible_agents = [f"agent{i}" for i in range(pool)]
         k, beams = self.cfg.num_neighbours, self.cfg.lidar_beams
@@ -103,6 +104,9 @@ class DrivingEnv(ParallelEnv):
         self._lidar = slice(n_ego, n_ego + beams)
         self._nbrs = slice(n_ego + beams, n_ego + beams + k * len(observe.NEIGHBOUR_FEATURES))
         self._routes = {key: f"r_{key[0]}_{key[1]}" for key in self.geo.routes}
+        self._slot_xy = np.array([slot.xy for slot in self.geo.slots])
+        self._lane_length = {lid: float(self.geo.lane_length[i])
+                             for lid, i in self.geo.lane_index.items()}
         self._rng = np.random.default_rng()
         self._open = False
         self.agents: list[str] = []
@@ -152,9 +156,7 @@ class DrivingEnv(ParallelEnv):
             raise RuntimeError("call reset() before step()")
         self.t += 1
         acting = list(self.agents)
-        noise: dict[str, dict] = {a: {} for a in acting}
-        for aid in acting:
-            noise[aid].update(self._apply_action(self._recs[aid], actions.get(aid)))
+        noise = self._apply_actions(acting, actions)
         self._taken = set()
         spawned = list(self._pending_manual)
         self._pending_manual.clear()
@@ -167,6 +169,10 @@ class DrivingEnv(ParallelEnv):
         rewards, terms, truncs = {}, {}, {}
         cut = self.t >= self.cfg.end_factor * self.cfg.horizon
         alive = []
+        # plain lists: indexing them per agent is much cheaper than numpy scalars
+        speeds, odos = state.speed.tolist(), state.odometer.tolist()
+        lane_pos, lane_len = state.lane_pos.tolist(), self._lane_length
+        learning = self.cfg.driver == "learning"
         for aid in acting:
             rec = self._recs[aid]
             row = state.index.get(aid)
@@ -174,11 +180,13 @@ class DrivingEnv(ParallelEnv):
                 rec.outcome = "crash"  # removed by SUMO without a recorded reason
             if rec.outcome is None:
                 self._update_kinematics(rec, row)
-                if self.cfg.driver == "learning" and not rec.on_route and self.geo.lane_length[
-                        self.geo.lane_index.get(state.lane[row], 0)] - state.lane_pos[row] \
-                        <= _LANE_END_MARGIN and not state.lane[row].startswith(":"):
+                lane = state.lane[row]
+                if learning and not rec.on_route and not lane.startswith(":") and \
+                        lane_len.get(lane, 0.0) - lane_pos[row] <= _LANE_END_MARGIN:
                     rec.outcome = "off_route"
-            r = self._reward(rec, row)
+                r = self._reward(rec, speeds[row], odos[row])
+            else:
+                r = self._reward(rec, 0.0, 0.0)
             rec.ret += r
             rewards[aid] = r
             terms[aid] = rec.outcome in ("success", "crash", "off_route")
@@ -256,17 +264,14 @@ class DrivingEnv(ParallelEnv):
             irrational and self.cfg.emotion != "off", Mood(self.cfg.emotion_window))
         return aid
 
-    def _free_slots(self):
+    def _free_slots(self) -> list[int]:
         centres = self._state.centre
-        free = []
-        for i, slot in enumerate(self.geo.slots):
-            if i in self._taken:
-                continue
-            if len(centres) and np.min(np.hypot(centres[:, 0] - slot.xy[0],
-                                                centres[:, 1] - slot.xy[1])) < _FREE_RADIUS:
-                continue
-            free.append(i)
-        return free
+        if len(centres):
+            gap = np.linalg.norm(self._slot_xy[:, None, :] - centres[None, :, :], axis=-1)
+            ok = gap.min(axis=1) >= _FREE_RADIUS
+        else:
+            ok = np.ones(len(self._slot_xy), dtype=bool)
+        return [i for i in np.flatnonzero(ok).tolist() if i not in self._taken]
 
     def _spawn(self, count: int) -> list[str]:
         new: list[str] = []
@@ -340,25 +345,40 @@ class DrivingEnv(ParallelEnv):
         rec.xy = (float(st.centre[row, 0]), float(st.centre[row, 1]))
         rec.on_route = self.geo.leads_on(st.lane[row], rec.route, int(st.route_index[row]))
 
-    def _apply_action(self, rec: AgentRecord, action) -> dict:
-        a = np.zeros(2) if action is None else np.clip(np.asarray(action, dtype=float)
-                                                       .reshape(2), -1.0, 1.0)
-        info = {}
-        if rec.irrational and self.cfg.emotion in ("act", "both"):
-            a, info = noisy_action(a, rec.mood.emotion, self._rng, self.cfg.act_noise_std)
-        rec.last_action = a
-        if self.cfg.driver == "learning":
-            acc = a[0] * (self.cfg.max_accel if a[0] >= 0 else self.cfg.max_decel)
-            # SUMO does not cap a commanded acceleration at the type's max speed
-            speed = float(self._state.speed[self._state.index[rec.aid]])
-            acc = min(acc, (self.cfg.max_speed - speed) / self.decision_dt)
-            libsumo.vehicle.setAcceleration(rec.aid, float(acc), self.decision_dt)
-            lat = float(a[1]) * self.cfg.max_lat_speed * self.decision_dt
-            if abs(lat) > 1e-3:
-                libsumo.vehicle.changeSublane(rec.aid, lat)
-        return info
+    def _apply_actions(self, acting: list[str], actions: dict) -> dict[str, dict]:
+        """Send every agent's action to SUMO; returns the action noise applied per agent."""
+        noise: dict[str, dict] = {a: {} for a in acting}
+        if not acting:
+            return noise
+        cfg = self.cfg
+        zero = np.zeros(2)
+        acts = np.clip(np.array([np.asarray(zero if actions.get(a) is None else actions[a],
+                                            dtype=float).reshape(2) for a in acting]), -1.0, 1.0)
+        if cfg.emotion in ("act", "both"):
+            for i, aid in enumerate(acting):
+                rec = self._recs[aid]
+                if rec.irrational:
+                    acts[i], noise[aid] = noisy_action(acts[i], rec.mood.emotion, self._rng,
+                                                       cfg.act_noise_std)
+        for i, aid in enumerate(acting):
+            self._recs[aid].last_action = acts[i]
+        if cfg.driver != "learning":
+            return noise
+        st = self._state
+        speed = st.speed[[st.index[a] for a in acting]]
+        acc = acts[:, 0] * np.where(acts[:, 0] >= 0, cfg.max_accel, cfg.max_decel)
+        # SUMO does not cap a commanded acceleration at the type's max speed
+        acc = np.minimum(acc, (cfg.max_speed - speed) / self.decision_dt).tolist()
+        lat = (acts[:, 1] * cfg.max_lat_speed * self.decision_dt).tolist()
+        dt = self.decision_dt
+        for aid, a, d in zip(acting, acc, lat, strict=True):
+            libsumo.vehicle.setAcceleration(aid, a, dt)
+            if abs(d) > 1e-3:
+                libsumo.vehicle.changeSublane(aid, d)
+        return noise
 
-    def _reward(self, rec: AgentRecord, row: int | None) -> float:
+    def _reward(self, rec: AgentRecord, speed: float, odo: float) -> float:
+        """Eq. 6.7 for one decision; also advances SA and emotion of a driving agent."""
         cfg = self.cfg
         if rec.outcome == "success":
             return cfg.success_reward
@@ -366,9 +386,6 @@ class DrivingEnv(ParallelEnv):
             return -cfg.crash_penalty
         if rec.outcome == "off_route":
             return -cfg.off_route_penalty
-        st = self._state
-        speed = float(st.speed[row])
-        odo = float(st.odometer[row])
         progress = max(odo - rec.odometer, 0.0)
         rec.odometer = odo
         on = float(rec.on_route)
@@ -426,7 +443,8 @@ class DrivingEnv(ParallelEnv):
                                                                              strict=True)]
                                        for rr, mm in zip(nrows, nmask, strict=True)]))
             full = np.concatenate(parts, axis=1).astype(np.float32)
-            near = dist <= cfg.neighbour_radius
+            ids = np.array(st.ids)
+            near = (dist <= cfg.neighbour_radius) & np.array([v in self._recs for v in st.ids])
             for i, (aid, rec) in enumerate(zip(present, recs, strict=True)):
                 o = full[i]
                 if rec.irrational and cfg.emotion in ("obs", "both"):
@@ -436,8 +454,7 @@ class DrivingEnv(ParallelEnv):
                         std=cfg.obs_noise_std, drop_prob=cfg.obs_drop_prob)
                     o = o.astype(np.float32)
                 obs[aid] = o
-                rec.neighbours = [st.ids[j] for j in np.flatnonzero(near[i])
-                                  if st.ids[j] in self._recs and st.ids[j] != aid]
+                rec.neighbours = ids[near[i]].tolist()
         for aid in aids:
             if aid not in obs:
                 obs[aid] = getattr(self._recs[aid], "last_obs", np.zeros(self._obs_dim,

@@ -35,9 +35,9 @@ def obs_size(beams: int, k: int, share_sa: bool) -> int:
     return len(EGO_FEATURES) + beams + k * len(NEIGHBOUR_FEATURES) + 1 + (k if share_sa else 0)
 
 
-def _rotate(vec: np.ndarray, heading: np.ndarray) -> np.ndarray:
+def _rotate(vec: np.ndarray, direction: np.ndarray) -> np.ndarray:
     """World-frame vectors (n, ..., 2) into each agent's frame (x forward, y left)."""
-    c, s = np.cos(heading), np.sin(heading)
+    c, s = direction[:, 0], direction[:, 1]
     while c.ndim < vec.ndim - 1:
         c, s = c[..., None], s[..., None]
     x, y = vec[..., 0], vec[..., 1]
@@ -53,9 +53,7 @@ def nearest(state, agent_rows: np.ndarray, radius: float, k: int):
     if kk == 0:
         return np.zeros((len(agent_rows), k), dtype=np.int64), np.zeros((len(agent_rows), k),
                                                                          dtype=bool), d
-    part = np.argpartition(d, kk - 1, axis=1)[:, :kk] if kk < m else np.argsort(d, axis=1)[:, :kk]
-    order = np.take_along_axis(d, part, axis=1).argsort(axis=1)
-    rows = np.take_along_axis(part, order, axis=1)
+    rows = np.argsort(d, axis=1)[:, :kk]  # one sort beats partition + sort at these sizes
     mask = np.take_along_axis(d, rows, axis=1) <= radius
     if kk < k:
         pad = k - kk
@@ -64,35 +62,43 @@ def nearest(state, agent_rows: np.ndarray, radius: float, k: int):
     return rows, mask, d
 
 
-def lidar(state, agent_rows: np.ndarray, dist: np.ndarray, beams: int, rng_m: float,
-          max_targets: int = 16) -> np.ndarray:
+def lidar(state, agent_rows: np.ndarray, dist: np.ndarray, beams: int, rng_m: float) -> np.ndarray:
     """Normalised distance (n, beams) to the nearest vehicle body along each beam; 1 = none.
 
     Bodies are three discs of the vehicle's half width along its length; beam 0 points
-    forward and beams go counter-clockwise.
+    forward and beams go counter-clockwise. Each (agent, disc) pair only visits the few
+    beams inside the disc's angular span, so the cost grows with pairs in range, not with
+    agents x vehicles x beams.
     """
     n, m = len(agent_rows), len(state.ids)
-    out = np.ones((n, beams))
+    out = np.full(n * beams, np.inf)
     if n == 0 or m < 2:
-        return out
-    t_count = min(max_targets, m - 1)
-    targets = np.argpartition(dist, t_count - 1, axis=1)[:, :t_count]  # (n, T)
-    in_range = np.take_along_axis(dist, targets, axis=1) <= rng_m + VEHICLE_LENGTH
+        return np.ones((n, beams))
     r = VEHICLE_WIDTH / 2
-    offs = np.linspace(-(VEHICLE_LENGTH / 2 - r), VEHICLE_LENGTH / 2 - r, _CIRCLES)
-    hd = state.heading[targets]  # (n, T)
-    fwd = np.stack([np.cos(hd), np.sin(hd)], axis=-1)  # (n, T, 2)
-    discs = state.centre[targets][:, :, None, :] + offs[None, None, :, None] * fwd[:, :, None, :]
-    rel = (discs - state.centre[agent_rows][:, None, None, :]).reshape(n, -1, 2)  # (n, 3T, 2)
-    ang = state.heading[agent_rows][:, None] + np.linspace(0, 2 * np.pi, beams,
-                                                           endpoint=False)[None, :]
-    u = np.stack([np.cos(ang), np.sin(ang)], axis=-1)  # (n, B, 2)
-    t = np.einsum("ntc,nbc->ntb", rel, u)
-    d2 = (rel * rel).sum(-1)[:, :, None] - t * t
-    hit = (t > 0) & (d2 <= r * r)
-    hit &= np.repeat(in_range, _CIRCLES, axis=1)[:, :, None]
-    depth = np.where(hit, t - np.sqrt(np.clip(r * r - d2, 0.0, None)), np.inf).min(axis=1)
-    return np.clip(depth / rng_m, 0.0, 1.0)
+    ai, vj = np.nonzero(dist <= rng_m + VEHICLE_LENGTH / 2)  # pairs in range (self excluded)
+    if len(ai):
+        offs = np.linspace(-(VEHICLE_LENGTH / 2 - r), VEHICLE_LENGTH / 2 - r, _CIRCLES)
+        fwd = state.direction[vj]
+        disc = state.centre[vj][:, None, :] + offs[None, :, None] * fwd[:, None, :]
+        rel = (disc - state.centre[agent_rows[ai]][:, None, :]).reshape(-1, 2)
+        ai = np.repeat(ai, _CIRCLES)
+        d = np.hypot(rel[:, 0], rel[:, 1])
+        keep = (d > r) & (d - r <= rng_m)  # a disc around the ego's own centre is a crash
+        rel, ai, d = rel[keep], ai[keep], d[keep]
+        step = 2 * np.pi / beams
+        bearing = np.arctan2(rel[:, 1], rel[:, 0]) - state.heading[agent_rows[ai]]
+        half = np.arcsin(np.clip(r / d, 0.0, 1.0))
+        k0 = np.ceil((bearing - half) / step).astype(np.int64)
+        k1 = np.floor((bearing + half) / step).astype(np.int64)
+        count = np.maximum(k1 - k0 + 1, 0)
+        pair = np.repeat(np.arange(len(d)), count)
+        k = k0[pair] + (np.arange(len(pair)) - np.repeat(np.cumsum(count) - count, count))
+        # exact ray-disc distance along beam k: t - sqrt(r^2 - d_perp^2)
+        delta = k * step - bearing[pair]
+        t = d[pair] * np.cos(delta)
+        perp2 = np.maximum(r * r - (d[pair] * np.sin(delta)) ** 2, 0.0)
+        np.minimum.at(out, ai[pair] * beams + np.mod(k, beams), t - np.sqrt(perp2))
+    return np.clip(out.reshape(n, beams) / rng_m, 0.0, 1.0)
 
 
 def neighbour_block(state, agent_rows, rows, mask, radius, max_speed) -> np.ndarray:
@@ -100,8 +106,8 @@ def neighbour_block(state, agent_rows, rows, mask, radius, max_speed) -> np.ndar
     n, k = rows.shape
     if n == 0:
         return np.zeros((0, k, len(NEIGHBOUR_FEATURES)))
-    vel = state.speed[:, None] * np.stack([np.cos(state.heading), np.sin(state.heading)], -1)
-    ego_h = state.heading[agent_rows]
+    vel = state.speed[:, None] * state.direction
+    ego_h = state.direction[agent_rows]
     dpos = _rotate(state.centre[rows] - state.centre[agent_rows][:, None, :], ego_h)
     dvel = _rotate(vel[rows] - vel[agent_rows][:, None, :], ego_h)
     block = np.concatenate([dpos / radius, dvel / (2 * max_speed), np.ones((n, k, 1))], axis=-1)
@@ -122,15 +128,14 @@ def ego_block(state, agent_rows, geo, agents, cfg) -> np.ndarray:
     half_w = VEHICLE_WIDTH / 2
     right = geo.lane_right_offset[lr] + lat - half_w
     left = geo.edge_width[lr] - geo.lane_right_offset[lr] - lat - half_w
-    lane_err = np.array([
-        state.heading[r] - geo.lane_angle(state.lane[r], state.lane_pos[r])
-        if state.lane[r] in geo.lane_polyline else 0.0 for r in agent_rows])
+    lane_err = np.where(known, state.heading[agent_rows] -
+                        geo.lane_angles(lr, state.lane_pos[agent_rows]), 0.0)
     lane_end = geo.lane_length[lr] - state.lane_pos[agent_rows]
     driven = np.array([state.odometer[r] - a.odometer0 for r, a in zip(agent_rows, agents,
                                                                         strict=True)])
     length = np.array([a.route_length for a in agents])
     goal = np.array([a.dest_xy for a in agents]) - state.centre[agent_rows]
-    goal = _rotate(goal, state.heading[agent_rows])
+    goal = _rotate(goal, state.direction[agent_rows])
     goal /= np.maximum(np.linalg.norm(goal, axis=-1, keepdims=True), 1e-6)
     out[:, 0] = state.speed[agent_rows] / cfg.max_speed
     out[:, 1:3] = np.array([a.last_action for a in agents])

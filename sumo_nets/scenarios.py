@@ -91,6 +91,20 @@ class Geometry:
         k = int(np.searchsorted(cum, pos, side="right")) - 1
         return float(ang[min(max(k, 0), len(ang) - 1)])
 
+    def lane_angles(self, lane_rows: np.ndarray, pos: np.ndarray) -> np.ndarray:
+        """Vectorised `lane_angle` for lanes given by row in the lane arrays."""
+        if not hasattr(self, "_flat"):
+            ids = sorted(self.lane_index, key=self.lane_index.get)
+            base = np.cumsum([0] + [len(self.lane_polyline[i][1]) for i in ids])
+            starts = np.concatenate([self.lane_polyline[i][0][:-1] + 1e6 * r
+                                     for r, i in enumerate(ids)])
+            angles = np.concatenate([self.lane_polyline[i][1] for i in ids])
+            self._flat = (base, starts, angles)
+        base, starts, angles = self._flat
+        k = np.searchsorted(starts, pos + 1e6 * lane_rows, side="right") - 1
+        k = np.clip(k, base[lane_rows], base[lane_rows + 1] - 1)
+        return angles[k]
+
     def leads_on(self, lane_id: str, route: tuple[str, ...], edge_pos: int) -> bool:
         """Whether `lane_id` (on route edge `edge_pos`) connects to the next route edge."""
         if lane_id.startswith(":") or edge_pos >= len(route) - 1:
@@ -103,15 +117,22 @@ def _lane_end_xy(shape: list[tuple[float, float]]) -> tuple[float, float]:
 
 
 @cache
-def load_geometry(name: str) -> Geometry:
+def _read_net(name: str):
+    net_file = build_network(get_spec(name).network)
+    return net_file, sumolib.net.readNet(str(net_file), withInternal=True)
+
+
+@cache
+def load_geometry(name: str, spawn_length: float | None = None) -> Geometry:
+    """Geometry of scenario `name`; spawn slots cover `spawn_length` m (None: the spec's)."""
     spec = get_spec(name)
-    net_file = build_network(spec.network)
-    net = sumolib.net.readNet(str(net_file), withInternal=True)
+    net_file, net = _read_net(name)
+    reach = spec.spawn_length if spawn_length is None else float(spawn_length)
     slots: list[SpawnSlot] = []
     for entry in spec.movements:
         edge = net.getEdge(entry)
         for lane in edge.getLanes():
-            n = int(min(spec.spawn_length, lane.getLength() - 1.0) // spec.slot_length)
+            n = int(min(reach, lane.getLength() - 1.0) // spec.slot_length)
             for k in range(n):
                 pos = spec.slot_length * (k + 1) - 1.0
                 x, y = sumolib.geomhelper.positionAtShapeOffset(lane.getShape(), pos - 2.25)

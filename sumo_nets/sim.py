@@ -110,6 +110,12 @@ class State:
     lat_pos: np.ndarray
     odometer: np.ndarray
     route_index: np.ndarray
+    direction: np.ndarray | None = None  # (m, 2) unit heading vectors
+
+    def __post_init__(self):
+        if self.direction is None:
+            self.direction = np.stack([np.cos(self.heading), np.sin(self.heading)], axis=-1) \
+                if len(self.heading) else np.zeros((0, 2))
 
 
 def subscribe(vids) -> None:
@@ -138,30 +144,21 @@ def remove(vid: str) -> None:
 def read_state() -> State:
     res = libsumo.vehicle.getAllSubscriptionResults()
     ids = list(res)
-    m = len(ids)
-    front = np.empty((m, 2))
-    angle = np.empty(m)
-    speed = np.empty(m)
-    lane_pos = np.empty(m)
-    lat_pos = np.empty(m)
-    odo = np.empty(m)
-    ridx = np.empty(m, dtype=np.int64)
-    lanes = []
-    for i, vid in enumerate(ids):
-        r = res[vid]
-        front[i] = r[tc.VAR_POSITION]
-        angle[i] = r[tc.VAR_ANGLE]
-        speed[i] = r[tc.VAR_SPEED]
-        lanes.append(r[tc.VAR_LANE_ID])
-        lane_pos[i] = r[tc.VAR_LANEPOSITION]
-        lat_pos[i] = r[tc.VAR_LANEPOSITION_LAT]
-        odo[i] = r[tc.VAR_DISTANCE]
-        ridx[i] = r[tc.VAR_ROUTE_INDEX]
+    if not ids:
+        return empty_state()
+    vals = list(res.values())
+    front = np.array([r[tc.VAR_POSITION] for r in vals], dtype=float)
+    angle = np.array([r[tc.VAR_ANGLE] for r in vals], dtype=float)
     heading = np.radians(90.0 - angle)  # SUMO: degrees, 0 = north, clockwise
-    direction = np.stack([np.cos(heading), np.sin(heading)], axis=-1) if m else front
-    centre = front - 0.5 * VEHICLE_LENGTH * direction
-    return State(ids, {v: i for i, v in enumerate(ids)}, front, centre, heading, speed, lanes,
-                 lane_pos, lat_pos, odo, ridx)
+    direction = np.stack([np.cos(heading), np.sin(heading)], axis=-1)
+    return State(ids, {v: i for i, v in enumerate(ids)}, front,
+                 front - 0.5 * VEHICLE_LENGTH * direction, heading,
+                 np.array([r[tc.VAR_SPEED] for r in vals], dtype=float),
+                 [r[tc.VAR_LANE_ID] for r in vals],
+                 np.array([r[tc.VAR_LANEPOSITION] for r in vals], dtype=float),
+                 np.array([r[tc.VAR_LANEPOSITION_LAT] for r in vals], dtype=float),
+                 np.array([r[tc.VAR_DISTANCE] for r in vals], dtype=float),
+                 np.array([r[tc.VAR_ROUTE_INDEX] for r in vals], dtype=np.int64), direction)
 
 
 def step_and_collect() -> tuple[list[str], list[str], list[tuple[str, str, str]]]:
