@@ -1,0 +1,41 @@
+"""`oih nets ...` and `oih bench drive` end to end (figures printed, never asserted on speed)."""
+
+import json
+import subprocess
+import sys
+
+
+def oih(*args):
+    return subprocess.run([sys.executable, "-m", "cli.main", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_nets_list_build_show(tmp_path):
+    res = oih("nets", "list")
+    assert res.returncode == 0
+    assert [ln.split()[0] for ln in res.stdout.splitlines()] == ["bottleneck", "roundabout",
+                                                                 "t-intersection"]
+    res = oih("nets", "build")
+    assert res.returncode == 0
+    paths = [ln.split(": ", 1)[1] for ln in res.stdout.splitlines()]
+    assert len(paths) == 3 and all(p.endswith(".net.xml") for p in paths)
+    png = tmp_path / "net.png"
+    res = oih("nets", "show", "roundabout", "--out", str(png))
+    assert res.returncode == 0 and png.stat().st_size > 10_000
+    res = oih("nets", "show", "motorway", "--out", str(png))
+    assert res.returncode == 2 and "valid choices: bottleneck" in res.stderr
+
+
+def test_bench_drive_json_reports_the_ratio():
+    res = oih("bench", "drive", "--agents", "4,8", "--decisions", "10", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert {"env_over_raw", "agent_steps_per_s", "rows", "peak_rss_mb"} <= set(out)
+    assert [r["agents"] for r in out["rows"]] == [4, 8]
+    for row in out["rows"]:
+        assert row["env_ms"] > 0 and row["raw_ms"] > 0
+        assert row["env_over_raw"] == round(row["env_ms"] / row["raw_ms"], 3) or \
+            abs(row["env_over_raw"] - row["env_ms"] / row["raw_ms"]) < 0.01
+        assert row["env_vehicles"] == row["raw_vehicles"]  # the same simulation
+    bad = oih("bench", "drive", "--agents", "4,x")
+    assert bad.returncode == 2 and "comma-separated" in bad.stderr
