@@ -259,3 +259,23 @@ def test_one_simulation_per_process():
     finally:
         a.close()
         b.close()
+
+
+def test_background_vehicles_are_seen_but_are_not_agents(env_factory):
+    import libsumo
+
+    env = env_factory("t-intersection", num_agents=4, background_vehicles=6, horizon=100)
+    env.reset(seed=2)
+    seen_bg = False
+    for _ in range(60):
+        _, _, _, _, info = env.step({a: np.array([0.2, 0.0]) for a in env.agents})
+        vehicles = set(libsumo.vehicle.getIDList())
+        background = {v for v in vehicles if v.startswith("bg")}
+        assert background and not background & set(env.agents)
+        assert set(env.agents) <= vehicles
+        # infos name agent neighbours only; the observation is built from every vehicle
+        assert all(n.startswith("agent") for i in info.values() for n in i["neighbours"])
+        assert background <= set(env._state.ids)
+        seen_bg |= any(libsumo.vehicle.getTypeID(v) == "oih_background" for v in background)
+    assert seen_bg
+    assert all(r["agent"].startswith("agent") for r in env.finished)
