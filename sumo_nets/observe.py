@@ -118,35 +118,30 @@ def neighbour_block(state, agent_rows, rows, mask, radius, max_speed) -> np.ndar
 def ego_block(state, agent_rows, geo, agents, cfg) -> np.ndarray:
     """(n, len(EGO_FEATURES)) ego and route features; `agents` are the AgentRecords in order."""
     n = len(agent_rows)
-    out = np.zeros((n, len(EGO_FEATURES)))
     if n == 0:
-        return out
-    lane_rows = np.array([geo.lane_index.get(state.lane[r], -1) for r in agent_rows])
-    known = lane_rows >= 0
-    lr = np.where(known, lane_rows, 0)
+        return np.zeros((0, len(EGO_FEATURES)))
+    lr = np.array([geo.lane_index.get(state.lane[r], -1) for r in agent_rows])
+    per = np.array([(a.odometer0, a.route_length, a.dest_xy[0], a.dest_xy[1], a.last_action[0],
+                     a.last_action[1], a.on_route) for a in agents], dtype=float)
     lat = state.lat_pos[agent_rows]
+    pos = state.lane_pos[agent_rows]
+    right_off = geo.lane_right_offset[lr]
     half_w = VEHICLE_WIDTH / 2
-    right = geo.lane_right_offset[lr] + lat - half_w
-    left = geo.edge_width[lr] - geo.lane_right_offset[lr] - lat - half_w
-    lane_err = np.where(known, state.heading[agent_rows] -
-                        geo.lane_angles(lr, state.lane_pos[agent_rows]), 0.0)
-    lane_end = geo.lane_length[lr] - state.lane_pos[agent_rows]
-    driven = np.array([state.odometer[r] - a.odometer0 for r, a in zip(agent_rows, agents,
-                                                                        strict=True)])
-    length = np.array([a.route_length for a in agents])
-    goal = np.array([a.dest_xy for a in agents]) - state.centre[agent_rows]
-    goal = _rotate(goal, state.direction[agent_rows])
-    goal /= np.maximum(np.linalg.norm(goal, axis=-1, keepdims=True), 1e-6)
-    out[:, 0] = state.speed[agent_rows] / cfg.max_speed
-    out[:, 1:3] = np.array([a.last_action for a in agents])
-    out[:, 3] = np.sin(lane_err)
-    out[:, 4] = np.cos(lane_err)
-    out[:, 5] = np.where(known, lat / (geo.lane_width[lr] / 2), 0.0)
-    out[:, 6] = np.where(known, right / 10.0, 1.0)
-    out[:, 7] = np.where(known, left / 10.0, 1.0)
-    out[:, 8] = np.array([a.on_route for a in agents], dtype=float)
-    out[:, 9] = np.where(known, lane_end / 100.0, 1.0)
-    out[:, 10] = driven / length
-    out[:, 11] = (length - driven) / 300.0
-    out[:, 12:14] = goal
-    return np.clip(out, -1.0, 1.0)
+    lane_err = state.heading[agent_rows] - geo.lane_angles(lr, pos)
+    driven = state.odometer[agent_rows] - per[:, 0]
+    goal = _rotate(per[:, 2:4] - state.centre[agent_rows], state.direction[agent_rows])
+    goal /= np.maximum(np.hypot(goal[:, :1], goal[:, 1:]), 1e-6)
+    out = np.column_stack([
+        state.speed[agent_rows] / cfg.max_speed, per[:, 4], per[:, 5],
+        np.sin(lane_err), np.cos(lane_err),
+        lat / (geo.lane_width[lr] / 2),
+        (right_off + lat - half_w) / 10.0,
+        (geo.edge_width[lr] - right_off - lat - half_w) / 10.0,
+        per[:, 6],
+        (geo.lane_length[lr] - pos) / 100.0,
+        driven / per[:, 1], (per[:, 1] - driven) / 300.0, goal])
+    unknown = lr < 0  # a lane the network tables do not know: neutral lane features
+    if unknown.any():
+        out[unknown, 3:8] = (0.0, 1.0, 0.0, 1.0, 1.0)
+        out[unknown, 9] = 1.0
+    return np.clip(out, -1.0, 1.0, out=out)
