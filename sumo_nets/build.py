@@ -48,19 +48,24 @@ def _source_dir(name: str) -> Path:
     return SOURCES / name
 
 
-def netconvert_binary() -> str:
+def sumo_tool(name: str) -> str:
+    """Path of a SUMO binary (netconvert, sumo): the eclipse-sumo wheel's, else PATH's."""
     try:
         import sumo  # the eclipse-sumo wheel
 
-        exe = Path(sumo.SUMO_HOME) / "bin" / "netconvert"
+        exe = Path(sumo.SUMO_HOME) / "bin" / name
         if exe.exists():
             return str(exe)
     except ImportError:
         pass
-    exe = shutil.which("netconvert")
+    exe = shutil.which(name)
     if exe is None:
-        raise NetworkError("netconvert not found: install eclipse-sumo (pip install eclipse-sumo)")
+        raise NetworkError(f"{name} not found: install eclipse-sumo (pip install eclipse-sumo)")
     return exe
+
+
+def netconvert_binary() -> str:
+    return sumo_tool("netconvert")
 
 
 @lru_cache(maxsize=1)

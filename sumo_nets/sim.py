@@ -13,6 +13,7 @@ import libsumo
 import numpy as np
 from libsumo import constants as tc
 
+from sumo_nets.build import sumo_tool
 from sumo_nets.config import DriveConfig
 
 VEHICLE_LENGTH = 4.5
@@ -33,20 +34,6 @@ class SimulationBusy(RuntimeError):
     """Another env of this process holds the libsumo simulation."""
 
 
-def sumo_binary() -> str:
-    try:
-        from pathlib import Path
-
-        import sumo
-
-        exe = Path(sumo.SUMO_HOME) / "bin" / "sumo"
-        if exe.exists():
-            return str(exe)
-    except ImportError:
-        pass
-    return "sumo"
-
-
 def start(owner: object, net_file: str, cfg: DriveConfig, seed: int) -> None:
     """(Re)start the process' simulation for `owner`."""
     global _owner
@@ -56,7 +43,7 @@ def start(owner: object, net_file: str, cfg: DriveConfig, seed: int) -> None:
                              "driving env first (use processes for parallel envs)")
     if _owner is not None:
         close(owner)
-    args = [sumo_binary(), "--net-file", net_file,
+    args = [sumo_tool("sumo"), "--net-file", net_file,
             "--step-length", str(cfg.step_length),
             "--lateral-resolution", str(cfg.lateral_resolution),
             "--collision.action", "remove", "--collision.check-junctions", "true",

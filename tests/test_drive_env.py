@@ -13,6 +13,13 @@ from sumo_nets import make_env
 from sumo_nets.observe import EGO_FEATURES, obs_size
 
 
+def staged(env_factory, scenario, **kw):
+    """An env with no agents of its own, for placing agents by hand."""
+    env = env_factory(scenario, respawn=False, **kw)
+    env.reset(seed=0, options={"initial_agents": 0})
+    return env
+
+
 @pytest.fixture
 def env_factory():
     made = []
@@ -99,8 +106,7 @@ def test_same_seed_same_trajectory_over_300_steps():
 
 
 def test_staged_rear_end_crash_both_vehicles(env_factory):
-    env = env_factory("bottleneck", respawn=False)
-    env.reset(seed=0, options={"initial_agents": 0})
+    env = staged(env_factory, "bottleneck")
     front = env.add_agent("we_in", "we_out", lane=1, pos=60.0, speed=5.0)
     rear = env.add_agent("we_in", "we_out", lane=1, pos=40.0, speed=0.0)
     env.step({})
@@ -120,8 +126,7 @@ def test_staged_rear_end_crash_both_vehicles(env_factory):
 
 
 def test_staged_junction_crash_both_vehicles(env_factory):
-    env = env_factory("t-intersection", respawn=False)
-    env.reset(seed=0, options={"initial_agents": 0})
+    env = staged(env_factory, "t-intersection")
     main = env.add_agent("w_in", "e_out", lane=0, pos=100.0, speed=10.0)
     minor = env.add_agent("s_in", "w_out", lane=1, pos=96.0, speed=10.0)
     env.step({})
@@ -134,8 +139,7 @@ def test_staged_junction_crash_both_vehicles(env_factory):
 
 
 def test_same_movement_without_conflict_succeeds(env_factory):
-    env = env_factory("t-intersection", respawn=False)
-    env.reset(seed=0, options={"initial_agents": 0})
+    env = staged(env_factory, "t-intersection")
     main = env.add_agent("w_in", "e_out", lane=0, pos=100.0, speed=10.0)
     minor = env.add_agent("s_in", "w_out", lane=1, pos=120.0, speed=10.0)
     env.step({})
@@ -153,8 +157,7 @@ def test_same_movement_without_conflict_succeeds(env_factory):
 
 
 def test_wrong_lane_at_lane_end_is_off_route(env_factory):
-    env = env_factory("t-intersection", respawn=False)
-    env.reset(seed=0, options={"initial_agents": 0})
+    env = staged(env_factory, "t-intersection")
     # lane 1 of the western approach only leads straight on, not south
     aid = env.add_agent("w_in", "s_out", lane=1, pos=60.0, speed=8.0)
     env.step({})
@@ -182,8 +185,7 @@ def test_agents_respawn_with_fresh_ids_until_horizon(env_factory):
 
 
 def test_waiting_irrational_agent_gets_angry_and_noisy(env_factory):
-    env = env_factory("bottleneck", respawn=False, emotion="act", irrational_fraction=1.0)
-    env.reset(seed=0, options={"initial_agents": 0})
+    env = staged(env_factory, "bottleneck", emotion="act", irrational_fraction=1.0)
     aid = env.add_agent("we_in", "we_out", lane=0, pos=20.0, speed=0.0, irrational=True)
     env.step({})
     emotions, stds, prev = [], [], 0.0
@@ -206,8 +208,7 @@ def test_waiting_irrational_agent_gets_angry_and_noisy(env_factory):
 
 
 def test_emotion_obs_noise_is_recorded(env_factory):
-    env = env_factory("bottleneck", respawn=False, emotion="obs", irrational_fraction=1.0)
-    env.reset(seed=0, options={"initial_agents": 0})
+    env = staged(env_factory, "bottleneck", emotion="obs", irrational_fraction=1.0)
     aid = env.add_agent("we_in", "we_out", lane=0, pos=20.0, speed=0.0, irrational=True)
     env.step({})
     info = None
