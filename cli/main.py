@@ -8,6 +8,7 @@ import sys
 import typer
 
 from cli import bench, drive, nets, report
+from cli import nav
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="oih: optimistic, imaginative and harmonious RL on PyBullet houses "
@@ -16,6 +17,7 @@ app.add_typer(nets.app, name="nets")
 app.add_typer(drive.app, name="drive")
 app.add_typer(report.app, name="report")
 app.add_typer(bench.app, name="bench")
+app.add_typer(nav.app, name="nav")
 
 # Errors a user can cause. Anything else is a bug and keeps its traceback.
 _USER_ERRORS = (ValueError, FileNotFoundError, FileExistsError, NotADirectoryError,

@@ -53,3 +53,28 @@ def drive(run_dirs: list[Path] = typer.Argument(..., help="drive run directories
         text = summary_to_csv(summary) if out.suffix.lower() == ".csv" else markdown
         atomic_write_text(out, text)
         typer.echo(f"wrote {out}", err=True)
+
+
+@app.command("nav")
+def nav(run_dirs: list[Path] = typer.Argument(..., help="nav run directories"),
+        out: Path | None = typer.Option(None, help="also write both tables (.md or .csv)"),
+        ) -> None:
+    """Nav tables: SPL, SR, SPL>5, SR>5 (mean ± std over runs) and per-room SPL / SR."""
+    from reports.nav_report import nav_tables
+    from reports.records import RunDir, atomic_write_text
+
+    _check_table_out(out)
+    for p in run_dirs:
+        run = RunDir.open(p)
+        if run.status != "complete":
+            typer.echo(f"warning: {p} is {run.status}; its episodes so far are included",
+                       err=True)
+    summary, rooms = nav_tables(run_dirs)
+    text = (summary.to_markdown(index=False) + "\n\nPer room type, SPL / SR (%):\n\n"
+            + rooms.to_markdown(index=False) + "\n")
+    typer.echo(text, nl=False)
+    if out is not None:
+        if out.suffix.lower() == ".csv":
+            text = summary.merge(rooms, on="method").to_csv(index=False)
+        atomic_write_text(out, text)
+        typer.echo(f"wrote {out}", err=True)

@@ -6,13 +6,39 @@ segmentation mask (body ids) maps each pixel to an item and so to a category id.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
 
 import numpy as np
-import pybullet as pb
 
 from navsim.catalog import CATEGORY_INDEX
 from navsim.generator import Scene
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Silence fd 2 (pybullet prints a "build time" banner there on import and connect)."""
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), fd)
+            yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+with _quiet_stderr():
+    import pybullet as pb
+
 
 EYE_HEIGHT = 1.5  # camera height above the floor (m)
 FOV = 90.0  # vertical field of view (deg); images are square, so horizontal too
@@ -31,7 +57,8 @@ class World:
     """One PyBullet client holding one scene at a time."""
 
     def __init__(self) -> None:
-        self.client = pb.connect(pb.DIRECT)
+        with _quiet_stderr():
+            self.client = pb.connect(pb.DIRECT)
         self.scene: Scene | None = None
         self.item_of_body = np.zeros(0, np.int32)
         self._proj = pb.computeProjectionMatrixFOV(FOV, 1.0, NEAR, FAR)

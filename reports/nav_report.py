@@ -119,3 +119,81 @@ def episode_frames(scene, targets, poses, images, title: str) -> list[np.ndarray
         frames.append(np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy())
     plt.close(fig)
     return frames
+
+
+# ---- tables --------------------------------------------------------------------------
+ROOM_ORDER = ("bathroom", "bedroom", "kitchen", "living_room")  # the thesis' table 4.4 order
+LONG = 5  # SR>5 and SPL>5 use episodes with L* >= LONG
+
+
+def nav_metrics(df) -> dict[str, float]:
+    """SPL, SR, SPL>5, SR>5 (percent) of one run's episodes.csv rows."""
+    long = df[df.shortest_path >= LONG]
+    nan = float("nan")
+    return {
+        "SPL": 100 * df.spl.mean(),
+        "SR": 100 * df.success.mean(),
+        "SPL>5": 100 * long.spl.mean() if len(long) else nan,
+        "SR>5": 100 * long.success.mean() if len(long) else nan,
+        "episodes": float(len(df)),
+    }
+
+
+def per_room(df) -> dict[str, tuple[float, float]]:
+    """room type -> (SPL, SR) in percent."""
+    out = {}
+    for room in ROOM_ORDER:
+        sub = df[df.room_type == room]
+        if len(sub):
+            out[room] = (100 * sub.spl.mean(), 100 * sub.success.mean())
+    return out
+
+
+def load_runs(paths) -> list[tuple[str, str, object]]:
+    """[(method, run path, episodes DataFrame)] for nav run directories."""
+    from reports.records import RunDir, RunDirError
+
+    runs = []
+    for p in paths:
+        run = RunDir.open(p)
+        if run.meta.get("world") != "nav":
+            raise RunDirError(f"{p} is not a nav run (world={run.meta.get('world')!r})")
+        df = run.read_table("episodes.csv")
+        missing = {"room_type", "success", "spl", "shortest_path"} - set(df.columns)
+        if missing:
+            raise RunDirError(f"{p}/episodes.csv lacks columns {', '.join(sorted(missing))}")
+        runs.append((str(run.config.get("method", "?")), str(p), df))
+    return runs
+
+
+def _pm(values) -> str:
+    v = np.asarray([x for x in values if x == x], float)
+    if not len(v):
+        return "-"
+    if len(v) == 1:
+        return f"{v[0]:.2f}"
+    return f"{v.mean():.2f} ± {v.std(ddof=1):.2f}"
+
+
+def nav_tables(paths):
+    """The summary table (mean ± std over runs per method) and the per-room SPL/SR table."""
+    import pandas as pd
+
+    runs = load_runs(paths)
+    methods: dict[str, list] = {}
+    for method, _, df in runs:
+        methods.setdefault(method, []).append(df)
+    summary, rooms = [], []
+    for method, dfs in methods.items():
+        ms = [nav_metrics(df) for df in dfs]
+        summary.append({"method": method, "runs": len(dfs),
+                        **{k: _pm([m[k] for m in ms]) for k in ("SPL", "SR", "SPL>5", "SR>5")},
+                        "episodes/run": int(np.mean([m["episodes"] for m in ms]))})
+        prs = [per_room(df) for df in dfs]
+        row = {"method": method}
+        for room in ROOM_ORDER:
+            vals = [p[room] for p in prs if room in p]
+            if vals:
+                row[room] = f"{_pm([v[0] for v in vals])} / {_pm([v[1] for v in vals])}"
+        rooms.append(row)
+    return pd.DataFrame(summary), pd.DataFrame(rooms).fillna("-")
