@@ -52,12 +52,13 @@ def rollout(
         options["num_agents"] = agents
     cfg = RolloutConfig(scenario=scenario, policy=policy, episodes=episodes, seed=seed)
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("decisions"), transient=True) as bar:
-        task = bar.add_task(f"{scenario} / {policy}", total=None)
+                  TextColumn("episodes  {task.fields[decision]}"), transient=True) as bar:
+        task = bar.add_task(f"{scenario} / {policy}", total=episodes, decision="")
 
         def tick(ep: int, t: int) -> None:
-            bar.update(task, description=f"{scenario} / {policy} episode {ep + 1}/{episodes}",
-                       completed=t)
+            # an episode ends when its last agent leaves, somewhere after the horizon
+            bar.update(task, completed=ep + min(t / (horizon + 1), 0.99),
+                       decision=f"decision {t}")
 
         run = run_drive_rollout(cfg, out, options, force=force, on_step=tick)
     m = run_metrics(run.read_table("episodes.csv"), horizon)

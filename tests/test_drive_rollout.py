@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -117,3 +118,33 @@ def test_cli_unwritable_output_and_not_a_run_dir(tmp_path):
     assert res.returncode == 2 and "not a run directory" in res.stderr
     res = oih("report", "drive", str(tmp_path / "missing"))
     assert res.returncode == 2 and "not a run directory" in res.stderr
+
+
+def test_irrational_drivers_waiting_at_the_neck_get_angry():
+    """Natural traffic: SUMO's drivers queue at the bottleneck; the emotion of the irrational
+    agents rises while they wait there, and their observation noise follows it."""
+    from sumo_nets import make_env
+
+    env = make_env("bottleneck", driver="sumo", emotion="obs", irrational_fraction=1.0,
+                   horizon=300)
+    angry, series = [], {}
+    try:
+        env.reset(seed=4)
+        while env.agents:
+            _, _, _, _, info = env.step({})
+            for a, i in info.items():
+                series.setdefault(a, []).append(i["emotion"])
+                if i["emotion"] > 0.5:
+                    angry.append((a, i["x"], i["y"], i["emotion"], i["noise"]["obs_std"]))
+    finally:
+        env.close()
+    assert angry, "nobody waited long enough to get angry"
+    for _a, x, y, e, std in angry:
+        # eastbound (y < 0) queue before the merge at x = 120, westbound before x = 140
+        assert (y < 0 and 80 < x < 125) or (y > 0 and 135 < x < 180), (x, y)
+        assert std == pytest.approx(0.2 * e)
+    for a in {row[0] for row in angry}:
+        s = np.array(series[a])
+        start = int(np.argmax(s > 0))
+        peak = int(np.argmax(s))
+        assert np.all(np.diff(s[start:peak + 1]) >= 0)  # rises while waiting
