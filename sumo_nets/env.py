@@ -443,23 +443,29 @@ class DrivingEnv(ParallelEnv):
                                                                              strict=True)]
                                        for rr, mm in zip(nrows, nmask, strict=True)]))
             full = np.concatenate(parts, axis=1).astype(np.float32)
-            ids = np.array(st.ids)
-            near = (dist <= cfg.neighbour_radius) & np.array([v in self._recs for v in st.ids])
-            for i, (aid, rec) in enumerate(zip(present, recs, strict=True)):
-                o = full[i]
-                if rec.irrational and cfg.emotion in ("obs", "both"):
-                    o, noise[aid] = noisy_observation(
-                        o, rec.mood.emotion, self._rng, lidar=self._lidar, neighbours=self._nbrs,
-                        neighbour_width=len(observe.NEIGHBOUR_FEATURES),
-                        std=cfg.obs_noise_std, drop_prob=cfg.obs_drop_prob)
-                    o = o.astype(np.float32)
-                obs[aid] = o
-                rec.neighbours = ids[near[i]].tolist()
+            obs = dict(zip(present, full, strict=True))
+            if cfg.emotion in ("obs", "both"):
+                for aid, rec in zip(present, recs, strict=True):
+                    if rec.irrational:
+                        o, noise[aid] = noisy_observation(
+                            obs[aid], rec.mood.emotion, self._rng, lidar=self._lidar,
+                            neighbours=self._nbrs,
+                            neighbour_width=len(observe.NEIGHBOUR_FEATURES),
+                            std=cfg.obs_noise_std, drop_prob=cfg.obs_drop_prob)
+                        obs[aid] = o.astype(np.float32)
+            # agent neighbours within the radius, for infos (CoPO, NePO): one nonzero for all
+            is_agent = np.fromiter((v in self._recs for v in st.ids), bool, len(st.ids))
+            pi, pj = np.nonzero((dist <= cfg.neighbour_radius) & is_agent)
+            names = [st.ids[j] for j in pj.tolist()]
+            cuts = np.searchsorted(pi, np.arange(len(present) + 1)).tolist()
+            for i, rec in enumerate(recs):
+                rec.neighbours = names[cuts[i]:cuts[i + 1]]
         for aid in aids:
-            if aid not in obs:
-                obs[aid] = getattr(self._recs[aid], "last_obs", np.zeros(self._obs_dim,
-                                                                         np.float32))
-            self._recs[aid].last_obs = obs[aid]
+            rec = self._recs[aid]
+            if aid in obs:
+                rec.last_obs = obs[aid]
+            else:  # gone from SUMO this step: its last view
+                obs[aid] = getattr(rec, "last_obs", np.zeros(self._obs_dim, np.float32))
         return obs, noise
 
     def _info(self, rec: AgentRecord, noise: dict) -> dict:
