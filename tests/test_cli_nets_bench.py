@@ -4,6 +4,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 
 def oih(*args):
     return subprocess.run([sys.executable, "-m", "cli.main", *args], capture_output=True,
@@ -34,8 +36,8 @@ def test_bench_drive_json_reports_the_ratio():
     assert [r["agents"] for r in out["rows"]] == [4, 8]
     for row in out["rows"]:
         assert row["env_ms"] > 0 and row["raw_ms"] > 0
-        assert row["env_over_raw"] == round(row["env_ms"] / row["raw_ms"], 3) or \
-            abs(row["env_over_raw"] - row["env_ms"] / row["raw_ms"]) < 0.01
+        # the ms columns are rounded to 3 decimals, the ratio is taken before rounding
+        assert row["env_over_raw"] == pytest.approx(row["env_ms"] / row["raw_ms"], rel=0.02)
         assert row["env_vehicles"] == row["raw_vehicles"]  # the same simulation
     bad = oih("bench", "drive", "--agents", "4,x")
     assert bad.returncode == 2 and "comma-separated" in bad.stderr
