@@ -35,49 +35,19 @@ SA, emotion, irrational flag, the noise applied, position and neighbours' agent 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import libsumo
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from sumo_nets import observe, sim
+from sumo_nets.agents import AgentRecord
 from sumo_nets.config import DriveConfig
 from sumo_nets.emotion import Mood, noisy_action, noisy_observation
 from sumo_nets.scenarios import get_spec, load_geometry
 
-OUTCOMES = ("success", "crash", "off_route", "timeout")
 _FREE_RADIUS = 8.0  # a spawn slot is free when no vehicle centre is this close (m)
 _LANE_END_MARGIN = 1.0  # at the end of a dead-end lane within this margin -> off route (m)
-
-
-@dataclass
-class AgentRecord:
-    """Book-keeping for one agent over its life."""
-
-    aid: str
-    entry: str
-    exit: str
-    route: tuple[str, ...]
-    route_length: float
-    dest_xy: tuple[float, float]
-    spawn_step: int
-    irrational: bool
-    mood: Mood
-    odometer0: float = float("nan")
-    odometer: float = 0.0
-    last_action: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    on_route: bool = True
-    ret: float = 0.0
-    speed_sum: float = 0.0
-    decisions: int = 0
-    emotion_sum: float = 0.0
-    emotion_max: float = 0.0
-    xy: tuple[float, float] = (0.0, 0.0)
-    outcome: str | None = None
-    crash_with: str | None = None
-    crash_kind: str | None = None
 
 
 class DrivingEnv(ParallelEnv):
@@ -109,6 +79,7 @@ class DrivingEnv(ParallelEnv):
                              for lid, i in self.geo.lane_index.items()}
         self._rng = np.random.default_rng()
         self._open = False
+        self._manual: list[str] = []  # agents placed by hand, inserted with the next step
         self.agents: list[str] = []
         self.finished: list[dict] = []
         self.t = 0
@@ -148,7 +119,7 @@ class DrivingEnv(ParallelEnv):
         new = self._confirm_departures(new)
         self.agents = new
         obs, noise = self._observe(self.agents)
-        infos = {a: self._info(self._recs[a], noise.get(a, {})) for a in self.agents}
+        infos = {a: self._recs[a].info(noise.get(a, {})) for a in self.agents}
         return obs, infos
 
     def step(self, actions):
@@ -158,8 +129,8 @@ class DrivingEnv(ParallelEnv):
         acting = list(self.agents)
         noise = self._apply_actions(acting, actions)
         self._taken = set()
-        spawned = list(self._pending_manual)
-        self._pending_manual.clear()
+        spawned = list(self._manual)
+        self._manual.clear()
         if self.cfg.respawn and self.t < self.cfg.horizon:
             spawned += self._spawn(self.cfg.num_agents - len(acting) - len(spawned))
         self._refill_background()
@@ -184,9 +155,9 @@ class DrivingEnv(ParallelEnv):
                 if learning and not rec.on_route and not lane.startswith(":") and \
                         lane_len.get(lane, 0.0) - lane_pos[row] <= _LANE_END_MARGIN:
                     rec.outcome = "off_route"
-                r = self._reward(rec, speeds[row], odos[row])
+                r = rec.step_reward(speeds[row], odos[row], self.cfg)
             else:
-                r = self._reward(rec, 0.0, 0.0)
+                r = rec.step_reward(0.0, 0.0, self.cfg)
             rec.ret += r
             rewards[aid] = r
             terms[aid] = rec.outcome in ("success", "crash", "off_route")
@@ -207,7 +178,7 @@ class DrivingEnv(ParallelEnv):
         obs, obs_noise = self._observe(acting + spawned)
         for aid, extra in obs_noise.items():
             noise.setdefault(aid, {}).update(extra)
-        infos = {a: self._info(self._recs[a], noise.get(a, {})) for a in obs}
+        infos = {a: self._recs[a].info(noise.get(a, {})) for a in obs}
         self.agents = [] if cut else alive
         if not self.agents:
             self._remove_leftovers()
@@ -232,16 +203,10 @@ class DrivingEnv(ParallelEnv):
             raise ValueError(f"no movement {entry} -> {exit_} in {self.scenario}; valid: "
                              f"{', '.join(f'{a}->{b}' for a, b in self._routes)}")
         aid = self._new_agent(entry, exit_, lane, pos, speed, irrational)
-        self._pending_manual.append(aid)
+        self._manual.append(aid)
         return aid
 
     # ---- internals ----------------------------------------------------------------------
-    @property
-    def _pending_manual(self) -> list[str]:
-        if not hasattr(self, "_manual"):
-            self._manual = []
-        return self._manual
-
     def _new_agent(self, entry, exit_, lane, pos, speed, irrational=None) -> str:
         if self._next_id >= len(self.possible_agents):
             raise ValueError("agent-id pool used up (raise max_spawns)")
@@ -377,42 +342,10 @@ class DrivingEnv(ParallelEnv):
                 libsumo.vehicle.changeSublane(aid, d)
         return noise
 
-    def _reward(self, rec: AgentRecord, speed: float, odo: float) -> float:
-        """Eq. 6.7 for one decision; also advances SA and emotion of a driving agent."""
-        cfg = self.cfg
-        if rec.outcome == "success":
-            return cfg.success_reward
-        if rec.outcome == "crash":
-            return -cfg.crash_penalty
-        if rec.outcome == "off_route":
-            return -cfg.off_route_penalty
-        progress = max(odo - rec.odometer, 0.0)
-        rec.odometer = odo
-        on = float(rec.on_route)
-        r_speed = min(speed / cfg.max_speed, 1.0) * on
-        rec.mood.update(r_speed, cfg.sa_gamma, cfg.emotion_gain)
-        rec.speed_sum += speed
-        rec.decisions += 1
-        rec.emotion_sum += rec.mood.emotion
-        rec.emotion_max = max(rec.emotion_max, rec.mood.emotion)
-        return cfg.speed_coef * r_speed + cfg.distance_coef * progress * on
-
     def _finish(self, rec: AgentRecord, row: int | None) -> None:
         if row is not None and rec.outcome in ("off_route", "timeout"):
             sim.remove(rec.aid)
-        self.finished.append(self.episode_record(rec))
-
-    def episode_record(self, rec: AgentRecord) -> dict:
-        n = max(rec.decisions, 1)
-        return {"agent": rec.aid, "spawn_step": rec.spawn_step, "end_step": self.t,
-                "outcome": rec.outcome, "return": round(rec.ret, 6),
-                "distance_m": round(rec.odometer - rec.odometer0, 3)
-                if rec.odometer0 == rec.odometer0 else 0.0,
-                "mean_speed_kmh": round(3.6 * rec.speed_sum / n, 4),
-                "irrational": int(rec.irrational), "mean_emotion": round(rec.emotion_sum / n, 6),
-                "max_emotion": round(rec.emotion_max, 6), "entry": rec.entry, "exit": rec.exit,
-                "end_x": round(rec.xy[0], 3), "end_y": round(rec.xy[1], 3),
-                "crash_with": rec.crash_with or "", "crash_kind": rec.crash_kind or ""}
+        self.finished.append(rec.record(self.t))
 
     def _remove_leftovers(self) -> None:
         for vid in list(self._background):
@@ -465,12 +398,6 @@ class DrivingEnv(ParallelEnv):
             if aid in obs:
                 rec.last_obs = obs[aid]
             else:  # gone from SUMO this step: its last view
-                obs[aid] = getattr(rec, "last_obs", np.zeros(self._obs_dim, np.float32))
+                obs[aid] = rec.last_obs if rec.last_obs is not None else \
+                    np.zeros(self._obs_dim, np.float32)
         return obs, noise
-
-    def _info(self, rec: AgentRecord, noise: dict) -> dict:
-        return {"outcome": rec.outcome, "crash_with": rec.crash_with, "sa": rec.mood.sa,
-                "emotion": rec.mood.emotion,
-                "irrational": rec.irrational, "noise": noise, "x": rec.xy[0], "y": rec.xy[1],
-                "neighbours": list(getattr(rec, "neighbours", [])), "entry": rec.entry,
-                "exit": rec.exit}

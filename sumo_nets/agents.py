@@ -1,0 +1,81 @@
+"""One agent's life: its route, reward (eq. 6.7), mood, outcome and episode record."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sumo_nets.config import DriveConfig
+from sumo_nets.emotion import Mood
+
+OUTCOMES = ("success", "crash", "off_route", "timeout")
+
+
+@dataclass
+class AgentRecord:
+    """Book-keeping for one agent over its life."""
+
+    aid: str
+    entry: str
+    exit: str
+    route: tuple[str, ...]
+    route_length: float
+    dest_xy: tuple[float, float]
+    spawn_step: int
+    irrational: bool
+    mood: Mood
+    odometer0: float = float("nan")
+    odometer: float = 0.0
+    last_action: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    last_obs: np.ndarray | None = None
+    on_route: bool = True
+    ret: float = 0.0
+    speed_sum: float = 0.0
+    decisions: int = 0
+    emotion_sum: float = 0.0
+    emotion_max: float = 0.0
+    xy: tuple[float, float] = (0.0, 0.0)
+    neighbours: list[str] = field(default_factory=list)
+    outcome: str | None = None
+    crash_with: str | None = None
+    crash_kind: str | None = None
+
+    def step_reward(self, speed: float, odometer: float, cfg: DriveConfig) -> float:
+        """Eq. 6.7 for one decision; also advances SA and emotion of a driving agent."""
+        if self.outcome == "success":
+            return cfg.success_reward
+        if self.outcome == "crash":
+            return -cfg.crash_penalty
+        if self.outcome == "off_route":
+            return -cfg.off_route_penalty
+        progress = max(odometer - self.odometer, 0.0)
+        self.odometer = odometer
+        on = float(self.on_route)
+        r_speed = min(speed / cfg.max_speed, 1.0) * on
+        self.mood.update(r_speed, cfg.sa_gamma, cfg.emotion_gain)
+        self.speed_sum += speed
+        self.decisions += 1
+        self.emotion_sum += self.mood.emotion
+        self.emotion_max = max(self.emotion_max, self.mood.emotion)
+        return cfg.speed_coef * r_speed + cfg.distance_coef * progress * on
+
+    def info(self, noise: dict) -> dict:
+        return {"outcome": self.outcome, "crash_with": self.crash_with, "sa": self.mood.sa,
+                "emotion": self.mood.emotion, "irrational": self.irrational, "noise": noise,
+                "x": self.xy[0], "y": self.xy[1], "neighbours": list(self.neighbours),
+                "entry": self.entry, "exit": self.exit}
+
+    def record(self, end_step: int) -> dict:
+        """The agent's episodes.csv row (without the env-episode index)."""
+        n = max(self.decisions, 1)
+        driven = self.odometer - self.odometer0 if self.odometer0 == self.odometer0 else 0.0
+        return {"agent": self.aid, "spawn_step": self.spawn_step, "end_step": end_step,
+                "outcome": self.outcome, "return": round(self.ret, 6),
+                "distance_m": round(driven, 3),
+                "mean_speed_kmh": round(3.6 * self.speed_sum / n, 4),
+                "irrational": int(self.irrational),
+                "mean_emotion": round(self.emotion_sum / n, 6),
+                "max_emotion": round(self.emotion_max, 6), "entry": self.entry,
+                "exit": self.exit, "end_x": round(self.xy[0], 3), "end_y": round(self.xy[1], 3),
+                "crash_with": self.crash_with or "", "crash_kind": self.crash_kind or ""}
