@@ -88,12 +88,22 @@ def source_digest(name: str) -> str:
     return h.hexdigest()[:16]
 
 
+def _complete(net_file: Path) -> bool:
+    """A cached network that was cut short (full disk, killed copy) is rebuilt, not used."""
+    try:
+        with net_file.open("rb") as fh:
+            fh.seek(max(net_file.stat().st_size - 64, 0))
+            return b"</net>" in fh.read()
+    except OSError:
+        return False
+
+
 def build_network(name: str, *, force: bool = False) -> Path:
     """Return the path of the built ``.net.xml`` for `name`, building it if needed."""
     src = _source_dir(name)
     out_dir = cache_root() / "nets" / f"{name}-{source_digest(name)}"
     out = out_dir / f"{name}.net.xml"
-    if out.is_file() and not force:
+    if out.is_file() and not force and _complete(out):
         return out
     out_dir.mkdir(parents=True, exist_ok=True)
     args = [netconvert_binary()]

@@ -94,3 +94,12 @@ def test_build_is_cached_and_rebuilt_when_source_changes(tmp_path, monkeypatch):
 def test_unknown_network_names_valid_choices():
     with pytest.raises(ValueError, match="valid choices: bottleneck"):
         build_network("nowhere")
+
+
+def test_truncated_cache_is_rebuilt(tmp_path, monkeypatch):
+    monkeypatch.setenv("OIH_CACHE", str(tmp_path / "cache"))
+    net = build_network("bottleneck")
+    good = net.read_bytes()
+    net.write_bytes(good[: len(good) // 2])
+    assert build_network("bottleneck") == net
+    assert net.read_bytes() == good
