@@ -102,4 +102,6 @@ def test_truncated_cache_is_rebuilt(tmp_path, monkeypatch):
     good = net.read_bytes()
     net.write_bytes(good[: len(good) // 2])
     assert build_network("bottleneck") == net
-    assert net.read_bytes() == good
+    # netconvert stamps the build time, so compare the network, not the bytes
+    assert len(net.read_bytes()) == len(good)
+    assert sumolib.net.readNet(str(net)).getEdge("we_neck").getLaneNumber() == 1
