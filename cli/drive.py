@@ -86,3 +86,101 @@ def plot(run_dir: Path = typer.Argument(..., help="a drive run directory"),
                       episode=episode, spawn_xy=[s.xy for s in geo.slots],
                       destinations=geo.destination_xy)
     typer.echo(f"wrote {out}")
+
+
+# ---- training and evaluation (issue 5) --------------------------------------------------
+@app.command()
+def train(
+    scenario: str = typer.Option("bottleneck", help="bottleneck | t-intersection | roundabout"),
+    method: str = typer.Option("ippo", help="ippo | copo | nepo | ippo-shaped"),
+    seed: int = typer.Option(0, help="seed of the run"),
+    steps: int = typer.Option(200_000, help="training budget in agent-steps"),
+    workers: int = typer.Option(2, help="rollout processes (0: in this process)"),
+    out: Path = typer.Option(..., help="run directory to write"),
+    resume: bool = typer.Option(False, help="continue from OUT/checkpoints/latest.pt"),
+    force: bool = typer.Option(False, help="overwrite a complete run directory"),
+    batch: int = typer.Option(2048, help="agent-steps per PPO update"),
+    agents: int = typer.Option(None, help="agents on the road (default: the scenario's)"),
+    horizon: int = typer.Option(1000, help="decisions during which agents respawn"),
+    end_factor: int = typer.Option(5, help="episode cut at end_factor x horizon decisions"),
+    central_critic: bool = typer.Option(False, help="ippo: neighbourhood-mean critic input"),
+    lr: float = typer.Option(3e-4, help="Adam learning rate"),
+    mi_coef: float = typer.Option(0.1, help="nepo: weight of the MI term"),
+    checkpoint_every: int = typer.Option(10, help="updates between latest.pt writes"),
+) -> None:
+    """Train IPPO, CoPO, NePO or IPPO with reward shaping; writes a run directory."""
+    import dataclasses
+
+    from algos.drive_train import METHODS, TrainConfig
+    from algos.drive_train import train as run_training
+    from algos.nepo import NePOConfig
+    from algos.ppo import PPOConfig
+
+    choice(scenario, scenario_names(), "scenario")
+    choice(method, METHODS, "method")
+    for value, name in ((steps, "--steps"), (batch, "--batch"), (horizon, "--horizon"),
+                        (end_factor, "--end-factor"), (lr, "--lr"),
+                        (checkpoint_every, "--checkpoint-every")):
+        positive(value, name)
+    non_negative(workers, "--workers")
+    non_negative(mi_coef, "--mi-coef")
+    if agents is not None:
+        positive(agents, "--agents")
+    if resume and force:
+        raise ValueError("--resume and --force exclude each other")
+    cfg = TrainConfig(scenario=scenario, method=method, seed=seed, steps=steps, workers=workers,
+                      batch_size=batch, num_agents=agents, horizon=horizon,
+                      end_factor=end_factor, central_critic=central_critic,
+                      checkpoint_every=checkpoint_every, ppo=PPOConfig(lr=lr),
+                      nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef))
+
+    def show(row: dict) -> None:
+        typer.echo(f"update {row['update']:4d}  steps {row['steps']:8d}  "
+                   f"fps {row['fps']:7.0f}  agent return {row['agent_return']:8.2f}  "
+                   f"episode return {row['episode_return']:9.1f}  "
+                   f"success {row['success_rate']:.2f}  crash {row['crash_rate']:.2f}  "
+                   f"mi {row['mi']:.3f}")
+
+    run = run_training(cfg, out, resume=resume, force=force, on_update=show)
+    typer.echo(f"wrote {run.path} ({run.meta.get('steps_done')} agent-steps, "
+               f"{run.meta.get('updates')} updates, status {run.status})")
+
+
+@app.command("eval")
+def eval_(
+    run_dir: Path = typer.Argument(..., help="a drive training run directory"),
+    episodes: int = typer.Option(20, help="env episodes"),
+    emotion: str = typer.Option("off", help="off | obs | act | both"),
+    out: Path = typer.Option(None, help="eval run directory (default RUN_DIR/eval/EMOTION)"),
+    seed: int = typer.Option(10_000, help="seed of episode 0 (episode k uses seed + k)"),
+    checkpoint: str = typer.Option("latest", help="latest | best"),
+    workers: int = typer.Option(1, help="processes running episodes (0: in this process)"),
+    irrational: float = typer.Option(None, help="fraction of irrational agents "
+                                                 "(default: the training env's)"),
+    stochastic: bool = typer.Option(False, help="sample actions instead of the mean"),
+    force: bool = typer.Option(False, help="overwrite a complete eval directory"),
+) -> None:
+    """Evaluate a checkpoint: episode records for `oih report drive` (group by method and
+    emotion: `oih report drive RUNS/*/eval/*`)."""
+    from algos.drive_eval import CHECKPOINTS, EvalConfig, evaluate
+    from reports.metrics import run_metrics
+    from sumo_nets.config import EMOTION_MODES
+
+    choice(emotion, EMOTION_MODES, "emotion mode")
+    choice(checkpoint, CHECKPOINTS, "checkpoint")
+    positive(episodes, "--episodes")
+    non_negative(workers, "--workers")
+    if irrational is not None and not 0.0 <= irrational <= 1.0:
+        raise ValueError(f"--irrational must lie in [0, 1], got {irrational}")
+    cfg = EvalConfig(episodes=episodes, emotion=emotion, irrational_fraction=irrational,
+                     seed=seed, checkpoint=checkpoint, workers=workers,
+                     deterministic=not stochastic)
+    run = evaluate(run_dir, cfg, out, force=force,
+                   on_episode=lambda k: typer.echo(f"episode {k + 1}/{episodes} done"))
+    m = run_metrics(run.read_table("episodes.csv"), int(run.config["horizon"]))
+    typer.echo(f"wrote {run.path}: {episodes} episode(s), {run.config['method']} on "
+               f"{run.config['scenario']}, emotion {emotion}")
+    typer.echo(f"  success {m['success_rate']:.2f}  crash {m['crash_rate']:.2f}  "
+               f"off-route {m['off_route_rate']:.2f}  safety {m['safety']:.2f}  "
+               f"CV {m['cv']:.2f}  return {m['episode_return']:.1f}  "
+               f"velocity {m['avg_velocity_kmh']:.1f} km/h")

@@ -1,0 +1,382 @@
+"""Training on the driving world: IPPO, CoPO, NePO and IPPO with reward shaping.
+
+All agents share one actor-critic (CoPO's IPPO). W rollout processes each run an env
+and send fragments of ``batch_size / W`` agent-steps; the learner builds one PPO batch
+(GAE per critic, bootstrapping truncated segments from V(final observation)), runs the
+method's update and writes progress.csv, TensorBoard scalars, episodes.csv (training
+episodes) and atomic checkpoints into the run directory.
+
+Methods (issue 5):
+
+- ``ippo``: PPO with shared parameters; ``central_critic`` adds the neighbourhood's mean
+  observation to the critic input (thesis 6.5).
+- ``ippo-shaped``: IPPO with distance_coef β = 10 (the reward-shaping ablation).
+- ``copo``: critics for the ego, neighbourhood (mean neighbours' reward, 40 m) and global
+  (mean reward, γ = 1) returns; φ per agent per episode from the learned LCF
+  distribution; surrogate on cos(φπ/2)·A_ego + sin(φπ/2)·A_nei; LCF meta-update.
+- ``nepo``: IPPO plus the cross-empowerment term of ``algos.nepo``; neighbours' SA is
+  in the training env's observation tail, read by the critic (centralised) only.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from algos.checkpoint import load_checkpoint, rng_states, save_checkpoint, set_rng_states
+from algos.copo import LCFDistribution, lcf_grad_dots, lcf_meta_update
+from algos.drive_batch import TrainBatch, build_batch
+from algos.drive_workers import Fragment, PolicySpec, WorkerPool, build_policy, numpy_params
+from algos.nepo import CrossEmpowerment, NePOConfig
+from algos.ppo import PPOConfig, normalize, ppo_update
+from reports.records import RunDir, RunDirError
+
+METHODS = ("ippo", "copo", "nepo", "ippo-shaped")
+SHAPED_DISTANCE_COEF = 10.0
+PROGRESS_COLUMNS = ("update", "steps", "env_steps", "wall_s", "fps", "episodes",
+                    "episode_return", "agent_return", "success_rate", "crash_rate", "safety",
+                    "cv", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction",
+                    "extra_loss", "mi", "mine_bound", "lcf_mean", "lcf_std", "rollout_s",
+                    "learn_s")
+
+
+@dataclass
+class TrainConfig:
+    """A driving training run; run.json stores it."""
+
+    scenario: str = "bottleneck"
+    """Scenario name."""
+    method: str = "ippo"
+    """ippo | copo | nepo | ippo-shaped."""
+    seed: int = 0
+    """Seed of the run: policy init, minibatches, env episodes, action noise."""
+    steps: int = 200_000
+    """Training budget in agent-steps (one agent taking one decision)."""
+    workers: int = 2
+    """Rollout processes (0: one collector in the learner's process)."""
+    batch_size: int = 2048
+    """Agent-steps per PPO update, split evenly over the workers."""
+    num_agents: int | None = None
+    """Agents on the road (None: the scenario's default)."""
+    horizon: int = 1000
+    """Decisions during which agents respawn."""
+    end_factor: int = 5
+    """The env episode is cut at end_factor x horizon decisions."""
+    emotion: str = "off"
+    """Emotion noise of irrational agents during training: off | obs | act | both."""
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden widths of the actor and critic MLPs."""
+    init_log_std: float = 0.0
+    """Initial log std of the pre-squash Gaussian."""
+    central_critic: bool = False
+    """IPPO/IPPO-shaped: add the neighbourhood's mean observation to the critic input."""
+    checkpoint_every: int = 10
+    """Write checkpoints/latest.pt every this many updates (and at the end)."""
+    lcf_lr: float = 1e-4
+    """CoPO: Adam learning rate of the LCF distribution."""
+    lcf_iterations: int = 5
+    """CoPO: meta-update steps per update."""
+    lcf_init_std: float = 0.1
+    """CoPO: initial σ of the LCF distribution."""
+    lcf_batch: int = 4096
+    """CoPO: rows used for the meta-gradient (a random subset of the batch)."""
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    """PPO hyper-parameters."""
+    nepo: NePOConfig = field(default_factory=NePOConfig)
+    """NePO's cross-empowerment settings."""
+    env: dict[str, Any] = field(default_factory=dict)
+    """Extra env options (sumo_nets.config.DriveConfig fields)."""
+
+
+def env_options_for(cfg: TrainConfig) -> dict[str, Any]:
+    """Resolved, validated env options of the training env."""
+    from sumo_nets.config import DriveConfig
+
+    opts: dict[str, Any] = {"horizon": cfg.horizon, "end_factor": cfg.end_factor,
+                            "emotion": cfg.emotion, **cfg.env}
+    if cfg.num_agents is not None:
+        opts["num_agents"] = cfg.num_agents
+    if cfg.method == "ippo-shaped":
+        opts["distance_coef"] = SHAPED_DISTANCE_COEF
+    opts["share_sa"] = cfg.method == "nepo"
+    DriveConfig.from_options(**opts)
+    return opts
+
+
+def policy_spec(cfg: TrainConfig, env_options: dict[str, Any]) -> PolicySpec:
+    from sumo_nets.config import DriveConfig
+    from sumo_nets.observe import obs_size
+
+    dc = DriveConfig.from_options(**env_options)
+    obs_dim = obs_size(dc.lidar_beams, dc.num_neighbours, False)
+    heads = ("ego", "neighbour", "global") if cfg.method == "copo" else ("ego",)
+    central, central_dim = "none", 0
+    if cfg.method == "nepo":
+        central, central_dim = "nbr_sa", dc.num_neighbours
+    elif cfg.central_critic:
+        central, central_dim = "nbr_mean", obs_dim + 1
+    return PolicySpec(obs_dim, 2, tuple(cfg.hidden), heads, central, central_dim,
+                      cfg.init_log_std)
+
+
+def validate(cfg: TrainConfig) -> None:
+    from sumo_nets import SCENARIOS
+
+    if cfg.method not in METHODS:
+        raise ValueError(f"unknown method {cfg.method!r}; valid choices: {', '.join(METHODS)}")
+    if cfg.scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario {cfg.scenario!r}; valid choices: "
+                         f"{', '.join(SCENARIOS)}")
+    for name in ("steps", "batch_size", "checkpoint_every"):
+        if getattr(cfg, name) <= 0:
+            raise ValueError(f"{name} must be a positive number, got {getattr(cfg, name)}")
+    if cfg.workers < 0:
+        raise ValueError(f"workers must be zero or positive, got {cfg.workers}")
+    if cfg.central_critic and cfg.method not in ("ippo", "ippo-shaped"):
+        raise ValueError("--central-critic applies to ippo and ippo-shaped only")
+
+
+def _episode_stats(episodes: list[list[dict]]) -> dict[str, float]:
+    if not episodes:
+        return {k: float("nan") for k in ("episode_return", "success_rate", "crash_rate",
+                                          "safety", "cv")}
+    ret, succ, crash, safety, cv = [], [], [], [], []
+    for rows in episodes:
+        r = np.array([row["return"] for row in rows], dtype=float)
+        out = [row["outcome"] for row in rows]
+        n = max(len(rows), 1)
+        ret.append(r.sum())
+        succ.append(out.count("success") / n)
+        crash.append(out.count("crash") / n)
+        safety.append((out.count("crash") + out.count("off_route")) / n)
+        if len(r) > 1 and r.mean() != 0:
+            cv.append(r.std(ddof=1) / r.mean())
+    return {"episode_return": float(np.mean(ret)), "success_rate": float(np.mean(succ)),
+            "crash_rate": float(np.mean(crash)), "safety": float(np.mean(safety)),
+            "cv": float(np.mean(cv)) if cv else float("nan")}
+
+
+class Trainer:
+    """Learner state (model, optimisers, counters) and one update at a time."""
+
+    def __init__(self, cfg: TrainConfig) -> None:
+        validate(cfg)
+        self.cfg = cfg
+        self.env_options = env_options_for(cfg)
+        self.spec = policy_spec(cfg, self.env_options)
+        torch.manual_seed(cfg.seed)
+        self.gen = torch.Generator().manual_seed(cfg.seed)
+        self.policy = build_policy(self.spec)
+        self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.ppo.lr, eps=1e-5)
+        self.lcf = LCFDistribution(0.0, cfg.lcf_init_std) if cfg.method == "copo" else None
+        self.lcf_opt = (torch.optim.Adam(self.lcf.parameters(), lr=cfg.lcf_lr)
+                        if self.lcf is not None else None)
+        self.ce = (CrossEmpowerment(self.spec.obs_dim, self.spec.act_dim, cfg.nepo, self.gen)
+                   if cfg.method == "nepo" else None)
+        self.counters: dict[str, Any] = {"update": 0, "steps": 0, "env_steps": 0,
+                                         "episodes": 0, "wall_s": 0.0, "best": -math.inf,
+                                         "worker_episodes": [0] * max(cfg.workers, 1)}
+        self.recent: deque[float] = deque(maxlen=5)
+
+    # ---- checkpoints --------------------------------------------------------------
+    def state(self) -> dict[str, Any]:
+        return {"model": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "lcf": None if self.lcf is None else self.lcf.state_dict(),
+                "lcf_optimizer": None if self.lcf_opt is None else self.lcf_opt.state_dict(),
+                "nepo": None if self.ce is None else self.ce.state_dict(),
+                "counters": dict(self.counters), "recent": list(self.recent),
+                "rng": rng_states(self.gen), "config": asdict(self.cfg),
+                "spec": asdict(self.spec), "env_options": self.env_options}
+
+    def load(self, payload: dict[str, Any]) -> None:
+        self.policy.load_state_dict(payload["model"])
+        self.optimizer.load_state_dict(payload["optimizer"])
+        if self.lcf is not None:
+            self.lcf.load_state_dict(payload["lcf"])
+            self.lcf_opt.load_state_dict(payload["lcf_optimizer"])
+        if self.ce is not None:
+            self.ce.load_state_dict(payload["nepo"])
+        self.counters.update(payload["counters"])
+        self.recent.extend(payload.get("recent", []))
+        set_rng_states(payload["rng"], self.gen)
+
+    def lcf_params(self) -> tuple[float, float]:
+        if self.lcf is None:
+            return (0.0, 0.0)
+        return (float(self.lcf.mean.detach()), float(self.lcf.std.detach()))
+
+    # ---- one update ----------------------------------------------------------------
+    def learn(self, frags: list[Fragment]) -> dict[str, float]:
+        cfg = self.cfg
+        batch: TrainBatch = build_batch(frags, self.spec.value_heads, cfg.method,
+                                        cfg.ppo.gamma, cfg.ppo.gae_lambda)
+        stats: dict[str, float] = {"mi": float("nan"), "mine_bound": float("nan"),
+                                   "extra_loss": float("nan")}
+        extra = None
+        if self.ce is not None:
+            self.ce.add([f.pairs for f in frags])
+            stats.update(self.ce.train())
+            extra = self.ce.extra_loss(self.policy)
+        old = ({k: v.detach().clone() for k, v in self.policy.named_parameters()}
+               if self.lcf is not None else None)
+        stats.update(ppo_update(self.policy, self.optimizer, batch.ppo, cfg.ppo, self.gen,
+                                extra))
+        if self.lcf is not None:
+            self._meta_update(batch, old)
+        mu, sigma = self.lcf_params()
+        stats["lcf_mean"], stats["lcf_std"] = (mu, sigma) if self.lcf else (math.nan, math.nan)
+        return stats
+
+    def _meta_update(self, batch: TrainBatch, old: dict[str, torch.Tensor]) -> None:
+        n = len(batch.ppo)
+        sub = torch.randperm(n, generator=self.gen)[: self.cfg.lcf_batch]
+        p = batch.ppo
+        dots = lcf_grad_dots(self.policy, old, p.obs[sub], p.raw[sub], p.log_prob[sub],
+                             normalize(batch.adv["global"][sub]))
+        lcf_meta_update(self.lcf, self.lcf_opt, normalize(batch.adv["ego"][sub]),
+                        normalize(batch.adv["neighbour"][sub]), dots,
+                        self.cfg.lcf_iterations, self.gen)
+
+
+def config_from_dict(d: dict[str, Any]) -> TrainConfig:
+    """The TrainConfig stored in run.json or a checkpoint."""
+    d = dict(d)
+    d.pop("env_options", None)
+    d["ppo"] = PPOConfig(**d.get("ppo", {}))
+    d["nepo"] = NePOConfig(**d.get("nepo", {}))
+    d["hidden"] = tuple(d.get("hidden", (256, 256)))
+    return TrainConfig(**d)
+
+
+def _resume(cfg: TrainConfig, out: Path) -> tuple[TrainConfig, RunDir, dict[str, Any]]:
+    """The stored config (with the new steps and workers), the run and its checkpoint."""
+    run = RunDir.open(out)
+    payload = load_checkpoint(run.path / "checkpoints" / "latest.pt")
+    old = payload["config"]
+    for key in ("scenario", "method"):
+        if old.get(key) != getattr(cfg, key):
+            raise RunDirError(f"cannot resume {out}: it was trained with {key} "
+                              f"{old.get(key)!r}, not {getattr(cfg, key)!r}")
+    new = config_from_dict({**old, "steps": cfg.steps, "workers": cfg.workers})
+    return new, run, payload
+
+
+def train(cfg: TrainConfig, out: str | Path, *, resume: bool = False, force: bool = False,
+          on_update: Callable[[dict[str, float]], None] | None = None) -> RunDir:
+    """Train until ``cfg.steps`` agent-steps, writing the run directory ``out``.
+    ``resume`` continues from ``out/checkpoints/latest.pt`` (counters, optimisers, RNG);
+    the env episodes that were running when it was written restart fresh."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    out = Path(out)
+    if resume:
+        cfg, run, payload = _resume(cfg, out)
+        trainer = Trainer(cfg)
+        trainer.load(payload)
+        run.meta["config"] = {**asdict(cfg), "env_options": trainer.env_options}
+        run.set_status("running")
+    else:
+        trainer = Trainer(cfg)
+        run = RunDir.create(out, world="drive", command="drive train", seed=cfg.seed,
+                            config={**asdict(cfg), "env_options": trainer.env_options},
+                            force=force)
+    ctr = trainer.counters
+    n_workers = max(cfg.workers, 1)
+    ctr["worker_episodes"] = (list(ctr["worker_episodes"]) + [0] * n_workers)[:n_workers]
+    start_ep = [e + 1 if resume else e for e in ctr["worker_episodes"]]
+    steps_each = math.ceil(cfg.batch_size / n_workers)
+
+    def kwargs_of(w: int) -> dict[str, Any]:
+        return {"scenario": cfg.scenario, "env_options": trainer.env_options,
+                "spec": trainer.spec, "seed": cfg.seed, "worker": w, "episode0": start_ep[w],
+                "mi_horizon": cfg.nepo.mi_horizon if cfg.method == "nepo" else 0,
+                "mi_pairs_per_step": cfg.nepo.pairs_per_step}
+
+    writer = None
+    pool = None
+    status = "failed"
+    try:
+        torch.set_num_threads(1)
+        pool = WorkerPool(cfg.workers, kwargs_of)
+        writer = SummaryWriter(str(run.path / "tb"))
+        while ctr["steps"] < cfg.steps:
+            row = _one_update(trainer, pool, steps_each, run)
+            _log(writer, row)
+            if on_update is not None:
+                on_update(row)
+            if ctr["update"] % cfg.checkpoint_every == 0:
+                save_checkpoint(run.path / "checkpoints" / "latest.pt", trainer.state())
+        status = "complete"
+    except KeyboardInterrupt:
+        status = "interrupted"
+        raise
+    finally:
+        if pool is not None:
+            pool.close()
+        if writer is not None:
+            writer.close()
+        if ctr["update"] > 0:
+            save_checkpoint(run.path / "checkpoints" / "latest.pt", trainer.state())
+        run.set_status(status, steps_done=ctr["steps"], updates=ctr["update"])
+    return run
+
+
+def _one_update(trainer: Trainer, pool: WorkerPool, steps_each: int, run: RunDir
+                ) -> dict[str, float]:
+    ctr = trainer.counters
+    t0 = time.perf_counter()
+    frags = pool.collect(numpy_params(trainer.policy), trainer.lcf_params(), steps_each)
+    t1 = time.perf_counter()
+    stats = trainer.learn(frags)
+    t2 = time.perf_counter()
+    n = sum(len(f.keys) for f in frags)
+    ctr["update"] += 1
+    ctr["steps"] += n
+    ctr["env_steps"] += sum(f.env_steps for f in frags)
+    ctr["wall_s"] += t2 - t0
+    ctr["worker_episodes"] = [f.worker_episode for f in frags]
+    episodes = [rows for f in frags for rows in f.episodes]
+    records = []
+    for rows in episodes:
+        records += [{"episode": ctr["episodes"], **r} for r in rows]
+        ctr["episodes"] += 1
+    run.append_rows("episodes.csv", records)
+    returns = [r for f in frags for r in f.finished_returns]
+    agent_return = float(np.mean(returns)) if returns else float("nan")
+    if returns:
+        trainer.recent.append(agent_return)
+    row = {"update": ctr["update"], "steps": ctr["steps"], "env_steps": ctr["env_steps"],
+           "wall_s": round(ctr["wall_s"], 3), "fps": n / (t2 - t0),
+           "episodes": ctr["episodes"], **_episode_stats(episodes),
+           "agent_return": agent_return, **stats, "rollout_s": t1 - t0, "learn_s": t2 - t1}
+    row = {k: row.get(k, float("nan")) for k in PROGRESS_COLUMNS}
+    run.append_rows("progress.csv", [row])
+    if len(trainer.recent) and np.mean(trainer.recent) > ctr["best"]:
+        ctr["best"] = float(np.mean(trainer.recent))
+        save_checkpoint(run.path / "checkpoints" / "best.pt", trainer.state())
+    return row
+
+
+_TB = {"episode_return": "charts/episode_return", "agent_return": "charts/agent_return",
+       "success_rate": "charts/success_rate", "crash_rate": "charts/crash_rate",
+       "safety": "charts/safety", "cv": "charts/cv", "fps": "charts/fps",
+       "lcf_mean": "charts/lcf_mean", "lcf_std": "charts/lcf_std",
+       "policy_loss": "losses/policy_loss", "value_loss": "losses/value_loss",
+       "entropy": "losses/entropy", "approx_kl": "losses/approx_kl",
+       "clip_fraction": "losses/clip_fraction", "extra_loss": "losses/mi_loss",
+       "mi": "losses/mi_estimate", "mine_bound": "losses/mine_bound"}
+
+
+def _log(writer: Any, row: dict[str, float]) -> None:
+    for key, tag in _TB.items():
+        value = row.get(key)
+        if value is not None and not (isinstance(value, float) and math.isnan(value)):
+            writer.add_scalar(tag, value, int(row["steps"]))

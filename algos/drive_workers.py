@@ -1,0 +1,419 @@
+"""Rollout workers for driving: one libsumo simulation per process, one batched policy
+forward per env step for all of a worker's agents, parameters shared by every agent.
+
+A worker keeps its env running across rollout fragments (an env episode is thousands of
+decisions; a fragment a few hundred). Each fragment is a time-major table of agent-steps
+(agents interleaved); a trajectory segment ends with ``terminated`` (success, crash,
+off-route), ``truncated`` at the env's episode cut, or ``truncated`` at the fragment end.
+``next_values`` already holds V(o_{t+1}): the agent's next row's value inside a segment,
+V(final observation) at a truncation (the bootstrap), 0 at a termination.
+
+For NePO the worker also records joint pairs (o_i(t), a_i(t), SA_j(t+H)) for neighbours
+j of i at time t, resolved H decisions later (SA is read from ``infos``).
+
+Rollouts run in separate processes (``multiprocessing`` spawn); ``workers=0`` runs one
+collector in the calling process (debugging and tests).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import traceback
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from algos.policy import ActorCritic
+
+CENTRAL_KINDS = ("none", "nbr_sa", "nbr_mean")
+
+
+@dataclass
+class PolicySpec:
+    """How to build the shared actor-critic and its critic-only (central) features."""
+
+    obs_dim: int
+    """Actor input size: the env observation without neighbours' SA."""
+    act_dim: int = 2
+    """Action size."""
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden layer widths of actor and critic."""
+    value_heads: tuple[str, ...] = ("ego",)
+    """Critic heads (CoPO: ego, neighbour, global)."""
+    central: str = "none"
+    """Critic-only features: none | nbr_sa (neighbours' SA, NePO) | nbr_mean (mean
+    neighbour observation and neighbour count: IPPO's centralised value option)."""
+    central_dim: int = 0
+    """Size of the critic-only features."""
+    init_log_std: float = 0.0
+    """Initial log std of the Gaussian before tanh."""
+
+
+def build_policy(spec: PolicySpec) -> ActorCritic:
+    return ActorCritic(spec.obs_dim, spec.act_dim, spec.hidden, spec.value_heads,
+                       spec.central_dim, spec.init_log_std)
+
+
+def episode_seed(seed: int, worker: int, episode: int) -> int:
+    """Reset seed of a worker's k-th env episode: every draw flows from the run's seed."""
+    return int(np.random.SeedSequence([seed, worker, episode]).generate_state(1)[0])
+
+
+@dataclass
+class Fragment:
+    """One worker's rollout fragment (time-major rows, one per agent-step)."""
+
+    obs: np.ndarray
+    raw: np.ndarray
+    eps: np.ndarray
+    """Standard-normal noise of the action: raw = mean + std·eps (reparameterisation)."""
+    log_prob: np.ndarray
+    values: np.ndarray
+    next_values: np.ndarray
+    rewards: np.ndarray
+    """(n, 3): own reward, mean neighbours' reward (0 without neighbours), mean reward."""
+    phi: np.ndarray
+    keys: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    central: np.ndarray | None
+    env_steps: int
+    finished_returns: list[float] = field(default_factory=list)
+    """Returns of agent-episodes that ended during the fragment."""
+    episodes: list[list[dict]] = field(default_factory=list)
+    """Agent rows (env.finished) of each env episode completed during the fragment."""
+    pairs: dict[str, np.ndarray] = field(default_factory=dict)
+    """NePO joint pairs: obs (m, obs_dim), raw, eps (m, act_dim), sa (m,)."""
+    worker_episode: int = 0
+    """Index of the worker's env episode running at the end of the fragment."""
+
+
+class Collector:
+    """Runs one env and the shared policy (inside a worker process or in-process)."""
+
+    def __init__(self, scenario: str, env_options: dict, spec: PolicySpec, seed: int,
+                 worker: int, episode0: int = 0, mi_horizon: int = 0,
+                 mi_pairs_per_step: int = 1) -> None:
+        from sumo_nets import make_env
+
+        torch.set_num_threads(1)
+        self.env = make_env(scenario, **env_options)
+        self.spec = spec
+        self.policy = build_policy(spec)
+        self.seed, self.worker, self.episode = seed, worker, episode0
+        self.gen = torch.Generator().manual_seed(episode_seed(seed, worker, 10**6 + episode0))
+        self.rng = np.random.default_rng(episode_seed(seed, worker, 2 * 10**6 + episode0))
+        self.mi_horizon, self.mi_pairs = mi_horizon, mi_pairs_per_step
+        self.lcf = (0.0, 0.0)
+        self.obs: dict = {}
+        self.infos: dict = {}
+
+    # ---- helpers ------------------------------------------------------------------
+    def _reset(self) -> None:
+        self.obs, self.infos = self.env.reset(seed=episode_seed(self.seed, self.worker,
+                                                                self.episode))
+        self.phi: dict[str, float] = {}
+        self.key_of: dict[str, int] = {}
+        self.pending: dict[int, list] = {}
+        self.ret_of: dict[str, float] = {}
+
+    def _central(self, agents: list[str], full: np.ndarray, obs: dict, infos: dict
+                 ) -> np.ndarray | None:
+        kind, d = self.spec.central, self.spec.obs_dim
+        if kind == "none":
+            return None
+        if kind == "nbr_sa":
+            return full[:, d:]
+        out = np.zeros((len(agents), d + 1), np.float32)
+        for i, a in enumerate(agents):
+            nb = [obs[j][:d] for j in infos[a]["neighbours"] if j in obs]
+            if nb:
+                out[i, :d] = np.mean(nb, axis=0)
+                out[i, d] = len(nb) / 10.0
+        return out
+
+    def _values(self, x: np.ndarray, central: np.ndarray | None) -> np.ndarray:
+        with torch.no_grad():
+            c = None if central is None else torch.as_tensor(central)
+            return self.policy.values(torch.as_tensor(x), c).numpy()
+
+    def load(self, params: dict[str, np.ndarray], lcf: tuple[float, float]) -> None:
+        self.policy.load_state_dict({k: torch.as_tensor(v) for k, v in params.items()})
+        self.lcf = lcf
+
+    # ---- training rollouts ----------------------------------------------------------
+    def collect(self, agent_steps: int) -> Fragment:
+        """Run the env until ``agent_steps`` agent-steps are recorded (whole env steps)."""
+        if not self.obs:
+            self._reset()
+        d = self.spec.obs_dim
+        cols: dict[str, list] = {k: [] for k in ("obs", "raw", "eps", "log_prob", "values",
+                                                "rewards", "phi", "keys", "term", "trunc",
+                                                "central")}
+        next_v: list[np.ndarray] = []
+        last_row: dict[str, int] = {}
+        frag = Fragment(*([None] * 12), env_steps=0)  # type: ignore[arg-type]
+        pairs: dict[str, list] = {"obs": [], "raw": [], "eps": [], "sa": []}
+        rows = 0
+        while rows < agent_steps:
+            if not self.env.agents:
+                self.episode += 1
+                self._reset()
+            agents = list(self.env.agents)
+            full = np.stack([self.obs[a] for a in agents]).astype(np.float32)
+            central = self._central(agents, full, self.obs, self.infos)
+            x = torch.as_tensor(full[:, :d])
+            with torch.no_grad():  # the one batched forward of this env step
+                dist = self.policy.distribution(x)
+                eps = torch.randn(dist.mean.shape, generator=self.gen)
+                raw = dist.mean + dist.std * eps
+                logp = dist.log_prob(raw).numpy()
+                values = self.policy.values(x, None if central is None
+                                            else torch.as_tensor(central)).numpy()
+            raw_np, eps_np = raw.numpy(), eps.numpy()
+            for i, a in enumerate(agents):
+                if a in last_row:
+                    next_v[last_row[a]] = values[i]
+                if a not in self.phi:
+                    mu, sigma = self.lcf
+                    self.phi[a] = float(np.clip(mu + sigma * self.rng.standard_normal(), -1, 1))
+                    self.key_of[a] = len(self.key_of)
+            t0 = self.env.t
+            if self.mi_horizon > 0:
+                self._queue_pairs(agents, full[:, :d], raw_np, eps_np, t0)
+            obs2, rew, term, trunc, infos2 = self.env.step(
+                dict(zip(agents, np.tanh(raw_np), strict=True)))
+            frag.env_steps += 1
+            r = np.array([rew[a] for a in agents], dtype=np.float64)
+            index = {a: i for i, a in enumerate(agents)}
+            boot: list[tuple[int, str]] = []
+            for i, a in enumerate(agents):
+                nb = [index[j] for j in infos2[a]["neighbours"] if j in index]
+                r_nei = float(r[nb].mean()) if nb else 0.0
+                row = rows + i
+                cols["rewards"].append((r[i], r_nei, float(r.mean())))
+                cols["term"].append(bool(term[a]))
+                cols["trunc"].append(bool(trunc[a]) and not term[a])
+                next_v.append(np.zeros(values.shape[1], np.float32))
+                last_row.pop(a, None)
+                self.ret_of[a] = self.ret_of.get(a, 0.0) + r[i]
+                if term[a] or trunc[a]:
+                    frag.finished_returns.append(self.ret_of.pop(a))
+                    if not term[a]:
+                        boot.append((row, a))
+                else:
+                    last_row[a] = row
+            cols["obs"].append(full)
+            cols["raw"].append(raw_np)
+            cols["eps"].append(eps_np)
+            cols["log_prob"].append(logp)
+            cols["values"].append(values)
+            cols["phi"].append([self.phi[a] for a in agents])
+            cols["keys"].append([self.key_of[a] + 10**6 * self.episode for a in agents])
+            if central is not None:
+                cols["central"].append(central)
+            rows += len(agents)
+            if boot:
+                self._bootstrap(boot, obs2, infos2, next_v)
+            if self.mi_horizon > 0:
+                self._resolve_pairs(infos2, pairs)
+            self.obs, self.infos = obs2, infos2
+            if not self.env.agents:
+                frag.episodes.append([dict(r) for r in self.env.finished])
+        # fragment end: every live agent's segment is cut here and bootstrapped
+        cut = list(last_row.items())
+        trunc_col = np.array(cols["trunc"], dtype=bool)
+        for _a, row in cut:
+            trunc_col[row] = True
+        if cut:
+            self._bootstrap([(row, a) for a, row in cut], self.obs, self.infos, next_v)
+        frag.obs = np.concatenate(cols["obs"])[:, :d]
+        frag.raw = np.concatenate(cols["raw"])
+        frag.eps = np.concatenate(cols["eps"])
+        frag.log_prob = np.concatenate(cols["log_prob"])
+        frag.values = np.concatenate(cols["values"])
+        frag.next_values = np.stack(next_v)
+        frag.rewards = np.array(cols["rewards"], dtype=np.float64)
+        frag.phi = np.concatenate([np.asarray(p, np.float32) for p in cols["phi"]])
+        frag.keys = np.concatenate([np.asarray(k, np.int64) for k in cols["keys"]])
+        frag.terminated = np.array(cols["term"], dtype=bool)
+        frag.truncated = trunc_col
+        frag.central = np.concatenate(cols["central"]) if cols["central"] else None
+        frag.pairs = {k: np.asarray(v, np.float32) for k, v in pairs.items()} \
+            if pairs["sa"] else {}
+        frag.worker_episode = self.episode
+        return frag
+
+    def _bootstrap(self, items: list[tuple[int, str]], obs: dict, infos: dict,
+                   next_v: list[np.ndarray]) -> None:
+        """V(final observation) of truncated segments: one batched critic forward."""
+        aids = [a for _, a in items]
+        full = np.stack([obs[a] for a in aids]).astype(np.float32)
+        v = self._values(full[:, :self.spec.obs_dim], self._central(aids, full, obs, infos))
+        for (row, _), value in zip(items, v, strict=True):
+            next_v[row] = value
+
+    def _queue_pairs(self, agents: list[str], x: np.ndarray, raw: np.ndarray, eps: np.ndarray,
+                     t0: int) -> None:
+        target = t0 + self.mi_horizon
+        queue = self.pending.setdefault(target, [])
+        for i, a in enumerate(agents):
+            nbrs = [j for j in self.infos[a]["neighbours"] if j != a]
+            if not nbrs:
+                continue
+            take = self.rng.permutation(len(nbrs))[: self.mi_pairs]
+            for k in take:
+                queue.append((x[i], raw[i], eps[i], nbrs[int(k)]))
+
+    def _resolve_pairs(self, infos: dict, pairs: dict[str, list]) -> None:
+        for x, raw, eps, j in self.pending.pop(self.env.t, []):
+            if j in infos:
+                pairs["obs"].append(x)
+                pairs["raw"].append(raw)
+                pairs["eps"].append(eps)
+                pairs["sa"].append(infos[j]["sa"])
+
+    # ---- evaluation -------------------------------------------------------------------
+    def run_episode(self, seed: int, deterministic: bool = True,
+                    trajectory_every: int = 0) -> tuple[list[dict], list[dict]]:
+        """One whole env episode with the actor alone; (agent rows, trajectory rows)."""
+        obs, _infos = self.env.reset(seed=seed)
+        d = self.spec.obs_dim
+        traj: list[dict] = []
+        while self.env.agents:
+            agents = list(self.env.agents)
+            if trajectory_every and self.env.t % trajectory_every == 0:
+                traj += [{"agent": a, "step": self.env.t, "x": round(_infos[a]["x"], 2),
+                          "y": round(_infos[a]["y"], 2)} for a in agents]
+            x = torch.as_tensor(np.stack([obs[a][:d] for a in agents]).astype(np.float32))
+            with torch.no_grad():
+                dist = self.policy.distribution(x)
+                act = dist.mode if deterministic else dist.sample(self.gen)[0]
+            obs, _r, _te, _tr, _infos = self.env.step(dict(zip(agents, act.numpy(),
+                                                               strict=True)))
+        return [dict(r) for r in self.env.finished], traj
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def _worker_main(conn: Any, kwargs: dict) -> None:
+    try:
+        collector = Collector(**kwargs)
+        conn.send(("ok", None))
+    except BaseException:  # noqa: BLE001 - reported to the learner
+        conn.send(("error", traceback.format_exc()))
+        return
+    try:
+        while True:
+            cmd, args = conn.recv()
+            if cmd == "close":
+                break
+            try:
+                if cmd == "collect":
+                    params, lcf, steps = args
+                    collector.load(params, lcf)
+                    conn.send(("ok", collector.collect(steps)))
+                elif cmd == "episodes":
+                    params, seeds, deterministic, traj_every = args
+                    collector.load(params, (0.0, 0.0))
+                    conn.send(("ok", [collector.run_episode(s, deterministic, traj_every)
+                                      for s in seeds]))
+            except BaseException:  # noqa: BLE001
+                conn.send(("error", traceback.format_exc()))
+    except (EOFError, KeyboardInterrupt):
+        pass
+    finally:
+        collector.close()
+
+
+class WorkerError(RuntimeError):
+    """A rollout worker failed; carries its traceback."""
+
+
+class WorkerPool:
+    """``n`` collector processes (or one in-process collector when ``n`` is 0)."""
+
+    def __init__(self, n: int, kwargs_of: Any) -> None:
+        self.local: Collector | None = None
+        self.procs: list = []
+        self.conns: list = []
+        if n == 0:
+            self.local = Collector(**kwargs_of(0))
+            return
+        ctx = mp.get_context("spawn")
+        try:
+            for w in range(n):
+                parent, child = ctx.Pipe()
+                proc = ctx.Process(target=_worker_main, args=(child, kwargs_of(w)), daemon=True)
+                proc.start()
+                child.close()  # the parent keeps one end: a dead worker then reads as EOF
+                self.procs.append(proc)
+                self.conns.append(parent)
+            self._gather()
+        except BaseException:
+            self.close()
+            raise
+
+    @property
+    def size(self) -> int:
+        return 1 if self.local is not None else len(self.conns)
+
+    def _gather(self) -> list:
+        out = []
+        errors = []
+        for conn in self.conns:
+            try:
+                status, value = conn.recv()
+            except EOFError:
+                status, value = "error", "worker process died"
+            if status == "error":
+                errors.append(value)
+            out.append(value)
+        if errors:
+            raise WorkerError(f"rollout worker failed:\n{errors[0]}")
+        return out
+
+    def collect(self, params: dict[str, np.ndarray], lcf: tuple[float, float],
+                steps_each: int) -> list[Fragment]:
+        if self.local is not None:
+            self.local.load(params, lcf)
+            return [self.local.collect(steps_each)]
+        for conn in self.conns:
+            conn.send(("collect", (params, lcf, steps_each)))
+        return self._gather()
+
+    def episodes(self, params: dict[str, np.ndarray], seeds_of: list[list[int]],
+                 deterministic: bool, trajectory_every: int = 0) -> list[list]:
+        """Whole episodes; ``seeds_of[w]`` lists the reset seeds worker w runs."""
+        if self.local is not None:
+            self.local.load(params, (0.0, 0.0))
+            return [[self.local.run_episode(s, deterministic, trajectory_every)
+                     for s in seeds_of[0]]]
+        for conn, seeds in zip(self.conns, seeds_of, strict=True):
+            conn.send(("episodes", (params, seeds, deterministic, trajectory_every)))
+        return self._gather()
+
+    def close(self) -> None:
+        if self.local is not None:
+            self.local.close()
+            self.local = None
+        for conn in self.conns:
+            try:
+                conn.send(("close", None))
+            except (OSError, BrokenPipeError):
+                pass
+        for proc in self.procs:
+            proc.join(timeout=10)
+            if proc.is_alive():
+                proc.terminate()
+                proc.join(timeout=5)
+        self.procs, self.conns = [], []
+
+
+def numpy_params(module: torch.nn.Module) -> dict[str, np.ndarray]:
+    """A state dict as numpy arrays: pickles by value through a pipe (torch tensors would
+    go through shared-memory file descriptors)."""
+    return {k: v.detach().cpu().numpy().copy() for k, v in module.state_dict().items()}

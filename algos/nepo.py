@@ -1,0 +1,130 @@
+"""NePO's cross-empowerment term (thesis eqs. 6.2–6.6, section 6.2.3).
+
+Joint pairs (o_i(t), a_i(t), SA_j(t+H)) come from the rollout workers (j a neighbour of
+i within 40 m at time t, SA_j read H decisions later; SA is shared within the
+neighbourhood during training only). MINE's statistics network T(x, z) with
+x = [o_i, SA_j(t+H)] and z = a_i estimates I(a_i; SA_j(t+H) | o_i); it is trained on a
+FIFO replay of recent pairs, 5 epochs of minibatches of 512 per update, against
+shuffled-action marginals.
+
+The policy gets −mi_coef · DV bound on minibatches of the newest pairs, with the action
+re-expressed through the reparameterisation a = tanh(μ_θ(o) + σ_θ·ε), ε the rollout's
+noise: at the rollout parameters it is exactly the action taken, and its gradient flows
+to the actor's parameters. The actor reads only o_i: neighbours' SA enters MINE's x,
+never the policy input, so execution stays decentralised.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from algos.mine import MINE, estimate_mi, shuffled, train_mine
+from algos.policy import ActorCritic
+
+
+@dataclass
+class NePOConfig:
+    """Cross-empowerment settings."""
+
+    mi_coef: float = 0.1
+    """Weight of the MI bound in the policy objective (thesis: 0.1)."""
+    mi_horizon: int = 10
+    """H: decisions between a_i(t) and the neighbour's SA_j(t+H)."""
+    pairs_per_step: int = 1
+    """Neighbours sampled per agent-step to form joint pairs."""
+    mine_epochs: int = 5
+    """MINE epochs over the replay per update (thesis: 5)."""
+    mine_minibatch: int = 512
+    """Joint pairs per MINE minibatch (thesis: 512)."""
+    mine_replay: int = 16384
+    """Pairs kept in the FIFO replay of recent episodes."""
+    mine_hidden: int = 128
+    """Hidden width of MINE's two-layer MLP."""
+    mine_lr: float = 3e-4
+    """Adam learning rate of MINE."""
+
+
+def _pairs_to_tensors(pairs: dict[str, np.ndarray]) -> dict[str, Tensor]:
+    return {k: torch.as_tensor(v, dtype=torch.float32) for k, v in pairs.items()}
+
+
+class CrossEmpowerment:
+    """MINE, its optimiser, the replay of pairs and the policy's extra loss."""
+
+    def __init__(self, obs_dim: int, act_dim: int, cfg: NePOConfig,
+                 generator: torch.Generator | None = None) -> None:
+        self.cfg = cfg
+        self.mine = MINE(obs_dim + 1, act_dim, cfg.mine_hidden)
+        self.optimizer = torch.optim.Adam(self.mine.parameters(), lr=cfg.mine_lr)
+        self.gen = generator
+        self.replay: dict[str, Tensor] = {}
+        self.fresh: dict[str, Tensor] = {}
+
+    @staticmethod
+    def x_of(pairs: dict[str, Tensor]) -> Tensor:
+        """MINE's x = [o_i, SA_j(t+H)]."""
+        return torch.cat([pairs["obs"], pairs["sa"].unsqueeze(-1)], dim=-1)
+
+    def add(self, pair_sets: list[dict[str, np.ndarray]]) -> int:
+        """Add the pairs of this update's fragments; returns how many were added."""
+        sets = [_pairs_to_tensors(p) for p in pair_sets if p]
+        if not sets:
+            self.fresh = {}
+            return 0
+        self.fresh = {k: torch.cat([s[k] for s in sets]) for k in sets[0]}
+        if self.replay:
+            merged = {k: torch.cat([self.replay[k], self.fresh[k]]) for k in self.fresh}
+        else:
+            merged = dict(self.fresh)
+        self.replay = {k: v[-self.cfg.mine_replay:] for k, v in merged.items()}
+        return int(self.fresh["sa"].shape[0])
+
+    def train(self) -> dict[str, float]:
+        """MI estimate on the fresh pairs (before T has seen them: not over-fitted), then
+        ``mine_epochs`` over the replay; returns ``mi`` and ``mine_bound`` (mean bound of
+        the last epoch's minibatches)."""
+        stats = {"mi": float("nan"), "mine_bound": float("nan")}
+        if not self.fresh or self.fresh["sa"].shape[0] < 2:
+            return stats
+        if not torch.isnan(self.mine.ema):
+            stats["mi"] = estimate_mi(self.mine, self.x_of(self.fresh),
+                                      torch.tanh(self.fresh["raw"]), self.gen)
+        x, z = self.x_of(self.replay), torch.tanh(self.replay["raw"])
+        bounds = train_mine(self.mine, self.optimizer, x, z, self.cfg.mine_epochs,
+                            self.cfg.mine_minibatch, self.gen)
+        per_epoch = max(1, len(bounds) // self.cfg.mine_epochs)
+        stats["mine_bound"] = float(np.mean(bounds[-per_epoch:])) if bounds else float("nan")
+        return stats
+
+    def mi_bound(self, policy: ActorCritic, idx: Tensor | None = None) -> Tensor:
+        """Differentiable DV bound of I(a; SA_j | o) on fresh pairs ``idx`` (all when
+        None), through the reparameterised actions of the current policy."""
+        p = self.fresh if idx is None else {k: v[idx] for k, v in self.fresh.items()}
+        dist = policy.distribution(p["obs"])
+        action = torch.tanh(dist.mean + dist.std * p["eps"])
+        return self.mine.lower_bound(self.x_of(p), action, shuffled(action, self.gen))
+
+    def extra_loss(self, policy: ActorCritic) -> Callable[[Tensor], Tensor] | None:
+        """ppo_update's hook: −mi_coef · bound on a random minibatch of fresh pairs."""
+        if not self.fresh or self.fresh["sa"].shape[0] < 2 or self.cfg.mi_coef == 0:
+            return None
+        n = int(self.fresh["sa"].shape[0])
+        size = min(self.cfg.mine_minibatch, n)
+
+        def loss(_idx: Tensor) -> Tensor:
+            pick = torch.randperm(n, generator=self.gen)[:size]
+            return -self.cfg.mi_coef * self.mi_bound(policy, pick)
+
+        return loss
+
+    def state_dict(self) -> dict:
+        return {"mine": self.mine.state_dict(), "optimizer": self.optimizer.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.mine.load_state_dict(state["mine"])
+        self.optimizer.load_state_dict(state["optimizer"])
