@@ -42,3 +42,21 @@ def drive(scenario: str = typer.Option("roundabout", help="scenario to measure")
     typer.echo(f"env_over_raw at 40 agents: {res['env_over_raw']}   "
                f"step-time growth exponent in agents: {res.get('step_time_growth_exponent')}   "
                f"peak RSS: {res['peak_rss_mb']} MB")
+
+
+@app.command("nav")
+def nav(resolution: int = typer.Option(128, help="observation size (px)"),
+        steps: int = typer.Option(600, help="live env steps timed"),
+        as_json: bool = typer.Option(False, "--json", help="print one JSON object")) -> None:
+    """Live env steps/s against raw getCameraImage (same scene, resolution), cached env."""
+    from navsim.bench import bench_nav
+
+    positive(steps, "--steps")
+    if not 16 <= resolution <= 300:
+        raise ValueError(f"resolution must be within 16..300, got {resolution}")
+    res = bench_nav(resolution, steps)
+    if as_json:
+        typer.echo(json.dumps(res))
+        return
+    for key, value in res.items():
+        typer.echo(f"{key:24s} {value}")

@@ -116,6 +116,7 @@ def rollout(
     resolution: int = typer.Option(128, help="observation size (px)"),
     max_steps: int = typer.Option(None, help="step limit (default 50 train, 200 val/test)"),
     cached: bool = typer.Option(False, help="use the offline cache"),
+    cache_dir: Path = typer.Option(None, help="cache folder (default under the oih cache)"),
     video: bool = typer.Option(False, help="write a GIF of the first episode(s)"),
     video_episodes: int = typer.Option(1, help="how many episodes --video records"),
     force: bool = typer.Option(False, help="overwrite a complete run directory"),
@@ -132,7 +133,8 @@ def rollout(
     positive(episodes, "episodes")
     positive(video_episodes, "video episodes")
     env_cfg = NavConfig(split=split, rooms=_rooms(rooms), setup=setup, resolution=resolution,
-                        max_steps=max_steps, cached=cached)
+                        max_steps=max_steps, cached=cached,
+                        cache_dir=str(cache_dir) if cache_dir else None)
     cfg = RolloutConfig(policy=policy, episodes=episodes, seed=seed,
                         video=video_episodes if video else 0)
     total = len(episode_list(env_cfg, episodes, seed))
@@ -182,3 +184,149 @@ def _write_video(path: Path, row: dict, frames: list) -> None:
     gif = path / "videos" / f"episode_{row['episode']:04d}.gif"
     pics = [Image.fromarray(im) for im in images]
     pics[0].save(gif, save_all=True, append_images=pics[1:], duration=400, loop=0)
+
+
+# ---- offline cache, perception, prior ---------------------------------------------------
+cache_app = typer.Typer(no_args_is_help=True, help="The offline view cache.")
+app.add_typer(cache_app, name="cache")
+perception_app = typer.Typer(no_args_is_help=True, help="The frozen perception encoder.")
+app.add_typer(perception_app, name="perception")
+prior_app = typer.Typer(no_args_is_help=True, help="The object co-location prior.")
+app.add_typer(prior_app, name="prior")
+
+
+def _scene_list(split: str, rooms: str, scenes: str | None) -> list[tuple[str, int]]:
+    from cli.errors import int_list
+    from navsim.catalog import SPLITS, check_index, check_split
+
+    check_split(split)
+    indices = list(SPLITS[split])
+    if scenes:
+        indices = [check_index(i) for i in int_list(scenes, "scenes")]
+        bad = [i for i in indices if i not in SPLITS[split]]
+        if bad:
+            r = SPLITS[split]
+            raise UserError(f"scene {bad[0]} is not in the {split} split ({r.start}..{r.stop - 1})")
+    return [(room, i) for room in _rooms(rooms) for i in indices]
+
+
+@cache_app.command("build")
+def cache_build(
+    split: str = typer.Option(..., help="train | val | test"),
+    rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
+    scenes: str = typer.Option(None, help="scene indices, comma-separated (default: the split)"),
+    resolution: int = typer.Option(128, help="view size (px)"),
+    images: bool = typer.Option(False, help="also store the RGB views (large)"),
+    encoder: str = typer.Option("auto", help="encoder file, 'none', or 'auto' (the trained "
+                                             "default if present)"),
+    workers: int = typer.Option(0, help="processes (0: one per core)"),
+    cache_dir: Path = typer.Option(None, help="cache folder (default under the oih cache)"),
+    force: bool = typer.Option(False, help="wipe a cache built with other settings"),
+) -> None:
+    """Render every discrete state of each scene once and store graph, visibility, features."""
+    import os
+
+    from rich.progress import Progress
+
+    from navsim.cache import CacheSettings, build, default_dir
+    from navsim.perception import default_encoder_path, encoder_fingerprint
+
+    jobs = _scene_list(split, rooms, scenes)
+    if not 16 <= resolution <= 300:
+        raise UserError(f"resolution must be within 16..300, got {resolution}")
+    if encoder == "auto":
+        path = default_encoder_path()
+        encoder = str(path) if path.is_file() else "none"
+    enc_path = None if encoder == "none" else encoder
+    if enc_path is not None and not Path(enc_path).is_file():
+        raise UserError(f"encoder {enc_path} does not exist; train one with "
+                        "`oih nav perception train` or pass --encoder none")
+    settings = CacheSettings(resolution=resolution,
+                             encoder=encoder_fingerprint(enc_path) if enc_path else "none")
+    folder = cache_dir or default_dir(resolution)
+    workers = workers or os.cpu_count() or 1
+    t0 = time.perf_counter()
+    with Progress() as bar:
+        task = bar.add_task(f"cache {split} ({len(jobs)} scenes, {workers} processes)",
+                            total=len(jobs))
+        man = build(folder, settings, jobs, images, enc_path, workers, force,
+                    progress=lambda entry: bar.advance(task))
+    wall = time.perf_counter() - t0
+    secs = [man["scenes"][f"{r}_{i:02d}"]["seconds"] for r, i in jobs]
+    typer.echo(f"cached {len(jobs)} scenes in {folder} ({wall:.1f} s wall, "
+               f"{sum(secs) / len(secs):.1f} s per scene per process; encoder "
+               f"{'none' if enc_path is None else enc_path})")
+
+
+@perception_app.command("train")
+def perception_train(
+    views_per_scene: int = typer.Option(100, help="training views per training scene"),
+    val_views_per_scene: int = typer.Option(40, help="held-out views per val scene"),
+    epochs: int = typer.Option(6, help="training epochs"),
+    seed: int = typer.Option(0, help="seed"),
+    threads: int = typer.Option(1, help="torch CPU threads"),
+    out: Path = typer.Option(None, help="encoder file (default under the oih cache)"),
+) -> None:
+    """Pretrain the encoder on training-scene views (multi-label visibility); print val mAP."""
+    from rich.progress import Progress
+
+    from navsim.perception import PerceptionConfig, default_encoder_path, train_encoder
+
+    for v, what in ((views_per_scene, "views per scene"), (val_views_per_scene,
+                    "val views per scene"), (epochs, "epochs"), (threads, "threads")):
+        positive(v, what)
+    out = out or default_encoder_path()
+    _writable_folder(out.parent)
+    cfg = PerceptionConfig(views_per_scene=views_per_scene, val_views_per_scene=val_views_per_scene,
+                           epochs=epochs, seed=seed, threads=threads)
+    with Progress() as bar:
+        tasks: dict[str, int] = {}
+
+        def progress(stage, n, total):
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=total)
+            bar.update(tasks[stage], completed=n)
+
+        result = train_encoder(cfg, out, progress)
+    typer.echo(f"held-out mAP on val scenes: {100 * result['val_map']:.1f} % over "
+               f"{len(result['ap'])} categories ({result['train_views']} training views, "
+               f"{result['val_views']} val views) -> {out}")
+
+
+@prior_app.command("build")
+def prior_build(
+    views_per_scene: int = typer.Option(200, help="sampled views per training scene"),
+    min_count: int = typer.Option(3, help="co-occurring views needed for an edge"),
+    seed: int = typer.Option(0, help="seed of the view sampling"),
+    out: Path = typer.Option(None, help="prior file .npz (default beside the cache)"),
+) -> None:
+    """Build the co-location adjacency (4 room channels + identity) from training views."""
+    from rich.progress import Progress
+
+    from navsim.catalog import ROOM_TYPES, SPLITS
+    from navsim.prior import PriorConfig, build_prior
+    from navsim.truth import cache_root
+
+    positive(views_per_scene, "views per scene")
+    positive(min_count, "min count")
+    out = out or cache_root() / "prior.npz"
+    if out.suffix != ".npz":
+        raise UserError(f"--out {out}: the prior is saved as .npz")
+    _writable_folder(out.parent)
+    cfg = PriorConfig(views_per_scene=views_per_scene, min_count=min_count, seed=seed)
+    with Progress() as bar:
+        task = bar.add_task("render training views", total=len(ROOM_TYPES) * len(SPLITS["train"]))
+        result = build_prior(cfg, out, progress=lambda n: bar.update(task, completed=n))
+    edges = ", ".join(f"{r} {n}" for r, n in result["edges"].items())
+    typer.echo(f"prior from {result['views']} training views: edges {edges} -> {out} "
+               f"(picture {result['picture']})")
+
+
+def _writable_folder(folder: Path) -> None:
+    try:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        probe = Path(folder) / ".oih-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise UserError(f"cannot write to {folder}: {exc.strerror}") from None

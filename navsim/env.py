@@ -53,6 +53,7 @@ class NavConfig:
     max_steps: int | None = None  # step limit; None -> 50 for train, 200 for val/test
     cached: bool = False  # read views and features from the offline cache
     cache_dir: str | None = None  # cache folder; None -> the default under the oih cache
+    encoder: str | None = None  # cached: insist on this encoder file (None: the cache's own)
     scenes: tuple[int, ...] | None = None  # restrict to these scene indices of the split
     targets: tuple[str, ...] | None = None  # restrict to these target categories
     extra: dict = field(default_factory=dict)  # free-form notes kept in run.json
@@ -124,14 +125,14 @@ class ObjectNavEnv(gym.Env):
         if cfg.cached:
             from navsim.cache import CachedViews
 
-            self.views = CachedViews(cfg.resolution, cfg.cache_dir)
+            self.views = CachedViews(cfg.resolution, cfg.cache_dir, cfg.encoder)
         else:
             self.views = LiveViews(cfg.resolution)
         res = cfg.resolution
         obs = {"target": spaces.Discrete(len(CATEGORIES))}
         if self.views.has_rgb:
             obs["rgb"] = spaces.Box(0, 255, (res, res, 3), np.uint8)
-        if cfg.cached:
+        if getattr(self.views, "has_features", False):
             obs["features"] = spaces.Box(-np.inf, np.inf, (FEATURE_DIM,), np.float32)
         self.observation_space = spaces.Dict(obs)
         self.action_space = spaces.Discrete(len(ACTIONS))
@@ -177,7 +178,10 @@ class ObjectNavEnv(gym.Env):
         ep = self._pick(options)
         self.episode = ep
         self._scene = self.views.load(ep.room_type, ep.scene)
-        self._dist = truth.distances(ep.room_type, ep.scene, ep.target, self.config.distance)
+        if self.config.cached:
+            self._dist = self.views.distances(ep.target, self.config.setup)
+        else:
+            self._dist = truth.distances(ep.room_type, ep.scene, ep.target, self.config.distance)
         self._goal = self._dist == 0
         self._target = CATEGORY_INDEX[ep.target]
         self._state = ep.start_state
