@@ -1,0 +1,198 @@
+"""Driving training end to end (IPPO, CoPO, NePO): rollout fragments with truncation
+bootstrap, finite losses, checkpoints, --resume, evaluation records and NePO's MI
+gradient. Small populations and short episodes keep each test to seconds."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from algos.checkpoint import load_checkpoint
+from algos.drive_eval import EvalConfig, evaluate
+from algos.drive_train import TrainConfig, Trainer, policy_spec, train
+from algos.drive_workers import Collector, PolicySpec, build_policy
+from algos.nepo import CrossEmpowerment, NePOConfig
+from reports.tables import drive_table
+from sumo_nets.observe import obs_size
+
+SMALL = {"scenario": "bottleneck", "num_agents": 4, "horizon": 30, "end_factor": 2,
+         "batch_size": 512}
+LOSSES = ("policy_loss", "value_loss", "entropy", "approx_kl")
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    torch.set_num_threads(1)
+
+
+def _progress(path):
+    return pd.read_csv(path / "progress.csv")
+
+
+def _finite(frame, cols):
+    for col in cols:
+        assert np.isfinite(frame[col].to_numpy(dtype=float)).all(), col
+
+
+def test_fragment_segments_and_bootstrap():
+    spec = PolicySpec(obs_size(72, 4, False))
+    col = Collector("bottleneck", {"num_agents": 4, "horizon": 20, "end_factor": 2}, spec,
+                    seed=3, worker=0)
+    try:
+        frag = col.collect(600)  # crosses at least one episode cut (40 decisions)
+    finally:
+        col.close()
+    assert len(frag.keys) >= 600 and frag.obs.shape[1] == spec.obs_dim
+    assert frag.episodes, "an env episode should have ended"
+    ends = frag.terminated | frag.truncated
+    assert not (frag.terminated & frag.truncated).any()
+    for key in np.unique(frag.keys):
+        rows = np.flatnonzero(frag.keys == key)
+        assert ends[rows[-1]], "every segment ends with a flagged step"
+        assert not ends[rows[:-1]].any(), "an agent acts only while alive"
+        # inside a segment, V(o_{t+1}) is the agent's next row's value
+        np.testing.assert_allclose(frag.next_values[rows[:-1]], frag.values[rows[1:]])
+    assert (frag.next_values[frag.terminated] == 0).all()
+    # truncated ends (episode cut and fragment end) bootstrap from V(final obs) != 0
+    assert frag.truncated.sum() >= 4
+    assert (frag.next_values[frag.truncated] != 0).all()
+
+
+def test_ippo_two_workers_checkpoint_and_resume(tmp_path):
+    out = tmp_path / "ippo"
+    cfg = TrainConfig(method="ippo", steps=1024, workers=2, seed=1, **SMALL)
+    run = train(cfg, out)
+    assert run.status == "complete"
+    prog = _progress(out)
+    assert list(prog["update"]) == [1, 2]
+    _finite(prog, LOSSES + ("fps", "agent_return"))
+    # checkpoint round trip: the stored model is the trainer's model after the run
+    payload = load_checkpoint(out / "checkpoints" / "latest.pt")
+    assert payload["counters"]["update"] == 2
+    assert payload["counters"]["steps"] == prog["steps"].iloc[-1]
+    trainer = Trainer(cfg)
+    before = {k: v.clone() for k, v in trainer.policy.state_dict().items()}
+    trainer.load(payload)
+    for k, v in trainer.policy.state_dict().items():
+        torch.testing.assert_close(v, payload["model"][k])
+    assert any(not torch.equal(before[k], payload["model"][k]) for k in before)
+    assert (out / "checkpoints" / "best.pt").is_file()
+    assert any(p.name.startswith("events") for p in (out / "tb").iterdir())
+    # --resume continues counters and appends to progress.csv
+    run = train(TrainConfig(method="ippo", steps=2048, workers=2, seed=1, **SMALL), out,
+                resume=True)
+    prog = _progress(out)
+    assert list(prog["update"]) == [1, 2, 3, 4]
+    assert prog["steps"].is_monotonic_increasing and prog["steps"].iloc[-1] >= 2048
+    assert run.status == "complete" and run.meta["updates"] == 4
+    episodes = pd.read_csv(out / "episodes.csv")
+    assert episodes["episode"].is_monotonic_increasing
+
+
+def test_copo_updates_lcf(tmp_path):
+    out = tmp_path / "copo"
+    train(TrainConfig(method="copo", steps=1024, workers=1, seed=2, **SMALL), out)
+    prog = _progress(out)
+    _finite(prog, LOSSES + ("lcf_mean", "lcf_std"))
+    payload = load_checkpoint(out / "checkpoints" / "latest.pt")
+    assert payload["spec"]["value_heads"] == ("ego", "neighbour", "global")
+    lcf = payload["lcf"]
+    moved = abs(float(lcf["mean"])) + abs(math.exp(float(lcf["log_std"])) - 0.1)
+    assert moved > 0, "the meta-update should move the LCF distribution"
+
+
+def test_nepo_end_to_end_and_decentralised_eval(tmp_path):
+    out = tmp_path / "nepo"
+    cfg = TrainConfig(method="nepo", steps=1536, workers=0, seed=3,
+                      **{**SMALL, "num_agents": 6})
+    train(cfg, out)
+    prog = _progress(out)
+    _finite(prog, LOSSES + ("extra_loss", "mine_bound"))
+    assert np.isfinite(prog["mi"].iloc[-1])  # estimated once MINE has been trained
+    payload = load_checkpoint(out / "checkpoints" / "latest.pt")
+    assert payload["env_options"]["share_sa"] is True
+    spec = payload["spec"]
+    assert spec["obs_dim"] == obs_size(72, 4, False)  # the actor never reads shared SA
+    assert spec["central"] == "nbr_sa" and spec["central_dim"] == 4
+    ev = evaluate(out, EvalConfig(episodes=1, emotion="both", workers=0,
+                                  irrational_fraction=1.0), force=True)
+    assert ev.config["env_options"]["share_sa"] is False
+    assert ev.config["method"] == "nepo" and ev.config["emotion"] == "both"
+    assert len(ev.read_table("episodes.csv"))
+
+
+def test_nepo_mi_term_gradient():
+    torch.manual_seed(0)
+    spec = policy_spec(TrainConfig(method="nepo", **SMALL),
+                       {"num_agents": 4, "horizon": 30, "share_sa": True})
+    policy = build_policy(spec)
+    ce = CrossEmpowerment(spec.obs_dim, 2, NePOConfig(), torch.Generator().manual_seed(0))
+    n = 256
+    obs = torch.rand(n, spec.obs_dim)
+    eps = torch.randn(n, 2)
+    with torch.no_grad():
+        dist = policy.distribution(obs)
+        raw = dist.mean + dist.std * eps
+    sa = torch.sigmoid(3 * torch.tanh(raw[:, 0]))  # neighbour SA depends on the action
+    ce.add([{"obs": obs.numpy(), "raw": raw.numpy(), "eps": eps.numpy(), "sa": sa.numpy()}])
+    ce.train()
+    loss = ce.extra_loss(policy)(torch.arange(n))
+    policy.zero_grad()
+    loss.backward()
+    actor_grad = sum(p.grad.abs().sum().item() for p in policy.actor.parameters())
+    assert actor_grad > 0 and policy.log_std.grad.abs().sum() > 0
+    assert all(p.grad is None for p in policy.critic.parameters())
+    # at evaluation the actor reads o_i only: the shared-SA tail of a training observation
+    # gets no gradient and does not change the action
+    full = torch.cat([obs[:4], torch.rand(4, spec.central_dim)], 1).requires_grad_(True)
+    action = policy.distribution(full[:, : spec.obs_dim]).mode
+    action.sum().backward()
+    assert full.grad[:, spec.obs_dim:].abs().sum() == 0
+    assert full.grad[:, : spec.obs_dim].abs().sum() > 0
+
+
+def test_eval_records_for_report(tmp_path):
+    out = tmp_path / "ippo"
+    train(TrainConfig(method="ippo-shaped", steps=512, workers=0, seed=4, **SMALL), out)
+    assert load_checkpoint(out / "checkpoints" / "latest.pt")["env_options"][
+        "distance_coef"] == 10.0
+    runs = []
+    for emotion in ("off", "act"):
+        ev = evaluate(out, EvalConfig(episodes=2, emotion=emotion, workers=0,
+                                      irrational_fraction=1.0))
+        assert ev.path == out / "eval" / emotion
+        rows = ev.read_table("episodes.csv")
+        assert sorted(rows["episode"].unique()) == [0, 1]
+        assert {"irrational", "mean_emotion", "max_emotion"} <= set(rows.columns)
+        assert rows["irrational"].eq(1 if emotion == "act" else 0).all()
+        runs.append(ev.path)
+    table = drive_table(runs)
+    assert list(table["Method"]) == ["ippo-shaped", "ippo-shaped"]
+    assert list(table["Emotion"]) == ["off", "act"]
+
+
+def _oih(*args):
+    return subprocess.run([sys.executable, "-m", "cli.main", *args], capture_output=True,
+                          text=True, timeout=120)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["drive", "train", "--method", "mappo", "--out", "x"], "unknown method 'mappo'"),
+    (["drive", "train", "--scenario", "moon", "--out", "x"], "unknown scenario 'moon'"),
+    (["drive", "train", "--steps", "0", "--out", "x"], "--steps must be a positive"),
+    (["drive", "eval", "/no/such/run"], "is not a run directory"),
+    (["drive", "eval", ".", "--emotion", "angry"], "unknown emotion mode 'angry'"),
+])
+def test_cli_errors_are_one_line(args, message):
+    res = _oih(*args)
+    assert res.returncode == 2
+    assert message in res.stderr and res.stderr.count("\n") == 1, res.stderr
+
+
+def test_resume_without_checkpoint_is_an_error(tmp_path):
+    res = _oih("drive", "train", "--resume", "--out", str(tmp_path / "none"))
+    assert res.returncode == 2 and "not a run directory" in res.stderr
