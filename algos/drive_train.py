@@ -34,7 +34,8 @@ import torch
 from algos.checkpoint import load_checkpoint, rng_states, save_checkpoint, set_rng_states
 from algos.copo import LCFDistribution, lcf_grad_dots, lcf_meta_update
 from algos.drive_batch import TrainBatch, build_batch
-from algos.drive_workers import Fragment, PolicySpec, WorkerPool, build_policy, numpy_params
+from algos.drive_pool import WorkerPool, numpy_params
+from algos.drive_workers import Fragment, PolicySpec, build_policy
 from algos.nepo import CrossEmpowerment, NePOConfig
 from algos.ppo import PPOConfig, normalize, ppo_update
 from reports.records import RunDir, RunDirError
@@ -80,6 +81,10 @@ class TrainConfig:
     """IPPO/IPPO-shaped: add the neighbourhood's mean observation to the critic input."""
     checkpoint_every: int = 10
     """Write checkpoints/latest.pt every this many updates (and at the end)."""
+    overlap: bool = False
+    """Workers collect the next fragment (with the parameters before this update) while the
+    learner updates: one update of policy lag, PPO's ratio is taken against the policy that
+    acted. Off: strictly synchronous."""
     lcf_lr: float = 1e-4
     """CoPO: Adam learning rate of the LCF distribution."""
     lcf_iterations: int = 5
@@ -307,8 +312,10 @@ def train(cfg: TrainConfig, out: str | Path, *, resume: bool = False, force: boo
         torch.set_num_threads(1)
         pool = WorkerPool(cfg.workers, kwargs_of)
         writer = SummaryWriter(str(run.path / "tb"))
+        requested = False
         while ctr["steps"] < cfg.steps:
-            row = _one_update(trainer, pool, steps_each, run)
+            row = _one_update(trainer, pool, steps_each, run, requested)
+            requested = row.pop("_requested", False)
             _log(writer, row)
             if on_update is not None:
                 on_update(row)
@@ -329,15 +336,22 @@ def train(cfg: TrainConfig, out: str | Path, *, resume: bool = False, force: boo
     return run
 
 
-def _one_update(trainer: Trainer, pool: WorkerPool, steps_each: int, run: RunDir
-                ) -> dict[str, float]:
+def _one_update(trainer: Trainer, pool: WorkerPool, steps_each: int, run: RunDir,
+                requested: bool) -> dict[str, Any]:
+    """Collect (or receive the fragments requested last time), learn, log."""
     ctr = trainer.counters
     t0 = time.perf_counter()
-    frags = pool.collect(numpy_params(trainer.policy), trainer.lcf_params(), steps_each)
+    if not requested:
+        pool.request(numpy_params(trainer.policy), trainer.lcf_params(), steps_each)
+    frags = pool.receive()
     t1 = time.perf_counter()
+    n = sum(len(f.keys) for f in frags)
+    again = (trainer.cfg.overlap and pool.local is None
+             and ctr["steps"] + n < trainer.cfg.steps)
+    if again:  # the next fragments are collected with these (pre-update) parameters
+        pool.request(numpy_params(trainer.policy), trainer.lcf_params(), steps_each)
     stats = trainer.learn(frags)
     t2 = time.perf_counter()
-    n = sum(len(f.keys) for f in frags)
     ctr["update"] += 1
     ctr["steps"] += n
     ctr["env_steps"] += sum(f.env_steps for f in frags)
@@ -359,6 +373,7 @@ def _one_update(trainer: Trainer, pool: WorkerPool, steps_each: int, run: RunDir
            "agent_return": agent_return, **stats, "rollout_s": t1 - t0, "learn_s": t2 - t1}
     row = {k: row.get(k, float("nan")) for k in PROGRESS_COLUMNS}
     run.append_rows("progress.csv", [row])
+    row["_requested"] = again
     if len(trainer.recent) and np.mean(trainer.recent) > ctr["best"]:
         ctr["best"] = float(np.mean(trainer.recent))
         save_checkpoint(run.path / "checkpoints" / "best.pt", trainer.state())

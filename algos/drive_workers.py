@@ -11,16 +11,12 @@ V(final observation) at a truncation (the bootstrap), 0 at a termination.
 For NePO the worker also records joint pairs (o_i(t), a_i(t), SA_j(t+H)) for neighbours
 j of i at time t, resolved H decisions later (SA is read from ``infos``).
 
-Rollouts run in separate processes (``multiprocessing`` spawn); ``workers=0`` runs one
-collector in the calling process (debugging and tests).
+``algos.drive_pool`` runs collectors in separate processes.
 """
 
 from __future__ import annotations
 
-import multiprocessing as mp
-import traceback
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 import torch
@@ -186,17 +182,19 @@ class Collector:
             obs2, rew, term, trunc, infos2 = self.env.step(
                 dict(zip(agents, np.tanh(raw_np), strict=True)))
             frag.env_steps += 1
-            r = np.array([rew[a] for a in agents], dtype=np.float64)
-            index = {a: i for i, a in enumerate(agents)}
+            r = [float(rew[a]) for a in agents]
+            r_mean = sum(r) / len(r)
+            acting = set(agents)
+            zero = np.zeros(values.shape[1], np.float32)  # replaced, never mutated
             boot: list[tuple[int, str]] = []
             for i, a in enumerate(agents):
-                nb = [index[j] for j in infos2[a]["neighbours"] if j in index]
-                r_nei = float(r[nb].mean()) if nb else 0.0
+                nb = [rew[j] for j in infos2[a]["neighbours"] if j in acting]
+                r_nei = sum(nb) / len(nb) if nb else 0.0
                 row = rows + i
-                cols["rewards"].append((r[i], r_nei, float(r.mean())))
+                cols["rewards"].append((r[i], r_nei, r_mean))
                 cols["term"].append(bool(term[a]))
                 cols["trunc"].append(bool(trunc[a]) and not term[a])
-                next_v.append(np.zeros(values.shape[1], np.float32))
+                next_v.append(zero)
                 last_row.pop(a, None)
                 self.ret_of[a] = self.ret_of.get(a, 0.0) + r[i]
                 if term[a] or trunc[a]:
@@ -275,6 +273,26 @@ class Collector:
                 pairs["eps"].append(eps)
                 pairs["sa"].append(infos[j]["sa"])
 
+    # ---- benchmark --------------------------------------------------------------------
+    def random_steps(self, agent_steps: int) -> tuple[int, float]:
+        """Env-only speed: uniform random actions for ``agent_steps`` agent-steps (whole
+        env steps, resetting as needed); returns (agent-steps done, seconds)."""
+        import time
+
+        if not self.obs:
+            self._reset()
+        done, t0 = 0, time.perf_counter()
+        while done < agent_steps:
+            if not self.env.agents:
+                self.episode += 1
+                self._reset()
+            agents = list(self.env.agents)
+            acts = self.rng.uniform(-1.0, 1.0, (len(agents), 2)).astype(np.float32)
+            self.obs, _r, _te, _tr, self.infos = self.env.step(dict(zip(agents, acts,
+                                                                        strict=True)))
+            done += len(agents)
+        return done, time.perf_counter() - t0
+
     # ---- evaluation -------------------------------------------------------------------
     def run_episode(self, seed: int, deterministic: bool = True,
                     trajectory_every: int = 0) -> tuple[list[dict], list[dict]]:
@@ -297,123 +315,3 @@ class Collector:
 
     def close(self) -> None:
         self.env.close()
-
-
-def _worker_main(conn: Any, kwargs: dict) -> None:
-    try:
-        collector = Collector(**kwargs)
-        conn.send(("ok", None))
-    except BaseException:  # noqa: BLE001 - reported to the learner
-        conn.send(("error", traceback.format_exc()))
-        return
-    try:
-        while True:
-            cmd, args = conn.recv()
-            if cmd == "close":
-                break
-            try:
-                if cmd == "collect":
-                    params, lcf, steps = args
-                    collector.load(params, lcf)
-                    conn.send(("ok", collector.collect(steps)))
-                elif cmd == "episodes":
-                    params, seeds, deterministic, traj_every = args
-                    collector.load(params, (0.0, 0.0))
-                    conn.send(("ok", [collector.run_episode(s, deterministic, traj_every)
-                                      for s in seeds]))
-            except BaseException:  # noqa: BLE001
-                conn.send(("error", traceback.format_exc()))
-    except (EOFError, KeyboardInterrupt):
-        pass
-    finally:
-        collector.close()
-
-
-class WorkerError(RuntimeError):
-    """A rollout worker failed; carries its traceback."""
-
-
-class WorkerPool:
-    """``n`` collector processes (or one in-process collector when ``n`` is 0)."""
-
-    def __init__(self, n: int, kwargs_of: Any) -> None:
-        self.local: Collector | None = None
-        self.procs: list = []
-        self.conns: list = []
-        if n == 0:
-            self.local = Collector(**kwargs_of(0))
-            return
-        ctx = mp.get_context("spawn")
-        try:
-            for w in range(n):
-                parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_worker_main, args=(child, kwargs_of(w)), daemon=True)
-                proc.start()
-                child.close()  # the parent keeps one end: a dead worker then reads as EOF
-                self.procs.append(proc)
-                self.conns.append(parent)
-            self._gather()
-        except BaseException:
-            self.close()
-            raise
-
-    @property
-    def size(self) -> int:
-        return 1 if self.local is not None else len(self.conns)
-
-    def _gather(self) -> list:
-        out = []
-        errors = []
-        for conn in self.conns:
-            try:
-                status, value = conn.recv()
-            except EOFError:
-                status, value = "error", "worker process died"
-            if status == "error":
-                errors.append(value)
-            out.append(value)
-        if errors:
-            raise WorkerError(f"rollout worker failed:\n{errors[0]}")
-        return out
-
-    def collect(self, params: dict[str, np.ndarray], lcf: tuple[float, float],
-                steps_each: int) -> list[Fragment]:
-        if self.local is not None:
-            self.local.load(params, lcf)
-            return [self.local.collect(steps_each)]
-        for conn in self.conns:
-            conn.send(("collect", (params, lcf, steps_each)))
-        return self._gather()
-
-    def episodes(self, params: dict[str, np.ndarray], seeds_of: list[list[int]],
-                 deterministic: bool, trajectory_every: int = 0) -> list[list]:
-        """Whole episodes; ``seeds_of[w]`` lists the reset seeds worker w runs."""
-        if self.local is not None:
-            self.local.load(params, (0.0, 0.0))
-            return [[self.local.run_episode(s, deterministic, trajectory_every)
-                     for s in seeds_of[0]]]
-        for conn, seeds in zip(self.conns, seeds_of, strict=True):
-            conn.send(("episodes", (params, seeds, deterministic, trajectory_every)))
-        return self._gather()
-
-    def close(self) -> None:
-        if self.local is not None:
-            self.local.close()
-            self.local = None
-        for conn in self.conns:
-            try:
-                conn.send(("close", None))
-            except (OSError, BrokenPipeError):
-                pass
-        for proc in self.procs:
-            proc.join(timeout=10)
-            if proc.is_alive():
-                proc.terminate()
-                proc.join(timeout=5)
-        self.procs, self.conns = [], []
-
-
-def numpy_params(module: torch.nn.Module) -> dict[str, np.ndarray]:
-    """A state dict as numpy arrays: pickles by value through a pipe (torch tensors would
-    go through shared-memory file descriptors)."""
-    return {k: v.detach().cpu().numpy().copy() for k, v in module.state_dict().items()}

@@ -60,3 +60,41 @@ def nav(resolution: int = typer.Option(128, help="observation size (px)"),
         return
     for key, value in res.items():
         typer.echo(f"{key:24s} {value}")
+
+
+@app.command("train")
+def train_bench(world: str = typer.Option("drive", help="drive (nav training is not benched)"),
+                method: str = typer.Option("ippo", help="ippo | copo | nepo | ippo-shaped"),
+                scenario: str = typer.Option("bottleneck", help="scenario to measure"),
+                workers: int = typer.Option(2, help="rollout processes"),
+                agents: int = typer.Option(None, help="agents (default: the scenario's)"),
+                batch: int = typer.Option(2048, help="agent-steps per update"),
+                updates: int = typer.Option(6, help="updates run (the first is warm-up)"),
+                seed: int = typer.Option(0, help="seed of both runs"),
+                overlap: bool = typer.Option(False, help="train with --overlap (collect the "
+                                                         "next fragment while learning)"),
+                as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+                ) -> None:
+    """Training agent-steps/s against env-only agent-steps/s (random actions), same
+    scenario and workers; their ratio train_over_env (goal >= 0.5)."""
+    from algos.drive_bench import bench_train
+    from algos.drive_train import METHODS, TrainConfig
+    from sumo_nets import SCENARIOS
+
+    choice(world, ["drive"], "world")
+    choice(method, METHODS, "method")
+    choice(scenario, SCENARIOS, "scenario")
+    positive(workers, "--workers")
+    positive(batch, "--batch")
+    if agents is not None:
+        positive(agents, "--agents")
+    if updates < 2:
+        raise ValueError(f"--updates must be at least 2 (the first is warm-up), got {updates}")
+    cfg = TrainConfig(scenario=scenario, method=method, seed=seed, workers=workers,
+                      batch_size=batch, num_agents=agents, overlap=overlap)
+    res = bench_train(cfg, updates)
+    if as_json:
+        typer.echo(json.dumps(res))
+        return
+    for key, value in res.items():
+        typer.echo(f"{key:26s} {value}")

@@ -107,6 +107,8 @@ def train(
     lr: float = typer.Option(3e-4, help="Adam learning rate"),
     mi_coef: float = typer.Option(0.1, help="nepo: weight of the MI term"),
     checkpoint_every: int = typer.Option(10, help="updates between latest.pt writes"),
+    overlap: bool = typer.Option(False, help="collect the next fragment while learning "
+                                             "(one update of policy lag)"),
 ) -> None:
     """Train IPPO, CoPO, NePO or IPPO with reward shaping; writes a run directory."""
     import dataclasses
@@ -131,7 +133,7 @@ def train(
     cfg = TrainConfig(scenario=scenario, method=method, seed=seed, steps=steps, workers=workers,
                       batch_size=batch, num_agents=agents, horizon=horizon,
                       end_factor=end_factor, central_critic=central_critic,
-                      checkpoint_every=checkpoint_every, ppo=PPOConfig(lr=lr),
+                      checkpoint_every=checkpoint_every, overlap=overlap, ppo=PPOConfig(lr=lr),
                       nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef))
 
     def show(row: dict) -> None:

@@ -196,3 +196,14 @@ def test_cli_errors_are_one_line(args, message):
 def test_resume_without_checkpoint_is_an_error(tmp_path):
     res = _oih("drive", "train", "--resume", "--out", str(tmp_path / "none"))
     assert res.returncode == 2 and "not a run directory" in res.stderr
+
+
+def test_bench_train_smoke():
+    from algos.drive_bench import bench_train
+
+    cfg = TrainConfig(method="ippo", workers=1, overlap=True, **{**SMALL, "batch_size": 256})
+    res = bench_train(cfg, updates=3)
+    assert res["updates_timed"] == 2
+    assert res["train_agent_steps_per_s"] > 0 and res["env_agent_steps_per_s"] > 0
+    assert res["train_over_env"] == pytest.approx(
+        res["train_agent_steps_per_s"] / res["env_agent_steps_per_s"], rel=1e-2)
