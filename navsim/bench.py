@@ -1,5 +1,10 @@
 """`oih bench nav`: live env steps/s against raw `getCameraImage`, cached env steps/s,
-cache build seconds per scene, peak memory."""
+cache build seconds per scene, peak memory.
+
+`live_over_raw` = (time of the raw `getCameraImage` calls the env needed) / (time of the
+env steps): 1.0 means the env adds nothing to rendering. The env renders only when the
+state changes, so the raw loop makes the same calls, not one per step.
+"""
 
 from __future__ import annotations
 
@@ -34,12 +39,15 @@ def bench_nav(resolution: int = 128, steps: int = 600, cached_steps: int = 200_0
         _, _, _, _, info = env.step(int(a))
         states.append(info["state"])
     live = steps / (time.perf_counter() - t0)
+    # the raw loop makes exactly the getCameraImage calls the env needed: the env renders
+    # only when the state changed (MoveAhead into a wall or LookUp at 0° keep the view)
     world, grid = env.views.world, env.views.grid
-    views = [world.view_matrix(*grid.pose(s)) for s in states]
+    fresh = [s for k, s in enumerate(states) if k == 0 or s != states[k - 1]]
+    views = [world.view_matrix(*grid.pose(s)) for s in fresh]
     t0 = time.perf_counter()
     for v in views:
         world.raw(v, resolution, seg=True)
-    raw = steps / (time.perf_counter() - t0)
+    raw_s = time.perf_counter() - t0
     env.close()
 
     with tempfile.TemporaryDirectory(prefix="oih-bench-cache-") as folder:
@@ -58,7 +66,10 @@ def bench_nav(resolution: int = 128, steps: int = 600, cached_steps: int = 200_0
         cenv.close()
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return {"scene": f"{room}_{index:02d}", "resolution": resolution,
-            "live_steps_per_s": round(live, 1), "raw_renders_per_s": round(raw, 1),
-            "live_over_raw": round(live / raw, 3), "cached_steps_per_s": round(cached, 1),
+            "live_steps_per_s": round(live, 1),
+            "raw_renders_per_s": round(len(fresh) / raw_s, 1),
+            "renders_per_step": round(len(fresh) / steps, 3),
+            "live_over_raw": round(raw_s / (steps / live), 3),
+            "cached_steps_per_s": round(cached, 1),
             "cache_build_s_per_scene": round(build_s, 2), "cache_states": n_states,
             "peak_memory_mb": round(peak_mb, 1)}

@@ -104,3 +104,12 @@ def test_cli_cache_build_and_refusal(tmp_path):
     res = oih("nav", "rollout", "--split", "val", "--rooms", ROOM, "--episodes", "1",
               "--cached", "--resolution", "40", "--out", str(tmp_path / "run"))
     assert res.returncode == 2 and res.stderr.startswith("error:") and "cache" in res.stderr
+
+
+def test_bench_reports_the_issue_figures():
+    from navsim.bench import bench_nav
+
+    res = bench_nav(resolution=16, steps=40, cached_steps=2000, room=ROOM, index=INDEX)
+    for key in ("live_over_raw", "cached_steps_per_s", "cache_build_s_per_scene",
+                "live_steps_per_s", "raw_renders_per_s", "peak_memory_mb"):
+        assert res[key] > 0, key
