@@ -97,7 +97,8 @@ def train(
     steps: int = typer.Option(200_000, help="training budget in agent-steps"),
     workers: int = typer.Option(2, help="rollout processes (0: in this process)"),
     out: Path = typer.Option(..., help="run directory to write"),
-    resume: bool = typer.Option(False, help="continue from OUT/checkpoints/latest.pt"),
+    resume: bool = typer.Option(False, help="continue from OUT/checkpoints/latest.pt up to "
+                                            "--steps (other options come from the run)"),
     force: bool = typer.Option(False, help="overwrite a complete run directory"),
     batch: int = typer.Option(2048, help="agent-steps per PPO update"),
     agents: int = typer.Option(None, help="agents on the road (default: the scenario's)"),

@@ -105,6 +105,15 @@ def test_copo_updates_lcf(tmp_path):
     assert moved > 0, "the meta-update should move the LCF distribution"
 
 
+def test_ippo_central_critic(tmp_path):
+    out = tmp_path / "ippo-cc"
+    train(TrainConfig(method="ippo", central_critic=True, steps=512, workers=0, seed=5,
+                      **SMALL), out)
+    _finite(_progress(out), LOSSES)
+    spec = load_checkpoint(out / "checkpoints" / "latest.pt")["spec"]
+    assert spec["central"] == "nbr_mean" and spec["central_dim"] == spec["obs_dim"] + 1
+
+
 def test_nepo_end_to_end_and_decentralised_eval(tmp_path):
     out = tmp_path / "nepo"
     cfg = TrainConfig(method="nepo", steps=1536, workers=0, seed=3,
