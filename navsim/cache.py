@@ -112,8 +112,11 @@ def build_scene(room: str, index: int, settings: CacheSettings, folder: Path, im
     if images:
         _save(out / "rgb.npy", lambda f: np.save(f, rgb))
     if encoder_path:
+        import torch
+
         from navsim.perception import encode_images, load_encoder
 
+        torch.set_num_threads(1)  # one build process per core
         feats = encode_images(load_encoder(encoder_path), rgb).astype(np.float16)
         _save(out / "features.npy", lambda f: np.save(f, feats))
     return {"room_type": room, "index": index, "scene_hash": truth.scene_hash(scene),

@@ -37,6 +37,15 @@ def test_cached_views_equal_live_rendering_for_every_state(cache):
     world.close()
 
 
+def test_cached_env_passes_the_gymnasium_checker(cache):
+    from gymnasium.utils.env_checker import check_env
+
+    env = ObjectNavEnv(split="val", rooms=ROOM, scenes=(INDEX,), resolution=RES, cached=True,
+                       cache_dir=str(cache))
+    check_env(env, skip_render_check=True)
+    env.close()
+
+
 def test_cached_env_matches_live_env_step_by_step(cache):
     kw = dict(split="val", rooms=ROOM, scenes=(INDEX,), resolution=RES)
     live, cached = ObjectNavEnv(**kw), ObjectNavEnv(cached=True, cache_dir=str(cache), **kw)

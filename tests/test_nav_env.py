@@ -131,6 +131,18 @@ def test_every_target_of_every_episode_is_reachable(split):
             assert all(len(sets[t]) for t in TARGETS[room]), generate_scene(room, index).name
 
 
+def test_second_setup_only_widens_success():
+    """Setup 2 (1.5 m) keeps every setup-1 success state, and its starts lie farther out,
+    so the setup-1 reachability test covers it too."""
+    for room, index in (("kitchen", 21), ("bathroom", 26)):
+        near, far = truth.scene_success(room, index, 1.0), truth.scene_success(room, index, 1.5)
+        for t in TARGETS[room]:
+            assert set(near[t]) <= set(far[t]) and len(far[t]) > len(near[t])
+    eps = [e for e in fixed_episodes("val", "kitchen", 1.5) if e.scene == 21]
+    assert len(eps) == 50
+    assert all(truth.distances("kitchen", 21, e.target, 1.5)[e.start_state] >= 1 for e in eps)
+
+
 @pytest.mark.parametrize(
     "options, message",
     [
