@@ -187,3 +187,15 @@ def eval_(
                f"off-route {m['off_route_rate']:.2f}  safety {m['safety']:.2f}  "
                f"CV {m['cv']:.2f}  return {m['episode_return']:.1f}  "
                f"velocity {m['avg_velocity_kmh']:.1f} km/h")
+
+
+@app.command()
+def curves(run_dirs: list[Path] = typer.Argument(..., help="drive training run directories"),
+           out: Path = typer.Option(Path("curves.png"), help="output image"),
+           metric: str = typer.Option("episode_return", help="a progress.csv column"),
+           ) -> None:
+    """Training curves: one panel per scenario, mean ± std over seeds per method."""
+    from reports.training_curves import plot_curves
+
+    plot_curves(run_dirs, out, metric)
+    typer.echo(f"wrote {out}")

@@ -216,3 +216,21 @@ def test_bench_train_smoke():
     assert res["train_agent_steps_per_s"] > 0 and res["env_agent_steps_per_s"] > 0
     assert res["train_over_env"] == pytest.approx(
         res["train_agent_steps_per_s"] / res["env_agent_steps_per_s"], rel=1e-2)
+
+
+def test_training_curves_figure(tmp_path):
+    from reports.records import RunDir
+    from reports.training_curves import load_curves, plot_curves
+
+    dirs = []
+    for method, seed in (("ippo", 0), ("ippo", 1), ("nepo", 0)):
+        run = RunDir.create(tmp_path / f"{method}{seed}", world="drive", command="drive train",
+                            config={"scenario": "t-intersection", "method": method,
+                                    "horizon": 100}, seed=seed)
+        run.append_rows("progress.csv", [{"steps": 100 * k, "episode_return": k + seed
+                                          if k != 2 else float("nan")} for k in range(1, 6)])
+        dirs.append(run.path)
+    data = load_curves(dirs)
+    assert len(data) == 12 and set(data["method"]) == {"ippo", "nepo"}
+    out = plot_curves(dirs, tmp_path / "curves.png")
+    assert out.stat().st_size > 1000
