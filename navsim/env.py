@@ -15,7 +15,7 @@ observation's own segmentation mask; success uses the resolution-independent rul
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -56,7 +56,6 @@ class NavConfig:
     encoder: str | None = None  # cached: insist on this encoder file (None: the cache's own)
     scenes: tuple[int, ...] | None = None  # restrict to these scene indices of the split
     targets: tuple[str, ...] | None = None  # restrict to these target categories
-    extra: dict = field(default_factory=dict)  # free-form notes kept in run.json
 
     def __post_init__(self) -> None:
         check_split(self.split)

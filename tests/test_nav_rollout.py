@@ -80,6 +80,12 @@ def test_cli_rollout_writes_run_dir_and_report(tmp_path):
     (["nav", "scenes", "show", "attic", "3"], "unknown room type"),
     (["nav", "scenes", "show", "kitchen", "3", "--out", "/proc/nope/x.png"], "cannot write"),
     (["report", "nav", "/nonexistent-run"], "not a run directory"),
+    (["nav", "perception", "train", "--epochs", "0"], "epochs must be a positive"),
+    (["nav", "perception", "train", "--out", "/proc/nope/e.pt"], "cannot write"),
+    (["nav", "prior", "build", "--out", "prior.txt"], "saved as .npz"),
+    (["nav", "cache", "build", "--split", "val", "--encoder", "/nope.pt"], "does not exist"),
+    (["nav", "cache", "build", "--split", "val", "--encoder", "none", "--cache-dir",
+      "/proc/nope"], "cannot write"),
 ])
 def test_bad_input_one_clear_line(args, message, tmp_path):
     args = [str(tmp_path / "X") if a == "X" else a for a in args]
