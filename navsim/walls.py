@@ -11,7 +11,7 @@ from collections.abc import Callable
 import numpy as np
 
 from navsim import recipes as R
-from navsim.shapes import Part, box, jitter
+from navsim.parts import Part, box, jitter
 
 Rect = tuple[float, float, float, float]
 WALL_HEIGHT = 2.6
