@@ -80,18 +80,27 @@ class DriveConfig:
     """Std of Gaussian action noise at emotion 1."""
 
     def validate(self) -> DriveConfig:
+        for name in ("num_agents", "horizon", "end_factor", "decision_repeat", "max_spawns",
+                     "background_vehicles", "lidar_beams", "num_neighbours", "emotion_window"):
+            value = getattr(self, name)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
+                raise ValueError(f"{name} must be an integer, got {value!r}")
         if self.emotion not in EMOTION_MODES:
             raise ValueError(f"unknown emotion mode {self.emotion!r}; valid choices: "
                              f"{', '.join(EMOTION_MODES)}")
         if self.driver not in DRIVERS:
             raise ValueError(f"unknown driver {self.driver!r}; valid choices: {', '.join(DRIVERS)}")
+        if self.driver == "sumo" and self.emotion in ("act", "both"):
+            raise ValueError(f"emotion {self.emotion!r} perturbs actions, which SUMO-driven "
+                             f"vehicles do not take; use emotion 'obs' or a learning driver")
         for name in ("horizon", "decision_repeat", "end_factor", "lidar_beams", "emotion_window"):
             if int(getattr(self, name)) <= 0:
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
-        if self.num_agents is not None and self.num_agents <= 0:
-            raise ValueError(f"num_agents must be a positive integer, got {self.num_agents}")
+        for name in ("num_agents", "max_spawns"):
+            if getattr(self, name) is not None and getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
         for name in ("step_length", "max_speed", "max_accel", "max_decel", "max_lat_speed",
-                     "lidar_range", "neighbour_radius"):
+                     "lateral_resolution", "lidar_range", "neighbour_radius"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.spawn_length is not None and not self.spawn_length >= 8.0:
@@ -115,4 +124,7 @@ class DriveConfig:
         if unknown:
             raise ValueError(f"unknown env option(s) {', '.join(unknown)}; valid: "
                              f"{', '.join(sorted(known))}")
-        return cls(**options).validate()
+        try:
+            return cls(**options).validate()
+        except TypeError as exc:  # e.g. a string where a number belongs
+            raise ValueError(f"bad env option value: {exc}") from None

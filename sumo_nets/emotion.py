@@ -45,7 +45,8 @@ class Mood:
 
 def noisy_observation(obs: np.ndarray, emotion: float, rng: np.random.Generator, *,
                       lidar: slice, neighbours: slice, neighbour_width: int, std: float,
-                      drop_prob: float) -> tuple[np.ndarray, dict]:
+                      drop_prob: float, neighbour_sa: slice | None = None
+                      ) -> tuple[np.ndarray, dict]:
     """Emotion-scaled observation noise; returns the noisy copy and what was applied."""
     out = obs.copy()
     p = drop_prob * emotion
@@ -56,6 +57,10 @@ def noisy_observation(obs: np.ndarray, emotion: float, rng: np.random.Generator,
     drop_n = (rng.random(nb.shape[0]) < p) & (nb[:, -1] > 0)
     nb[drop_n] = 0.0
     out[neighbours] = nb.reshape(-1)
+    if neighbour_sa is not None:  # a missed neighbour's shared SA is missed too
+        sa = out[neighbour_sa]
+        sa[drop_n] = 0.0
+        out[neighbour_sa] = sa
     sigma = std * emotion
     out += rng.normal(0.0, sigma, out.shape) if sigma > 0 else 0.0
     np.clip(out, -1.0, 1.0, out=out)

@@ -73,6 +73,7 @@ class DrivingEnv(ParallelEnv):
         n_ego = len(observe.EGO_FEATURES)
         self._lidar = slice(n_ego, n_ego + beams)
         self._nbrs = slice(n_ego + beams, n_ego + beams + k * len(observe.NEIGHBOUR_FEATURES))
+        self._nbr_sa = slice(self._obs_dim - k, self._obs_dim) if self.cfg.share_sa else None
         self._routes = {key: f"r_{key[0]}_{key[1]}" for key in self.geo.routes}
         self._slot_xy = np.array([slot.xy for slot in self.geo.slots])
         self._lane_length = {lid: float(self.geo.lane_length[i])
@@ -104,6 +105,7 @@ class DrivingEnv(ParallelEnv):
         for (entry, ex), rid in self._routes.items():
             libsumo.route.add(rid, list(self.geo.routes[(entry, ex)]))
         self.t = 0
+        self._manual.clear()
         self._next_id = 0
         self._next_bg = 0
         self._recs: dict[str, AgentRecord] = {}
@@ -169,6 +171,12 @@ class DrivingEnv(ParallelEnv):
             else:
                 self._finish(rec, row)
         for aid in spawned:
+            rec = self._recs[aid]
+            if rec.outcome is not None:  # crashed within the decision it departed in
+                rewards[aid] = rec.ret = rec.step_reward(0.0, 0.0, self.cfg)
+                terms[aid], truncs[aid] = True, False
+                self._finish(rec, state.index.get(aid))
+                continue
             rewards[aid], terms[aid], truncs[aid] = 0.0, False, cut
             if cut:
                 self._recs[aid].outcome = "timeout"
@@ -218,6 +226,9 @@ class DrivingEnv(ParallelEnv):
         if self.cfg.driver == "learning":
             libsumo.vehicle.setSpeedMode(aid, 0)
             libsumo.vehicle.setLaneChangeMode(aid, 0)
+            # the sublane model's lateral acceleration limit (1 m/s^2) would keep short
+            # per-decision moves far below max_lat_speed: the action sets the lateral speed
+            libsumo.vehicle.setParameter(aid, "laneChangeModel.lcAccelLat", "100")
         else:
             libsumo.vehicle.setSpeedMode(aid, sim.SUMO_SPEED_MODE)
             libsumo.vehicle.setLaneChangeMode(aid, sim.SUMO_LANE_CHANGE_MODE)
@@ -317,8 +328,15 @@ class DrivingEnv(ParallelEnv):
             return noise
         cfg = self.cfg
         zero = np.zeros(2)
-        acts = np.clip(np.array([np.asarray(zero if actions.get(a) is None else actions[a],
-                                            dtype=float).reshape(2) for a in acting]), -1.0, 1.0)
+        try:
+            raw = np.array([np.asarray(zero if actions.get(a) is None else actions[a],
+                                       dtype=float).reshape(2) for a in acting])
+        except (TypeError, ValueError):
+            raise ValueError("each action must be 2 numbers (longitudinal, lateral)") from None
+        if not np.isfinite(raw).all():
+            bad = [a for a, row in zip(acting, raw, strict=True) if not np.isfinite(row).all()]
+            raise ValueError(f"actions must be finite; got NaN or inf for {', '.join(bad)}")
+        acts = np.clip(raw, -1.0, 1.0)
         if cfg.emotion in ("act", "both"):
             for i, aid in enumerate(acting):
                 rec = self._recs[aid]
@@ -384,7 +402,8 @@ class DrivingEnv(ParallelEnv):
                             obs[aid], rec.mood.emotion, self._rng, lidar=self._lidar,
                             neighbours=self._nbrs,
                             neighbour_width=len(observe.NEIGHBOUR_FEATURES),
-                            std=cfg.obs_noise_std, drop_prob=cfg.obs_drop_prob)
+                            std=cfg.obs_noise_std, drop_prob=cfg.obs_drop_prob,
+                            neighbour_sa=self._nbr_sa)
                         obs[aid] = o.astype(np.float32)
             # agent neighbours within the radius, for infos (CoPO, NePO): one nonzero for all
             is_agent = np.fromiter((v in self._recs for v in st.ids), bool, len(st.ids))

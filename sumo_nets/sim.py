@@ -69,7 +69,10 @@ def close(owner: object) -> None:
 
 
 def _add_types(cfg: DriveConfig) -> None:
-    for tid, sigma in ((AGENT_TYPE, 0.0), (BACKGROUND_TYPE, 0.5)):
+    # Krauss' driver imperfection: SUMO's default 0.5 is its human-like reference; learning
+    # vehicles are driven by actions, where it plays no part
+    agent_sigma = 0.5 if cfg.driver == "sumo" else 0.0
+    for tid, sigma in ((AGENT_TYPE, agent_sigma), (BACKGROUND_TYPE, 0.5)):
         libsumo.vehicletype.copy("DEFAULT_VEHTYPE", tid)
         libsumo.vehicletype.setLength(tid, VEHICLE_LENGTH)
         libsumo.vehicletype.setWidth(tid, VEHICLE_WIDTH)
@@ -78,7 +81,6 @@ def _add_types(cfg: DriveConfig) -> None:
         libsumo.vehicletype.setDecel(tid, cfg.max_decel)
         libsumo.vehicletype.setMaxSpeedLat(tid, cfg.max_lat_speed)
         libsumo.vehicletype.setImperfection(tid, sigma)
-    # the background and the "sumo" reference drivers share SUMO's human-like defaults
     libsumo.vehicletype.setColor(BACKGROUND_TYPE, (160, 160, 160, 255))
 
 

@@ -280,3 +280,47 @@ def test_background_vehicles_are_seen_but_are_not_agents(env_factory):
         seen_bg |= any(libsumo.vehicle.getTypeID(v) == "oih_background" for v in background)
     assert seen_bg
     assert all(r["agent"].startswith("agent") for r in env.finished)
+
+
+def test_lateral_action_moves_at_max_lateral_speed(env_factory):
+    env = staged(env_factory, "bottleneck")
+    aid = env.add_agent("we_in", "we_out", lane=0, pos=20.0, speed=5.0)
+    env.step({})
+    import libsumo
+
+    ys = []
+    for _ in range(15):
+        env.step({aid: np.array([0.0, 1.0])})
+        ys.append(libsumo.vehicle.getPosition(aid)[1])  # the front bumper: no yaw lag
+    expected = env.cfg.max_lat_speed * env.decision_dt
+    np.testing.assert_allclose(np.diff(ys), expected, rtol=0.02)
+
+
+def test_non_finite_actions_are_refused(env_factory):
+    env = env_factory("bottleneck", num_agents=2, horizon=20)
+    env.reset(seed=0)
+    a = env.agents[0]
+    with pytest.raises(ValueError, match="finite"):
+        env.step({a: np.array([np.nan, 0.0])})
+    with pytest.raises(ValueError, match="2 numbers"):
+        env.step({a: np.array([0.1, 0.2, 0.3])})
+
+
+def test_reset_forgets_hand_placed_agents(env_factory):
+    env = staged(env_factory, "bottleneck")
+    env.add_agent("we_in", "we_out", lane=0, pos=20.0)
+    env.reset(seed=1, options={"initial_agents": 0})
+    env.step({})
+    assert env.agents == []
+
+
+@pytest.mark.parametrize("bad, match", [
+    ({"max_spawns": -3}, "max_spawns must be a positive"),
+    ({"lateral_resolution": 0.0}, "lateral_resolution must be positive"),
+    ({"num_agents": 2.5}, "num_agents must be an integer"),
+    ({"max_speed": "fast"}, "bad env option value"),
+    ({"driver": "sumo", "emotion": "act"}, "SUMO-driven vehicles do not take"),
+])
+def test_more_bad_options_fail_clearly(bad, match):
+    with pytest.raises(ValueError, match=match):
+        make_env("bottleneck", **bad)

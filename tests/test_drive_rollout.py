@@ -121,12 +121,13 @@ def test_cli_unwritable_output_and_not_a_run_dir(tmp_path):
 
 
 def test_irrational_drivers_waiting_at_the_neck_get_angry():
-    """Natural traffic: SUMO's drivers queue at the bottleneck; the emotion of the irrational
-    agents rises while they wait there, and their observation noise follows it."""
+    """Natural traffic: with every spawn slot taken (40 agents) SUMO's drivers queue at the
+    neck; the emotion of the irrational agents rises while they wait there, and their
+    observation noise follows it."""
     from sumo_nets import make_env
 
     env = make_env("bottleneck", driver="sumo", emotion="obs", irrational_fraction=1.0,
-                   horizon=300)
+                   horizon=300, num_agents=40)
     angry, series = [], {}
     try:
         env.reset(seed=4)
@@ -147,4 +148,6 @@ def test_irrational_drivers_waiting_at_the_neck_get_angry():
         s = np.array(series[a])
         start = int(np.argmax(s > 0))
         peak = int(np.argmax(s))
-        assert np.all(np.diff(s[start:peak + 1]) >= 0)  # rises while waiting
+        # rises while waiting (stop-and-go in the queue makes small dips)
+        rising = np.diff(s[start:peak + 1])
+        assert s[peak] > 0.5 and (rising >= 0).mean() >= 0.8
