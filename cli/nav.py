@@ -265,6 +265,8 @@ def perception_train(
     epochs: int = typer.Option(6, help="training epochs"),
     seed: int = typer.Option(0, help="seed"),
     threads: int = typer.Option(1, help="torch CPU threads"),
+    render_resolution: int = typer.Option(128, help="views are rendered at this size, then "
+                                          "resized to the encoder input (match the cache)"),
     out: Path = typer.Option(None, help="encoder file (default under the oih cache)"),
 ) -> None:
     """Pretrain the encoder on training-scene views (multi-label visibility); print val mAP."""
@@ -275,10 +277,13 @@ def perception_train(
     for v, what in ((views_per_scene, "views per scene"), (val_views_per_scene,
                     "val views per scene"), (epochs, "epochs"), (threads, "threads")):
         positive(v, what)
+    if not 16 <= render_resolution <= 300:
+        raise UserError(f"render resolution must be within 16..300, got {render_resolution}")
     out = out or default_encoder_path()
     _writable_folder(out.parent)
     cfg = PerceptionConfig(views_per_scene=views_per_scene, val_views_per_scene=val_views_per_scene,
-                           epochs=epochs, seed=seed, threads=threads)
+                           epochs=epochs, seed=seed, threads=threads,
+                           render_resolution=render_resolution)
     with Progress() as bar:
         tasks: dict[str, int] = {}
 

@@ -42,6 +42,8 @@ class PerceptionConfig:
     train_scenes: tuple[int, ...] = tuple(SPLITS["train"])  # scene indices trained on
     val_scenes: tuple[int, ...] = tuple(SPLITS["val"])  # scene indices for held-out mAP
     threads: int = 1  # torch CPU threads
+    render_resolution: int = 128  # views rendered at this size, then area-resized to the
+    # encoder input exactly as cached views are
 
 
 class _Block(nn.Module):
@@ -95,9 +97,11 @@ def encode_images(model: Encoder, rgb: np.ndarray, batch: int = 256) -> np.ndarr
 
 # ---- data ---------------------------------------------------------------------------
 def sample_views(scenes: list[tuple[str, int]], per_scene: int, seed: int,
-                 vis: VisibilityConfig = VisibilityConfig(), progress=None):
-    """Random views of `scenes` at the visibility resolution: (rgb, labels, room ids), where
-    labels[i, j] = 1 when object category OBJECTS[j] is visible in view i."""
+                 vis: VisibilityConfig = VisibilityConfig(), progress=None,
+                 rgb_resolution: int | None = None):
+    """Random views of `scenes`: (rgb, labels, room ids), where labels[i, j] = 1 when object
+    category OBJECTS[j] is visible in view i (the segmentation mask at the visibility
+    resolution). RGB is rendered at `rgb_resolution` (default: the visibility one)."""
     world = World()
     rgbs, labels, rooms = [], [], []
     for n, (room, index) in enumerate(scenes):
@@ -107,7 +111,10 @@ def sample_views(scenes: list[tuple[str, int]], per_scene: int, seed: int,
         rng = np.random.default_rng([seed, ROOM_TYPES.index(room), index])
         states = rng.choice(grid.n_states, min(per_scene, grid.n_states), replace=False)
         for s in states:
-            rgb, seg = world.render(*grid.pose(int(s)), vis.resolution)
+            pose = grid.pose(int(s))
+            rgb, seg = world.render(*pose, vis.resolution)
+            if rgb_resolution and rgb_resolution != vis.resolution:
+                rgb, _ = world.render(*pose, rgb_resolution, seg=False)
             y = np.zeros(len(CATEGORIES), np.uint8)
             for k, count in pixel_counts(seg).items():
                 if count >= vis.min_pixels:
@@ -147,12 +154,16 @@ def train_encoder(cfg: PerceptionConfig, out: Path, progress=None) -> dict:
     val = [(r, i) for r in cfg.rooms for i in cfg.val_scenes]
     xtr, ytr, _ = sample_views(train, cfg.views_per_scene, cfg.seed,
                                progress=lambda n: progress and progress("render train", n,
-                                                                        len(train)))
+                                                                        len(train)),
+                               rgb_resolution=cfg.render_resolution)
     xva, yva, _ = sample_views(val, cfg.val_views_per_scene, cfg.seed + 1,
-                               progress=lambda n: progress and progress("render val", n, len(val)))
+                               progress=lambda n: progress and progress("render val", n, len(val)),
+                               rgb_resolution=cfg.render_resolution)
     model = Encoder()
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    xt, yt = _prep(xtr), torch.from_numpy(ytr).float()
+    xt = torch.cat([_prep(xtr[i:i + 512]) for i in range(0, len(xtr), 512)])
+    yt = torch.from_numpy(ytr).float()
+    del xtr
     gen = torch.Generator().manual_seed(cfg.seed)
     steps = (len(xt) + cfg.batch - 1) // cfg.batch
     for epoch in range(cfg.epochs):
@@ -173,7 +184,7 @@ def train_encoder(cfg: PerceptionConfig, out: Path, progress=None) -> dict:
     with torch.no_grad():
         scores = torch.cat([model(_prep(xva[i:i + 256])) for i in range(0, len(xva), 256)])
     ap = average_precision(scores.numpy(), yva)
-    result = {"val_map": float(np.nanmean(ap)), "train_views": len(xtr), "val_views": len(xva),
+    result = {"val_map": float(np.nanmean(ap)), "train_views": len(xt), "val_views": len(xva),
               "ap": {OBJECTS[j]: float(v) for j, v in enumerate(ap) if v == v},
               "config": asdict(cfg), "input": INPUT, "labels": list(OBJECTS)}
     out = Path(out)
