@@ -53,9 +53,11 @@ def run_drive_rollout(cfg: RolloutConfig, out, env_options: dict | None = None, 
     env = make_env(cfg.scenario, **options)  # validates scenario and options before writing
     config = {"scenario": cfg.scenario, "policy": cfg.policy, "episodes": cfg.episodes,
               "trajectory_every": cfg.trajectory_every, **env.cfg.to_dict()}
+    if cfg.seed < 0 or cfg.episodes <= 0:
+        raise ValueError("seed must be >= 0 and episodes > 0")
+    rng = np.random.default_rng(cfg.seed)
     run = RunDir.create(out, world="drive", command="drive rollout", config=config,
                         seed=cfg.seed, force=force)
-    rng = np.random.default_rng(cfg.seed)
     try:
         for ep in range(cfg.episodes):
             _obs, infos = env.reset(seed=cfg.seed + ep)

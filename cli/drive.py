@@ -42,6 +42,7 @@ def rollout(
     choice(policy, POLICIES, "policy")
     choice(emotion, EMOTION_MODES, "emotion mode")
     positive(episodes, "--episodes")
+    non_negative(seed, "--seed")
     positive(horizon, "--horizon")
     non_negative(background, "--background")
     if agents is not None:
@@ -172,6 +173,7 @@ def eval_(
     choice(emotion, EMOTION_MODES, "emotion mode")
     choice(checkpoint, CHECKPOINTS, "checkpoint")
     positive(episodes, "--episodes")
+    non_negative(seed, "--seed")
     non_negative(workers, "--workers")
     if irrational is not None and not 0.0 <= irrational <= 1.0:
         raise ValueError(f"--irrational must lie in [0, 1], got {irrational}")

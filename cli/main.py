@@ -6,9 +6,9 @@ import os
 import sys
 
 import typer
+from typer.exceptions import TyperException
 
-from cli import bench, drive, nets, report
-from cli import nav
+from cli import bench, drive, nav, nets, report
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="oih: optimistic, imaginative and harmonious RL on PyBullet houses "
@@ -26,15 +26,21 @@ _USER_ERRORS = (ValueError, FileNotFoundError, FileExistsError, NotADirectoryErr
 
 def main() -> None:
     try:
-        app(standalone_mode=True)
+        code = app(standalone_mode=False)
+    except TyperException as exc:  # usage errors: bad option value, unknown option, ...
+        message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        if message:  # empty when a group was called bare and has printed its help
+            print(f"error: {' '.join(message.split())}", file=sys.stderr)
+        sys.exit(getattr(exc, "exit_code", 2))
     except _USER_ERRORS as exc:
         if os.environ.get("OIH_DEBUG"):
             raise
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
         sys.exit(2)
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         sys.exit(130)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":

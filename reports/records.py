@@ -94,6 +94,10 @@ class RunDir:
                 raise RunDirError(f"{path} holds a complete run; pass --force to overwrite it")
         if path.exists() and not path.is_dir():
             raise RunDirError(f"{path} exists and is not a folder")
+        if path.is_dir() and not meta_file.exists() and any(path.iterdir()):
+            # never delete or mix with files that are not ours
+            raise RunDirError(f"{path} is a non-empty folder that is not a run directory; "
+                              f"choose a new or empty folder")
         try:
             path.mkdir(parents=True, exist_ok=True)
             probe = path / ".write-test"

@@ -99,6 +99,9 @@ def test_cli_rollout_report_and_plot(tmp_path):
     (["--episodes", "0"], "--episodes must be a positive"),
     (["--agents", "-4"], "--agents must be a positive"),
     (["--horizon", "0"], "--horizon must be a positive"),
+    (["--seed", "-1"], "--seed must be zero or positive"),
+    (["--episodes", "abc"], "Invalid value for '--episodes'"),
+    (["--warp", "9"], "No such option: --warp"),
 ])
 def test_cli_bad_input_one_line(tmp_path, args, needle):
     res = oih("drive", "rollout", *args, "--out", str(tmp_path / "x"))
@@ -151,3 +154,12 @@ def test_irrational_drivers_waiting_at_the_neck_get_angry():
         # rises while waiting (stop-and-go in the queue makes small dips)
         rising = np.diff(s[start:peak + 1])
         assert s[peak] > 0.5 and (rising >= 0).mean() >= 0.8
+
+
+def test_a_foreign_folder_is_never_used_as_a_run_directory(tmp_path):
+    mine = tmp_path / "notes"
+    mine.mkdir()
+    (mine / "episodes.csv").write_text("precious\n")
+    with pytest.raises(ValueError, match="not a run directory"):
+        run_drive_rollout(RolloutConfig("bottleneck", "sumo"), mine, {"horizon": 5})
+    assert (mine / "episodes.csv").read_text() == "precious\n"
