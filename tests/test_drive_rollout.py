@@ -144,8 +144,9 @@ def test_irrational_drivers_waiting_at_the_neck_get_angry():
         env.close()
     assert angry, "nobody waited long enough to get angry"
     for _a, x, y, e, std in angry:
-        # eastbound (y < 0) queue before the merge at x = 120, westbound before x = 140
-        assert (y < 0 and 80 < x < 125) or (y > 0 and 135 < x < 180), (x, y)
+        # eastbound (y < 0) queue before the merge taper (x 90..126), westbound before the
+        # split taper (x 146..182)
+        assert (y < 0 and 60 < x < 126) or (y > 0 and 146 < x < 215), (x, y)
         assert std == pytest.approx(0.2 * e)
     for a in {row[0] for row in angry}:
         s = np.array(series[a])

@@ -2,6 +2,7 @@
 
 import shutil
 
+import numpy as np
 import pytest
 import sumolib
 
@@ -27,7 +28,16 @@ def test_bottleneck_four_lanes_narrow_to_one_each_way():
         # every approach lane feeds the neck: no lane of the approach is a dead end
         for lane in net.getEdge(f"{d}_in").getLanes():
             assert {c.getTo().getID() for c in lane.getOutgoing()} == {f"{d}_neck"}
-    assert net.getEdge("we_neck").getLength() == pytest.approx(20.0, abs=8.0)
+    assert net.getEdge("we_neck").getLength() == pytest.approx(20.0, abs=1.0)
+    assert net.getEdge("ew_neck").getLength() == pytest.approx(20.0, abs=1.0)
+    # the lanes taper into the neck: no internal lane turns by more than 30 degrees
+    full = sumolib.net.readNet(str(build_network("bottleneck")), withInternal=True)
+    for edge in full.getEdges(withInternal=True):
+        for lane in edge.getLanes():
+            pts = np.asarray(lane.getShape())
+            d = np.diff(pts, axis=0)
+            heading = np.degrees(np.arctan2(np.abs(d[:, 1]), np.abs(d[:, 0])))
+            assert heading.max() <= 30.0, lane.getID()
     # the two directions run opposite each other
     assert net.getEdge("we_in").getFromNode().getID() == net.getEdge("ew_out").getToNode().getID()
 
@@ -61,9 +71,11 @@ def test_roundabout_two_lane_ring_four_arms():
     assert len(arms) == 4
     for arm in arms:
         assert arm.getLaneNumber() == 2
-    # ring centreline radius: the inner edge of the ring is about 30 m from the centre
-    xs = [x for eid in ring_edges for x, _ in net.getEdge(eid).getLanes()[1].getShape()]
-    assert 28.0 < max(xs) < 40.0
+    # MetaDrive's inner radius: the inner edge of the inner ring lane is 30 m from the centre
+    for eid in ring_edges:
+        inner = net.getEdge(eid).getLanes()[1]
+        r = np.hypot(*np.asarray(inner.getShape()).T) - inner.getWidth() / 2
+        assert r.min() == pytest.approx(30.0, abs=0.5) and r.max() < 31.0
 
 
 def test_spawn_slots_lie_on_entry_lanes():
