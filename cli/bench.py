@@ -32,12 +32,14 @@ def drive(scenario: str = typer.Option("roundabout", help="scenario to measure")
 
     table = pd.DataFrame(res["rows"]).rename(columns={
         "agents": "agents", "env_ms": "env.step ms", "raw_ms": "raw loop ms",
-        "env_over_raw": "env / raw", "learning_ms": "env.step ms (learning)",
+        "env_over_raw": "env / raw", "ratio_min": "min", "ratio_max": "max",
+        "learning_ms": "env.step ms (learning)", "peak_rss_mb": "peak RSS MB",
         "env_vehicles": "vehicles (env)",
         "raw_vehicles": "vehicles (raw)", "agent_steps_per_s": "agent-steps/s",
         "us_per_agent_step": "us / agent-step"})
     typer.echo(f"scenario {scenario}, {decisions} decisions per count, "
-               f"{res['decision_repeat']} SUMO steps per decision")
+               f"{res['decision_repeat']} SUMO steps per decision, fastest of "
+               f"{res['repeats']} alternating repeats (min/max: per-repeat env/raw ratios)")
     typer.echo(table.drop(columns=["decisions"]).to_markdown(index=False))
     typer.echo(f"env_over_raw at 40 agents: {res['env_over_raw']}   "
                f"step-time growth exponent in agents: {res.get('step_time_growth_exponent')}   "

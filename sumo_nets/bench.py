@@ -20,14 +20,14 @@ from dataclasses import asdict, dataclass
 
 import libsumo
 import numpy as np
-from libsumo import constants as tc
 
+from sumo_nets.config import DriveConfig
 from sumo_nets.env import DrivingEnv
 
 CRUISE_SPEED = 10.0  # m/s
 
 
-def _cruise_accel(speed: np.ndarray, cfg) -> np.ndarray:
+def _cruise_accel(speed: np.ndarray) -> np.ndarray:
     """Action in [-1, 1] that drives towards CRUISE_SPEED (deterministic, no learning)."""
     return np.clip((CRUISE_SPEED - speed) / 3.0, -1.0, 1.0)
 
@@ -39,11 +39,14 @@ class BenchRow:
     env_ms: float
     raw_ms: float
     env_over_raw: float
+    ratio_min: float
+    ratio_max: float
     learning_ms: float
     env_vehicles: float
     raw_vehicles: float
     agent_steps_per_s: float
     us_per_agent_step: float
+    peak_rss_mb: float  # the process' peak resident memory once this count has run
 
 
 def _env_run(env: DrivingEnv, seed: int, decisions: int) -> tuple[float, float, float]:
@@ -51,7 +54,7 @@ def _env_run(env: DrivingEnv, seed: int, decisions: int) -> tuple[float, float, 
     spent, alive, vehicles = 0.0, 0, 0
     for _ in range(decisions):
         speed = np.array([obs[a][0] for a in env.agents]) * env.cfg.max_speed
-        acc = _cruise_accel(speed, env.cfg)
+        acc = _cruise_accel(speed)
         actions = {a: np.array([acc[i], 0.0], dtype=np.float32)
                    for i, a in enumerate(env.agents)}
         if env.cfg.driver == "sumo":
@@ -65,19 +68,12 @@ def _env_run(env: DrivingEnv, seed: int, decisions: int) -> tuple[float, float, 
 
 
 def _raw_run(env: DrivingEnv, seed: int, decisions: int) -> tuple[float, float]:
+    """The same simulation stepped by hand: SUMO steps, collision reads, one subscription read."""
     env.reset(seed=seed)
-    cfg = env.cfg
-    dt = env.decision_dt
-    res = libsumo.vehicle.getAllSubscriptionResults()
     spent, vehicles = 0.0, 0
     for _ in range(decisions):
         t0 = time.perf_counter()
-        if cfg.driver == "learning":
-            for vid, r in res.items():
-                a = _cruise_accel(np.array(r[tc.VAR_SPEED]), cfg)
-                acc = float(a) * (cfg.max_accel if a >= 0 else cfg.max_decel)
-                libsumo.vehicle.setAcceleration(vid, acc, dt)
-        for _ in range(cfg.decision_repeat):
+        for _ in range(env.cfg.decision_repeat):
             libsumo.simulation.step()
             libsumo.simulation.getCollisions()
         res = libsumo.vehicle.getAllSubscriptionResults()
@@ -87,37 +83,41 @@ def _raw_run(env: DrivingEnv, seed: int, decisions: int) -> tuple[float, float]:
 
 
 def bench_drive(scenario: str, agent_counts: list[int], *, decisions: int = 150, seed: int = 0,
-                spawn_length: float = 100.0, repeats: int = 3) -> dict:
+                spawn_length: float = 100.0, repeats: int = 5) -> dict:
     """Measure each agent count; returns rows plus the headline figures."""
     rows = []
     for n in agent_counts:
         opts = {"num_agents": n, "spawn_length": spawn_length, "horizon": 10 * decisions}
         env = DrivingEnv(scenario, driver="sumo", **opts)
         learner = DrivingEnv(scenario, driver="learning", **opts)
-        env_s = raw_s = learn_s = float("inf")
+        env_t, raw_t, learn_t = [], [], []
         try:
-            # alternate the runs and keep each one's fastest repeat: other load on the
-            # machine only ever adds time
+            # alternate the runs; the fastest repeat of each is the figure (load on the
+            # machine only ever adds time), the spread of the per-repeat ratios is shown too
             for _ in range(repeats):
                 t, alive, env_veh = _env_run(env, seed, decisions)
-                env_s = min(env_s, t)
+                env_t.append(t)
                 t, raw_veh = _raw_run(env, seed, decisions)
-                raw_s = min(raw_s, t)
+                raw_t.append(t)
                 env.close()
-                learn_s = min(learn_s, _env_run(learner, seed, decisions)[0])
+                learn_t.append(_env_run(learner, seed, decisions)[0])
                 learner.close()
         finally:
             env.close()
             learner.close()
+        env_s, raw_s, learn_s = min(env_t), min(raw_t), min(learn_t)
+        ratios = [e / r for e, r in zip(env_t, raw_t, strict=True)]
         env_ms, raw_ms = 1e3 * env_s / decisions, 1e3 * raw_s / decisions
         rows.append(BenchRow(n, decisions, round(env_ms, 3), round(raw_ms, 3),
-                             round(env_ms / raw_ms, 3), round(1e3 * learn_s / decisions, 3),
+                             round(env_ms / raw_ms, 3), round(min(ratios), 3),
+                             round(max(ratios), 3), round(1e3 * learn_s / decisions, 3),
                              round(env_veh, 1), round(raw_veh, 1),
                              round(alive * decisions / env_s, 1),
-                             round(1e6 * env_s / (alive * decisions), 2)))
-    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    out = {"scenario": scenario, "decision_repeat": rows and DrivingEnv(scenario).cfg
-           .decision_repeat, "rows": [asdict(r) for r in rows], "peak_rss_mb": round(peak_mb, 1)}
+                             round(1e6 * env_s / (alive * decisions), 2),
+                             round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)))
+    out = {"scenario": scenario, "decision_repeat": DriveConfig().decision_repeat,
+           "repeats": repeats, "rows": [asdict(r) for r in rows],
+           "peak_rss_mb": rows[-1].peak_rss_mb if rows else None}
     at40 = [r for r in rows if r.agents == 40] or rows[-1:]
     out["env_over_raw"] = at40[0].env_over_raw if at40 else None
     out["agent_steps_per_s"] = at40[0].agent_steps_per_s if at40 else None

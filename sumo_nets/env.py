@@ -60,10 +60,9 @@ class DrivingEnv(ParallelEnv):
         if self.cfg.num_agents is None:
             self.cfg.num_agents = self.spec_.num_agents
         self.geo = load_geometry(scenario, self.cfg.spawn_length)
-        if self.cfg.num_agents + self.cfg.background_vehicles > len(self.geo.slots):
-            raise ValueError(f"{scenario} has {len(self.geo.slots)} spawn slots; "
-                             f"num_agents + background_vehicles must not exceed it "
-                             f"(or raise spawn_length)")
+        if self.cfg.num_agents > len(self.geo.slots):
+            raise ValueError(f"{scenario} has {len(self.geo.slots)} spawn slots; num_agents "
+                             f"must not exceed it (or raise spawn_length)")
         pool = self.cfg.max_spawns or 20 * self.cfg.num_agents
         self.possible_agents = [f"agent{i}" for i in range(pool)]
         k, beams = self.cfg.num_neighbours, self.cfg.lidar_beams
@@ -264,20 +263,23 @@ class DrivingEnv(ParallelEnv):
         return new
 
     def _refill_background(self) -> None:
+        """Keep `background_vehicles` SUMO-driven cars on the road until the horizon.
+
+        They use SUMO's own insertion at the start of a random entry (it waits for a safe
+        gap), not the agents' spawn slots, so they never take a slot from an agent.
+        """
         missing = self.cfg.background_vehicles - len(self._background)
-        if missing <= 0 or (self.t >= self.cfg.horizon):
+        if missing <= 0 or self.t >= self.cfg.horizon:
             return
-        for i in self._rng.permutation(self._free_slots())[:missing]:
-            slot = self.geo.slots[int(i)]
-            exits = self.spec_.movements[slot.entry]
-            ex = exits[int(self._rng.integers(len(exits)))]
+        movements = list(self._routes)
+        for _ in range(missing):
+            entry, ex = movements[int(self._rng.integers(len(movements)))]
             vid = f"bg{self._next_bg}"
             self._next_bg += 1
-            libsumo.vehicle.add(vid, self._routes[(slot.entry, ex)], typeID=sim.BACKGROUND_TYPE,
-                                departLane=str(slot.lane), departPos=f"{slot.pos:.2f}",
-                                departSpeed="0", arrivalPos="max")
+            libsumo.vehicle.add(vid, self._routes[(entry, ex)], typeID=sim.BACKGROUND_TYPE,
+                                departLane="best", departPos="base", departSpeed="max",
+                                arrivalPos="max")
             self._background.add(vid)
-            self._taken.add(int(i))
 
     def _advance(self, steps: int) -> None:
         """Run SUMO steps, recording arrivals (success) and collisions (crash) of agents."""

@@ -324,3 +324,13 @@ def test_reset_forgets_hand_placed_agents(env_factory):
 def test_more_bad_options_fail_clearly(bad, match):
     with pytest.raises(ValueError, match=match):
         make_env("bottleneck", **bad)
+
+
+def test_background_vehicles_do_not_need_spawn_slots():
+    # 30 agents take every slot of the T-intersection; background cars still fit
+    env = make_env("t-intersection", background_vehicles=5, horizon=10)
+    try:
+        env.reset(seed=0)
+        assert len(env.agents) == 30
+    finally:
+        env.close()
