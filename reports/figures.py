@@ -249,10 +249,11 @@ def plot_trajectories(run_dir, lanes: Sequence[Lane], out: str | Path, *,
         for xy, steps in _segments_by_life(group, lives):
             lines.extend(np.stack([xy[:-1], xy[1:]], axis=1))
             colours.extend((steps[:-1] + steps[1:]) / 2)
-    horizon = run.horizon
+    # episodes run past the horizon (agents finish after respawning stops): scale to the data
+    last_step = max(run.horizon, int(ep_traj["step"].max()) if len(ep_traj) else 0)
     if lines:
         lc = LineCollection(lines, array=np.asarray(colours, float), cmap=_TIME_CMAP,
-                            norm=plt.Normalize(0, horizon), linewidths=0.9, alpha=0.8,
+                            norm=plt.Normalize(0, last_step), linewidths=0.9, alpha=0.8,
                             zorder=3)
         ax.add_collection(lc)
         bar = fig.colorbar(lc, ax=ax, location="bottom", fraction=0.05, pad=0.02, aspect=50,

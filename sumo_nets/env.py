@@ -57,13 +57,16 @@ class DrivingEnv(ParallelEnv):
         self.spec_ = get_spec(scenario)
         self.scenario = scenario
         self.cfg = DriveConfig.from_options(**options)
+        # resolve the defaults, so run.json records what was actually used
         if self.cfg.num_agents is None:
             self.cfg.num_agents = self.spec_.num_agents
+        if self.cfg.spawn_length is None:
+            self.cfg.spawn_length = self.spec_.spawn_length
+        self.cfg.max_spawns = pool = self.cfg.max_spawns or 20 * self.cfg.num_agents
         self.geo = load_geometry(scenario, self.cfg.spawn_length)
         if self.cfg.num_agents > len(self.geo.slots):
             raise ValueError(f"{scenario} has {len(self.geo.slots)} spawn slots; num_agents "
                              f"must not exceed it (or raise spawn_length)")
-        pool = self.cfg.max_spawns or 20 * self.cfg.num_agents
         self.possible_agents = [f"agent{i}" for i in range(pool)]
         k, beams = self.cfg.num_neighbours, self.cfg.lidar_beams
         self._obs_dim = observe.obs_size(beams, k, self.cfg.share_sa)
