@@ -135,4 +135,5 @@ def parse_rooms(rooms: str | list[str] | tuple[str, ...] | None) -> tuple[str, .
         rooms = [r.strip() for r in rooms.split(",") if r.strip()]
     if not rooms:
         raise CatalogError("no room types given")
-    return tuple(check_room(r) for r in rooms)
+    chosen = {check_room(r) for r in rooms}
+    return tuple(r for r in ROOM_TYPES if r in chosen)  # canonical order

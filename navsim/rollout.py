@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navsim.catalog import TARGETS
+from navsim.catalog import ROOM_TYPES, TARGETS
 from navsim.env import NavConfig, ObjectNavEnv
 from navsim.episodes import Episode, fixed_episodes, sample_episode
 
@@ -55,12 +55,13 @@ def episode_list(env_cfg: NavConfig, n: int, seed: int) -> list[Episode]:
     ]
 
 
-def make_policy(name: str, env: ObjectNavEnv, seed: int) -> Callable[[dict], int]:
+def make_policy(name: str, env: ObjectNavEnv, seed: int | list[int]) -> Callable[[dict], int]:
+    """A policy for one episode; `seed` seeds its random draws."""
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; valid choices: {', '.join(POLICIES)}")
     if name == "oracle":
         return lambda obs: env.oracle_action()
-    rng = np.random.default_rng([seed, 23])
+    rng = np.random.default_rng(seed)
     return lambda obs: int(rng.integers(env.action_space.n))
 
 
@@ -72,9 +73,14 @@ def run_episodes(
     """Run the episodes; yield one row per episode. `on_frame(episode, obs, info)` sees
     every observation of the first `cfg.video` episodes."""
     env = ObjectNavEnv(env_cfg)
+    make_policy(cfg.policy, env, 0)  # refuse an unknown policy before any work
+    per_room: dict[str, int] = {}
     try:
-        policy = make_policy(cfg.policy, env, cfg.seed)
         for i, ep in enumerate(episode_list(env_cfg, cfg.episodes, cfg.seed)):
+            # an episode's draws depend on the seed, its room type and its rank in that
+            # room's list only, so selecting other rooms never changes them
+            k = per_room[ep.room_type] = per_room.get(ep.room_type, -1) + 1
+            policy = make_policy(cfg.policy, env, [cfg.seed, 23, ROOM_TYPES.index(ep.room_type), k])
             obs, info = env.reset(seed=cfg.seed + i, options={"episode": ep})
             if on_frame and i < cfg.video:
                 on_frame(i, obs, info)

@@ -94,3 +94,14 @@ def test_bad_input_one_clear_line(args, message, tmp_path):
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("error:") and message in lines[0], lines
     assert "Traceback" not in res.stderr
+
+
+def test_episode_records_do_not_depend_on_which_other_rooms_run():
+    cols = ["scene", "target", "start_state", "success", "steps", "return"]
+    cfg = RolloutConfig("random", episodes=6, seed=4)
+    alone = pd.DataFrame(run_episodes(NavConfig(split="val", rooms="bathroom", resolution=16),
+                                      cfg))
+    both = pd.DataFrame(run_episodes(NavConfig(split="val", rooms="bathroom,kitchen",
+                                               resolution=16), cfg))
+    sub = both[both.room_type == "bathroom"].reset_index(drop=True)
+    assert alone[cols].equals(sub[cols])
