@@ -137,6 +137,9 @@ def rollout(
                         cache_dir=str(cache_dir) if cache_dir else None)
     cfg = RolloutConfig(policy=policy, episodes=episodes, seed=seed,
                         video=video_episodes if video else 0)
+    from navsim.env import ObjectNavEnv
+
+    ObjectNavEnv(env_cfg).close()  # a missing or mismatched cache fails before the run starts
     total = len(episode_list(env_cfg, episodes, seed))
     run = RunDir.create(out, world="nav", command="nav rollout", seed=seed, force=force,
                         config={"method": policy, "env": env_cfg.to_dict(),

@@ -222,6 +222,16 @@ class CachedViews:
         self.has_features = enc != "none"
         self._scenes: dict[str, dict] = {}
 
+    def require(self, scenes: list[tuple[str, int]], split: str) -> None:
+        """Refuse up front when any of `scenes` is missing from the cache."""
+        missing = [scene_name(r, i) for r, i in scenes
+                   if scene_name(r, i) not in self.manifest["scenes"]]
+        if missing:
+            rooms = ",".join(sorted({m.rsplit("_", 1)[0] for m in missing}))
+            raise CacheError(f"the cache {self.folder} lacks {len(missing)} scene(s) this env "
+                             f"needs (e.g. {missing[0]}); build them with `oih nav cache build "
+                             f"--split {split} --rooms {rooms}`")
+
     def load(self, room: str, index: int):
         scene = generate_scene(room, index)
         entry = self.manifest["scenes"].get(scene.name)

@@ -125,6 +125,8 @@ class ObjectNavEnv(gym.Env):
             from navsim.cache import CachedViews
 
             self.views = CachedViews(cfg.resolution, cfg.cache_dir, cfg.encoder)
+            self.views.require([(r, i) for r in self._rooms for i in cfg.scene_indices],
+                               cfg.split)
         else:
             self.views = LiveViews(cfg.resolution)
         res = cfg.resolution

@@ -74,6 +74,9 @@ def test_mismatched_or_missing_caches_are_refused(cache, tmp_path):
         CachedViews(RES, tmp_path / "nothing")
     with pytest.raises(CacheError, match="not in the cache"):
         CachedViews(RES, cache).load(ROOM, 22)
+    with pytest.raises(CacheError, match="lacks 1 scene.*--split val --rooms bathroom"):
+        ObjectNavEnv(split="val", rooms=ROOM, scenes=(21, 22), resolution=RES, cached=True,
+                     cache_dir=str(cache))
     with pytest.raises(CacheError, match="other settings"):
         build(cache, CacheSettings(RES, grid_step=0.5), [(ROOM, INDEX)], True, None, 1)
     with pytest.raises(CacheError, match="other settings.*images"):
