@@ -139,7 +139,12 @@ def rollout(
                         video=video_episodes if video else 0)
     from navsim.env import ObjectNavEnv
 
-    ObjectNavEnv(env_cfg).close()  # a missing or mismatched cache fails before the run starts
+    probe = ObjectNavEnv(env_cfg)  # a missing or mismatched cache fails before the run starts
+    if video and "rgb" not in probe.observation_space.spaces:
+        typer.echo("warning: the cache holds no RGB views (built without --images); "
+                   "--video is skipped", err=True)
+        video, cfg.video = False, 0
+    probe.close()
     total = len(episode_list(env_cfg, episodes, seed))
     run = RunDir.create(out, world="nav", command="nav rollout", seed=seed, force=force,
                         config={"method": policy, "env": env_cfg.to_dict(),
