@@ -3,7 +3,8 @@ cache build seconds per scene, peak memory.
 
 `live_over_raw` = (time of the raw `getCameraImage` calls the env needed) / (time of the
 env steps): 1.0 means the env adds nothing to rendering. The env renders only when the
-state changes, so the raw loop makes the same calls, not one per step.
+state changes, so the raw loop makes the same calls, not one per step;
+`steps_over_raw_calls` is the plain ratio of env steps/s to raw calls/s.
 """
 
 from __future__ import annotations
@@ -70,6 +71,7 @@ def bench_nav(resolution: int = 128, steps: int = 600, cached_steps: int = 200_0
             "raw_renders_per_s": round(len(fresh) / raw_s, 1),
             "renders_per_step": round(len(fresh) / steps, 3),
             "live_over_raw": round(raw_s / (steps / live), 3),
+            "steps_over_raw_calls": round(live / (len(fresh) / raw_s), 3),
             "cached_steps_per_s": round(cached, 1),
             "cache_build_s_per_scene": round(build_s, 2), "cache_states": n_states,
             "peak_memory_mb": round(peak_mb, 1)}
