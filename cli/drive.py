@@ -138,14 +138,23 @@ def train(
                       checkpoint_every=checkpoint_every, overlap=overlap, ppo=PPOConfig(lr=lr),
                       nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef))
 
-    def show(row: dict) -> None:
-        typer.echo(f"update {row['update']:4d}  steps {row['steps']:8d}  "
-                   f"fps {row['fps']:7.0f}  agent return {row['agent_return']:8.2f}  "
-                   f"episode return {row['episode_return']:9.1f}  "
-                   f"success {row['success_rate']:.2f}  crash {row['crash_rate']:.2f}  "
-                   f"mi {row['mi']:.3f}")
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
-    run = run_training(cfg, out, resume=resume, force=force, on_update=show)
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("agent-steps  {task.fields[line]}")) as bar:
+        task = bar.add_task(f"{method} on {scenario}", total=steps, line="")
+
+        def show(row: dict) -> None:
+            line = (f"fps {row['fps']:.0f}  agent return {row['agent_return']:.1f}  "
+                    f"episode return {row['episode_return']:.1f}  "
+                    f"success {row['success_rate']:.2f}  crash {row['crash_rate']:.2f}")
+            if method == "nepo":
+                line += f"  mi {row['mi']:.3f}"
+            bar.update(task, completed=min(row["steps"], steps), line=line)
+            if row["update"] % 10 == 0:
+                bar.console.print(f"update {row['update']:4d}  steps {row['steps']:8d}  {line}")
+
+        run = run_training(cfg, out, resume=resume, force=force, on_update=show)
     typer.echo(f"wrote {run.path} ({run.meta.get('steps_done')} agent-steps, "
                f"{run.meta.get('updates')} updates, status {run.status})")
 

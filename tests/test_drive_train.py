@@ -234,3 +234,12 @@ def test_training_curves_figure(tmp_path):
     assert len(data) == 12 and set(data["method"]) == {"ippo", "nepo"}
     out = plot_curves(dirs, tmp_path / "curves.png")
     assert out.stat().st_size > 1000
+
+
+def test_same_seed_same_records(tmp_path):
+    cfg = TrainConfig(method="copo", steps=1024, workers=0, seed=7, **SMALL)
+    a, b = train(cfg, tmp_path / "a"), train(cfg, tmp_path / "b")
+    cols = ["steps", "agent_return", "policy_loss", "value_loss", "lcf_mean"]
+    pd.testing.assert_frame_equal(_progress(a.path)[cols], _progress(b.path)[cols])
+    pd.testing.assert_frame_equal(pd.read_csv(a.path / "episodes.csv"),
+                                  pd.read_csv(b.path / "episodes.csv"))
