@@ -123,8 +123,11 @@ class CrossEmpowerment:
         return loss
 
     def state_dict(self) -> dict:
-        return {"mine": self.mine.state_dict(), "optimizer": self.optimizer.state_dict()}
+        """MINE, its optimiser and the replay (so a resumed run trains on the same pairs)."""
+        return {"mine": self.mine.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "replay": dict(self.replay)}
 
     def load_state_dict(self, state: dict) -> None:
         self.mine.load_state_dict(state["mine"])
         self.optimizer.load_state_dict(state["optimizer"])
+        self.replay = dict(state.get("replay", {}))

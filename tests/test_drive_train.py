@@ -127,6 +127,11 @@ def test_nepo_end_to_end_and_decentralised_eval(tmp_path):
     spec = payload["spec"]
     assert spec["obs_dim"] == obs_size(72, 4, False)  # the actor never reads shared SA
     assert spec["central"] == "nbr_sa" and spec["central_dim"] == 4
+    replay = payload["nepo"]["replay"]
+    assert replay and replay["obs"].shape[1] == spec["obs_dim"]
+    resumed = Trainer(cfg)
+    resumed.load(payload)
+    torch.testing.assert_close(resumed.ce.replay["sa"], replay["sa"])
     ev = evaluate(out, EvalConfig(episodes=1, emotion="both", workers=0,
                                   irrational_fraction=1.0), force=True)
     assert ev.config["env_options"]["share_sa"] is False
