@@ -24,6 +24,8 @@ from navsim.walls import WallPlanner
 Rect = tuple[float, float, float, float]
 WALL_HEIGHT = 2.6
 REACH = 0.85  # a target must have a free point this close (m) (success needs <= 1.0 m)
+LOOK_UP_LIMIT = 1.6  # instances standing higher (on a fridge) are hidden by their host
+# from any point close enough, so they do not count as the reachable instance of a target
 
 
 @dataclass(frozen=True)
@@ -320,7 +322,9 @@ def _valid(scene: Scene) -> bool:
     px, py = grid.xy[:, 0], grid.xy[:, 1]
     for target in TARGETS[scene.room_type]:
         near = [
-            rect_distance(px, py, scene.items[i].footprint).min() for i in scene.instances(target)
+            rect_distance(px, py, scene.items[i].footprint).min()
+            for i in scene.instances(target)
+            if scene.items[i].pos[2] < LOOK_UP_LIMIT
         ]
         if not near or min(near) > REACH:
             return False

@@ -1,5 +1,7 @@
 """The ObjectNav env: API conformance, dynamics, rewards, episodes, reachability, bad input."""
 
+import os
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -127,6 +129,14 @@ def test_every_target_of_every_episode_is_reachable(split):
             dist = truth.distances(room, ep.scene, ep.target, 1.0)
             assert dist[ep.start_state] >= 1, (room, ep)
         for index in navsim.SPLITS[split]:  # and every target of every scene
+            sets = truth.scene_success(room, index, 1.0)
+            assert all(len(sets[t]) for t in TARGETS[room]), generate_scene(room, index).name
+
+
+@pytest.mark.skipif(not os.environ.get("OIH_SLOW"), reason="about 90 s; set OIH_SLOW=1")
+def test_every_target_of_every_training_scene_is_reachable():
+    for room in ROOM_TYPES:
+        for index in navsim.SPLITS["train"]:
             sets = truth.scene_success(room, index, 1.0)
             assert all(len(sets[t]) for t in TARGETS[room]), generate_scene(room, index).name
 

@@ -99,3 +99,15 @@ def test_camera_sees_the_room():
     cats = {scene.items[k].category for k in np.unique(seg)}
     assert len(cats) >= 3
     world.close()
+
+
+def test_high_instances_never_stand_in_for_a_reachable_target():
+    """A box on top of a fridge is hidden by the fridge from every point near enough, so a
+    layout whose only box is up there is redrawn (kitchen 7 was such a layout once)."""
+    from navsim.generator import LOOK_UP_LIMIT
+
+    for index in range(1, 31):
+        scene = generate_scene("kitchen", index)
+        for target in TARGETS["kitchen"]:
+            low = [k for k in scene.instances(target) if scene.items[k].pos[2] < LOOK_UP_LIMIT]
+            assert low, (scene.name, target)
