@@ -1,6 +1,5 @@
 """The ObjectNav env: API conformance, dynamics, rewards, episodes, reachability, bad input."""
 
-import os
 
 import gymnasium as gym
 import numpy as np
@@ -133,8 +132,8 @@ def test_every_target_of_every_episode_is_reachable(split):
             assert all(len(sets[t]) for t in TARGETS[room]), generate_scene(room, index).name
 
 
-@pytest.mark.skipif(not os.environ.get("OIH_SLOW"), reason="about 90 s; set OIH_SLOW=1")
 def test_every_target_of_every_training_scene_is_reachable():
+    """About 90 s on a fresh cache; it once found a box hidden on top of a fridge."""
     for room in ROOM_TYPES:
         for index in navsim.SPLITS["train"]:
             sets = truth.scene_success(room, index, 1.0)
