@@ -229,7 +229,8 @@ def cache_build(
                                              "default if present)"),
     workers: int = typer.Option(0, help="processes (0: one per core)"),
     cache_dir: Path = typer.Option(None, help="cache folder (default under the oih cache)"),
-    force: bool = typer.Option(False, help="wipe a cache built with other settings"),
+    force: bool = typer.Option(False, help="rebuild these scenes; a cache built with other "
+                                           "settings is wiped first"),
 ) -> None:
     """Render every discrete state of each scene once and store graph, visibility, features."""
     import os

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -141,14 +142,21 @@ def open_for_build(folder: Path, settings: CacheSettings, images: bool, force: b
     man = _manifest(folder)
     want = {"settings": asdict(settings), "fingerprint": settings.fingerprint(),
             "images": images, "encoder_path": encoder_path, "scenes": {}}
-    if man is not None and not force:
-        if man.get("fingerprint") != want["fingerprint"] or man.get("images") != images:
-            detail = _diff({**man.get("settings", {}), "images": man.get("images")},
-                           {**want["settings"], "images": images})
-            raise CacheError(f"cache {folder} was built with other settings ({detail}); "
-                             "use another --cache-dir or --force to rebuild it")
-        return man
+    same = man is not None and man.get("fingerprint") == want["fingerprint"] \
+        and man.get("images") == images
+    if man is not None and not same and not force:
+        detail = _diff({**man.get("settings", {}), "images": man.get("images")},
+                       {**want["settings"], "images": images})
+        raise CacheError(f"cache {folder} was built with other settings ({detail}); "
+                         "use another --cache-dir or --force to rebuild it")
+    if same:
+        return man  # --force on matching settings rebuilds the scenes asked for, keeps the rest
+    if not images and encoder_path is None:
+        raise CacheError("a cache needs a visual input: store the views (--images) or encoder "
+                         "features (--encoder; train one with `oih nav perception train`)")
     try:
+        if man is not None:  # --force over other settings: the old scenes are unusable
+            shutil.rmtree(folder / "scenes", ignore_errors=True)
         folder.mkdir(parents=True, exist_ok=True)
         write_manifest(folder, want)
     except OSError as exc:
@@ -169,6 +177,10 @@ def build(folder: Path, settings: CacheSettings, scenes: list[tuple[str, int]], 
             for room, index in scenes]
 
     def done(entry: dict) -> None:
+        # re-read before writing: another build may be adding scenes to the same folder
+        latest = _manifest(Path(folder)) or man
+        if latest.get("fingerprint") == man["fingerprint"]:
+            man["scenes"] = {**latest.get("scenes", {}), **man["scenes"]}
         man["scenes"][scene_name(entry["room_type"], entry["index"])] = entry
         write_manifest(Path(folder), man)
         if progress:

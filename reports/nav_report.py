@@ -162,8 +162,18 @@ def load_runs(paths) -> list[tuple[str, str, object]]:
         missing = {"room_type", "success", "spl", "shortest_path"} - set(df.columns)
         if missing:
             raise RunDirError(f"{p}/episodes.csv lacks columns {', '.join(sorted(missing))}")
-        runs.append((str(run.config.get("method", "?")), str(p), df))
+        runs.append((_group_key(run.config), str(p), df))
     return runs
+
+
+def _group_key(config: dict) -> tuple[str, str, str, str]:
+    """Runs are averaged together only when they measure the same thing: the same method on
+    the same split, success setup and room types."""
+    env = config.get("env", {})
+    rooms = env.get("rooms") or []
+    return (str(config.get("method", "?")), str(env.get("split", "-")),
+            str(env.get("setup", "-")),
+            "all" if not rooms or len(rooms) == len(ROOM_ORDER) else "+".join(rooms))
 
 
 def _pm(values) -> str:
@@ -180,17 +190,18 @@ def nav_tables(paths):
     import pandas as pd
 
     runs = load_runs(paths)
-    methods: dict[str, list] = {}
-    for method, _, df in runs:
-        methods.setdefault(method, []).append(df)
+    methods: dict[tuple, list] = {}
+    for key, _, df in runs:
+        methods.setdefault(key, []).append(df)
     summary, rooms = [], []
-    for method, dfs in methods.items():
+    for (method, split, setup, room_set), dfs in methods.items():
         ms = [nav_metrics(df) for df in dfs]
-        summary.append({"method": method, "runs": len(dfs),
+        summary.append({"method": method, "split": split, "setup": setup, "rooms": room_set,
+                        "runs": len(dfs),
                         **{k: _pm([m[k] for m in ms]) for k in ("SPL", "SR", "SPL>5", "SR>5")},
                         "episodes/run": int(np.mean([m["episodes"] for m in ms]))})
         prs = [per_room(df) for df in dfs]
-        row = {"method": method}
+        row = {"method": method, "split": split, "setup": setup}
         for room in ROOM_ORDER:
             vals = [p[room] for p in prs if room in p]
             if vals:

@@ -106,6 +106,10 @@ def oih(*args):
 def test_cli_cache_build_and_refusal(tmp_path):
     base = ["nav", "cache", "build", "--split", "val", "--rooms", ROOM, "--scenes", str(INDEX),
             "--encoder", "none", "--workers", "1", "--cache-dir", str(tmp_path / "c")]
+    # neither views nor features: nothing to observe, refused before any work
+    res = oih(*base, "--resolution", "24")
+    assert res.returncode == 2 and "needs a visual input" in res.stderr
+    base.append("--images")
     res = oih(*base, "--resolution", "24")
     assert res.returncode == 0, res.stderr
     assert "cached 1 scenes" in res.stdout
@@ -125,3 +129,15 @@ def test_bench_reports_the_issue_figures():
     for key in ("live_over_raw", "cached_steps_per_s", "cache_build_s_per_scene",
                 "live_steps_per_s", "raw_renders_per_s", "peak_memory_mb"):
         assert res[key] > 0, key
+
+
+def test_force_keeps_other_scenes_and_wipes_other_settings(tmp_path):
+    folder = tmp_path / "c"
+    build(folder, CacheSettings(RES), [(ROOM, INDEX)], True, None, 1)
+    build(folder, CacheSettings(RES), [(ROOM, 22)], True, None, 1, force=True)
+    names = set(json.loads((folder / "manifest.json").read_text())["scenes"])
+    assert names == {generate_scene(ROOM, INDEX).name, generate_scene(ROOM, 22).name}
+    build(folder, CacheSettings(RES + 8), [(ROOM, 22)], True, None, 1, force=True)
+    man = json.loads((folder / "manifest.json").read_text())
+    assert set(man["scenes"]) == {generate_scene(ROOM, 22).name}
+    assert sorted(p.name for p in (folder / "scenes").iterdir()) == [generate_scene(ROOM, 22).name]

@@ -84,8 +84,10 @@ def test_cli_rollout_writes_run_dir_and_report(tmp_path):
     (["nav", "perception", "train", "--out", "/proc/nope/e.pt"], "cannot write"),
     (["nav", "prior", "build", "--out", "prior.txt"], "saved as .npz"),
     (["nav", "cache", "build", "--split", "val", "--encoder", "/nope.pt"], "does not exist"),
+    (["nav", "cache", "build", "--split", "val", "--encoder", "none", "--images",
+      "--cache-dir", "/proc/nope"], "cannot write"),
     (["nav", "cache", "build", "--split", "val", "--encoder", "none", "--cache-dir",
-      "/proc/nope"], "cannot write"),
+      "/tmp/oih-never-built"], "needs a visual input"),
 ])
 def test_bad_input_one_clear_line(args, message, tmp_path):
     args = [str(tmp_path / "X") if a == "X" else a for a in args]
@@ -105,3 +107,20 @@ def test_episode_records_do_not_depend_on_which_other_rooms_run():
                                                resolution=16), cfg))
     sub = both[both.room_type == "bathroom"].reset_index(drop=True)
     assert alone[cols].equals(sub[cols])
+
+
+def test_report_keeps_different_splits_apart(tmp_path):
+    from reports.nav_report import nav_tables
+
+    runs = []
+    for split in ("val", "test"):
+        out = tmp_path / split
+        res = subprocess.run([sys.executable, "-m", "cli.main", "nav", "rollout", "--policy",
+                              "oracle", "--split", split, "--rooms", "bathroom", "--episodes",
+                              "2", "--out", str(out)], capture_output=True, text=True,
+                             timeout=300)
+        assert res.returncode == 0, res.stderr
+        runs.append(out)
+    summary, _ = nav_tables(runs)
+    assert list(summary.split) == ["val", "test"] and list(summary.runs) == [1, 1]
+    assert set(summary.rooms) == {"bathroom"}
