@@ -26,20 +26,15 @@ def _actions(n: int, seed: int = 0) -> np.ndarray:
     return np.random.default_rng(seed).integers(0, STOP, n)  # no Stop: long episodes
 
 
-def bench_nav(resolution: int = 128, steps: int = 600, cached_steps: int = 200_000,
-              room: str = ROOM, index: int = INDEX) -> dict:
-    """Measure; all figures from the same scene and resolution."""
-    kw = dict(split="val", rooms=room, scenes=(index,), resolution=resolution,
-              max_steps=10**9)
-    env = ObjectNavEnv(**kw)
+def _live_and_raw(env: ObjectNavEnv, steps: int, resolution: int) -> tuple[float, float, int]:
+    """Seconds of `steps` env steps, seconds of the raw renders they needed, render count."""
     env.reset(seed=0)
-    acts = _actions(steps)
     states = []
     t0 = time.perf_counter()
-    for a in acts:
+    for a in _actions(steps):
         _, _, _, _, info = env.step(int(a))
         states.append(info["state"])
-    live = steps / (time.perf_counter() - t0)
+    live_s = time.perf_counter() - t0
     # the raw loop makes exactly the getCameraImage calls the env needed: the env renders
     # only when the state changed (MoveAhead into a wall or LookUp at 0° keep the view)
     world, grid = env.views.world, env.views.grid
@@ -48,8 +43,22 @@ def bench_nav(resolution: int = 128, steps: int = 600, cached_steps: int = 200_0
     t0 = time.perf_counter()
     for v in views:
         world.raw(v, resolution, seg=True)
-    raw_s = time.perf_counter() - t0
+    return live_s, time.perf_counter() - t0, len(fresh)
+
+
+def bench_nav(resolution: int = 128, steps: int = 600, cached_steps: int = 200_000,
+              room: str = ROOM, index: int = INDEX, repeats: int = 3) -> dict:
+    """Measure; all figures from the same scene and resolution. Live and raw runs alternate
+    `repeats` times and the fastest of each is kept (other load only ever adds time); the
+    per-repeat ratios give the spread."""
+    kw = dict(split="val", rooms=room, scenes=(index,), resolution=resolution,
+              max_steps=10**9)
+    env = ObjectNavEnv(**kw)
+    runs = [_live_and_raw(env, steps, resolution) for _ in range(max(repeats, 1))]
     env.close()
+    live_s, raw_s, renders = min(r[0] for r in runs), min(r[1] for r in runs), runs[0][2]
+    ratios = [r[1] / r[0] for r in runs]
+    live = steps / live_s
 
     with tempfile.TemporaryDirectory(prefix="oih-bench-cache-") as folder:
         t0 = time.perf_counter()
@@ -67,11 +76,12 @@ def bench_nav(resolution: int = 128, steps: int = 600, cached_steps: int = 200_0
         cenv.close()
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return {"scene": f"{room}_{index:02d}", "resolution": resolution,
-            "live_steps_per_s": round(live, 1),
-            "raw_renders_per_s": round(len(fresh) / raw_s, 1),
-            "renders_per_step": round(len(fresh) / steps, 3),
-            "live_over_raw": round(raw_s / (steps / live), 3),
-            "steps_over_raw_calls": round(live / (len(fresh) / raw_s), 3),
+            "repeats": len(runs), "live_steps_per_s": round(live, 1),
+            "raw_renders_per_s": round(renders / raw_s, 1),
+            "renders_per_step": round(renders / steps, 3),
+            "live_over_raw": round(raw_s / live_s, 3),
+            "live_over_raw_min": round(min(ratios), 3), "live_over_raw_max": round(max(ratios), 3),
+            "steps_over_raw_calls": round(live / (renders / raw_s), 3),
             "cached_steps_per_s": round(cached, 1),
             "cache_build_s_per_scene": round(build_s, 2), "cache_states": n_states,
             "peak_memory_mb": round(peak_mb, 1)}

@@ -126,9 +126,12 @@ def test_bench_reports_the_issue_figures():
     from navsim.bench import bench_nav
 
     res = bench_nav(resolution=16, steps=40, cached_steps=2000, room=ROOM, index=INDEX)
+    # a smoke test of the benchmark's bookkeeping, not of its speed
     for key in ("live_over_raw", "cached_steps_per_s", "cache_build_s_per_scene",
                 "live_steps_per_s", "raw_renders_per_s", "peak_memory_mb"):
         assert res[key] > 0, key
+    assert res["live_over_raw_min"] <= res["live_over_raw_max"] and res["repeats"] == 3
+    assert 0 < res["renders_per_step"] <= 1
 
 
 def test_force_keeps_other_scenes_and_wipes_other_settings(tmp_path):
