@@ -90,26 +90,20 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
     params = {k: v.numpy() for k, v in payload["model"].items()}
     pool = None
     try:
-        pool = WorkerPool(n_workers, kwargs_of)
-        width = pool.size
-        for start in range(0, cfg.episodes, width):
-            ks = list(range(start, min(start + width, cfg.episodes)))
-            seeds_of = [[cfg.seed + k] for k in ks] + [[] for _ in range(width - len(ks))]
-            results = pool.episodes(params, seeds_of, cfg.deterministic, cfg.trajectory_every)
-            for k, res in zip(ks, results, strict=False):
-                rows, traj = res[0]
-                run.append_rows("episodes.csv", [{"episode": k, **r} for r in rows])
-                run.append_rows("trajectories.csv", [{"episode": k, **t} for t in traj])
-                if on_episode is not None:
-                    on_episode(k)
-    except KeyboardInterrupt:
-        run.set_status("interrupted")
-        raise
-    except BaseException:
-        run.set_status("failed")
-        raise
+        with run.tracking():
+            pool = WorkerPool(n_workers, kwargs_of)
+            width = pool.size
+            for start in range(0, cfg.episodes, width):
+                ks = list(range(start, min(start + width, cfg.episodes)))
+                seeds_of = [[cfg.seed + k] for k in ks] + [[] for _ in range(width - len(ks))]
+                results = pool.episodes(params, seeds_of, cfg.deterministic, cfg.trajectory_every)
+                for k, res in zip(ks, results, strict=False):
+                    rows, traj = res[0]
+                    run.append_rows("episodes.csv", [{"episode": k, **r} for r in rows])
+                    run.append_rows("trajectories.csv", [{"episode": k, **t} for t in traj])
+                    if on_episode is not None:
+                        on_episode(k)
     finally:
         if pool is not None:
             pool.close()
-    run.set_status("complete")
     return run

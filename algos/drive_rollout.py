@@ -59,26 +59,21 @@ def run_drive_rollout(cfg: RolloutConfig, out, env_options: dict | None = None, 
     run = RunDir.create(out, world="drive", command="drive rollout", config=config,
                         seed=cfg.seed, force=force)
     try:
-        for ep in range(cfg.episodes):
-            _obs, infos = env.reset(seed=cfg.seed + ep)
-            traj = []
-            while env.agents:
-                if env.t % cfg.trajectory_every == 0:
-                    traj += [{"episode": ep, "agent": a, "step": env.t,
-                              "x": round(infos[a]["x"], 2), "y": round(infos[a]["y"], 2)}
-                             for a in env.agents]
-                _obs, _r, _te, _tr, infos = env.step(_policy_actions(cfg.policy, env.agents, rng))
-                if on_step is not None:
-                    on_step(ep, env.t)
-            run.append_rows("episodes.csv", [{"episode": ep, **rec} for rec in env.finished])
-            run.append_rows("trajectories.csv", traj)
-    except KeyboardInterrupt:
-        run.set_status("interrupted")
-        raise
-    except BaseException:
-        run.set_status("failed")
-        raise
+        with run.tracking():
+            for ep in range(cfg.episodes):
+                _obs, infos = env.reset(seed=cfg.seed + ep)
+                traj = []
+                while env.agents:
+                    if env.t % cfg.trajectory_every == 0:
+                        traj += [{"episode": ep, "agent": a, "step": env.t,
+                                  "x": round(infos[a]["x"], 2), "y": round(infos[a]["y"], 2)}
+                                 for a in env.agents]
+                    _obs, _r, _te, _tr, infos = env.step(
+                        _policy_actions(cfg.policy, env.agents, rng))
+                    if on_step is not None:
+                        on_step(ep, env.t)
+                run.append_rows("episodes.csv", [{"episode": ep, **rec} for rec in env.finished])
+                run.append_rows("trajectories.csv", traj)
     finally:
         env.close()
-    run.set_status("complete")
     return run

@@ -21,6 +21,7 @@ import os
 import subprocess
 import tempfile
 from collections.abc import Iterable, Mapping
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -154,6 +155,19 @@ class RunDir:
         self.meta["updated"] = _now()
         self.meta.update(extra)
         self._save_meta()
+
+    @contextmanager
+    def tracking(self):
+        """Mark the run complete when the block ends, interrupted on Ctrl-C, failed otherwise."""
+        try:
+            yield self
+        except KeyboardInterrupt:
+            self.set_status("interrupted")
+            raise
+        except BaseException:
+            self.set_status("failed")
+            raise
+        self.set_status("complete")
 
     def _save_meta(self) -> None:
         atomic_write_text(self.path / "run.json", json.dumps(self.meta, indent=2, default=str))
