@@ -86,24 +86,21 @@ class Geometry:
     # lane id -> (cumulative lengths along the shape, direction of each segment in radians)
     lane_polyline: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
-    def lane_angle(self, lane_id: str, pos: float) -> float:
-        cum, ang = self.lane_polyline[lane_id]
-        k = int(np.searchsorted(cum, pos, side="right")) - 1
-        return float(ang[min(max(k, 0), len(ang) - 1)])
-
     def lane_angles(self, lane_rows: np.ndarray, pos: np.ndarray) -> np.ndarray:
-        """Vectorised `lane_angle` for lanes given by row in the lane arrays."""
-        if not hasattr(self, "_flat"):
-            ids = sorted(self.lane_index, key=self.lane_index.get)
-            base = np.cumsum([0] + [len(self.lane_polyline[i][1]) for i in ids])
-            starts = np.concatenate([self.lane_polyline[i][0][:-1] + 1e6 * r
-                                     for r, i in enumerate(ids)])
-            angles = np.concatenate([self.lane_polyline[i][1] for i in ids])
-            self._flat = (base, starts, angles)
-        base, starts, angles = self._flat
+        """Direction (radians) of lanes given by row in the lane arrays, at lane positions."""
+        base, starts, angles = self._segments
+        # segment starts of all lanes in one sorted array: lane row r is offset by r * 1e6 m
         k = np.searchsorted(starts, pos + 1e6 * lane_rows, side="right") - 1
         k = np.clip(k, base[lane_rows], base[lane_rows + 1] - 1)
         return angles[k]
+
+    def __post_init__(self):
+        ids = sorted(self.lane_index, key=self.lane_index.get)
+        base = np.cumsum([0] + [len(self.lane_polyline[i][1]) for i in ids])
+        starts = np.concatenate([self.lane_polyline[i][0][:-1] + 1e6 * r
+                                 for r, i in enumerate(ids)]) if ids else np.zeros(0)
+        angles = np.concatenate([self.lane_polyline[i][1] for i in ids]) if ids else starts
+        self._segments = (base, starts, angles)
 
     def leads_on(self, lane_id: str, route: tuple[str, ...], edge_pos: int) -> bool:
         """Whether `lane_id` (on route edge `edge_pos`) connects to the next route edge."""

@@ -117,3 +117,15 @@ def test_truncated_cache_is_rebuilt(tmp_path, monkeypatch):
     # netconvert stamps the build time, so compare the network, not the bytes
     assert len(net.read_bytes()) == len(good)
     assert sumolib.net.readNet(str(net)).getEdge("we_neck").getLaneNumber() == 1
+
+
+def test_lane_directions_follow_the_shapes():
+    geo = load_geometry("bottleneck")
+    rows = np.array([geo.lane_index["we_in_0"], geo.lane_index["ew_in_2"]])
+    np.testing.assert_allclose(geo.lane_angles(rows, np.array([10.0, 10.0])), [0.0, np.pi],
+                               atol=1e-6)
+    ring = load_geometry("roundabout")
+    row = ring.lane_index["ring_east_north_1"]  # counter-clockwise from the east node
+    start, end = ring.lane_angles(np.array([row, row]), np.array([0.0, 1e3]))
+    assert np.pi / 2 - 0.6 < start < np.pi / 2 + 0.6  # heading north at the east end
+    assert abs(abs(end) - np.pi) < 0.6  # heading west at the north end
