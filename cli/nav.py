@@ -15,15 +15,16 @@ app.add_typer(scenes_app, name="scenes")
 
 
 def _writable(path: Path) -> Path:
+    """Refuse an output that cannot be written, before any work and without creating it."""
+    from cli.report import probe_folder
+
     path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise UserError(f"cannot write {path}: folder {parent} does not exist")
-    try:
-        with open(path, "ab"):
-            pass
-    except OSError as exc:
-        raise UserError(f"cannot write {path}: {exc.strerror}") from None
+    if path.is_dir():
+        raise UserError(f"cannot write {path}: it is a folder")
+    probe_folder(parent, f"cannot write {path}")
     return path
 
 

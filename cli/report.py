@@ -20,6 +20,19 @@ def _check_table_out(out: Path | None) -> None:
                         f"use {' or '.join(TABLE_SUFFIXES)}")
     if out is not None and not out.parent.is_dir():
         raise UserError(f"--out {out}: folder {out.parent} does not exist")
+    if out is not None:
+        probe_folder(out.parent, f"--out {out}")
+
+
+def probe_folder(folder: Path, what: str) -> None:
+    """Refuse a folder that cannot be written, before any work (and without leaving files)."""
+    import tempfile
+
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise UserError(f"{what}: cannot write to {folder}: {exc.strerror}") from None
 
 
 def _warn_unfinished(runs) -> None:
@@ -75,6 +88,6 @@ def nav(run_dirs: list[Path] = typer.Argument(..., help="nav run directories"),
     typer.echo(text, nl=False)
     if out is not None:
         if out.suffix.lower() == ".csv":
-            text = summary.merge(rooms, on="method").to_csv(index=False)
+            text = summary.merge(rooms, on=["method", "split", "setup"]).to_csv(index=False)
         atomic_write_text(out, text)
         typer.echo(f"wrote {out}", err=True)

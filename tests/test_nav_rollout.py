@@ -124,3 +124,10 @@ def test_report_keeps_different_splits_apart(tmp_path):
     summary, _ = nav_tables(runs)
     assert list(summary.split) == ["val", "test"] and list(summary.runs) == [1, 1]
     assert set(summary.rooms) == {"bathroom"}
+
+
+def test_failed_outputs_leave_no_files(tmp_path):
+    bad = tmp_path / "x.jpgz"
+    res = subprocess.run([sys.executable, "-m", "cli.main", "nav", "scenes", "show", "kitchen",
+                          "3", "--out", str(bad)], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and not bad.exists()
