@@ -9,8 +9,6 @@ import numpy as np
 from sumo_nets.config import DriveConfig
 from sumo_nets.emotion import Mood
 
-OUTCOMES = ("success", "crash", "off_route", "timeout")
-
 
 @dataclass
 class AgentRecord:

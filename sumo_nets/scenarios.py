@@ -82,7 +82,6 @@ class Geometry:
     # (shape, width) of every non-internal lane, for drawing
     lane_shapes: list[tuple[list[tuple[float, float]], float]] = field(default_factory=list)
     junction_shapes: list[list[tuple[float, float]]] = field(default_factory=list)
-    bounds: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     # lane id -> (cumulative lengths along the shape, direction of each segment in radians)
     lane_polyline: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
@@ -172,11 +171,9 @@ def load_geometry(name: str, spawn_length: float | None = None) -> Geometry:
               for e in net.getEdges(withInternal=False) for ln in e.getLanes()]
     junctions = [[tuple(map(float, p)) for p in n.getShape()] for n in net.getNodes()
                  if len(n.getShape()) >= 3]
-    xmin, ymin, xmax, ymax = net.getBoundary()
     return Geometry(
         net_file=net_file, slots=slots, routes=routes, route_length=lengths,
         destination_xy=dest, lane_index={lid: i for i, lid in enumerate(lane_ids)},
         lane_width=np.array(widths), lane_right_offset=np.array(right_off),
         edge_width=np.array(edge_w), lane_length=np.array(lens), lane_next_edges=nxt,
-        lane_polyline=polylines, lane_shapes=shapes, junction_shapes=junctions,
-        bounds=(xmin, ymin, xmax, ymax))
+        lane_polyline=polylines, lane_shapes=shapes, junction_shapes=junctions)
