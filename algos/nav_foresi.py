@@ -1,0 +1,178 @@
+"""ForeSI parts (thesis ch. 5): attention critic, sub-goal generator, buffer and noise.
+
+Hindsight (5.2.1): the critic values the attended state s*_t = Σ_j α_j v(s_j) + s_t
+(eq 5.3) with α = softmax(q(s_t) k(s_0:t)ᵀ / √(t+1)) (eq 5.4); at the end of a successful
+episode the state of maximal attention is the sub-goal (Algorithm 1).
+Foresight (5.2.2): f_w([s_0 : g]) is trained on a per-worker buffer of 32 such tuples with a
+smooth L1 loss (eq 5.5). Integration (5.2.3): the policy sees I = f_w(·) + η,
+η ~ N(0, σ² I) (eq 5.6), σ² = max(σ²_max − ρ, 0) (eq 5.7) from the last 100 episodes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+
+def sinusoidal_positions(max_len: int, dim: int) -> Tensor:
+    """Transformer position embedding (Vaswani et al.): (max_len, dim)."""
+    pos = torch.arange(max_len, dtype=torch.float32)[:, None]
+    freq = torch.exp(torch.arange(0, dim, 2, dtype=torch.float32) * (-math.log(10000.0) / dim))
+    pe = torch.zeros(max_len, dim)
+    pe[:, 0::2] = torch.sin(pos * freq)
+    pe[:, 1::2] = torch.cos(pos * freq)[:, : dim // 2]  # odd dim: one fewer cosine
+    return pe
+
+
+class AttentionCritic(nn.Module):
+    """V(s*_t) with s*_t from eqs 5.3–5.4; positions are added so the order matters (5.2.1)."""
+
+    def __init__(self, dim: int = 512, max_len: int = 256, hidden: int = 512):
+        super().__init__()
+        self.dim, self.max_len = dim, max_len
+        self.register_buffer("positions", sinusoidal_positions(max_len, dim))
+        self.q = nn.Linear(dim, dim)
+        self.k = nn.Linear(dim, dim)
+        self.v = nn.Linear(dim, dim)
+        # "a two-layer MLP that maps the attended state representation to a single scalar"
+        self.value = nn.Sequential(nn.Linear(dim, hidden), nn.ReLU(), nn.Linear(hidden, 1))
+
+    def _embed(self, history: Tensor) -> Tensor:
+        T = history.shape[0]
+        if history.ndim != 2 or history.shape[1] != self.dim:
+            raise ValueError(f"history must be (T, {self.dim}), got {tuple(history.shape)}")
+        if not 1 <= T <= self.max_len:
+            raise ValueError(f"history length {T} outside 1..{self.max_len}")
+        return history + self.positions[:T]
+
+    def forward(self, history: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """history s_0..s_t (t+1, dim) -> (value (1,), s*_t (dim,), α (t+1,))."""
+        x = self._embed(history)
+        t1 = x.shape[0]
+        scores = self.k(x) @ self.q(x[-1]) / math.sqrt(t1)  # eq 5.4: √(t+1), not √dim
+        alpha = torch.softmax(scores, dim=0)
+        # Residual on the raw state s_t (eq 5.3); positions only steer the attention.
+        s_star = alpha @ self.v(x) + history[-1]
+        return self.value(s_star), s_star, alpha
+
+    def forward_all(self, history: Tensor) -> tuple[Tensor, Tensor]:
+        """Every prefix at once with a causal mask: (values (T,), α (T, T)).
+
+        Row t of α is the attention of step t over s_0..s_t, zero after t; it equals
+        ``forward(history[:t+1])[2]`` padded with zeros. One call per episode.
+        """
+        x = self._embed(history)
+        T = x.shape[0]
+        scale = torch.arange(1, T + 1, dtype=x.dtype, device=x.device).sqrt()[:, None]
+        scores = self.q(x) @ self.k(x).T / scale
+        future = torch.ones(T, T, dtype=torch.bool, device=x.device).triu(1)
+        alpha = torch.softmax(scores.masked_fill(future, float("-inf")), dim=-1)
+        s_star = alpha @ self.v(x) + history
+        return self.value(s_star).squeeze(-1), alpha
+
+
+class SubgoalGenerator(nn.Module):
+    """f_w (5.2.2, 5.3.1): 6 fully connected layers with a bottleneck, tanh in all of them.
+
+    tanh also on the output, as the thesis says "in all layers to mimic the LSTM state
+    encoder": the targets are LSTM hidden states, which lie in (−1, 1).
+    """
+
+    def __init__(self, dim: int = 512, goal_dim: int = 512,
+                 widths: tuple[int, ...] = (512, 256, 64, 256, 512)):
+        super().__init__()
+        sizes = [dim + goal_dim, *widths, dim]
+        layers: list[nn.Module] = []
+        for a, b in zip(sizes[:-1], sizes[1:], strict=True):
+            layers += [nn.Linear(a, b), nn.Tanh()]
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, s0: Tensor, g: Tensor) -> Tensor:
+        """[s_0 : g] (B, dim + goal_dim) -> imagined sub-goal state (B, dim)."""
+        return self.net(torch.cat([s0, g], dim=-1))
+
+
+def generator_loss(gen: SubgoalGenerator, s0: Tensor, g: Tensor, target: Tensor) -> Tensor:
+    """Smooth L1 between f_w([s_0 : g]) and the selected sub-goal, mean (eq 5.5)."""
+    return F.smooth_l1_loss(gen(s0, g), target)
+
+
+class SubgoalBuffer:
+    """Per-worker replay buffer M of (s_0, g, ŝ) (Algorithm 1); trained on when full, emptied."""
+
+    def __init__(self, capacity: int = 32):
+        self.capacity = capacity
+        self._items: list[tuple[Tensor, Tensor, Tensor]] = []
+
+    def add(self, s0: Tensor, g: Tensor, subgoal: Tensor) -> None:
+        if self.full:
+            raise RuntimeError("buffer is full: drain it before adding (Algorithm 1)")
+        # Detached CPU copies: the buffer outlives the episode's graph and device.
+        self._items.append(tuple(x.detach().to("cpu").clone() for x in (s0, g, subgoal)))
+
+    @property
+    def full(self) -> bool:
+        return len(self._items) >= self.capacity
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def drain(self) -> tuple[Tensor, Tensor, Tensor]:
+        """Stacked (S0, G, SUB), each (len, ·); the buffer is empty afterwards."""
+        if not self._items:
+            raise RuntimeError("buffer is empty")
+        S0, G, SUB = (torch.stack(x) for x in zip(*self._items, strict=True))
+        self._items = []
+        return S0, G, SUB
+
+
+class SuccessTracker:
+    """ρ: success rate over the last ``window`` episodes (5.3.1: 100)."""
+
+    def __init__(self, window: int = 100):
+        self._recent: deque[bool] = deque(maxlen=window)
+
+    def add(self, success: bool) -> None:
+        self._recent.append(bool(success))
+
+    @property
+    def rate(self) -> float:
+        return sum(self._recent) / len(self._recent) if self._recent else 0.0
+
+    def __len__(self) -> int:
+        return len(self._recent)
+
+
+def noise_variance(rho: float, sigma2_max: float = 0.9) -> float:
+    """σ² = max(σ²_max − ρ, 0) (eq 5.7)."""
+    return max(sigma2_max - rho, 0.0)
+
+
+def imagine(gen: SubgoalGenerator, s0: Tensor, g: Tensor, sigma2: float,
+            generator: torch.Generator | None = None) -> Tensor:
+    """I = f_w([s_0 : g]) + η, η ~ N(0, σ² I) (eq 5.6), detached.
+
+    The noise is added to the output as in eq 5.6 (Algorithm 1 writes it inside f_w's
+    argument). Detached because f_w learns only from its buffer (eq 5.5), never from the
+    policy loss.
+    """
+    if sigma2 < 0:
+        raise ValueError("sigma2 must be >= 0")
+    with torch.no_grad():
+        out = gen(s0, g)
+        if sigma2 > 0:
+            noise = torch.randn(out.shape, generator=generator, dtype=out.dtype,
+                                device=out.device)
+            out = out + math.sqrt(sigma2) * noise
+    return out.detach()
+
+
+def select_subgoal(history: Tensor, alpha: Tensor) -> Tensor:
+    """ŝ = s_t*, t* = argmax_t α_t (Algorithm 1); α is the final step's attention (T,)."""
+    if alpha.shape != history.shape[:1]:
+        raise ValueError(f"alpha {tuple(alpha.shape)} does not match history length")
+    return history[int(torch.argmax(alpha))]

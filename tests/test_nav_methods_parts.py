@@ -1,0 +1,308 @@
+"""Method-specific navigation modules: GVE/PriorGCN graphs, ForeSI parts, SAVN inner loop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+from torch.func import functional_call
+
+from algos.nav_foresi import (
+    AttentionCritic,
+    SubgoalBuffer,
+    SubgoalGenerator,
+    SuccessTracker,
+    generator_loss,
+    imagine,
+    noise_variance,
+    select_subgoal,
+)
+from algos.nav_graph import GVEHead, PriorGCN, binary_graph, row_normalise
+from algos.nav_savn import LearnedLoss, adapted_names, inner_step
+
+
+def random_prior(n: int = 7, rooms: int = 4, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    A = np.zeros((n, n, rooms + 1), np.uint8)
+    for c in range(rooms):
+        upper = np.triu(rng.random((n, n)) < 0.3, 1)
+        A[:, :, c] = upper | upper.T
+    A[:, :, rooms] = np.eye(n, dtype=np.uint8)
+    return A
+
+
+# ---------------------------------------------------------------- graphs (eqs 4.2–4.4)
+
+def test_channel_weights_are_softmax_and_adjacency_is_product():
+    torch.manual_seed(0)
+    A = random_prior()
+    head = GVEHead(A, feat_dim=8, word_dim=6, node_dim=4, out_dim=5, n_maps=2)
+    with torch.no_grad():
+        head.channel_logits.normal_()  # away from uniform, so the check means something
+    w = head.channel_weights()
+    assert w.shape == (2, 5)
+    assert (w > 0).all()
+    torch.testing.assert_close(w.sum(1), torch.ones(2))
+    At = torch.as_tensor(A, dtype=torch.float32)
+    H1 = sum(w[0, c] * At[:, :, c] for c in range(5))
+    H2 = sum(w[1, c] * At[:, :, c] for c in range(5))
+    A_new = head.learned_adjacency()
+    assert A_new.shape == (7, 7)
+    torch.testing.assert_close(A_new, H1 @ H2)
+    P = head.propagation()
+    torch.testing.assert_close(P.sum(1), torch.ones(7))
+    torch.testing.assert_close(P, row_normalise(H1 @ H2 + torch.eye(7)))
+
+
+def test_broadcast_split_equals_explicit_concatenation():
+    torch.manual_seed(1)
+    head = GVEHead(random_prior(), feat_dim=8, word_dim=6, node_dim=4, out_dim=5)
+    with torch.no_grad():
+        head.channel_logits.normal_()
+    f, words = torch.randn(3, 8), torch.randn(7, 6)
+    fast = head.node_embedding(f, words)
+    assert fast.shape == (3, 7, 4)
+    torch.testing.assert_close(fast, head.node_embedding_explicit(f, words))
+    assert (fast > 0).any()  # not all clipped by the ReLU: the comparison is not trivial
+
+
+def test_gve_shapes_finite_and_gradients_reach_channels_and_words():
+    torch.manual_seed(2)
+    head = GVEHead(random_prior(n=9), feat_dim=16, word_dim=12, node_dim=8, out_dim=10)
+    f = torch.randn(4, 16)
+    words = torch.randn(9, 12, requires_grad=True)
+    Q = head(f, words)
+    assert Q.shape == (4, 10) and torch.isfinite(Q).all()
+    Q.pow(2).sum().backward()
+    assert head.channel_logits.grad is not None and head.channel_logits.grad.abs().sum() > 0
+    assert words.grad.abs().sum() > 0
+    # Batched: each row depends only on its own features.
+    torch.testing.assert_close(head(f[1:2], words)[0], Q[1].detach())
+
+
+def test_prior_gcn_shapes_graph_and_gradients():
+    torch.manual_seed(3)
+    A = random_prior(n=9)
+    G = binary_graph(A)
+    assert torch.equal(G, G.T) and torch.equal(G.diagonal(), torch.ones(9))
+    expected = torch.as_tensor(A[:, :, :4].any(2) | np.eye(9, dtype=bool), dtype=torch.float32)
+    assert torch.equal(G, expected)
+    gcn = PriorGCN(A, feat_dim=16, word_dim=12, hidden=8, node_out=4, out_dim=6)
+    assert not any(b.requires_grad for b in gcn.buffers())
+    words = torch.randn(9, 12, requires_grad=True)
+    out = gcn(torch.randn(5, 16), words)
+    assert out.shape == (5, 6) and torch.isfinite(out).all() and (out >= 0).all()
+    (out.sum() + 0.1 * out.pow(2).sum()).backward()
+    assert words.grad.abs().sum() > 0 and gcn.score.weight.grad.abs().sum() > 0
+
+
+# ---------------------------------------------------------------- ForeSI (eqs 5.3–5.7)
+
+def test_attention_critic_by_hand_and_alpha_is_a_distribution():
+    torch.manual_seed(4)
+    critic = AttentionCritic(dim=4, max_len=16, hidden=8)
+    h = torch.randn(5, 4)
+    value, s_star, alpha = critic(h)
+    assert value.shape == (1,) and s_star.shape == (4,) and alpha.shape == (5,)
+    assert (alpha >= 0).all()
+    torch.testing.assert_close(alpha.sum(), torch.tensor(1.0))
+    x = h + critic.positions[:5]
+    a = torch.softmax(critic.k(x) @ critic.q(x[-1]) / math.sqrt(5), 0)  # √(t+1), t = 4
+    by_hand = sum(a[j] * critic.v(x[j]) for j in range(5)) + h[-1]
+    torch.testing.assert_close(alpha, a)
+    torch.testing.assert_close(s_star, by_hand)
+    torch.testing.assert_close(value, critic.value(by_hand))
+
+
+def test_forward_all_equals_each_prefix():
+    torch.manual_seed(5)
+    critic = AttentionCritic(dim=8, max_len=32, hidden=16)
+    h = torch.randn(7, 8)
+    values, alphas = critic.forward_all(h)
+    assert values.shape == (7,) and alphas.shape == (7, 7)
+    for t in range(7):
+        v, _, a = critic(h[: t + 1])
+        torch.testing.assert_close(values[t], v[0])
+        torch.testing.assert_close(alphas[t, : t + 1], a)
+        assert (alphas[t, t + 1:] == 0).all()
+    with pytest.raises(ValueError):
+        critic.forward_all(torch.randn(33, 8))
+
+
+def test_positions_make_the_critic_order_dependent():
+    torch.manual_seed(6)
+    critic = AttentionCritic(dim=8, max_len=16, hidden=16)
+    h = torch.randn(4, 8)
+    swapped = h[[1, 0, 2, 3]]  # same last state, same set of states, different order
+    v1, s1, _ = critic(h)
+    v2, s2, _ = critic(swapped)
+    assert not torch.allclose(s1, s2, atol=1e-4)
+    critic.positions.zero_()  # without positions, attention is permutation invariant
+    torch.testing.assert_close(critic(h)[1], critic(swapped)[1])
+
+
+def test_generator_output_range_and_training_reduces_loss():
+    torch.manual_seed(7)
+    gen = SubgoalGenerator(dim=16, goal_dim=8, widths=(32, 16, 8, 16, 32))
+    assert sum(isinstance(m, nn.Linear) for m in gen.modules()) == 6
+    s0, g = torch.randn(32, 16), torch.randn(32, 8)
+    out = gen(10 * s0, 10 * g)
+    assert out.shape == (32, 16) and (out.abs() < 1).all()
+    target = torch.tanh(torch.randn(32, 16))  # LSTM-like states in (−1, 1)
+    opt = torch.optim.Adam(gen.parameters(), lr=3e-3)
+    first = generator_loss(gen, s0, g, target).item()
+    for _ in range(300):
+        opt.zero_grad()
+        loss = generator_loss(gen, s0, g, target)
+        loss.backward()
+        opt.step()
+    assert loss.item() < first / 10
+
+
+def test_buffer_fills_and_drains():
+    buf = SubgoalBuffer(capacity=32)
+    assert len(buf) == 0 and not buf.full
+    x = torch.randn(4, requires_grad=True)
+    for i in range(32):
+        buf.add(x * i, torch.full((3,), float(i)), x + i)
+    assert buf.full and len(buf) == 32
+    with pytest.raises(RuntimeError):
+        buf.add(x, x, x)
+    S0, G, SUB = buf.drain()
+    assert S0.shape == (32, 4) and G.shape == (32, 3) and SUB.shape == (32, 4)
+    assert not S0.requires_grad and G[5, 0] == 5
+    assert len(buf) == 0 and not buf.full
+
+
+def test_success_tracker_window():
+    tr = SuccessTracker()
+    assert tr.rate == 0.0
+    for _ in range(100):
+        tr.add(False)
+    for _ in range(50):
+        tr.add(True)
+    assert len(tr) == 100 and tr.rate == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("rho, expected", [(0.0, 0.9), (0.5, 0.4), (0.9, 0.0), (1.0, 0.0)])
+def test_noise_variance_eq_5_7(rho, expected):
+    assert noise_variance(rho) == pytest.approx(expected, abs=1e-12)
+    assert noise_variance(rho) >= 0
+
+
+def test_imagine_noise_and_no_gradient():
+    torch.manual_seed(8)
+    gen = SubgoalGenerator(dim=16, goal_dim=8, widths=(16, 16, 4, 16, 16))
+    s0, g = torch.randn(2000, 16), torch.randn(2000, 8)
+    clean = imagine(gen, s0, g, 0.0)
+    torch.testing.assert_close(clean, gen(s0, g).detach())
+    rng = torch.Generator().manual_seed(0)
+    noisy = imagine(gen, s0, g, 0.4, rng)
+    assert not noisy.requires_grad
+    assert (noisy - clean).var().item() == pytest.approx(0.4, rel=0.03)
+    again = imagine(gen, s0, g, 0.4, torch.Generator().manual_seed(0))
+    torch.testing.assert_close(noisy, again)
+
+
+def test_select_subgoal_is_argmax():
+    h = torch.arange(12.0).reshape(4, 3)
+    assert torch.equal(select_subgoal(h, torch.tensor([0.1, 0.6, 0.2, 0.1])), h[1])
+    assert torch.equal(select_subgoal(h, torch.tensor([0.1, 0.1, 0.2, 0.6])), h[3])
+
+
+# ---------------------------------------------------------------- SAVN (eq 4.1)
+
+def test_learned_loss_scalar_nonnegative():
+    torch.manual_seed(9)
+    ll = LearnedLoss(hidden=8, n_actions=6)
+    for T in (1, 10):
+        out = ll(torch.randn(T, 8), torch.softmax(torch.randn(T, 6), -1))
+        assert out.shape == () and out.item() >= 0
+
+
+class Tiny(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.body = nn.Linear(3, 4)
+        self.actor = nn.Linear(4, 6)
+        self.critic = nn.Linear(4, 1)
+
+    def forward(self, x):
+        h = torch.tanh(self.body(x))
+        return h, torch.softmax(self.actor(h), -1), self.critic(h)
+
+
+def test_inner_step_adapts_and_meta_gradient_reaches_theta_and_phi():
+    torch.manual_seed(10)
+    model, ll = Tiny(), LearnedLoss(hidden=4, n_actions=6)
+    names = adapted_names(model, ("critic",))
+    assert names == ["body.weight", "body.bias", "actor.weight", "actor.bias"]
+    params = dict(model.named_parameters())
+    x = torch.randn(5, 3)
+    h, probs, _ = functional_call(model, params, (x,))
+    new = inner_step(ll(h, probs), params, names, lr=0.1, create_graph=True)
+    for n in names:
+        assert not torch.equal(new[n], params[n])
+    assert new["critic.weight"] is params["critic.weight"]
+    assert new["critic.bias"] is params["critic.bias"]
+    _, probs2, value2 = functional_call(model, new, (x,))
+    outer = -(probs2[:, 2].log().mean()) + value2.pow(2).mean()
+    outer.backward()
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in ll.parameters())
+    assert all(p.grad.abs().sum() > 0 for p in model.parameters())
+
+
+def test_inner_step_unused_parameter_passes_through():
+    w = torch.tensor(2.0, requires_grad=True)
+    u = torch.tensor(1.0, requires_grad=True)
+    new = inner_step(w ** 2, {"w": w, "u": u}, ["w", "u"], lr=0.1, create_graph=False)
+    assert new["w"].item() == pytest.approx(2.0 - 0.1 * 4.0) and new["u"] is u
+
+
+def test_second_order_term_on_a_quadratic():
+    # Inner loss φ w², θ' = w (1 − 2 lr φ); outer (θ' − c)².
+    # d outer/dw = 2(θ' − c)(1 − 2 lr φ) exactly; first order drops the (− 2 lr φ).
+    # d outer/dφ = 2(θ' − c)(− 2 lr w).
+    lr, c, w0, phi0 = 0.1, 0.5, 1.5, 2.0
+
+    def run(create_graph: bool):
+        w = torch.tensor(w0, dtype=torch.float64, requires_grad=True)
+        phi = torch.tensor(phi0, dtype=torch.float64, requires_grad=True)
+        new = inner_step(phi * w ** 2, {"w": w}, ["w"], lr, create_graph)
+        outer = (new["w"] - c) ** 2
+        outer.backward()
+        return w.grad.item(), None if phi.grad is None else phi.grad.item()
+
+    theta = w0 * (1 - 2 * lr * phi0)
+    dw, dphi = run(True)
+    assert dw == pytest.approx(2 * (theta - c) * (1 - 2 * lr * phi0))
+    assert dphi == pytest.approx(2 * (theta - c) * (-2 * lr * w0))
+    dw1, dphi1 = run(False)
+    assert dw1 == pytest.approx(2 * (theta - c)) and dphi1 is None
+
+
+def test_meta_gradient_matches_finite_differences():
+    torch.manual_seed(11)
+    model, ll = Tiny().double(), LearnedLoss(hidden=4, n_actions=6).double()
+    names = adapted_names(model, ("critic",))
+    x = torch.randn(5, 3, dtype=torch.float64)
+
+    def outer_loss(params):
+        h, probs, _ = functional_call(model, params, (x,))
+        new = inner_step(ll(h, probs), params, names, lr=0.5, create_graph=True)
+        _, probs2, _ = functional_call(model, new, (x,))
+        return -(probs2[:, 2].log().mean())
+
+    params = {n: p.detach().clone().requires_grad_() for n, p in model.named_parameters()}
+    grad = torch.autograd.grad(outer_loss(params), params["body.weight"])[0]
+    eps = 1e-6
+    for idx in [(0, 0), (2, 1), (3, 2)]:
+        plus = {n: p.detach().clone().requires_grad_() for n, p in params.items()}
+        minus = {n: p.detach().clone().requires_grad_() for n, p in params.items()}
+        plus["body.weight"].data[idx] += eps
+        minus["body.weight"].data[idx] -= eps
+        fd = (outer_loss(plus) - outer_loss(minus)).item() / (2 * eps)
+        assert grad[idx].item() == pytest.approx(fd, rel=1e-5, abs=1e-9)
