@@ -8,7 +8,7 @@ import sys
 import typer
 from typer.exceptions import TyperException
 
-from cli import bench, drive, nav, nets, report
+from cli import bench, drive, nav, nets, report, sweep
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="oih: optimistic, imaginative and harmonious RL on PyBullet houses "
@@ -18,6 +18,7 @@ app.add_typer(drive.app, name="drive")
 app.add_typer(report.app, name="report")
 app.add_typer(bench.app, name="bench")
 app.add_typer(nav.app, name="nav")
+app.command("sweep")(sweep.sweep)
 
 # Errors a user can cause. Anything else is a bug and keeps its traceback.
 _USER_ERRORS = (ValueError, FileNotFoundError, FileExistsError, NotADirectoryError,

@@ -1,0 +1,25 @@
+# Thesis table 4.1 (and figure 4.3): Random, A3C, A3C+Graph, SAVN (A3C+MAML), GVE and
+# SAVN+GVE, setup 1 (success within 1.0 m), all four room types, test split. The thesis
+# trains "until convergence with the maximum seven million episodes"; full uses that cap.
+# It does not state its seed count for table 4.1; we use 3. `value_error` runs
+# `oih nav value-error` on every trial (figure 4.3: a3c-graph against gve).
+description: Table 4.1 / figure 4.3 - GVE against the navigation baselines (setup 1)
+world: nav
+thesis: table-4-1
+grid:
+  method: [random, a3c, a3c-graph, savn, gve, savn-gve]
+  seed: [0, 1, 2]
+  setup: [1]
+budget: 7000000episodes
+split: [test]
+value_error: 1000
+train: {workers: 2}
+eval: {}
+scales:
+  mini:
+    grid: {seed: [0, 1]}
+    budget: 200episodes
+    value_error: 20
+    train: {workers: 1}
+    eval: {episodes: 10}
+  full: {}

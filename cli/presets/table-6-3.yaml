@@ -1,0 +1,21 @@
+# Thesis table 6.3: robustness to emotion-driven irrational drivers, T-intersection. Each
+# trained policy is evaluated with observation noise (obs) and action noise (act); the
+# thesis compares IPPO and NePO ("Ours"). Budgets as table-6-1.
+description: Table 6.3 - irrational drivers (obs / act noise), IPPO against NePO
+world: drive
+thesis: table-6-3
+grid:
+  scenario: [t-intersection]
+  method: [ippo, nepo]
+  seed: [0, 1, 2, 3, 4]
+budget: 1000000
+emotion: [obs, act]
+train: {workers: 1, overlap: true}
+eval: {episodes: 20, workers: 1}
+scales:
+  mini:
+    grid: {seed: [0, 1]}
+    budget: 20000
+    train: {horizon: 100, end-factor: 2, batch: 1024}
+    eval: {episodes: 3}
+  full: {}

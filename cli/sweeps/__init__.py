@@ -1,0 +1,1 @@
+"""Sweeps: presets (grids of trials), trial planning and the local and Ray runners."""

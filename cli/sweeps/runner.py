@@ -1,0 +1,157 @@
+"""Running a sweep: at most N trials at a time, locally or on Ray, with a manifest.
+
+ROOT/sweep.json records the preset (resolved), the scale, the backend and every trial
+with its commands, status, exit code and log file (ROOT/logs/<trial>.log); it is
+rewritten after every change, atomically. A lock on ROOT/.sweep.lock keeps two sweeps
+from writing one ROOT at the same time. A failing trial is recorded and the others go on.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import fcntl
+import json
+import os
+import signal
+import subprocess
+import threading
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from cli.errors import UserError
+from cli.sweeps.execute import run_trial
+from cli.sweeps.preset import Preset
+from cli.sweeps.trials import Trial, describe, trial_status
+from reports.records import atomic_write_text
+
+MANIFEST = "sweep.json"
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+
+
+def workers_per_trial(preset: Preset) -> int:
+    """CPU cores one trial keeps busy: its --workers (0 means the learner's own process)."""
+    try:
+        return max(int(preset.train.get("workers", 1)), 1)
+    except (TypeError, ValueError):
+        return 1
+
+
+def default_parallel(preset: Preset) -> int:
+    return max((os.cpu_count() or 1) // workers_per_trial(preset), 1)
+
+
+class Manifest:
+    """ROOT/sweep.json: what the sweep is and how each trial went."""
+
+    def __init__(self, root: Path, preset: Preset, trials: list[Trial], backend: str):
+        self.path = root / MANIFEST
+        old: dict[str, Any] = {}
+        if self.path.is_file():
+            try:
+                old = json.loads(self.path.read_text())
+            except (OSError, json.JSONDecodeError):
+                old = {}
+        previous = {t["name"]: t for t in old.get("trials", []) if isinstance(t, dict)}
+        self.data = {"preset": preset.name, "source": preset.source, "scale": preset.scale,
+                     "world": preset.world, "thesis": preset.thesis,
+                     "description": preset.description, "backend": backend,
+                     "created": old.get("created", _now()), "updated": _now(),
+                     "resolved": asdict(preset), "trials": []}
+        for t in trials:
+            entry = {**describe(t), "status": trial_status(t),
+                     "log": str(root / "logs" / f"{t.name}.log")}
+            for key in ("started", "ended", "returncode", "wall_s", "error"):
+                if key in previous.get(t.name, {}):
+                    entry[key] = previous[t.name][key]
+            self.data["trials"].append(entry)
+        self._lock = threading.Lock()
+
+    def update(self, name: str, **fields: Any) -> None:
+        with self._lock:
+            for entry in self.data["trials"]:
+                if entry["name"] == name:
+                    entry.update(fields)
+            self.data["updated"] = _now()
+            atomic_write_text(self.path, json.dumps(self.data, indent=2, default=str))
+
+    def save(self) -> None:
+        self.update("")
+
+
+def lock_root(root: Path):
+    """Hold an exclusive lock on ROOT for this process's life (released if it dies)."""
+    fh = (root / ".sweep.lock").open("w")
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.close()
+        raise UserError(f"another sweep is running on {root}; wait for it or stop it") \
+            from None
+    fh.write(str(os.getpid()))
+    fh.flush()
+    return fh
+
+
+Report = Callable[[str, dict[str, Any]], None]
+
+
+def run_local(todo: list[Trial], root: Path, max_parallel: int, manifest: Manifest,
+              report: Report) -> list[dict[str, Any]]:
+    """Trials in threads, each driving its own `oih` processes; Ctrl-C or SIGTERM stops
+    the lot: running commands get SIGINT (they mark their run directories interrupted)."""
+    stop = threading.Event()
+    procs: set[subprocess.Popen] = set()
+    logs = str(root / "logs")
+
+    def one(trial: Trial) -> dict[str, Any]:
+        manifest.update(trial.name, status="running", started=_now())
+        report("start", {"name": trial.name})
+        res = run_trial(describe(trial), logs, stop.is_set, procs.add)
+        return res
+
+    def on_term(signum, frame):  # `kill PID` stops like Ctrl-C does
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, on_term)
+    results = []
+    pool = ThreadPoolExecutor(max_workers=max_parallel)
+    try:
+        pending = {pool.submit(one, t): t for t in todo}
+        while pending:
+            done, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            for fut in done:
+                pending.pop(fut)
+                res = fut.result()
+                results.append(res)
+                finish(manifest, res, report)
+    except KeyboardInterrupt:
+        stop.set()
+        for proc in list(procs):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        pool.shutdown(wait=True, cancel_futures=True)
+        for fut in pending:
+            if fut.done() and not fut.cancelled():
+                finish(manifest, fut.result(), report)
+        raise
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        pool.shutdown(wait=False)
+    return results
+
+
+def finish(manifest: Manifest, res: dict[str, Any], report: Report) -> None:
+    from cli.sweeps.execute import last_error
+
+    fields = {"status": res["status"], "returncode": res["returncode"], "ended": _now(),
+              "wall_s": res.get("wall_s")}
+    if res["status"] == "failed":
+        res["error"] = fields["error"] = last_error(res["log"])
+    manifest.update(res["name"], **fields)
+    report("end", res)
