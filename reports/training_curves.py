@@ -42,23 +42,29 @@ def load_curves(run_dirs: Iterable[str | Path], metric: str = "episode_return"
 def plot_curves(run_dirs: Iterable[str | Path], out: str | Path,
                 metric: str = "episode_return", smooth: int = 3, points: int = 60) -> Path:
     """Write the figure; ``smooth`` is a centred rolling mean over updates per run."""
+    data = load_curves(run_dirs, metric).rename(columns={"scenario": "panel", "steps": "x"})
+    return plot_bands(data, out, "agent-steps", metric.replace("_", " "), smooth, points)
+
+
+def plot_bands(data: pd.DataFrame, out: str | Path, xlabel: str, ylabel: str,
+               smooth: int = 3, points: int = 60) -> Path:
+    """Panels of mean ± std bands over seeds: ``data`` has panel, method, seed, x, value."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    data = load_curves(run_dirs, metric)
-    scenarios = list(dict.fromkeys(data["scenario"]))
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(4.2 * len(scenarios), 3.4),
+    panels = list(dict.fromkeys(data["panel"]))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4),
                              squeeze=False, constrained_layout=True)
-    for ax, scenario in zip(axes[0], scenarios, strict=True):
-        sub = data[data["scenario"] == scenario]
+    for ax, panel in zip(axes[0], panels, strict=True):
+        sub = data[data["panel"] == panel]
         for method, group in sub.groupby("method", sort=False):
-            grid = np.linspace(group["steps"].min(), group["steps"].max(), points)
+            grid = np.linspace(group["x"].min(), group["x"].max(), points)
             curves = []
             for _seed, run in group.groupby("seed"):
                 v = run["value"].rolling(smooth, center=True, min_periods=1).mean()
-                y = np.interp(grid, run["steps"], v, left=np.nan, right=np.nan)
+                y = np.interp(grid, run["x"], v, left=np.nan, right=np.nan)
                 curves.append(y)
             arr = np.vstack(curves)
             mean = np.nanmean(arr, axis=0)
@@ -66,9 +72,9 @@ def plot_curves(run_dirs: Iterable[str | Path], out: str | Path,
             label = f"{method} ({len(curves)} seed{'s' if len(curves) > 1 else ''})"
             line, = ax.plot(grid, mean, label=label)
             ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2)
-        ax.set_title(scenario)
-        ax.set_xlabel("agent-steps")
-        ax.set_ylabel(metric.replace("_", " "))
+        ax.set_title(str(panel))
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
         ax.legend(fontsize=8)
     out = Path(out)
     fig.savefig(out, dpi=110)

@@ -1,0 +1,256 @@
+"""Result tables of sweeps: mean ± std over seeds, the best per column in bold, and the
+thesis' own numbers beside ours; written as Markdown, CSV, LaTeX or HTML.
+
+Rows are groups of evaluation runs (drive: scenario, method, emotion; nav: method,
+split, setup, rooms); a cell is the mean over the group's runs ± their sample std
+(ddof=1; a single run shows its value alone). "Best" is decided among rows that share
+everything but the method (the same scenario and emotion, or split and setup), so a
+table that mixes scenarios never compares across them. Thesis columns, headed
+"(thesis)", hold the thesis' text verbatim (reports/data/thesis_numbers.yaml) for rows
+that match one of its rows; their best is bolded among themselves.
+"""
+
+from __future__ import annotations
+
+import html
+import io
+import math
+import re
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+TABLE_FORMATS = (".md", ".csv", ".tex", ".html")
+
+
+@dataclass(frozen=True)
+class Metric:
+    key: str
+    header: str
+    decimals: int
+    higher_is_better: bool
+
+
+def _drive_metrics() -> list[Metric]:
+    from reports.metrics import METRICS
+    from reports.tables import COLUMNS
+
+    lower = {"cv", "safety", "crash_rate", "off_route_rate"}
+    return [Metric(k, *COLUMNS[k], k not in lower) for k in METRICS]
+
+
+NAV_METRICS = [Metric(k, k, 2, True) for k in ("SPL", "SR", "SPL>5", "SR>5")]
+
+
+@dataclass
+class ResultTable:
+    """One table: key columns, per-metric mean/std, run counts, optional thesis columns."""
+
+    keys: pd.DataFrame
+    means: pd.DataFrame
+    stds: pd.DataFrame
+    runs: list[int]
+    metrics: list[Metric]
+    context: list[str]
+    """Key columns whose rows compete for "best" (all keys but the method)."""
+    thesis: dict[str, list[str]] = field(default_factory=dict)
+    """Header of a thesis column -> one text cell per row ("" where unmatched)."""
+    thesis_after: dict[str, str] = field(default_factory=dict)
+    """Header of a thesis column -> the metric header it stands beside."""
+    thesis_better: dict[str, bool] = field(default_factory=dict)
+    note: str = ""
+
+    # ---- cells --------------------------------------------------------------------
+    def _best(self, values: list[float], higher: bool) -> list[bool]:
+        out = [False] * len(values)
+        groups = self.keys[self.context].astype(str).agg("|".join, axis=1) \
+            if self.context else pd.Series([""] * len(values))
+        for g in dict.fromkeys(groups):
+            idx = [i for i, k in enumerate(groups) if k == g
+                   and values[i] is not None and not math.isnan(values[i])]
+            if len(idx) < 2:
+                continue
+            best = (max if higher else min)(values[i] for i in idx)
+            for i in idx:
+                out[i] = values[i] == best
+        return out
+
+    def cells(self) -> tuple[pd.DataFrame, pd.DataFrame]:
+        """Display strings and a same-shaped mask of the cells to bold."""
+        text = self.keys.copy()
+        bold = pd.DataFrame(False, index=text.index, columns=text.columns)
+        for m in self.metrics:
+            means, stds = self.means[m.header].tolist(), self.stds[m.header].tolist()
+            text[m.header] = [_cell(a, b, m.decimals) for a, b in zip(means, stds, strict=True)]
+            bold[m.header] = self._best(means, m.higher_is_better)
+            for head, beside in self.thesis_after.items():
+                if beside == m.header:
+                    cells = self.thesis[head]
+                    text[head] = cells
+                    bold[head] = self._best([_thesis_mean(c) for c in cells],
+                                            self.thesis_better[head])
+        text["Runs"] = [str(r) for r in self.runs]
+        bold["Runs"] = False
+        return text, bold
+
+    # ---- formats ------------------------------------------------------------------
+    def to_markdown(self) -> str:
+        text, bold = self.cells()
+        shown = text.where(~bold, "**" + text + "**")
+        out = shown.to_markdown(index=False, disable_numparse=True)
+        return f"{out}\n\n{self.note}\n" if self.note else out + "\n"
+
+    def to_html(self) -> str:
+        text, bold = self.cells()
+        esc = text.map(html.escape)
+        shown = esc.where(~bold, "<b>" + esc + "</b>")
+        shown.columns = [html.escape(c) for c in shown.columns]
+        table = shown.to_html(index=False, escape=False, border=0, classes="results")
+        return table + (f"\n<p class=\"note\">{html.escape(self.note)}</p>\n" if self.note else "")
+
+    def to_latex(self) -> str:
+        text, bold = self.cells()
+        shown = text.map(_tex).where(~bold, "\\textbf{" + text.map(_tex) + "}")
+        cols = "l" * len(self.keys.columns) + "r" * (len(text.columns) - len(self.keys.columns))
+        lines = [f"\\begin{{tabular}}{{{cols}}}", "\\hline",
+                 " & ".join(_tex(c) for c in text.columns) + " \\\\", "\\hline"]
+        lines += [" & ".join(row) + " \\\\" for row in shown.itertuples(index=False)]
+        lines += ["\\hline", "\\end{tabular}"]
+        if self.note:
+            lines.append(f"% {self.note}")
+        return "\n".join(lines) + "\n"
+
+    def to_csv(self) -> str:
+        """Numbers, not strings: `<metric> mean`, `<metric> std`, thesis text, runs."""
+        frame = self.keys.copy()
+        for m in self.metrics:
+            frame[f"{m.header} mean"] = self.means[m.header].to_numpy()
+            frame[f"{m.header} std"] = self.stds[m.header].to_numpy()
+            for head, beside in self.thesis_after.items():
+                if beside == m.header:
+                    frame[head] = self.thesis[head]
+        frame["Runs"] = self.runs
+        buf = io.StringIO()
+        frame.to_csv(buf, index=False)
+        return buf.getvalue()
+
+    def render(self, suffix: str) -> str:
+        return {".md": self.to_markdown, ".csv": self.to_csv, ".tex": self.to_latex,
+                ".html": self.to_html}[suffix.lower()]()
+
+
+def _cell(mean: float, std: float, decimals: int) -> str:
+    if mean is None or math.isnan(mean):
+        return "n/a"
+    if std is None or math.isnan(std):
+        return f"{mean:.{decimals}f}"
+    return f"{mean:.{decimals}f} ± {std:.{decimals}f}"
+
+
+def _thesis_mean(text: str) -> float:
+    found = re.match(r"\s*(-?[0-9.]+)", text or "")
+    return float(found.group(1)) if found else float("nan")
+
+
+_TEX = {"&": r"\&", "%": r"\%", "#": r"\#", "_": r"\_", "$": r"\$", "{": r"\{", "}": r"\}",
+        "~": r"\textasciitilde{}", "^": r"\^{}", "\\": r"\textbackslash{}"}
+
+
+def _tex(value: str) -> str:
+    out = "".join(_TEX.get(ch, ch) for ch in str(value))
+    return out.replace("±", r"$\pm$").replace(">", r"\textgreater{}")
+
+
+# ---- building tables --------------------------------------------------------------------
+def drive_result_table(run_dirs) -> ResultTable:
+    from reports.tables import TABLE_NOTE, drive_summary
+
+    summary = drive_summary(run_dirs)
+    labels = summary.attrs.get("key_labels") or list(summary.index.names)
+    keys = summary.index.to_frame(index=False)
+    keys.columns = labels
+    metrics = _drive_metrics()
+    means = pd.DataFrame({m.header: summary[f"{m.key}_mean"].to_numpy() for m in metrics})
+    stds = pd.DataFrame({m.header: summary[f"{m.key}_std"].to_numpy() for m in metrics})
+    context = [c for c in labels if c not in ("Method", "Policy", "Method / Policy")]
+    return ResultTable(keys, means, stds, summary["runs"].astype(int).tolist(), metrics,
+                       context, note=TABLE_NOTE)
+
+
+def nav_result_table(run_dirs) -> ResultTable:
+    from reports.nav_report import load_runs, nav_metrics
+
+    groups: dict[tuple, list[dict]] = {}
+    for key, _path, df in load_runs(run_dirs):
+        groups.setdefault(key, []).append(nav_metrics(df))
+    keys = pd.DataFrame(list(groups), columns=["Method", "Split", "Setup", "Rooms"])
+    means, stds = {}, {}
+    for m in NAV_METRICS:
+        vals = [np.array([r[m.key] for r in runs], float) for runs in groups.values()]
+        means[m.header] = [float(np.nanmean(v)) if np.isfinite(v).any() else math.nan
+                           for v in vals]
+        stds[m.header] = [float(np.nanstd(v, ddof=1)) if np.isfinite(v).sum() > 1 else math.nan
+                          for v in vals]
+    return ResultTable(keys, pd.DataFrame(means), pd.DataFrame(stds),
+                       [len(r) for r in groups.values()], NAV_METRICS,
+                       ["Split", "Setup", "Rooms"],
+                       note="SPL, SR, SPL>5, SR>5 in percent: mean ± sample std (ddof=1) over "
+                            "runs; a value without ± comes from a single run.")
+
+
+# ---- the thesis' numbers ----------------------------------------------------------------
+def thesis_numbers() -> dict:
+    import yaml
+
+    text = (resources.files("reports") / "data" / "thesis_numbers.yaml").read_text()
+    return yaml.safe_load(text)
+
+
+def thesis_ids() -> list[str]:
+    return list(thesis_numbers())
+
+
+def add_thesis(table: ResultTable, thesis_id: str) -> ResultTable:
+    """Put the thesis' cells of `thesis_id` beside ours, for rows whose keys match."""
+    data = thesis_numbers()
+    if thesis_id not in data:
+        raise ValueError(f"unknown thesis table {thesis_id!r}; valid: {', '.join(data)}")
+    entry = data[thesis_id]
+    by_key = {m.key: m for m in table.metrics}
+    percent = entry.get("unit") == "percent"
+    lowered = {c.lower(): c for c in table.keys.columns}
+    matched: set[int] = set()
+    for col, key in entry["columns"].items():
+        metric = by_key.get(key)
+        if metric is None:
+            continue
+        head = f"{metric.header} (thesis{', %' if percent else ''})"
+        cells = []
+        for _, row in table.keys.iterrows():
+            cell = ""
+            for i, trow in enumerate(entry["rows"]):
+                match = trow.get("match")
+                if match and all(str(row.get(lowered.get(k, k), "")) == str(v)
+                                 for k, v in match.items()):
+                    cell = str(trow["values"].get(col, ""))
+                    matched.add(i)
+                    break
+            cells.append(cell)
+        table.thesis[head], table.thesis_after[head] = cells, metric.header
+        table.thesis_better[head] = metric.higher_is_better
+    unmatched = [r["label"] for i, r in enumerate(entry["rows"]) if i not in matched]
+    note = (f"Columns headed (thesis) are the thesis' own numbers, {entry['source']}, "
+            f"not measured here.")
+    if unmatched:
+        note += f" Thesis rows without a row of ours: {'; '.join(unmatched)}."
+    table.note = f"{table.note} {note}".strip()
+    return table
+
+
+def check_table_out(out: Path) -> None:
+    if out.suffix.lower() not in TABLE_FORMATS:
+        raise ValueError(f"--out {out}: unknown table format {out.suffix or '(no suffix)'!r}; "
+                        f"use {', '.join(TABLE_FORMATS)}")
