@@ -85,7 +85,9 @@ def _run(spec, trials, states, out: Path, backend: str, address, parallel: int,
         typer.echo(line)
 
     try:
-        if backend == "ray":
+        if not todo:
+            results = []
+        elif backend == "ray":
             from cli.sweeps.ray_runner import run_ray
 
             results = run_ray(todo, out, parallel, cpus, manifest, report, address)

@@ -213,9 +213,10 @@ def thesis_ids() -> list[str]:
     return list(thesis_numbers())
 
 
-def add_thesis(table: ResultTable, thesis_id: str) -> ResultTable:
-    """Put the thesis' cells of `thesis_id` beside ours, for rows whose keys match."""
-    data = thesis_numbers()
+def add_thesis(table: ResultTable, thesis_id: str, data: dict | None = None) -> ResultTable:
+    """Put the thesis' cells of `thesis_id` beside ours, for rows whose keys match
+    (`data`: the entries to use instead of the shipped thesis_numbers.yaml)."""
+    data = thesis_numbers() if data is None else data
     if thesis_id not in data:
         raise ValueError(f"unknown thesis table {thesis_id!r}; valid: {', '.join(data)}")
     entry = data[thesis_id]

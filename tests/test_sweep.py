@@ -1,0 +1,182 @@
+"""`oih sweep`: presets, dry-run, skipping complete trials, failing trials, kill and rerun.
+
+Real sweeps here use the drive-rollout world (reference policies, ~2 s a trial) so the
+runner is exercised end to end in seconds; train/eval trials differ only in commands.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from cli.sweeps.preset import PresetError, load_preset, shipped
+from cli.sweeps.trials import command_for, plan, trial_status
+
+THESIS_PRESETS = ("table-4-1", "table-5-1", "table-6-1", "table-6-2", "table-6-3", "fig-6-2")
+
+
+def oih(*args, timeout=120, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout, **kw)
+
+
+def rollout_preset(tmp_path: Path, policies=("random",), seeds=(0, 1), horizon=10,
+                   episodes=1, name="tiny.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(f"""
+world: drive-rollout
+grid:
+  scenario: [t-intersection]
+  policy: [{', '.join(policies)}]
+  seed: [{', '.join(map(str, seeds))}]
+train: {{agents: 4, horizon: {horizon}, episodes: {episodes}}}
+""")
+    return path
+
+
+def test_every_thesis_preset_is_shipped_at_both_scales():
+    assert set(THESIS_PRESETS) <= set(shipped())
+    for name in THESIS_PRESETS:
+        mini, full = load_preset(name, "mini"), load_preset(name, "full")
+        assert mini.thesis == name
+        assert len(plan(mini, "/r")) < len(plan(full, "/r"))
+    full = load_preset("table-6-1", "full")
+    assert {t.values["method"] for t in plan(full, "/r")} == {"ippo", "copo", "nepo"}
+    assert {t.values["seed"] for t in plan(full, "/r")} == {0, 1, 2, 3, 4}
+    # the nav presets are written against issue 4's commands
+    trial = plan(load_preset("table-4-1", "mini"), "/r")[2]
+    kinds = [s.kind for s in trial.steps]
+    assert kinds == ["train", "eval", "value-error"]
+    assert trial.steps[0].args[:6] == ["nav", "train", "--method", "a3c", "--seed", "0"]
+    assert "--budget" in trial.steps[0].args and "--split" in trial.steps[1].args
+    setups = {t.values["setup"] for t in plan(load_preset("table-5-1", "full"), "/r")}
+    assert setups == {1, 2}
+
+
+def test_dry_run_lists_the_grid_and_runs_nothing(tmp_path):
+    root = tmp_path / "root"
+    res = oih("sweep", "table-6-3", "--dry-run", "--out", root)
+    assert res.returncode == 0, res.stderr
+    names = [ln.split()[1] for ln in res.stdout.splitlines() if ln.startswith("  pending")]
+    assert names == [f"t-intersection-{m}-s{s}" for m in ("ippo", "nepo") for s in (0, 1)]
+    assert res.stdout.count("oih drive eval") == 8  # obs and act per trial
+    assert "--emotion obs" in res.stdout and "--steps 20000" in res.stdout
+    assert not root.exists()
+    res = oih("sweep", "table-6-1", "--scale", "full", "--dry-run", "--out", root)
+    assert res.stdout.count("pending") == 15 and "--steps 1000000" in res.stdout
+
+
+@pytest.mark.parametrize("text, key", [
+    ("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\n"
+     "budget: 10\ntrian: {workers: 1}\n", "'trian'"),
+    ("world: drive\ngrid: {scenario: [bottleneck], methd: [ippo], seed: [0]}\nbudget: 10\n",
+     "'grid.methd'"),
+    ("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\nbudget: 10\n"
+     "scales: {mini: {budgt: 5}}\n", "'scales.mini.budgt'"),
+    ("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\nbudget: 10\n"
+     "train: {seed: 3}\n", "train.seed"),
+    ("world: drives\ngrid: {}\n", "'world'"),
+])
+def test_malformed_preset_gets_one_line_naming_the_key(tmp_path, text, key):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(PresetError, match=key.replace(".", r"\.")):
+        load_preset(str(path))
+    res = oih("sweep", path, "--out", tmp_path / "root")
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: preset") and key in lines[0]
+    assert "Traceback" not in res.stderr and not (tmp_path / "root").exists()
+
+
+def test_unknown_preset_and_scale(tmp_path):
+    res = oih("sweep", "table-9-9", "--out", tmp_path)
+    assert res.returncode == 2 and "unknown preset 'table-9-9'" in res.stderr
+    res = oih("sweep", "table-6-1", "--scale", "huge", "--out", tmp_path)
+    assert res.returncode == 2 and "unknown scale 'huge'" in res.stderr
+
+
+def test_sweep_completes_then_skips_and_a_failing_trial_does_not_stop_the_others(tmp_path):
+    root = tmp_path / "root"
+    preset = rollout_preset(tmp_path, policies=("random", "bogus"), seeds=(0,))
+    res = oih("sweep", preset, "--out", root, "--max-parallel", "2")
+    assert res.returncode == 1
+    assert "failed      t-intersection-bogus-s0" in res.stdout
+    assert "unknown policy 'bogus'" in res.stdout  # the trial's own error line is reported
+    assert "error: 1 trial(s) did not complete: t-intersection-bogus-s0 (failed)" in res.stderr
+    good = root / "t-intersection-random-s0"
+    assert json.loads((good / "run.json").read_text())["status"] == "complete"
+    assert (good / "episodes.csv").is_file() and (good / "trajectories.csv").is_file()
+    manifest = json.loads((root / "sweep.json").read_text())
+    status = {t["name"]: t["status"] for t in manifest["trials"]}
+    assert status == {"t-intersection-random-s0": "complete", "t-intersection-bogus-s0": "failed"}
+    assert "oih drive rollout" in (root / "logs" / "t-intersection-bogus-s0.log").read_text()
+
+    # without the failing trial, a second run starts nothing and touches nothing
+    preset = rollout_preset(tmp_path, policies=("random",), seeds=(0,))
+    before = (good / "run.json").stat().st_mtime_ns
+    res = oih("sweep", preset, "--out", root)
+    assert res.returncode == 0, res.stderr
+    assert "1 already complete, 0 to run" in res.stdout and "start" not in res.stdout
+    assert (good / "run.json").stat().st_mtime_ns == before
+
+
+def test_killed_sweep_finishes_on_rerun_without_touching_completed_trials(tmp_path):
+    root = tmp_path / "root"
+    preset = rollout_preset(tmp_path, seeds=(0, 1, 2), horizon=60, episodes=2)
+    proc = subprocess.Popen([sys.executable, "-m", "cli.main", "sweep", str(preset), "--out",
+                             str(root), "--max-parallel", "1"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    first = root / "t-intersection-random-s0" / "run.json"
+    deadline = time.time() + 90
+    while time.time() < deadline:
+        if first.is_file() and json.loads(first.read_text()).get("status") == "complete":
+            break
+        time.sleep(0.05)
+    else:
+        proc.kill()
+        pytest.fail("the first trial did not complete")
+    os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its running command, no clean-up
+    proc.wait()
+    snapshot = first.read_bytes(), (first.parent / "episodes.csv").read_bytes()
+    trials = plan(load_preset(str(preset)), root)
+    assert trial_status(trials[0]) == "complete"
+    assert [trial_status(t) for t in trials[1:]] != ["complete", "complete"]
+
+    res = oih("sweep", preset, "--out", root, "--max-parallel", "1")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "1 already complete, 2 to run" in res.stdout
+    assert all(trial_status(t) == "complete" for t in trials)
+    assert (first.read_bytes(), (first.parent / "episodes.csv").read_bytes()) == snapshot
+
+
+def _fake_run(path: Path, status: str, checkpoint: bool = False) -> None:
+    path.mkdir(parents=True)
+    (path / "run.json").write_text(json.dumps({"status": status}))
+    if checkpoint:
+        (path / "checkpoints").mkdir()
+        (path / "checkpoints" / "latest.pt").write_bytes(b"x")
+
+
+def test_resume_commands_follow_the_run_directories(tmp_path):
+    preset = load_preset("table-6-1", "mini")
+    trial = plan(preset, tmp_path)[0]
+    train, ev = trial.steps
+    assert trial_status(trial) == "pending" and command_for(train) == train.args
+    _fake_run(Path(train.output), "interrupted", checkpoint=True)
+    assert command_for(train) == train.args + ["--resume"]
+    assert trial_status(trial) == "interrupted"
+    (Path(train.output) / "checkpoints" / "latest.pt").unlink()
+    assert command_for(train) == train.args + ["--force"]  # killed before any checkpoint
+    (Path(train.output) / "run.json").write_text(json.dumps({"status": "complete"}))
+    assert command_for(train) is None
+    _fake_run(Path(ev.output), "running")
+    (Path(ev.output) / "episodes.csv").write_text("episode\n0\n")
+    assert command_for(ev) == ev.args and not Path(ev.output).exists()  # redone from scratch

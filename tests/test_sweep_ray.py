@@ -1,0 +1,42 @@
+"""`oih sweep --backend ray` against a real local Ray instance (no mock): two trials, each a
+Ray task whose worker runs the trial's `oih` command; run directories and records checked."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from cli.sweeps.preset import load_preset
+from cli.sweeps.trials import plan, trial_status
+
+pytest.importorskip("ray")
+
+
+def test_ray_sweep_runs_every_trial_in_a_worker(tmp_path):
+    preset = tmp_path / "ray.yaml"
+    preset.write_text("world: drive-rollout\ngrid: {scenario: [t-intersection], "
+                      "policy: [random], seed: [0, 1]}\ntrain: {agents: 4, horizon: 10}\n")
+    root = tmp_path / "root"
+    res = subprocess.run([sys.executable, "-m", "cli.main", "sweep", str(preset), "--out",
+                          str(root), "--backend", "ray", "--max-parallel", "2"],
+                         capture_output=True, text=True, timeout=240)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "2 trial(s) completed" in res.stdout
+    trials = plan(load_preset(str(preset)), root)
+    for trial in trials:
+        assert trial_status(trial) == "complete"
+        run = root / trial.name
+        assert json.loads((run / "run.json").read_text())["seed"] == trial.values["seed"]
+        episodes = (run / "episodes.csv").read_text().splitlines()
+        assert episodes[0].startswith("episode,agent") and len(episodes) > 1
+    manifest = json.loads((root / "sweep.json").read_text())
+    assert manifest["backend"] == "ray"
+    assert [t["status"] for t in manifest["trials"]] == ["complete", "complete"]
+    # the same sweep again, still on Ray: nothing left to run
+    again = subprocess.run([sys.executable, "-m", "cli.main", "sweep", str(preset), "--out",
+                            str(root), "--backend", "ray"], capture_output=True, text=True,
+                           timeout=120)
+    assert again.returncode == 0 and "2 already complete, 0 to run" in again.stdout

@@ -1,0 +1,141 @@
+"""Sweep reports: tables (bold best, thesis columns, four formats) on hand-made run
+directories, and the static HTML page of a real tiny sweep rendered in headless Chromium."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from reports.records import RunDir
+from reports.sweep_runs import find_runs
+from reports.sweep_tables import add_thesis, drive_result_table, nav_result_table
+
+CHROMIUM = "/usr/bin/chromium"
+# success count out of 4 agents per method: nepo best, ippo worst
+SUCCESSES = {"ippo": 1, "copo": 2, "nepo": 3}
+
+
+def oih(*args) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)],
+                          capture_output=True, text=True, timeout=120)
+
+
+def drive_eval(path: Path, method: str, seed: int, emotion: str = "off") -> None:
+    run = RunDir.create(path, world="drive", command="drive eval", seed=seed,
+                        config={"scenario": "t-intersection", "method": method,
+                                "emotion": emotion, "horizon": 100})
+    won = SUCCESSES[method]
+    run.append_rows("episodes.csv", [
+        {"episode": 0, "agent": f"a{i}", "outcome": "success" if i < won else "crash",
+         "return": 10.0 * (i + 1) + seed, "mean_speed_kmh": 20.0 + i} for i in range(4)])
+    run.set_status("complete")
+
+
+@pytest.fixture
+def drive_root(tmp_path):
+    root = tmp_path / "sweep"
+    for method in SUCCESSES:
+        for seed in (0, 1):
+            drive_eval(root / f"t-intersection-{method}-s{seed}" / "eval" / "off", method, seed)
+    (root / "sweep.json").write_text(json.dumps({"preset": "table-6-1", "thesis": "table-6-1"}))
+    return root
+
+
+def test_table_has_mean_std_bold_best_and_the_thesis_numbers(drive_root, tmp_path):
+    res = oih("report", "table", drive_root, "--out", tmp_path / "t.md")
+    assert res.returncode == 0, res.stderr
+    md = (tmp_path / "t.md").read_text()
+    rows = {ln.split("|")[2].strip(): ln for ln in md.splitlines() if "t-intersection" in ln}
+    assert set(rows) == {"ippo", "copo", "nepo"}
+    # success 0.75 for both nepo seeds: std 0; the best success and safety are nepo's
+    assert "**0.75 ± 0.00**" in rows["nepo"] and "**0.25 ± 0.00**" in rows["nepo"]
+    header = [c.strip() for c in md.splitlines()[0].split("|")]
+    assert "**" not in rows["ippo"].split("|")[header.index("Success Rate")]
+    # the thesis' own numbers stand beside ours, cited, and its best is bold as well
+    assert "Success Rate (thesis)" in md and "**0.59 ± 0.05**" in rows["nepo"]
+    assert "0.41 ± 0.02" in rows["ippo"] and "thesis table 6.1" in md
+    for suffix in (".csv", ".tex", ".html"):
+        out = tmp_path / f"t{suffix}"
+        assert oih("report", "table", drive_root, "--out", out).returncode == 0
+    assert r"\textbf{0.75 $\pm$ 0.00}" in (tmp_path / "t.tex").read_text()
+    assert "<b>0.75 ± 0.00</b>" in (tmp_path / "t.html").read_text()
+    csv = (tmp_path / "t.csv").read_text().splitlines()
+    assert csv[0].startswith("Scenario,Method,Emotion,Episode Return mean,Episode Return std")
+    assert oih("report", "table", drive_root, "--thesis", "none").stdout.count("thesis") == 0
+    res = oih("report", "table", drive_root, "--out", tmp_path / "t.docx")
+    assert res.returncode == 2 and "unknown table format" in res.stderr
+
+
+def test_bold_is_decided_within_a_scenario_and_emotion(drive_root):
+    for method in ("ippo", "nepo"):
+        drive_eval(drive_root / f"{method}-obs" / "eval" / "obs", method, 0, emotion="obs")
+    table = drive_result_table(find_runs([drive_root]).table["drive"])
+    text, bold = table.cells()
+    obs = text["Emotion"] == "obs"
+    assert bold.loc[obs, "Success Rate"].tolist() == [False, True]  # ippo, nepo
+    assert bold.loc[~obs, "Success Rate"].sum() == 1
+
+
+def test_nav_table_with_thesis_table_4_1(tmp_path):
+    for method, won in (("a3c", 1), ("savn-gve", 2)):
+        run = RunDir.create(tmp_path / method / "eval" / "test", world="nav",
+                            command="nav eval", seed=0,
+                            config={"method": method, "env": {"split": "test", "setup": 1}})
+        run.append_rows("episodes.csv", [
+            {"episode": i, "room_type": "kitchen", "success": int(i < won),
+             "spl": 0.5 * (i < won), "shortest_path": 6} for i in range(4)])
+        run.set_status("complete")
+    table = add_thesis(nav_result_table(find_runs([tmp_path]).table["nav"]), "table-4-1")
+    md = table.to_markdown()
+    assert "SPL (thesis)" in md and "**17.27 ± 0.3**" in md and "14.68 ± 1.8" in md
+    assert "**50.00**" in md  # savn-gve's SR, the best of ours
+    assert "Random" in table.note  # thesis rows we have no run of are named
+
+
+def _chromium() -> str | None:
+    if Path(CHROMIUM).exists():
+        return CHROMIUM
+    if os.environ.get("OIH_REQUIRE_CHROMIUM") == "1":
+        pytest.fail(f"{CHROMIUM} is missing and OIH_REQUIRE_CHROMIUM=1")
+    pytest.skip("chromium is not installed")
+
+
+def test_html_page_renders_with_its_images_in_chromium(tmp_path):
+    chromium = _chromium()
+    root = tmp_path / "sweep"
+    preset = tmp_path / "p.yaml"
+    preset.write_text("world: drive-rollout\ngrid: {scenario: [t-intersection], "
+                      "policy: [random], seed: [0]}\ntrain: {agents: 4, horizon: 15}\n")
+    assert oih("sweep", preset, "--out", root).returncode == 0
+    train = RunDir.create(root / "ippo-train", world="drive", command="drive train", seed=0,
+                          config={"scenario": "t-intersection", "method": "ippo"})
+    train.append_rows("progress.csv", [{"steps": 100 * k, "episode_return": k * 2.0}
+                                       for k in range(1, 6)])
+    train.set_status("complete")
+    out = tmp_path / "html"
+    res = oih("report", "html", root, "--out", out)
+    assert res.returncode == 0, res.stderr
+    page = (out / "index.html").read_text()
+    assert "<table" in page and page.count("<img") >= 2
+    profile = tmp_path / "chromium-profile"
+    cmd = [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+           "--no-first-run", "--disable-background-networking", "--disable-component-update",
+           "--disable-sync", f"--user-data-dir={profile}", "--virtual-time-budget=10000"]
+    dom = subprocess.run([*cmd, "--dump-dom", (out / "index.html").as_uri()],
+                         capture_output=True, text=True, timeout=90).stdout
+    body = re.search(r"<body[^>]*>", dom)
+    assert body, dom[:500]
+    assert 'data-images-loaded="yes"' in body.group(0), body.group(0)
+    assert f'data-image-count="{page.count("<img")}"' in body.group(0)
+    shot = tmp_path / "page.png"
+    subprocess.run([*cmd, "--window-size=1200,1600", f"--screenshot={shot}",
+                    (out / "index.html").as_uri()], capture_output=True, timeout=90)
+    assert shot.is_file() and shot.stat().st_size > 10_000
+    shutil.rmtree(profile, ignore_errors=True)
