@@ -8,7 +8,7 @@ import sys
 import typer
 from typer.exceptions import TyperException
 
-from cli import bench, drive, nav, nets, report, report_sweep, sweep
+from cli import bench, bench_all, drive, nav, nets, report, report_sweep, sweep
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="oih: optimistic, imaginative and harmonious RL on PyBullet houses "
@@ -19,7 +19,8 @@ app.add_typer(report.app, name="report")
 app.add_typer(bench.app, name="bench")
 app.add_typer(nav.app, name="nav")
 app.command("sweep")(sweep.sweep)
-assert report_sweep.app is report.app  # its import adds table, curves, maps, html
+# these imports add `report table | curves | value-error | maps | html` and `bench all`
+assert report_sweep.app is report.app and bench_all.app is bench.app
 
 # Errors a user can cause. Anything else is a bug and keeps its traceback.
 _USER_ERRORS = (ValueError, FileNotFoundError, FileExistsError, NotADirectoryError,

@@ -139,3 +139,14 @@ def test_html_page_renders_with_its_images_in_chromium(tmp_path):
                     (out / "index.html").as_uri()], capture_output=True, timeout=90)
     assert shot.is_file() and shot.stat().st_size > 10_000
     shutil.rmtree(profile, ignore_errors=True)
+
+
+def test_bench_all_table_describes_the_machine():
+    from cli.bench_all import machine, write_markdown
+
+    about = machine()
+    assert about["cores"] == str(os.cpu_count()) and "torch" in about["packages"]
+    rows = [{"benchmark": "drive", "setting": "roundabout, 40 agents", "figure": "env / raw",
+             "value": 1.6}]
+    text = write_markdown(rows, about, quick=False)
+    assert "| drive " in text and "- **cpu**:" in text and "quick" not in text
