@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from reports.tables import _cell  # the same "mean ± std" cell as `oih report drive`
+
 TABLE_FORMATS = (".md", ".csv", ".tex", ".html")
 
 
@@ -140,14 +142,6 @@ class ResultTable:
     def render(self, suffix: str) -> str:
         return {".md": self.to_markdown, ".csv": self.to_csv, ".tex": self.to_latex,
                 ".html": self.to_html}[suffix.lower()]()
-
-
-def _cell(mean: float, std: float, decimals: int) -> str:
-    if mean is None or math.isnan(mean):
-        return "n/a"
-    if std is None or math.isnan(std):
-        return f"{mean:.{decimals}f}"
-    return f"{mean:.{decimals}f} ± {std:.{decimals}f}"
 
 
 def _thesis_mean(text: str) -> float:
