@@ -21,8 +21,9 @@ def sweep(
     backend: str = typer.Option("local", help="local processes | ray"),
     address: str = typer.Option(None, help="ray: address of an existing cluster (default: "
                                            "start a local Ray instance)"),
-    max_parallel: int = typer.Option(None, help="trials at a time (default: cores / workers "
-                                                "per trial)"),
+    max_parallel: int = typer.Option(None, help="trials at a time (default: local cores / "
+                                                "workers per trial; on Ray, as many as its "
+                                                "CPUs hold)"),
     dry_run: bool = typer.Option(False, help="list the trials and their state, run nothing"),
 ) -> None:
     """Run every trial of a preset; complete trials are skipped, interrupted ones resumed.
@@ -41,7 +42,9 @@ def sweep(
         raise UserError(f"--out {out} exists and is not a folder")
     trials = plan(spec, out)
     states = {t.name: trial_status(t) for t in trials}
-    parallel = max_parallel or default_parallel(spec)
+    # Ray schedules by each task's num_cpus, so by default every trial is handed to it
+    parallel = max_parallel or (default_parallel(spec) if backend == "local"
+                                else max(len(trials), 1))
     if dry_run:
         typer.echo(f"{spec.name} at scale {spec.scale}: {len(trials)} trial(s) into {out} "
                    f"({spec.world}; {parallel} at a time on {backend})")

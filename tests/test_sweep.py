@@ -51,9 +51,9 @@ def test_every_thesis_preset_is_shipped_at_both_scales():
     assert {t.values["method"] for t in plan(full, "/r")} == {"ippo", "copo", "nepo"}
     assert {t.values["seed"] for t in plan(full, "/r")} == {0, 1, 2, 3, 4}
     # the nav presets are written against issue 4's commands
-    trial = plan(load_preset("table-4-1", "mini"), "/r")[2]
-    kinds = [s.kind for s in trial.steps]
-    assert kinds == ["train", "eval", "value-error"]
+    random, _, trial = plan(load_preset("table-4-1", "mini"), "/r")[:3]
+    assert [s.kind for s in trial.steps] == ["train", "eval", "value-error"]
+    assert [s.kind for s in random.steps] == ["train", "eval"]  # no value function
     assert trial.steps[0].args[:6] == ["nav", "train", "--method", "a3c", "--seed", "0"]
     assert "--budget" in trial.steps[0].args and "--split" in trial.steps[1].args
     setups = {t.values["setup"] for t in plan(load_preset("table-5-1", "full"), "/r")}

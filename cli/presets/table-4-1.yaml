@@ -2,7 +2,8 @@
 # SAVN+GVE, setup 1 (success within 1.0 m), all four room types, test split. The thesis
 # trains "until convergence with the maximum seven million episodes"; full uses that cap.
 # It does not state its seed count for table 4.1; we use 3. `value_error` runs
-# `oih nav value-error` on every trial (figure 4.3: a3c-graph against gve).
+# `oih nav value-error` on the learned methods' trials (figure 4.3 compares the baseline's
+# value error with GVE's; random has no value function).
 description: Table 4.1 / figure 4.3 - GVE against the navigation baselines (setup 1)
 world: nav
 thesis: table-4-1
@@ -13,6 +14,7 @@ grid:
 budget: 7000000episodes
 split: [test]
 value_error: 1000
+value_error_methods: [a3c, a3c-graph, savn, gve, savn-gve]
 train: {workers: 2}
 eval: {}
 scales:

@@ -43,11 +43,11 @@ REQUIRED_AXES = {"drive": ("scenario", "method", "seed"), "nav": ("method", "see
                  "drive-rollout": ("scenario", "policy", "seed")}
 # Keys that may stand at the top level (and, except world/thesis/scales, inside a scale).
 TOP_KEYS = ("description", "world", "thesis", "grid", "budget", "emotion", "split",
-            "value_error", "train", "eval", "scales")
-SCALE_KEYS = ("description", "grid", "budget", "emotion", "split", "value_error", "train",
-              "eval")
+            "value_error", "value_error_methods", "train", "eval", "scales")
+SCALE_KEYS = ("description", "grid", "budget", "emotion", "split", "value_error",
+              "value_error_methods", "train", "eval")
 WORLD_KEYS = {"drive": ("budget", "emotion", "train", "eval"),
-              "nav": ("budget", "split", "value_error", "train", "eval"),
+              "nav": ("budget", "split", "value_error", "value_error_methods", "train", "eval"),
               "drive-rollout": ("train",)}
 # Options the runner passes itself: a preset may not set them in train/eval.
 RESERVED = ("out", "resume", "force", "seed", "scenario", "method", "policy", "steps", "budget",
@@ -84,6 +84,9 @@ class Preset:
     """nav: eval splits."""
     value_error: int | None = None
     """nav: episodes of `oih nav value-error` per trial (None: not run)."""
+    value_error_methods: list[str] | None = None
+    """nav: the methods whose trials run value-error (None: all; a random policy has no
+    value function to measure)."""
     train: dict[str, Any] = field(default_factory=dict)
     """Extra options of the train (or rollout) command."""
     eval: dict[str, Any] = field(default_factory=dict)
@@ -173,7 +176,7 @@ def _check_layer(where: str, world: str, layer: dict, prefix: str) -> None:
         if key in SCALE_KEYS and key not in ("description", "grid") \
                 and key not in WORLD_KEYS[world]:
             raise PresetError(f"{where}: key {prefix + key!r} does not apply to the {world} world")
-    for key in ("emotion", "split"):
+    for key in ("emotion", "split", "value_error_methods"):
         if key in layer and not (isinstance(layer[key], list) and layer[key]
                                  and all(isinstance(v, str) for v in layer[key])):
             raise PresetError(f"{where}: {prefix + key!r} must be a non-empty list of names")
@@ -232,4 +235,5 @@ def load_preset(name_or_path: str, scale: str = "mini") -> Preset:
                   emotion=list(layer.get("emotion") or ["off"]),
                   split=list(layer.get("split") or ["test"]),
                   value_error=layer.get("value_error"),
+                  value_error_methods=layer.get("value_error_methods"),
                   train=layer.get("train") or {}, eval=layer.get("eval") or {})

@@ -114,7 +114,7 @@ def _steps(preset: Preset, v: dict[str, Any], run: Path) -> list[Step]:
     train = ["nav", "train", "--method", str(v["method"]), "--seed", str(v["seed"]),
              "--budget", str(v["budget"])]
     if "rooms" in v:
-        train += ["--rooms", _slug(v["rooms"]).replace("+", ",")]
+        train += ["--rooms", str(v["rooms"])]  # e.g. "all" or "kitchen,bedroom"
     if "setup" in v:
         train += ["--setup", str(v["setup"])]
     train += [*options_args(preset.train), "--out", str(run)]
@@ -122,7 +122,8 @@ def _steps(preset: Preset, v: dict[str, Any], run: Path) -> list[Step]:
     for split in preset.split:
         steps.append(Step("eval", ["nav", "eval", str(run), "--split", split,
                                    *options_args(preset.eval)], str(run / "eval" / split)))
-    if preset.value_error:
+    if preset.value_error and (preset.value_error_methods is None
+                               or v["method"] in preset.value_error_methods):
         out = run / "value_error.csv"
         steps.append(Step("value-error", ["nav", "value-error", str(run), "--episodes",
                                           str(preset.value_error), "--out", str(out)], str(out)))
