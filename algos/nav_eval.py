@@ -1,0 +1,198 @@
+"""Evaluation of a trained navigation agent on the fixed val/test episodes, and the
+value-estimation error study (thesis figure 4.3).
+
+Every method acts by sampling its policy with a generator seeded per (seed, room type,
+rank of the episode in that room's list), so two evaluations of one checkpoint agree and
+methods see the same episodes. SAVN adapts during evaluation too (first order), as at
+test time in the thesis; ForeSI imagines its sub-goal without noise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from algos.checkpoint import CheckpointError, load_checkpoint
+from algos.nav_episode import A3CParams, run_episode
+from algos.nav_model import NavNet, build_model
+from reports.records import RunDir, RunDirError
+
+CHECKPOINTS = ("best", "latest")
+
+
+@dataclass
+class NavEvalConfig:
+    """An evaluation of a nav training run."""
+
+    split: str = "test"  # val | test
+    episodes: int = 250  # episodes per room type (the first N of each fixed list)
+    checkpoint: str = "best"  # best (by val SR; latest if the run has none) | latest
+    seed: int = 0  # action sampling
+    greedy: bool = False  # act with the most probable action instead of sampling
+
+
+def _episodes(env_options: dict[str, Any], n: int):
+    from navsim.env import NavConfig
+    from navsim.rollout import episode_list
+
+    return episode_list(NavConfig(**env_options), n, 0)
+
+
+def evaluate_model(model: NavNet | None, env_options: dict[str, Any], episodes: int, *,
+                   seed: int, hp: A3CParams, greedy: bool = False, values: bool = False,
+                   on_episode: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
+    """One row per episode (DESIGN's nav columns); `values` adds per-step V and rewards."""
+    env, eps = _env_and_episodes(env_options, episodes)
+    try:
+        return _rows(model, env, eps, seed, hp, greedy, values, on_episode)
+    finally:
+        env.close()
+
+
+def _rows(model, env, eps, seed, hp, greedy, values, on_episode):
+    from navsim.catalog import ROOM_TYPES
+    from navsim.rollout import spl
+
+    rows, per_room = [], {}
+    was_training = model.training if model is not None else False
+    if model is not None:
+        model.eval()
+    try:
+        for i, ep in enumerate(eps):
+            k = per_room[ep.room_type] = per_room.get(ep.room_type, -1) + 1
+            rng = torch.Generator().manual_seed(
+                int(np.random.SeedSequence([seed, 29, ROOM_TYPES.index(ep.room_type), k])
+                    .generate_state(1)[0]))
+            obs, info = env.reset(seed=seed + i, options={"episode": ep})
+            if model is None:
+                out = _random(env, rng)
+            else:
+                e = run_episode(model, env, obs, info, rng, hp, train=False, greedy=greedy)
+                out = {"success": e.success, "steps": e.steps, "return": e.reward,
+                       "values": e.values, "rewards": e.rewards, "inner_steps": e.inner_steps}
+            row = {"episode": i, "room_type": ep.room_type, "scene": ep.scene,
+                   "target": ep.target, "success": int(out["success"]), "steps": out["steps"],
+                   "shortest_path": info["shortest_path"],
+                   "spl": spl(out["success"], info["shortest_path"], out["steps"]),
+                   "return": round(float(out["return"]), 4), "start_state": ep.start_state}
+            if values:
+                row["values"], row["rewards"] = out.get("values"), out.get("rewards")
+            rows.append(row)
+            if on_episode:
+                on_episode(i)
+    finally:
+        if model is not None and was_training:
+            model.train()
+    return rows
+
+
+def _random(env, rng: torch.Generator) -> dict[str, Any]:
+    ret, steps, done, rewards = 0.0, 0, False, []
+    while not done:
+        _, r, term, trunc, info = env.step(int(torch.randint(6, (1,), generator=rng)))
+        rewards.append(float(r))
+        ret, steps, done = ret + r, steps + 1, term or trunc
+    return {"success": info["success"], "steps": steps, "return": ret, "rewards": rewards,
+            "values": None}
+
+
+def load_run_model(run_dir: str | Path, checkpoint: str = "best"):
+    """(model or None for random, training config dict, the checkpoint used)."""
+    from algos.nav_train import config_from_dict
+
+    if checkpoint not in CHECKPOINTS:
+        raise ValueError(f"unknown checkpoint {checkpoint!r}; valid choices: "
+                         f"{', '.join(CHECKPOINTS)}")
+    run = RunDir.open(run_dir)
+    if run.meta.get("command") != "nav train":
+        raise RunDirError(f"{run_dir} is not a nav training run")
+    cfg = config_from_dict(run.config)
+    folder = Path(run_dir) / "checkpoints"
+    name = checkpoint if (folder / f"{checkpoint}.pt").is_file() or checkpoint == "latest" \
+        else "latest"
+    payload = load_checkpoint(folder / f"{name}.pt")
+    model = build_model(cfg.method, cfg.prior_path(), cfg.seed)
+    if model is not None:
+        try:
+            model.load_state_dict(payload["model"])
+        except (RuntimeError, KeyError) as exc:
+            raise CheckpointError(f"checkpoint {folder / name}.pt does not fit method "
+                                  f"{cfg.method}: {exc}") from None
+    return model, cfg, name
+
+
+def evaluate(run_dir: str | Path, cfg: NavEvalConfig, out: str | Path | None = None, *,
+             force: bool = False, on_episode: Callable[[int], None] | None = None) -> RunDir:
+    """Run the fixed episodes of `cfg.split` and write the run directory (default
+    RUN_DIR/eval/<split>) that `oih report nav` reads."""
+    if cfg.split not in ("val", "test"):
+        raise ValueError(f"evaluation split must be val or test, got {cfg.split!r}")
+    if cfg.episodes <= 0:
+        raise ValueError(f"episodes must be a positive number, got {cfg.episodes}")
+    model, tcfg, used = load_run_model(run_dir, cfg.checkpoint)
+    env_options = {**tcfg.env_options(cfg.split), "scenes": None}
+    env, eps = _env_and_episodes(env_options, cfg.episodes)
+    out = Path(out) if out else Path(run_dir) / "eval" / cfg.split
+    run = RunDir.create(out, world="nav", command="nav eval", seed=cfg.seed, force=force,
+                        config={"method": tcfg.method, "env": env_options, "eval": asdict(cfg),
+                                "checkpoint": used, "train_run": str(run_dir)})
+    with run.tracking():
+        try:
+            rows = _rows(model, env, eps, cfg.seed, tcfg.hp, cfg.greedy, False, on_episode)
+        finally:
+            env.close()
+        run.append_rows("episodes.csv", [{**r, "split": cfg.split, "setup": tcfg.setup,
+                                          "method": tcfg.method} for r in rows])
+    return run
+
+
+def _env_and_episodes(env_options: dict[str, Any], n: int):
+    from navsim.env import ObjectNavEnv
+
+    env = ObjectNavEnv(**env_options)
+    return env, _episodes(env_options, n)
+
+
+def discounted_returns(rewards: list[float], gamma: float) -> np.ndarray:
+    """G_t = Σ_k γ^k r_{t+k} over the rest of the episode."""
+    out = np.zeros(len(rewards))
+    g = 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        g = rewards[t] + gamma * g
+        out[t] = g
+    return out
+
+
+def value_error(run_dir: str | Path, episodes: int = 250, checkpoint: str = "best",
+                seed: int = 0, on_episode: Callable[[int], None] | None = None):
+    """Per-step |V(s_t) − G_t| over the test episodes (figure 4.3): a DataFrame with
+    step, mean_error, std_error, n, mean_value, mean_return, method."""
+    import pandas as pd
+
+    model, tcfg, _ = load_run_model(run_dir, checkpoint)
+    if model is None:
+        raise ValueError("the random baseline has no critic to measure")
+    env_options = {**tcfg.env_options("test"), "scenes": None}
+    env, eps = _env_and_episodes(env_options, episodes)
+    try:
+        rows = _rows(model, env, eps, seed, tcfg.hp, False, True, on_episode)
+    finally:
+        env.close()
+    per_step: dict[int, list[tuple[float, float]]] = {}
+    for r in rows:
+        G = discounted_returns(r["rewards"], tcfg.hp.gamma)
+        for t, (v, g) in enumerate(zip(r["values"], G, strict=True)):
+            per_step.setdefault(t, []).append((float(v), float(g)))
+    table = []
+    for t in sorted(per_step):
+        v, g = np.array(per_step[t]).T
+        err = np.abs(v - g)
+        table.append({"step": t, "mean_error": err.mean(), "std_error": err.std(),
+                      "n": len(err), "mean_value": v.mean(), "mean_return": g.mean(),
+                      "method": tcfg.method})
+    return pd.DataFrame(table), len(rows)

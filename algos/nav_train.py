@@ -1,0 +1,303 @@
+"""Training the navigation agents (thesis chapters 4 and 5): `oih nav train`.
+
+The learner process holds the shared model and shared Adam, starts W worker processes
+(`algos.nav_workers`), gathers their episode statistics into progress.csv and TensorBoard,
+validates on the first episodes of the fixed val lists to keep ``best.pt`` (best val SR),
+and writes ``latest.pt`` atomically. ``--resume`` restores model, optimiser, counters and
+RNG; workers then draw new episode seeds (their seed includes the episodes done), and
+ForeSI's per-worker sub-goal buffers start empty.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from algos.checkpoint import load_checkpoint, rng_states, save_checkpoint, set_rng_states
+from algos.nav_episode import A3CParams
+from algos.nav_model import build_model, check_method, needs_prior
+from algos.nav_workers import SharedAdam, WorkerSpec, worker_episodes, worker_process
+from reports.records import RunDir, RunDirError
+
+BUDGET_UNITS = ("episodes", "frames", "minutes")
+PROGRESS_COLUMNS = ("episodes", "frames", "wall_s", "fps", "sr", "spl", "return", "steps",
+                    "policy_loss", "value_loss", "entropy", "grad_norm", "inner_steps", "sigma2",
+                    "generator_loss", "val_sr", "val_spl")
+
+
+def parse_budget(text: str) -> tuple[float, str]:
+    """'2000episodes', '1e6 frames', '30minutes', '5k frames' -> (value, unit)."""
+    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:e[0-9]+)?)\s*([km]?)\s*([a-z]+)\s*", str(text).lower())
+    unit = m and next((u for u in BUDGET_UNITS if u.startswith(m.group(3))), None)
+    if not m or not unit or len(m.group(3)) < 3:
+        raise ValueError(f"budget {text!r} is not N followed by one of {', '.join(BUDGET_UNITS)}"
+                         " (e.g. 2000episodes, 1e6frames, 30minutes)")
+    value = float(m.group(1)) * {"": 1, "k": 1e3, "m": 1e6}[m.group(2)]
+    if value <= 0:
+        raise ValueError(f"budget must be positive, got {text!r}")
+    return value, unit
+
+
+@dataclass
+class NavTrainConfig:
+    """A navigation training run; run.json stores it."""
+
+    method: str = "a3c"  # random | a3c | a3c-graph | gve | savn | savn-gve | foresi | savn-foresi
+    seed: int = 0  # model init, episode draws, action sampling
+    budget: str = "2000episodes"  # N episodes | frames | minutes
+    workers: int = 2  # worker processes (0: one worker inside the learner, deterministic)
+    rooms: tuple[str, ...] = ("kitchen", "living_room", "bedroom", "bathroom")  # room types
+    setup: int = 1  # success within 1.0 m (1) or 1.5 m (2)
+    scenes: tuple[int, ...] | None = None  # training scenes (None: all 20 of the split)
+    cache_dir: str | None = None  # offline cache (None: the default under the oih cache)
+    prior: str | None = None  # prior graph (None: the default under the oih cache)
+    lr: float = 1e-4  # shared Adam (amsgrad)
+    grad_clip: float = 100.0  # gradient norm clip per update
+    hp: A3CParams = field(default_factory=A3CParams)  # γ, τ, entropy, value, SAVN, ForeSI
+    val_every: int = 500  # validate every N training episodes (0: never)
+    val_episodes: int = 20  # val episodes per room type (the first of the fixed lists)
+    val_scenes: tuple[int, ...] | None = None  # val scenes (None: all 5)
+    log_every: int = 50  # progress row every N episodes
+    checkpoint_every: int = 500  # latest.pt every N episodes
+
+    def __post_init__(self) -> None:
+        check_method(self.method)
+        parse_budget(self.budget)
+        from navsim.catalog import parse_rooms
+
+        self.rooms = parse_rooms(self.rooms)
+        for name in ("workers", "val_every", "val_episodes", "log_every", "checkpoint_every"):
+            if int(getattr(self, name)) < 0:
+                raise ValueError(f"{name.replace('_', ' ')} must not be negative")
+        if self.log_every == 0 or self.checkpoint_every == 0:
+            raise ValueError("log every and checkpoint every must be positive")
+        if not self.lr > 0:
+            raise ValueError(f"learning rate must be positive, got {self.lr}")
+        if isinstance(self.hp, dict):
+            self.hp = A3CParams(**self.hp)
+
+    def env_options(self, split: str = "train") -> dict[str, Any]:
+        scenes = self.scenes if split == "train" else self.val_scenes
+        return {"split": split, "rooms": tuple(self.rooms), "setup": self.setup, "cached": True,
+                "cache_dir": self.cache_dir, "scenes": scenes}
+
+    def prior_path(self) -> str | None:
+        if not needs_prior(self.method):
+            return None
+        from navsim.truth import cache_root
+
+        return self.prior or str(cache_root() / "prior.npz")
+
+
+def config_from_dict(d: dict[str, Any]) -> NavTrainConfig:
+    known = NavTrainConfig.__dataclass_fields__
+    d = {k: v for k, v in d.items() if k in known}
+    for k in ("rooms", "scenes", "val_scenes"):
+        if d.get(k) is not None:
+            d[k] = tuple(d[k])
+    return NavTrainConfig(**d)
+
+
+class Learner:
+    """The shared model, optimiser and counters of one run."""
+
+    def __init__(self, cfg: NavTrainConfig):
+        self.cfg = cfg
+        self.model = build_model(cfg.method, cfg.prior_path(), cfg.seed)
+        self.optimizer = None
+        if self.model is not None:
+            self.model.share_memory()
+            self.optimizer = SharedAdam(self.model.parameters(), lr=cfg.lr).share_memory()
+        self.counters = {"episodes": 0, "frames": 0, "wall_s": 0.0, "best_sr": -1.0}
+        self.window: deque = deque(maxlen=cfg.log_every)
+
+    def state(self) -> dict[str, Any]:
+        return {"model": self.model.state_dict() if self.model is not None else {},
+                "optimizer": self.optimizer.state_dict() if self.optimizer else None,
+                "counters": dict(self.counters), "config": asdict(self.cfg),
+                "method": self.cfg.method, "rng": rng_states()}
+
+    def load(self, payload: dict[str, Any]) -> None:
+        try:
+            if self.model is not None:
+                self.model.load_state_dict(payload["model"])
+                self.optimizer.load_state_dict(payload["optimizer"])
+                self.optimizer.share_memory()
+        except (RuntimeError, KeyError, ValueError, TypeError) as exc:
+            raise RunDirError(f"checkpoint does not fit method {self.cfg.method}: {exc}") \
+                from None
+        self.counters.update(payload["counters"])
+        set_rng_states(payload["rng"])
+
+    def done(self, value: float, unit: str, started: float) -> bool:
+        if unit == "episodes":
+            return self.counters["episodes"] >= value
+        if unit == "frames":
+            return self.counters["frames"] >= value
+        return self.counters["wall_s"] + time.perf_counter() - started >= value * 60
+
+
+def _resume(cfg: NavTrainConfig, out: Path) -> tuple[NavTrainConfig, RunDir, dict]:
+    run = RunDir.open(out)
+    if run.meta.get("world") != "nav" or run.meta.get("command") != "nav train":
+        raise RunDirError(f"cannot resume {out}: it is not a nav training run")
+    payload = load_checkpoint(out / "checkpoints" / "latest.pt")
+    old = run.config
+    for key in ("method", "seed", "setup"):
+        if old.get(key) != getattr(cfg, key):
+            raise RunDirError(f"cannot resume {out}: it was trained with {key} "
+                              f"{old.get(key)!r}, not {getattr(cfg, key)!r}")
+    return config_from_dict({**old, "budget": cfg.budget, "workers": cfg.workers}), run, payload
+
+
+def train(cfg: NavTrainConfig, out: str | Path, *, resume: bool = False, force: bool = False,
+          on_row: Callable[[dict[str, Any]], None] | None = None) -> RunDir:
+    """Train until the budget is spent, writing the run directory `out`."""
+    from navsim.env import ObjectNavEnv
+
+    out = Path(out)
+    if resume:
+        cfg, run, payload = _resume(cfg, out)
+        learner = Learner(cfg)
+        learner.load(payload)
+        run.set_status("running")
+    else:
+        learner = Learner(cfg)
+        # refuse a missing cache before anything is written
+        for split in ("train", "val") if cfg.val_every else ("train",):
+            ObjectNavEnv(**cfg.env_options(split)).close()
+        run = RunDir.create(out, world="nav", command="nav train", seed=cfg.seed,
+                            config=asdict(cfg), force=force)
+    value, unit = parse_budget(cfg.budget)
+    with run.tracking():
+        _loop(learner, run, value, unit, on_row)
+        save_checkpoint(run.path / "checkpoints" / "latest.pt", learner.state())
+    run.set_status("complete", episodes=learner.counters["episodes"],
+                   frames=learner.counters["frames"])
+    return run
+
+
+def _loop(learner: Learner, run: RunDir, value: float, unit: str, on_row) -> None:
+    from torch.utils.tensorboard import SummaryWriter
+
+    started = time.perf_counter()
+    marks = {"t": started, "frames": learner.counters["frames"]}
+    writer = SummaryWriter(str(run.path / "tb"))
+    try:
+        for stats in _stream(learner, value, unit, started):
+            _account(learner, run, writer, stats, started, marks, on_row)
+    finally:
+        learner.counters["wall_s"] += time.perf_counter() - started
+        writer.close()
+
+
+def _specs(learner: Learner) -> list[WorkerSpec]:
+    cfg = learner.cfg
+    return [WorkerSpec(cfg.method, cfg.prior_path(), cfg.env_options("train"), cfg.seed, rank,
+                       learner.counters["episodes"], cfg.hp, cfg.grad_clip)
+            for rank in range(max(cfg.workers, 1))]
+
+
+def _stream(learner: Learner, value: float, unit: str, started: float):
+    """Episode statistics from the workers until the budget is spent."""
+    specs = _specs(learner)
+    if learner.cfg.workers == 0:
+        yield from worker_episodes(specs[0], learner.model, learner.optimizer,
+                                   lambda: learner.done(value, unit, started))
+        return
+    import torch.multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    stop, queue = ctx.Event(), ctx.Queue()
+    procs = [ctx.Process(target=worker_process, daemon=True,
+                         args=(s, learner.model, learner.optimizer, stop, queue)) for s in specs]
+    for p in procs:
+        p.start()
+    running, error = len(procs), None
+    try:
+        while running:
+            if not stop.is_set() and learner.done(value, unit, started):
+                stop.set()
+            try:
+                kind, rank, item = queue.get(timeout=1.0)
+            except Exception:  # noqa: BLE001 - queue.Empty: re-check the budget and workers
+                if not any(p.is_alive() for p in procs):
+                    break
+                continue
+            if kind == "episode" and not stop.is_set():
+                yield item
+            elif kind == "error":
+                error = error or f"worker {rank} failed: {item}"
+                stop.set()
+            elif kind == "done":
+                running -= 1
+    finally:
+        stop.set()
+        for p in procs:
+            p.join(timeout=10)
+            if p.is_alive():
+                p.terminate()
+    if error:
+        raise RuntimeError(error)
+
+
+def _account(learner, run, writer, stats, started, marks, on_row) -> None:
+    cfg, ctr = learner.cfg, learner.counters
+    ctr["episodes"] += 1
+    ctr["frames"] += stats["steps"]
+    learner.window.append(stats)
+    if ctr["episodes"] % cfg.log_every and not (cfg.val_every and
+                                                ctr["episodes"] % cfg.val_every == 0):
+        return
+    now = time.perf_counter()
+    w = list(learner.window)
+    row = {"episodes": ctr["episodes"], "frames": ctr["frames"],
+           "wall_s": round(ctr["wall_s"] + now - started, 2),
+           "fps": (ctr["frames"] - marks["frames"]) / max(now - marks["t"], 1e-9)}
+    marks.update(t=now, frames=ctr["frames"])
+    for key in PROGRESS_COLUMNS[6:-2]:  # episode means over the window
+        vals = [s[key] for s in w if key in s and s[key] == s[key]]
+        row[key] = float(np.mean(vals)) if vals else math.nan
+    row["sr"] = 100 * float(np.mean([s["success"] for s in w]))
+    row["spl"] = 100 * float(np.mean([s["spl"] for s in w]))
+    row["val_sr"] = row["val_spl"] = math.nan
+    if cfg.val_every and ctr["episodes"] % cfg.val_every == 0 and learner.model is not None:
+        row["val_sr"], row["val_spl"] = validate(learner)
+        if row["val_sr"] > ctr["best_sr"]:
+            ctr["best_sr"] = row["val_sr"]
+            save_checkpoint(run.path / "checkpoints" / "best.pt", learner.state())
+    row = {k: row.get(k, math.nan) for k in PROGRESS_COLUMNS}
+    run.append_rows("progress.csv", [row])
+    for key in ("sr", "spl", "return", "steps", "fps", "val_sr", "val_spl", "sigma2"):
+        if row[key] == row[key]:
+            writer.add_scalar(f"charts/{key}", row[key], ctr["frames"])
+    for key in ("policy_loss", "value_loss", "entropy", "grad_norm", "generator_loss"):
+        if row[key] == row[key]:
+            writer.add_scalar(f"losses/{key}", row[key], ctr["frames"])
+    if ctr["episodes"] % cfg.checkpoint_every == 0:
+        save_checkpoint(run.path / "checkpoints" / "latest.pt", learner.state())
+    if on_row is not None:
+        on_row(row)
+
+
+def validate(learner: Learner) -> tuple[float, float]:
+    """SR and SPL (percent) on the first `val_episodes` of each room's val list."""
+    from algos.nav_eval import evaluate_model
+
+    cfg = learner.cfg
+    rows = evaluate_model(learner.model, cfg.env_options("val"), cfg.val_episodes, seed=cfg.seed,
+                          hp=cfg.hp)
+    return (100 * float(np.mean([r["success"] for r in rows])),
+            100 * float(np.mean([r["spl"] for r in rows])))
+
+
+__all__ = ["NavTrainConfig", "parse_budget", "train", "config_from_dict", "torch"]

@@ -1,0 +1,198 @@
+"""A3C workers: each plays training episodes on its own cached env and, after every rollout
+of whole episodes (>= 50 frames), applies its gradients to the shared model with the shared
+Adam, without locks (Hogwild, as A3C).
+
+`worker_episodes` is the loop; it runs in a worker process (`worker_process`, which sends
+each episode's statistics through a queue) or, with 0 workers, in the learner's own
+process, where the whole run is deterministic for a seed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from algos.nav_episode import A3CParams, run_episode
+from algos.nav_model import NavNet, build_model
+
+
+class SharedAdam(torch.optim.Adam):
+    """Adam whose moments live in shared memory, so every worker process updates them."""
+
+    def __init__(self, params, lr: float = 1e-4, amsgrad: bool = True):
+        super().__init__(params, lr=lr, amsgrad=amsgrad, foreach=False)
+        for group in self.param_groups:
+            for p in group["params"]:
+                state = self.state[p]
+                state["step"] = torch.zeros(())
+                state["exp_avg"] = torch.zeros_like(p)
+                state["exp_avg_sq"] = torch.zeros_like(p)
+                if amsgrad:
+                    state["max_exp_avg_sq"] = torch.zeros_like(p)
+
+    def share_memory(self) -> SharedAdam:
+        for group in self.param_groups:
+            for p in group["params"]:
+                for v in self.state[p].values():
+                    v.share_memory_()
+        return self
+
+
+@dataclass
+class WorkerSpec:
+    """Everything a worker process needs (picklable)."""
+
+    method: str
+    prior: str | None
+    env: dict[str, Any]  # NavConfig options of the training env
+    seed: int
+    rank: int
+    episode0: int  # episodes done before this worker started (resume): new seeds
+    hp: A3CParams
+    grad_clip: float = 100.0
+    rollout: int = 50  # frames per update at least: whole episodes until this many
+    buffer_size: int = 32  # ForeSI sub-goal buffer per worker
+    generator_epochs: int = 5  # ForeSI: passes over a full buffer
+
+
+def make_env(options: dict[str, Any]):
+    from navsim.env import NavConfig, ObjectNavEnv
+
+    return ObjectNavEnv(NavConfig(**options))
+
+
+def _push_grads(local: NavNet, shared: NavNet) -> None:
+    for lp, sp in zip(local.parameters(), shared.parameters(), strict=True):
+        sp.grad = None if lp.grad is None else lp.grad.clone()
+
+
+def worker_episodes(spec: WorkerSpec, shared: NavNet | None, optimizer: SharedAdam | None,
+                    stop) -> Iterator[dict[str, Any]]:
+    """Train on episodes until `stop()` is true; yield each episode's statistics."""
+    torch.set_num_threads(1)
+    seed = [spec.seed, spec.rank, spec.episode0]
+    env = make_env(spec.env)
+    rng = torch.Generator().manual_seed(int(np.random.SeedSequence(seed).generate_state(1)[0]))
+    local = build_model(spec.method, spec.prior, spec.seed) if shared is not None else None
+    foresi = local is not None and "foresi" in local.parts
+    if foresi:
+        from algos.nav_foresi import SubgoalBuffer, SuccessTracker, generator_loss
+
+        buffer, tracker = SubgoalBuffer(spec.buffer_size), SuccessTracker(100)
+    env_seed = int(np.random.SeedSequence(seed + [1]).generate_state(1)[0])
+    obs, info = env.reset(seed=env_seed)
+    pending: list = []  # episodes of the current rollout, their gradients accumulated
+    try:
+        while not stop():
+            if local is None:  # the random baseline: uniform actions, nothing learned
+                yield _random_episode(env, obs, info, rng)
+            else:
+                ep, logs, subgoals = _train_step(local, shared, optimizer, env, obs, info, rng,
+                                                 spec, pending, tracker.rate if foresi else 0.0)
+                if foresi:
+                    tracker.add(ep.success)
+                    for sg in subgoals:
+                        if not buffer.full:
+                            buffer.add(*sg)
+                    if buffer.full and not pending:
+                        logs["generator_loss"] = _train_generator(
+                            local, shared, optimizer, buffer.drain(), spec, generator_loss)
+                yield _stats(ep, logs)
+            obs, info = env.reset()
+    finally:
+        env.close()
+
+
+def _train_step(local, shared, optimizer, env, obs, info, rng, spec, pending, rho):
+    """Play one episode; when the rollout holds >= `spec.rollout` frames, compute its loss,
+    push the gradients and step the shared optimiser. Returns (episode, logs)."""
+    from algos.nav_episode import act_episode, replay_loss
+
+    if not pending:
+        local.load_state_dict(shared.state_dict())
+    foresi = "foresi" in local.parts
+    sigma2 = 0.0
+    if foresi:
+        from algos.nav_foresi import noise_variance
+
+        sigma2 = noise_variance(rho, spec.hp.sigma2_max)
+    logs = {"sigma2": sigma2 if foresi else math.nan}
+    if "savn" in local.parts:  # per-episode meta-gradients, accumulated over the rollout
+        if not pending:
+            local.zero_grad(set_to_none=True)
+        ep = run_episode(local, env, obs, info, rng, spec.hp, train=True, sigma2=sigma2)
+        ep.loss.backward()
+        ep.loss = None
+        pending.append(ep)
+    else:
+        with torch.no_grad():
+            rec = act_episode(local, env, obs, info, rng, sigma2)
+        pending.append(rec)
+        ep = rec.episode
+    if sum(p.steps if hasattr(p, "steps") else p.episode.steps for p in pending) < spec.rollout:
+        return ep, {**logs, "inner_steps": ep.inner_steps}, []
+    if "savn" not in local.parts:
+        local.zero_grad(set_to_none=True)
+        loss, _ = replay_loss(local, pending, spec.hp)
+        loss.backward()
+    norm = torch.nn.utils.clip_grad_norm_(local.parameters(), spec.grad_clip)
+    _push_grads(local, shared)
+    optimizer.step()
+    done = [p if hasattr(p, "steps") else p.episode for p in pending]
+    pending.clear()
+    subgoals = [e.subgoal for e in done if e.subgoal is not None]
+    return ep, {**ep.logs, **logs, "inner_steps": ep.inner_steps, "grad_norm": float(norm)}, \
+        subgoals
+
+
+def _train_generator(local, shared, optimizer, batch, spec, generator_loss) -> float:
+    """Algorithm 1: epochs over the full buffer (eq. 5.5), gradients to the shared f_w."""
+    s0, g, sub = batch
+    loss = math.nan
+    for _ in range(spec.generator_epochs):
+        local.load_state_dict(shared.state_dict())
+        local.zero_grad(set_to_none=True)
+        value = generator_loss(local.generator, s0, g, sub)
+        value.backward()
+        _push_grads(local, shared)
+        optimizer.step()
+        loss = float(value)
+    return loss
+
+
+def _stats(ep, logs: dict[str, float]) -> dict[str, Any]:
+    from navsim.rollout import spl
+
+    return {"success": int(ep.success), "steps": ep.steps, "return": ep.reward,
+            "spl": spl(ep.success, ep.shortest, ep.steps), "room_type": ep.room_type, **logs}
+
+
+def _random_episode(env, obs, info, rng: torch.Generator) -> dict[str, Any]:
+    from navsim.rollout import spl
+
+    ret, steps, done = 0.0, 0, False
+    while not done:
+        a = int(torch.randint(env.action_space.n, (1,), generator=rng))
+        obs, r, term, trunc, info = env.step(a)
+        ret, steps, done = ret + r, steps + 1, term or trunc
+    return {"success": int(info["success"]), "steps": steps, "return": ret,
+            "spl": spl(info["success"], info["shortest_path"], steps),
+            "room_type": info["room_type"]}
+
+
+def worker_process(spec: WorkerSpec, shared, optimizer, stop_event, queue) -> None:
+    """Process entry point: stream episode statistics until the learner sets `stop_event`."""
+    try:
+        for stats in worker_episodes(spec, shared, optimizer, stop_event.is_set):
+            queue.put(("episode", spec.rank, stats))
+    except KeyboardInterrupt:
+        pass
+    except BaseException as exc:  # noqa: BLE001 - reported to the learner, which fails the run
+        queue.put(("error", spec.rank, f"{type(exc).__name__}: {exc}"))
+    finally:
+        queue.put(("done", spec.rank, None))
