@@ -178,6 +178,23 @@ def maps(paths: list[Path] = typer.Argument(..., help="sweep roots or evaluation
         typer.echo(f"wrote {image}")
 
 
+def _trials_html(root: Path) -> str:
+    """The sweep's trials with status and wall time, from ROOT/sweep.json."""
+    import pandas as pd
+
+    from reports.sweep_runs import sweep_manifest
+
+    manifest = sweep_manifest(root)
+    rows = [{"trial": t.get("name"), "status": t.get("status"), "wall s": t.get("wall_s", ""),
+             "error": t.get("error", "")} for t in manifest.get("trials", [])
+            if isinstance(t, dict)]
+    if not rows:
+        return ""
+    head = (f"<p class=\"meta\">preset {manifest.get('preset')} at scale "
+            f"{manifest.get('scale')}, backend {manifest.get('backend')}</p>")
+    return head + pd.DataFrame(rows).to_html(index=False, border=0, classes="results")
+
+
 @app.command("html")
 def html_page(root: Path = typer.Argument(..., help="a sweep root (or a folder of runs)"),
               out: Path = typer.Option(..., help="folder for index.html and its images"),
@@ -194,6 +211,9 @@ def html_page(root: Path = typer.Argument(..., help="a sweep root (or a folder o
     probe_folder(out, f"--out {out}")
     sections = [Section(f"Table: {w} evaluation runs", table_html=t.to_html())
                 for w, t in result_tables(found, thesis)]
+    trials = _trials_html(root)
+    if trials:
+        sections.append(Section("Trials", table_html=trials))
 
     def figure(heading: str, name: str, draw, caption: str) -> None:
         try:

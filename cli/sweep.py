@@ -71,13 +71,27 @@ def _run(spec, trials, states, out: Path, backend: str, address, parallel: int,
     skipped = len(trials) - len(todo)
     typer.echo(f"{spec.name} at scale {spec.scale}: {len(trials)} trial(s), {skipped} already "
                f"complete, {len(todo)} to run ({parallel} at a time, {backend})")
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
     t0, done = time.time(), [0]
+    # the bar shows on a terminal only; the lines are printed either way, unwrapped
+    bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                   TextColumn("trials  {task.fields[running]}"), transient=True)
+    task = bar.add_task(spec.name, total=len(todo), running="")
+    running: set[str] = set()
+
+    def say(line: str) -> None:
+        bar.console.print(line, soft_wrap=True, markup=False, highlight=False)
 
     def report(event: str, res: dict) -> None:
         if event == "start":
-            typer.echo(f"  start {res['name']}")
+            running.add(res["name"])
+            bar.update(task, running=", ".join(sorted(running)))
+            say(f"  start {res['name']}")
             return
+        running.discard(res["name"])
         done[0] += 1
+        bar.update(task, advance=1, running=", ".join(sorted(running)))
         line = f"  [{done[0]}/{len(todo)}] {res['status']:11s} {res['name']}"
         if res.get("wall_s") is not None:
             line += f"  ({res['wall_s']:.0f} s)"
@@ -85,17 +99,18 @@ def _run(spec, trials, states, out: Path, backend: str, address, parallel: int,
             line += f"  {res.get('error') or res.get('ray_error') or ''}  log: {res['log']}"
         if res["status"] == "busy":
             line += f"  (pid {res.get('pid')} of an earlier sweep still runs it)"
-        typer.echo(line)
+        say(line)
 
     try:
-        if not todo:
-            results = []
-        elif backend == "ray":
-            from cli.sweeps.ray_runner import run_ray
+        with bar:
+            if not todo:
+                results = []
+            elif backend == "ray":
+                from cli.sweeps.ray_runner import run_ray
 
-            results = run_ray(todo, out, parallel, cpus, manifest, report, address)
-        else:
-            results = run_local(todo, out, parallel, manifest, report)
+                results = run_ray(todo, out, parallel, cpus, manifest, report, address)
+            else:
+                results = run_local(todo, out, parallel, manifest, report)
     except KeyboardInterrupt:
         typer.echo(f"interrupted; run the same command again to finish the sweep in {out}",
                    err=True)

@@ -38,20 +38,30 @@ class FoundRuns:
 
 
 def _run_dirs(path: Path) -> Iterable[Path]:
+    """Run directories in and under `path`; a sweep's in its trial order (the preset's)."""
     if (path / "run.json").is_file():
         yield path
-    for meta in sorted(path.rglob("run.json")):
-        if meta.parent != path and not any(p.name.startswith(".") for p in meta.parents):
-            yield meta.parent
+    order = {t["name"]: i for i, t in enumerate(sweep_manifest(path).get("trials", []))
+             if isinstance(t, dict) and "name" in t}
+    found = [m.parent for m in path.rglob("run.json")
+             if m.parent != path and not any(p.name.startswith(".") for p in m.parents)]
+    yield from sorted(found, key=lambda d: (order.get(d.relative_to(path).parts[0], len(order)),
+                                            str(d)))
+
+
+def sweep_manifest(root: Path) -> dict:
+    """ROOT/sweep.json as written by `oih sweep` ({} when there is none or it is unreadable)."""
+    try:
+        data = json.loads((Path(root) / "sweep.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+    return data if isinstance(data, dict) else {}
 
 
 def sweep_thesis(paths: Iterable[str | Path]) -> str | None:
     """The `thesis` id recorded in the sweep.json of the given roots (the first found)."""
     for p in paths:
-        try:
-            thesis = json.loads((Path(p) / "sweep.json").read_text()).get("thesis")
-        except (OSError, json.JSONDecodeError, AttributeError):
-            continue
+        thesis = sweep_manifest(Path(p)).get("thesis")
         if thesis:
             return str(thesis)
     return None
