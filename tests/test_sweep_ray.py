@@ -40,3 +40,33 @@ def test_ray_sweep_runs_every_trial_in_a_worker(tmp_path):
                             str(root), "--backend", "ray"], capture_output=True, text=True,
                            timeout=120)
     assert again.returncode == 0 and "2 already complete, 0 to run" in again.stdout
+
+
+HEAD = """
+import sys
+import ray
+ctx = ray.init(num_cpus=2, include_dashboard=False, object_store_memory=80 * 2**20)
+print(ctx.address_info["gcs_address"], flush=True)
+sys.stdin.read()  # the instance lives until the test closes stdin
+"""
+
+
+def test_ray_sweep_joins_an_existing_instance_through_address(tmp_path):
+    head = subprocess.Popen([sys.executable, "-c", HEAD], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        address = head.stdout.readline().strip()
+        assert ":" in address, address  # this machine's Ray instance, host:port
+        preset = tmp_path / "ray.yaml"
+        preset.write_text("world: drive-rollout\ngrid: {scenario: [t-intersection], "
+                          "policy: [random], seed: [3]}\ntrain: {agents: 4, horizon: 10}\n")
+        root = tmp_path / "root"
+        res = subprocess.run([sys.executable, "-m", "cli.main", "sweep", str(preset), "--out",
+                              str(root), "--backend", "ray", "--address", address],
+                             capture_output=True, text=True, timeout=180)
+        assert res.returncode == 0, res.stdout + res.stderr
+        assert json.loads((root / "t-intersection-random-s3" / "run.json").read_text())[
+            "status"] == "complete"
+    finally:
+        head.stdin.close()
+        head.wait(timeout=60)
