@@ -180,3 +180,23 @@ def test_resume_commands_follow_the_run_directories(tmp_path):
     _fake_run(Path(ev.output), "running")
     (Path(ev.output) / "episodes.csv").write_text("episode\n0\n")
     assert command_for(ev) == ev.args and not Path(ev.output).exists()  # redone from scratch
+
+
+def test_sigterm_interrupts_the_running_commands_cleanly(tmp_path):
+    root = tmp_path / "root"
+    preset = rollout_preset(tmp_path, seeds=(0,), horizon=400, episodes=3)
+    proc = subprocess.Popen([sys.executable, "-m", "cli.main", "sweep", str(preset), "--out",
+                             str(root)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    run_json = root / "t-intersection-random-s0" / "run.json"
+    deadline = time.time() + 60
+    while not (run_json.is_file() and (run_json.parent / "episodes.csv").exists()) \
+            and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)  # `kill PID`
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, out + err
+    assert "run the same command again" in err
+    assert json.loads(run_json.read_text())["status"] == "interrupted"
+    manifest = json.loads((root / "sweep.json").read_text())
+    assert manifest["trials"][0]["status"] == "interrupted"

@@ -119,6 +119,10 @@ def run_local(todo: list[Trial], root: Path, max_parallel: int, manifest: Manife
         raise KeyboardInterrupt
 
     old = signal.signal(signal.SIGTERM, on_term)
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        # started in the background by a shell: SIGINT is ignored, and the commands would
+        # inherit that and could not be interrupted cleanly; catch it, so they get SIG_DFL
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     results = []
     pool = ThreadPoolExecutor(max_workers=max_parallel)
     try:
