@@ -247,7 +247,8 @@ def html_page(root: Path = typer.Argument(..., help="a sweep root (or a folder o
         else:
             figure(f"Navigation episodes: {run_dir.relative_to(root)}", rel,
                    lambda p, d=run_dir: nav_map(d, p),
-                   "top-down: target outlined in red, start pose arrow")
+                   "top-down: target outlined in red, start pose arrow (and the path where the "
+                   "run records trajectories.csv)")
     n_runs = sum(map(len, found.table.values())) + sum(map(len, found.train.values()))
     meta = f"{n_runs} run directories under {root}"
     if found.thesis:
