@@ -37,7 +37,7 @@ from algos.drive_batch import TrainBatch, build_batch
 from algos.drive_pool import WorkerPool, numpy_params
 from algos.drive_workers import Fragment, PolicySpec, build_policy
 from algos.nepo import CrossEmpowerment, NePOConfig
-from algos.ppo import PPOConfig, normalize, ppo_update
+from algos.ppo import PPOConfig, adam, normalize, ppo_update
 from reports.records import RunDir, RunDirError
 
 METHODS = ("ippo", "copo", "nepo", "ippo-shaped")
@@ -180,7 +180,7 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         self.gen = torch.Generator().manual_seed(cfg.seed)
         self.policy = build_policy(self.spec)
-        self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.ppo.lr, eps=1e-5)
+        self.optimizer = adam(self.policy.parameters(), lr=cfg.ppo.lr, eps=1e-5)
         self.lcf = LCFDistribution(0.0, cfg.lcf_init_std) if cfg.method == "copo" else None
         self.lcf_opt = (torch.optim.Adam(self.lcf.parameters(), lr=cfg.lcf_lr)
                         if self.lcf is not None else None)

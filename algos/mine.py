@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 
@@ -28,10 +29,16 @@ def shuffled(z: Tensor, generator: torch.Generator | None = None) -> Tensor:
 
 
 class MINE(nn.Module):
-    """Statistics network T(x, z): a two-layer MLP with LeakyReLU on [x, z]."""
+    """Statistics network T(x, z): a two-layer MLP with LeakyReLU on [x, z].
+
+    The first layer is linear, so W·[x, z] + b = (W_x·x + b) + W_z·z: the joint pair
+    (x, z) and the marginal pair (x, z̃) share the x half, which holds almost all of the
+    layer's work (x is the observation, z a 2-D action). ``pair_scores`` computes it once
+    for both; ``forward`` is the plain definition (equal up to float rounding)."""
 
     def __init__(self, x_dim: int, z_dim: int, hidden: int = 128, ema_rate: float = 0.01):
         super().__init__()
+        self.x_dim = x_dim
         self.net = nn.Sequential(
             nn.Linear(x_dim + z_dim, hidden), nn.LeakyReLU(), nn.Linear(hidden, 1)
         )
@@ -43,20 +50,44 @@ class MINE(nn.Module):
         """T(x, z), shape (batch,)."""
         return self.net(torch.cat([x, z], dim=-1)).squeeze(-1)
 
+    def x_part(self, x: Tensor) -> Tensor:
+        """W_x·x + b of the first layer, (batch, hidden): the half of T shared by every
+        pair with this x."""
+        first = self.net[0]
+        return F.linear(x, first.weight[:, : self.x_dim], first.bias)
+
+    def from_x_part(self, hx: Tensor, z: Tensor, detach: bool = False) -> Tensor:
+        """T(x, z) from ``x_part(x)``, shape (batch,). ``detach``: no gradient to T's
+        parameters (gradients still reach z), for the policy's MI term."""
+        first, act, last = self.net
+        w_z, w_out, b_out = first.weight[:, self.x_dim :], last.weight, last.bias
+        if detach:
+            w_z, w_out, b_out = w_z.detach(), w_out.detach(), b_out.detach()
+        h = act(hx + F.linear(z, w_z))
+        return F.linear(h, w_out, b_out).squeeze(-1)
+
+    def pair_scores(self, x: Tensor, z: Tensor, z_marginal: Tensor) -> tuple[Tensor, Tensor]:
+        """(T(x, z), T(x, z_marginal)) with the x half of the first layer computed once."""
+        hx = self.x_part(x)
+        return self.from_x_part(hx, z), self.from_x_part(hx, z_marginal)
+
+    @staticmethod
+    def dv_bound(t_joint: Tensor, t_marg: Tensor) -> Tensor:
+        """mean T(joint) − log mean exp T(marginal); logsumexp keeps it finite."""
+        log_mean_exp = torch.logsumexp(t_marg, 0) - math.log(t_marg.shape[0])
+        return t_joint.mean() - log_mean_exp
+
     def lower_bound(self, x: Tensor, z: Tensor, z_marginal: Tensor) -> Tensor:
         """Donsker–Varadhan bound on a batch (differentiable in x, z and T's
         parameters); logsumexp keeps the second term finite for large T."""
-        t_joint = self(x, z)
-        t_marg = self(x, z_marginal)
-        log_mean_exp = torch.logsumexp(t_marg, 0) - math.log(t_marg.shape[0])
-        return t_joint.mean() - log_mean_exp
+        return self.dv_bound(*self.pair_scores(x, z, z_marginal))
 
     def training_loss(self, x: Tensor, z: Tensor, z_marginal: Tensor) -> Tensor:
         """Loss whose gradient is MINE's bias-corrected gradient of −bound, and update
         the moving average of mean exp T on marginal pairs. The EMA is detached:
         otherwise every step's graph stays attached to it and memory grows without end."""
-        t_joint = self(x, z)
-        exp_marg = torch.exp(self(x, z_marginal)).mean()
+        t_joint, t_marg = self.pair_scores(x, z, z_marginal)
+        exp_marg = torch.exp(t_marg).mean()
         with torch.no_grad():
             if torch.isnan(self.ema):
                 self.ema.copy_(exp_marg.detach())
@@ -66,6 +97,39 @@ class MINE(nn.Module):
         return -(t_joint.mean() - exp_marg / self.ema.clone())
 
 
+    @torch.no_grad()
+    def training_grads(self, x: Tensor, z: Tensor, z_marginal: Tensor) -> list[Tensor]:
+        """The gradients ``training_loss(x, z, z_marginal).backward()`` gives, in the
+        order of ``parameters()``, written out for this two-layer net (and the same EMA
+        update): about 20 tensor ops instead of some 60 plus autograd's bookkeeping, the
+        larger part of a 512-pair step's cost. The joint and marginal pairs are stacked
+        and share the x half of the first layer."""
+        first, act, last = self.net
+        w_z, w_out = first.weight[:, self.x_dim :], last.weight[0]
+        zs = torch.stack([z, z_marginal])  # (2, B, z_dim)
+        h = self.x_part(x) + torch.matmul(zs, w_z.t())  # (2, B, hidden)
+        a = act(h)
+        t = torch.matmul(a, w_out) + last.bias  # (2, B): T joint, T marginal
+        exp_marg_each = torch.exp(t[1])
+        exp_marg = exp_marg_each.mean()
+        if torch.isnan(self.ema):
+            self.ema.copy_(exp_marg)
+        else:
+            self.ema.mul_(1.0 - self.ema_rate).add_(self.ema_rate * exp_marg)
+        b = t.shape[1]
+        # d loss / d T: −1/B for each joint pair, exp T / (B · ema) for each marginal one
+        g = torch.stack([torch.full_like(t[0], -1.0 / b), exp_marg_each / (b * self.ema)])
+        da = g.unsqueeze(-1) * w_out  # (2, B, hidden)
+        # LeakyReLU's backward as autograd runs it (torch.where is far slower on CPU)
+        dh = torch.ops.aten.leaky_relu_backward(da, h, act.negative_slope, False)
+        dh_x = dh[0] + dh[1]
+        d_w1 = torch.cat([dh_x.t() @ x, dh.reshape(2 * b, -1).t() @ zs.reshape(2 * b, -1)],
+                         dim=1)
+        d_b1 = dh_x.sum(0)
+        d_w2 = (g.reshape(1, -1) @ a.reshape(2 * b, -1))
+        d_b2 = g.sum().reshape(1)
+        return [d_w1, d_b1, d_w2, d_b2]
+
 def train_mine(
     mine: MINE,
     optimizer: torch.optim.Optimizer,
@@ -74,29 +138,36 @@ def train_mine(
     epochs: int = 5,
     minibatch_size: int = 512,
     generator: torch.Generator | None = None,
+    log_epochs: int | None = None,
 ) -> list[float]:
     """Fit T on a buffer of joint pairs (x[k], z[k]): ``epochs`` passes of minibatches
     of ``minibatch_size`` joint pairs, each against the same minibatch with z shuffled
-    (the marginal pairs). Returns the DV bound of every minibatch, for logging."""
+    (the marginal pairs). Returns the DV bound of every minibatch (after its step), for
+    logging; with ``log_epochs`` only those of the last ``log_epochs`` epochs (the
+    others are not computed: the training itself is the same)."""
     n = x.shape[0]
     if z.shape[0] != n:
         raise ValueError("x and z must hold the same number of pairs")
     mine.train()
+    first_logged = 0 if log_epochs is None else epochs - log_epochs
     bounds: list[float] = []
-    for _ in range(epochs):
+    for epoch in range(epochs):
         perm = torch.randperm(n, generator=generator)
+        # one gather per epoch; the minibatches are then contiguous slices of it
+        xp, zp = x[perm], z[perm]
         for start in range(0, n, minibatch_size):
-            idx = perm[start : start + minibatch_size]
-            if idx.numel() < 2:
+            xb, zb = xp[start : start + minibatch_size], zp[start : start + minibatch_size]
+            if xb.shape[0] < 2:
                 continue  # a single pair has no other z to shuffle with
-            xb, zb = x[idx], z[idx]
             zm = shuffled(zb, generator)
-            loss = mine.training_loss(xb, zb, zm)
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
+            # = training_loss(xb, zb, zm).backward(), without autograd (see training_grads)
+            for p, grad in zip(mine.parameters(), mine.training_grads(xb, zb, zm),
+                               strict=True):
+                p.grad = grad
             optimizer.step()
-            with torch.no_grad():
-                bounds.append(mine.lower_bound(xb, zb, zm).item())
+            if epoch >= first_logged:
+                with torch.no_grad():
+                    bounds.append(mine.lower_bound(xb, zb, zm).item())
     return bounds
 
 
@@ -111,8 +182,10 @@ def estimate_mi(
     """DV estimate of I(X; Z) in nats over a whole set of pairs, pooling
     ``n_shuffles`` permutations for the marginal term to lower its variance. Use pairs
     T was not trained on, or the estimate is biased upwards by over-fitting."""
-    t_joint = mine(x, z).mean()
-    t_marg = torch.cat([mine(x, shuffled(z, generator)) for _ in range(n_shuffles)])
+    hx = mine.x_part(x)  # shared by the joint and all the shuffled pairs
+    t_joint = mine.from_x_part(hx, z).mean()
+    t_marg = torch.cat([mine.from_x_part(hx, shuffled(z, generator))
+                        for _ in range(n_shuffles)])
     log_mean_exp = torch.logsumexp(t_marg, 0) - math.log(t_marg.shape[0])
     return (t_joint - log_mean_exp).item()
 
@@ -122,5 +195,5 @@ def mi_lower_bound(
 ) -> Tensor:
     """Differentiable DV bound for a policy update: gradients flow through z (e.g. the
     reparameterised actions) to whatever produced it. It also fills T's .grad; only
-    step the policy's optimiser (``train_mine`` zeroes T's gradients before use)."""
+    step the policy's optimiser (``train_mine`` overwrites T's gradients before use)."""
     return mine.lower_bound(x, z, shuffled(z, generator))

@@ -25,6 +25,7 @@ from torch import Tensor
 
 from algos.mine import MINE, estimate_mi, shuffled, train_mine
 from algos.policy import ActorCritic
+from algos.ppo import adam
 
 
 @dataclass
@@ -60,7 +61,7 @@ class CrossEmpowerment:
                  generator: torch.Generator | None = None) -> None:
         self.cfg = cfg
         self.mine = MINE(obs_dim + 1, act_dim, cfg.mine_hidden)
-        self.optimizer = torch.optim.Adam(self.mine.parameters(), lr=cfg.mine_lr)
+        self.optimizer = adam(self.mine.parameters(), lr=cfg.mine_lr)
         self.gen = generator
         self.replay: dict[str, Tensor] = {}
         self.fresh: dict[str, Tensor] = {}
@@ -96,18 +97,28 @@ class CrossEmpowerment:
                                       torch.tanh(self.fresh["raw"]), self.gen)
         x, z = self.x_of(self.replay), torch.tanh(self.replay["raw"])
         bounds = train_mine(self.mine, self.optimizer, x, z, self.cfg.mine_epochs,
-                            self.cfg.mine_minibatch, self.gen)
-        per_epoch = max(1, len(bounds) // self.cfg.mine_epochs)
-        stats["mine_bound"] = float(np.mean(bounds[-per_epoch:])) if bounds else float("nan")
+                            self.cfg.mine_minibatch, self.gen, log_epochs=1)
+        stats["mine_bound"] = float(np.mean(bounds)) if bounds else float("nan")
         return stats
 
-    def mi_bound(self, policy: ActorCritic, idx: Tensor | None = None) -> Tensor:
+    def mi_bound(self, policy: ActorCritic, idx: Tensor | None = None,
+                 hx: Tensor | None = None) -> Tensor:
         """Differentiable DV bound of I(a; SA_j | o) on fresh pairs ``idx`` (all when
-        None), through the reparameterised actions of the current policy."""
-        p = self.fresh if idx is None else {k: v[idx] for k, v in self.fresh.items()}
-        dist = policy.distribution(p["obs"])
-        action = torch.tanh(dist.mean + dist.std * p["eps"])
-        return self.mine.lower_bound(self.x_of(p), action, shuffled(action, self.gen))
+        None), through the reparameterised actions of the current policy. Only the
+        policy gets a gradient (T is held fixed: it is trained in ``train``). ``hx`` is
+        ``mine.x_part`` of all fresh pairs' x: it does not depend on the policy, so
+        ``extra_loss`` computes it once per update instead of once per minibatch."""
+        if hx is None:
+            with torch.no_grad():
+                hx = self.mine.x_part(self.x_of(self.fresh))
+        obs, eps = self.fresh["obs"], self.fresh["eps"]
+        if idx is not None:
+            obs, eps, hx = obs[idx], eps[idx], hx[idx]
+        dist = policy.distribution(obs)
+        action = torch.tanh(dist.mean + dist.std * eps)
+        marginal = shuffled(action, self.gen)
+        return MINE.dv_bound(self.mine.from_x_part(hx, action, detach=True),
+                             self.mine.from_x_part(hx, marginal, detach=True))
 
     def extra_loss(self, policy: ActorCritic) -> Callable[[Tensor], Tensor] | None:
         """ppo_update's hook: −mi_coef · bound on a random minibatch of fresh pairs."""
@@ -115,10 +126,12 @@ class CrossEmpowerment:
             return None
         n = int(self.fresh["sa"].shape[0])
         size = min(self.cfg.mine_minibatch, n)
+        with torch.no_grad():  # T is fixed during the PPO update
+            hx = self.mine.x_part(self.x_of(self.fresh))
 
         def loss(_idx: Tensor) -> Tensor:
             pick = torch.randperm(n, generator=self.gen)[:size]
-            return -self.cfg.mi_coef * self.mi_bound(policy, pick)
+            return -self.cfg.mi_coef * self.mi_bound(policy, pick, hx)
 
         return loss
 

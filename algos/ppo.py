@@ -5,7 +5,7 @@ Every loss here is a quantity to *minimise*, averaged over the minibatch.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 
 import torch
@@ -39,6 +39,13 @@ class PPOConfig:
     """Global gradient-norm clip applied before each optimiser step."""
     normalize_advantages: bool = True
     """Standardise advantages per minibatch (mean 0, std 1) before the surrogate."""
+
+
+def adam(params: Iterable[Tensor], lr: float, eps: float = 1e-8) -> torch.optim.Adam:
+    """Adam with its fused CPU kernel: one kernel per step for all parameters instead of
+    about ten ops per tensor (the optimiser step was ~1/6 of a PPO minibatch). Same
+    update rule as ``torch.optim.Adam``'s default loop (equal to float rounding)."""
+    return torch.optim.Adam(params, lr=lr, eps=eps, fused=True)
 
 
 def normalize(adv: Tensor, eps: float = 1e-8) -> Tensor:

@@ -6,7 +6,7 @@ import math
 import pytest
 import torch
 
-from algos.mine import MINE, estimate_mi, mi_lower_bound, train_mine
+from algos.mine import MINE, estimate_mi, mi_lower_bound, shuffled, train_mine
 from algos.policy import ActorCritic
 
 # Measured over 12 seeds with these settings (8192 train / 8192 held-out pairs, hidden
@@ -87,3 +87,136 @@ def test_mi_term_sends_gradient_to_policy_through_reparameterised_action():
     mi_lower_bound(mine, x, action, generator=torch.Generator().manual_seed(1)).backward()
     grads = [p.grad for p in policy.actor.parameters()] + [policy.log_std.grad]
     assert all(gr is not None and gr.abs().sum() > 0 for gr in grads)
+
+
+# ---- the fast paths equal the plain definitions (issue 5's speed work) ----------------
+
+def _plain_forward(mine: MINE, x, z):
+    """T(x, z) as first written: one linear layer on the concatenation [x, z]."""
+    return mine.net(torch.cat([x, z], dim=-1)).squeeze(-1)
+
+
+def _plain_training_loss(mine: MINE, x, z, zm):
+    t_joint = _plain_forward(mine, x, z)
+    exp_marg = torch.exp(_plain_forward(mine, x, zm)).mean()
+    with torch.no_grad():
+        if torch.isnan(mine.ema):
+            mine.ema.copy_(exp_marg.detach())
+        else:
+            mine.ema.mul_(1.0 - mine.ema_rate).add_(mine.ema_rate * exp_marg.detach())
+    return -(t_joint.mean() - exp_marg / mine.ema.clone())
+
+
+def _plain_train_mine(mine, optimizer, x, z, epochs, minibatch_size, generator):
+    """train_mine as first written: autograd, a gather per minibatch, every bound logged."""
+    n = x.shape[0]
+    bounds = []
+    for _ in range(epochs):
+        perm = torch.randperm(n, generator=generator)
+        for start in range(0, n, minibatch_size):
+            idx = perm[start : start + minibatch_size]
+            if idx.numel() < 2:
+                continue
+            xb, zb = x[idx], z[idx]
+            zm = shuffled(zb, generator)
+            loss = _plain_training_loss(mine, xb, zb, zm)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            with torch.no_grad():
+                tj, tm = _plain_forward(mine, xb, zb), _plain_forward(mine, xb, zm)
+                bound = tj.mean() - (torch.logsumexp(tm, 0) - math.log(tm.shape[0]))
+                bounds.append(bound.item())
+    return bounds
+
+
+def _data(n=300, x_dim=9, z_dim=2, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    x = torch.randn(n, x_dim, generator=g)
+    z = torch.tanh(x[:, :z_dim] + 0.5 * torch.randn(n, z_dim, generator=g))
+    return x, z, g
+
+
+def test_shared_x_half_equals_the_concatenated_forward():
+    torch.manual_seed(0)
+    mine = MINE(9, 2, hidden=16)
+    x, z, g = _data()
+    zm = shuffled(z, g)
+    tj, tm = mine.pair_scores(x, z, zm)
+    torch.testing.assert_close(tj, _plain_forward(mine, x, z))
+    torch.testing.assert_close(tm, _plain_forward(mine, x, zm))
+    # gradients to z (the policy's path) and to T's parameters agree too
+    za = z.clone().requires_grad_(True)
+    zb = z.clone().requires_grad_(True)
+    mine.lower_bound(x, za, zm).backward()
+    new = [p.grad.clone() for p in mine.parameters()]
+    mine.zero_grad()
+    tj, tm = _plain_forward(mine, x, zb), _plain_forward(mine, x, zm)
+    (tj.mean() - (torch.logsumexp(tm, 0) - math.log(tm.shape[0]))).backward()
+    torch.testing.assert_close(za.grad, zb.grad)
+    for a, b in zip(new, [p.grad for p in mine.parameters()], strict=True):
+        torch.testing.assert_close(a, b)
+    # detach=True: the same scores, a gradient to z only
+    mine.zero_grad()
+    zc = z.clone().requires_grad_(True)
+    hx = mine.x_part(x).detach()
+    mine.from_x_part(hx, zc, detach=True).sum().backward()
+    assert all(p.grad is None for p in mine.parameters()) and zc.grad.abs().sum() > 0
+
+
+def test_training_grads_equal_autograd_of_training_loss():
+    torch.manual_seed(1)
+    x, z, g = _data(n=512)
+    zm = shuffled(z, g)
+    a, b = MINE(9, 2, hidden=32), MINE(9, 2, hidden=32)
+    b.load_state_dict(a.state_dict())
+    for _ in range(3):  # first call sets the EMA, later ones move it
+        grads = a.training_grads(x, z, zm)
+        b.zero_grad()
+        _plain_training_loss(b, x, z, zm).backward()
+        torch.testing.assert_close(a.ema, b.ema)
+        for got, (name, p) in zip(grads, b.named_parameters(), strict=True):
+            assert got.shape == p.shape, name
+            torch.testing.assert_close(got, p.grad, rtol=1e-4, atol=1e-7)
+
+
+def test_train_mine_matches_the_plain_loop():
+    # SGD, not Adam: Adam's m/√v turns a rounding-level difference in a near-zero
+    # gradient component into a full step, which would hide what is compared here
+    x, z, _ = _data(n=1100)  # 3 minibatches of 512 per epoch, the last one of 76
+    runs = []
+    for fast in (True, False):
+        torch.manual_seed(2)
+        mine = MINE(9, 2, hidden=32)
+        opt = torch.optim.SGD(mine.parameters(), lr=0.1)
+        g = torch.Generator().manual_seed(3)
+        if fast:
+            bounds = train_mine(mine, opt, x, z, 5, 512, g)
+        else:
+            bounds = _plain_train_mine(mine, opt, x, z, 5, 512, g)
+        runs.append((bounds, [p.detach().clone() for p in mine.parameters()], mine.ema))
+    (fb, fp, fe), (pb, pp, pe) = runs
+    assert len(fb) == len(pb) == 15
+    assert fb == pytest.approx(pb, abs=1e-6)  # |bound| ~ 1e-2: float32 rounding
+    torch.testing.assert_close(fe, pe)
+    for a, b in zip(fp, pp, strict=True):
+        torch.testing.assert_close(a, b)
+    # log_epochs=1: the same training, only the last epoch's bounds
+    torch.manual_seed(2)
+    mine = MINE(9, 2, hidden=32)
+    last = train_mine(mine, torch.optim.SGD(mine.parameters(), lr=0.1), x, z, 5, 512,
+                      torch.Generator().manual_seed(3), log_epochs=1)
+    assert last == pytest.approx(fb[-3:], rel=1e-6)
+
+
+def test_estimate_mi_equals_the_plain_formula():
+    torch.manual_seed(4)
+    mine = MINE(9, 2, hidden=16)
+    x, z, _ = _data()
+    est = estimate_mi(mine, x, z, torch.Generator().manual_seed(5))
+    g = torch.Generator().manual_seed(5)
+    with torch.no_grad():
+        tj = _plain_forward(mine, x, z).mean()
+        tm = torch.cat([_plain_forward(mine, x, shuffled(z, g)) for _ in range(4)])
+        ref = (tj - (torch.logsumexp(tm, 0) - math.log(tm.shape[0]))).item()
+    assert est == pytest.approx(ref, rel=1e-5, abs=1e-6)

@@ -104,3 +104,23 @@ def test_package_exports_resolve_lazily():
         assert getattr(algos, name) is not None
     with pytest.raises(AttributeError):
         _ = algos.no_such_thing
+
+
+def test_fused_adam_matches_the_default_loop():
+    """``adam`` (fused CPU kernel, for speed) follows torch.optim.Adam's update rule."""
+    from algos.ppo import adam
+
+    finals = []
+    for make in (adam, lambda p, lr, eps: torch.optim.Adam(p, lr=lr, eps=eps)):
+        torch.manual_seed(0)
+        net = torch.nn.Sequential(torch.nn.Linear(6, 16), torch.nn.Tanh(), torch.nn.Linear(16, 2))
+        opt = make(net.parameters(), lr=3e-4, eps=1e-5)
+        g = torch.Generator().manual_seed(1)
+        for _ in range(50):
+            loss = (net(torch.randn(64, 6, generator=g)) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        finals.append([p.detach().clone() for p in net.parameters()])
+    for a, b in zip(*finals, strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=1e-6)

@@ -169,6 +169,50 @@ def test_nepo_mi_term_gradient():
     assert full.grad[:, : spec.obs_dim].abs().sum() > 0
 
 
+
+def test_nepo_mi_term_equals_the_plain_formula():
+    """extra_loss computes T's x half once per update and holds T fixed: the same loss
+    and the same policy gradient as the DV bound written out per minibatch."""
+    from algos.mine import shuffled
+
+    torch.manual_seed(1)
+    spec = policy_spec(TrainConfig(method="nepo", **SMALL),
+                       {"num_agents": 4, "horizon": 30, "share_sa": True})
+    policy = build_policy(spec)
+    n = 700
+    obs, eps, sa = torch.rand(n, spec.obs_dim), torch.randn(n, 2), torch.rand(n)
+    ce = CrossEmpowerment(spec.obs_dim, 2, NePOConfig(), torch.Generator().manual_seed(0))
+    ce.add([{"obs": obs.numpy(), "raw": eps.numpy(), "eps": eps.numpy(), "sa": sa.numpy()}])
+    ce.train()
+    fast = ce.extra_loss(policy)
+    ce.mine.zero_grad(set_to_none=True)
+    ce.gen.manual_seed(5)
+    losses, grads = [], []
+    for _ in range(2):  # two minibatches: the cached x half is reused
+        policy.zero_grad()
+        loss = fast(torch.arange(4))
+        loss.backward()
+        losses.append(loss.item())
+        grads.append([p.grad.clone() for p in policy.actor.parameters()] + [policy.log_std.grad])
+    assert all(p.grad is None for p in ce.mine.parameters())
+    g = torch.Generator().manual_seed(5)
+    x_all = torch.cat([obs, sa.unsqueeze(-1)], dim=-1)
+    for k in range(2):
+        policy.zero_grad()
+        pick = torch.randperm(n, generator=g)[:512]
+        dist = policy.distribution(obs[pick])
+        action = torch.tanh(dist.mean + dist.std * eps[pick])
+        marginal = shuffled(action, g)
+        tj = ce.mine.net(torch.cat([x_all[pick], action], -1)).squeeze(-1)
+        tm = ce.mine.net(torch.cat([x_all[pick], marginal], -1)).squeeze(-1)
+        bound = tj.mean() - (torch.logsumexp(tm, 0) - math.log(tm.shape[0]))
+        loss = -ce.cfg.mi_coef * bound
+        loss.backward()
+        assert losses[k] == pytest.approx(loss.item(), rel=1e-5, abs=1e-7)
+        plain = [p.grad for p in policy.actor.parameters()] + [policy.log_std.grad]
+        for a, b in zip(grads[k], plain, strict=True):
+            torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-7)
+
 def test_eval_records_for_report(tmp_path):
     out = tmp_path / "ippo"
     train(TrainConfig(method="ippo-shaped", steps=512, workers=0, seed=4, **SMALL), out)
