@@ -150,3 +150,22 @@ def test_bench_all_table_describes_the_machine():
              "value": 1.6}]
     text = write_markdown(rows, about, quick=False)
     assert "| drive " in text and "- **cpu**:" in text and "quick" not in text
+
+
+def test_value_error_and_nav_curve_figures(tmp_path):
+    for method, scale in (("savn", 1.0), ("savn-gve", 0.5)):
+        for seed in (0, 1):
+            run = RunDir.create(tmp_path / f"{method}-s{seed}", world="nav", command="nav train",
+                                seed=seed, config={"method": method, "setup": 1})
+            run.append_rows("progress.csv", [{"episodes": 50 * k, "frames": 900 * k,
+                                              "sr": 5.0 * k + seed} for k in range(1, 6)])
+            run.set_status("complete")
+            (run.path / "value_error.csv").write_text(
+                "step,mean_error,std_error,n,method\n" + "".join(
+                    f"{t},{scale * t},{0.1 * t},10,{method}\n" for t in range(10)))
+    res = oih("report", "value-error", tmp_path, "--out", tmp_path / "ve.png")
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "ve.png").stat().st_size > 5_000
+    res = oih("report", "curves", tmp_path, "--out", tmp_path / "curves.png")
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "curves.png").stat().st_size > 5_000
