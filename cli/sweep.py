@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -76,7 +77,8 @@ def _run(spec, trials, states, out: Path, backend: str, address, parallel: int,
     t0, done = time.time(), [0]
     # the bar shows on a terminal only; the lines are printed either way, unwrapped
     bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                   TextColumn("trials  {task.fields[running]}"), transient=True)
+                   TextColumn("trials  {task.fields[running]}"), transient=True,
+                   disable=not sys.stdout.isatty())
     task = bar.add_task(spec.name, total=len(todo), running="")
     running: set[str] = set()
 

@@ -76,6 +76,8 @@ class ResultTable:
             if len(idx) < 2:
                 continue
             best = (max if higher else min)(values[i] for i in idx)
+            if all(values[i] == best for i in idx):
+                continue  # a tie of every row marks nothing
             for i in idx:
                 out[i] = values[i] == best
         return out

@@ -4,6 +4,9 @@
 # It does not state its seed count for table 4.1; we use 3. `value_error` runs
 # `oih nav value-error` on the learned methods' trials (figure 4.3 compares the baseline's
 # value error with GVE's; random has no value function).
+# Needs the offline view cache, perception encoder and prior of every scene first
+# (docs/nav.md: oih nav perception train, oih nav cache build, oih nav prior build).
+# eval/value-error episodes are per room type.
 description: Table 4.1 / figure 4.3 - GVE against the navigation baselines (setup 1)
 world: nav
 thesis: table-4-1
@@ -13,7 +16,7 @@ grid:
   setup: [1]
 budget: 7000000episodes
 split: [test]
-value_error: 1000
+value_error: 250  # per room type: 1000 test trajectories, as figure 4.3
 value_error_methods: [a3c, a3c-graph, savn, gve, savn-gve]
 train: {workers: 2}
 eval: {}
@@ -21,7 +24,7 @@ scales:
   mini:
     grid: {seed: [0, 1]}
     budget: 200episodes
-    value_error: 20
+    value_error: 5
     train: {workers: 1}
     eval: {episodes: 10}
   full: {}
