@@ -47,6 +47,12 @@ def sweep(
     parallel = max_parallel or (default_parallel(spec) if backend == "local"
                                 else max(len(trials), 1))
     if dry_run:
+        from cli.sweeps.runner import check_same_sweep
+
+        try:
+            check_same_sweep(out, spec, trials)
+        except UserError as exc:
+            typer.echo(f"warning: {exc}", err=True)
         typer.echo(f"{spec.name} at scale {spec.scale}: {len(trials)} trial(s) into {out} "
                    f"({spec.world}; {parallel} at a time on {backend})")
         for t in trials:
@@ -59,13 +65,14 @@ def sweep(
 
 def _run(spec, trials, states, out: Path, backend: str, address, parallel: int,
          cpus: int) -> None:
-    from cli.sweeps.runner import Manifest, lock_root, run_local
+    from cli.sweeps.runner import Manifest, check_same_sweep, lock_root, run_local
 
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"--out {out}: cannot create folder: {exc.strerror}") from None
     lock = lock_root(out)
+    check_same_sweep(out, spec, trials)
     manifest = Manifest(out, spec, trials, backend)
     manifest.save()
     todo = [t for t in trials if states[t.name] != "complete"]

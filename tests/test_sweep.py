@@ -200,3 +200,15 @@ def test_sigterm_interrupts_the_running_commands_cleanly(tmp_path):
     assert json.loads(run_json.read_text())["status"] == "interrupted"
     manifest = json.loads((root / "sweep.json").read_text())
     assert manifest["trials"][0]["status"] == "interrupted"
+
+
+def test_a_root_is_not_reused_for_another_preset_or_changed_commands(tmp_path):
+    root = tmp_path / "root"
+    assert oih("sweep", rollout_preset(tmp_path, seeds=(0,)), "--out", root).returncode == 0
+    (tmp_path / "x").mkdir()  # the same preset name, another horizon
+    changed = rollout_preset(tmp_path / "x", seeds=(0,), horizon=11)
+    res = oih("sweep", changed, "--out", root)
+    assert res.returncode == 2 and "was run with other commands" in res.stderr
+    other = rollout_preset(tmp_path, seeds=(0,), name="other.yaml")
+    res = oih("sweep", other, "--out", root)
+    assert res.returncode == 2 and "holds the sweep tiny at scale mini" in res.stderr

@@ -46,17 +46,40 @@ def default_parallel(preset: Preset) -> int:
     return max((os.cpu_count() or 1) // workers_per_trial(preset), 1)
 
 
+def read_manifest(root: Path) -> dict[str, Any]:
+    try:
+        data = json.loads((root / MANIFEST).read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def check_same_sweep(root: Path, preset: Preset, trials: list[Trial]) -> None:
+    """Refuse a ROOT whose started trials were run with other commands (another preset,
+    scale or budget): skipping them as complete would mix two experiments."""
+    old = read_manifest(root)
+    if not old:
+        return
+    if (old.get("preset"), old.get("scale")) != (preset.name, preset.scale):
+        raise UserError(f"{root} holds the sweep {old.get('preset')} at scale "
+                        f"{old.get('scale')}, not {preset.name} at scale {preset.scale}; "
+                        "choose another --out")
+    before = {t.get("name"): t.get("steps") for t in old.get("trials", [])
+              if isinstance(t, dict)}
+    for t in trials:
+        if t.name in before and trial_status(t) != "pending" and \
+                [s["args"] for s in before[t.name] or []] != [s.args for s in t.steps]:
+            raise UserError(f"trial {t.name} in {root} was run with other commands (the "
+                            "preset changed); choose another --out or remove "
+                            f"{root / t.name}")
+
+
 class Manifest:
     """ROOT/sweep.json: what the sweep is and how each trial went."""
 
     def __init__(self, root: Path, preset: Preset, trials: list[Trial], backend: str):
         self.path = root / MANIFEST
-        old: dict[str, Any] = {}
-        if self.path.is_file():
-            try:
-                old = json.loads(self.path.read_text())
-            except (OSError, json.JSONDecodeError):
-                old = {}
+        old = read_manifest(root)
         previous = {t["name"]: t for t in old.get("trials", []) if isinstance(t, dict)}
         self.data = {"preset": preset.name, "source": preset.source, "scale": preset.scale,
                      "world": preset.world, "thesis": preset.thesis,
