@@ -136,6 +136,7 @@ def run_local(todo: list[Trial], root: Path, max_parallel: int, manifest: Manife
         manifest.update(trial.name, status="running", started=_now())
         report("start", {"name": trial.name})
         res = run_trial(describe(trial), logs, stop.is_set, procs.add)
+        finish(manifest, res, report)  # here, so a trial's end is told before the next start
         return res
 
     def on_term(signum, frame):  # `kill PID` stops like Ctrl-C does
@@ -154,18 +155,13 @@ def run_local(todo: list[Trial], root: Path, max_parallel: int, manifest: Manife
             done, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
             for fut in done:
                 pending.pop(fut)
-                res = fut.result()
-                results.append(res)
-                finish(manifest, res, report)
+                results.append(fut.result())
     except KeyboardInterrupt:
         stop.set()
         for proc in list(procs):
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
-        pool.shutdown(wait=True, cancel_futures=True)
-        for fut in pending:
-            if fut.done() and not fut.cancelled():
-                finish(manifest, fut.result(), report)
+        pool.shutdown(wait=True, cancel_futures=True)  # running trials record themselves
         raise
     finally:
         signal.signal(signal.SIGTERM, old)
