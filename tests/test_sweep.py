@@ -212,3 +212,11 @@ def test_a_root_is_not_reused_for_another_preset_or_changed_commands(tmp_path):
     other = rollout_preset(tmp_path, seeds=(0,), name="other.yaml")
     res = oih("sweep", other, "--out", root)
     assert res.returncode == 2 and "holds the sweep tiny at scale mini" in res.stderr
+
+
+def test_the_small_drive_results_sweep_is_a_preset_file():
+    path = Path(__file__).resolve().parents[1] / "docs" / "results" / "drive-small.yaml"
+    trials = plan(load_preset(str(path)), "/r")
+    assert len(trials) == 4 * 3 + 2 * 3  # T-intersection x 4 methods x 3 seeds, 2 x 3 x 1
+    assert [s.args[-1] for s in trials[0].steps[1:]] == ["2"] * 3  # eval --workers 2
+    assert {s.output.rsplit("/", 1)[-1] for s in trials[0].steps[1:]} == {"off", "obs", "act"}

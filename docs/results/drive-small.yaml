@@ -1,0 +1,19 @@
+# The small-budget driving sweep behind docs/results/drive.md as an `oih sweep` preset (it
+# replaces run_drive.sh): horizon 100, episodes cut at 200 decisions, 200k agent-steps,
+# 1 rollout process with --overlap; each run evaluated on 20 episodes with emotion off,
+# obs and act. 3 seeds on the T-intersection, 1 on the bottleneck and the roundabout.
+#   oih sweep docs/results/drive-small.yaml --out runs/drive-small
+#   oih report html runs/drive-small --out runs/drive-small-html
+description: small-budget IPPO / CoPO / NePO / IPPO-shaped sweep of docs/results/drive.md
+world: drive
+grid:
+  - scenario: [t-intersection]
+    method: [ippo, copo, nepo, ippo-shaped]
+    seed: [0, 1, 2]
+  - scenario: [bottleneck, roundabout]
+    method: [ippo, copo, nepo]
+    seed: [0]
+budget: 200000
+emotion: ["off", obs, act]
+train: {horizon: 100, end-factor: 2, workers: 1, overlap: true}
+eval: {episodes: 20, workers: 2}
