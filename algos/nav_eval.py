@@ -34,6 +34,7 @@ class NavEvalConfig:
     checkpoint: str = "best"  # best (by val SR; latest if the run has none) | latest
     seed: int = 0  # action sampling
     greedy: bool = False  # act with the most probable action instead of sampling
+    scenes: tuple[int, ...] | None = None  # scenes of the split (None: all five)
 
 
 def _episodes(env_options: dict[str, Any], n: int):
@@ -135,7 +136,7 @@ def evaluate(run_dir: str | Path, cfg: NavEvalConfig, out: str | Path | None = N
     if cfg.episodes <= 0:
         raise ValueError(f"episodes must be a positive number, got {cfg.episodes}")
     model, tcfg, used = load_run_model(run_dir, cfg.checkpoint)
-    env_options = {**tcfg.env_options(cfg.split), "scenes": None}
+    env_options = {**tcfg.env_options(cfg.split), "scenes": cfg.scenes}
     env, eps = _env_and_episodes(env_options, cfg.episodes)
     out = Path(out) if out else Path(run_dir) / "eval" / cfg.split
     run = RunDir.create(out, world="nav", command="nav eval", seed=cfg.seed, force=force,
@@ -169,7 +170,8 @@ def discounted_returns(rewards: list[float], gamma: float) -> np.ndarray:
 
 
 def value_error(run_dir: str | Path, episodes: int = 250, checkpoint: str = "best",
-                seed: int = 0, on_episode: Callable[[int], None] | None = None):
+                seed: int = 0, on_episode: Callable[[int], None] | None = None,
+                scenes: tuple[int, ...] | None = None):
     """Per-step |V(s_t) − G_t| over the test episodes (figure 4.3): a DataFrame with
     step, mean_error, std_error, n, mean_value, mean_return, method."""
     import pandas as pd
@@ -177,7 +179,7 @@ def value_error(run_dir: str | Path, episodes: int = 250, checkpoint: str = "bes
     model, tcfg, _ = load_run_model(run_dir, checkpoint)
     if model is None:
         raise ValueError("the random baseline has no critic to measure")
-    env_options = {**tcfg.env_options("test"), "scenes": None}
+    env_options = {**tcfg.env_options("test"), "scenes": scenes}
     env, eps = _env_and_episodes(env_options, episodes)
     try:
         rows = _rows(model, env, eps, seed, tcfg.hp, False, True, on_episode)

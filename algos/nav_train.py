@@ -36,12 +36,13 @@ PROGRESS_COLUMNS = ("episodes", "frames", "wall_s", "fps", "sr", "spl", "return"
 
 def parse_budget(text: str) -> tuple[float, str]:
     """'2000episodes', '1e6 frames', '30minutes', '5k frames' -> (value, unit)."""
-    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:e[0-9]+)?)\s*([km]?)\s*([a-z]+)\s*", str(text).lower())
+    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:e[0-9]+)?)\s*(k\s+|m\s+|k(?=[a-z]))?([a-z]+)\s*",
+                     str(text).lower())
     unit = m and next((u for u in BUDGET_UNITS if u.startswith(m.group(3))), None)
     if not m or not unit or len(m.group(3)) < 3:
         raise ValueError(f"budget {text!r} is not N followed by one of {', '.join(BUDGET_UNITS)}"
                          " (e.g. 2000episodes, 1e6frames, 30minutes)")
-    value = float(m.group(1)) * {"": 1, "k": 1e3, "m": 1e6}[m.group(2)]
+    value = float(m.group(1)) * {"": 1, "k": 1e3, "m": 1e6}[(m.group(2) or "").strip()]
     if value <= 0:
         raise ValueError(f"budget must be positive, got {text!r}")
     return value, unit
@@ -58,6 +59,8 @@ class NavTrainConfig:
     rooms: tuple[str, ...] = ("kitchen", "living_room", "bedroom", "bathroom")  # room types
     setup: int = 1  # success within 1.0 m (1) or 1.5 m (2)
     scenes: tuple[int, ...] | None = None  # training scenes (None: all 20 of the split)
+    targets: tuple[str, ...] | None = None  # restrict to these target categories
+    resolution: int = 128  # the cache's view size (picks the default cache folder)
     cache_dir: str | None = None  # offline cache (None: the default under the oih cache)
     prior: str | None = None  # prior graph (None: the default under the oih cache)
     lr: float = 1e-4  # shared Adam (amsgrad)
@@ -88,7 +91,8 @@ class NavTrainConfig:
     def env_options(self, split: str = "train") -> dict[str, Any]:
         scenes = self.scenes if split == "train" else self.val_scenes
         return {"split": split, "rooms": tuple(self.rooms), "setup": self.setup, "cached": True,
-                "cache_dir": self.cache_dir, "scenes": scenes}
+                "cache_dir": self.cache_dir, "scenes": scenes, "targets": self.targets,
+                "resolution": self.resolution}
 
     def prior_path(self) -> str | None:
         if not needs_prior(self.method):
@@ -101,7 +105,7 @@ class NavTrainConfig:
 def config_from_dict(d: dict[str, Any]) -> NavTrainConfig:
     known = NavTrainConfig.__dataclass_fields__
     d = {k: v for k, v in d.items() if k in known}
-    for k in ("rooms", "scenes", "val_scenes"):
+    for k in ("rooms", "scenes", "val_scenes", "targets"):
         if d.get(k) is not None:
             d[k] = tuple(d[k])
     return NavTrainConfig(**d)
@@ -270,7 +274,7 @@ def _account(learner, run, writer, stats, started, marks, on_row) -> None:
     row["sr"] = 100 * float(np.mean([s["success"] for s in w]))
     row["spl"] = 100 * float(np.mean([s["spl"] for s in w]))
     row["val_sr"] = row["val_spl"] = math.nan
-    if cfg.val_every and ctr["episodes"] % cfg.val_every == 0 and learner.model is not None:
+    if cfg.val_every and ctr["episodes"] % cfg.val_every == 0:
         row["val_sr"], row["val_spl"] = validate(learner)
         if row["val_sr"] > ctr["best_sr"]:
             ctr["best_sr"] = row["val_sr"]

@@ -345,3 +345,136 @@ def _writable_folder(folder: Path) -> None:
         probe.unlink()
     except OSError as exc:
         raise UserError(f"cannot write to {folder}: {exc.strerror}") from None
+
+
+# ---- learning agents (issue 4) -----------------------------------------------------------
+def _scene_ints(text: str | None, what: str) -> tuple[int, ...] | None:
+    from cli.errors import int_list
+
+    return tuple(int_list(text, what)) if text else None
+
+
+@app.command("train")
+def train(
+    method: str = typer.Option("a3c", help="random | a3c | a3c-graph | gve | savn | savn-gve "
+                                           "| foresi | savn-foresi"),
+    seed: int = typer.Option(0, help="seed of the model, episode draws and action sampling"),
+    budget: str = typer.Option("2000episodes", help="N followed by episodes, frames or minutes "
+                                                   "(e.g. 5000episodes, 1e6frames, 30minutes)"),
+    workers: int = typer.Option(2, help="A3C worker processes (0: one, inside this process: "
+                                        "deterministic)"),
+    out: Path = typer.Option(..., help="run directory to write"),
+    resume: bool = typer.Option(False, help="continue the run in --out from its latest.pt"),
+    rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
+    setup: int = typer.Option(1, help="1: success within 1.0 m; 2: within 1.5 m"),
+    scenes: str = typer.Option(None, help="training scene indices (default: all 20)"),
+    targets: str = typer.Option(None, help="target categories, comma-separated (default: all)"),
+    resolution: int = typer.Option(128, help="view size of the cache (px)"),
+    val_scenes: str = typer.Option(None, help="validation scene indices (default: all 5)"),
+    val_every: int = typer.Option(500, help="validate every N episodes (0: never; then "
+                                            "best.pt is not written)"),
+    val_episodes: int = typer.Option(20, help="val episodes per room type"),
+    log_every: int = typer.Option(50, help="progress row every N episodes"),
+    lr: float = typer.Option(1e-4, help="shared Adam learning rate"),
+    cache_dir: Path = typer.Option(None, help="offline cache (default under the oih cache)"),
+    prior: Path = typer.Option(None, help="prior graph .npz (default under the oih cache)"),
+    force: bool = typer.Option(False, help="overwrite a complete run directory"),
+) -> None:
+    """Train a navigation agent on the cached house world; writes progress.csv, tb/ and
+    checkpoints/ (latest.pt, best.pt by val SR)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from algos.nav_model import METHODS
+    from algos.nav_train import NavTrainConfig, parse_budget
+    from algos.nav_train import train as run_train
+    from cli.errors import choice, non_negative
+
+    choice(method, METHODS, "method")
+    if seed < 0:
+        raise UserError(f"seed must not be negative, got {seed}")
+    non_negative(workers, "workers")
+    positive(val_episodes, "val episodes")
+    positive(log_every, "log every")
+    value, unit = parse_budget(budget)
+    cfg = NavTrainConfig(method=method, seed=seed, budget=budget, workers=workers,
+                         rooms=_rooms(rooms), setup=setup, scenes=_scene_ints(scenes, "--scenes"),
+                         targets=tuple(targets.split(",")) if targets else None,
+                         resolution=resolution,
+                         val_scenes=_scene_ints(val_scenes, "--val-scenes"), val_every=val_every,
+                         val_episodes=val_episodes, log_every=log_every, lr=lr,
+                         checkpoint_every=max(log_every, val_every or log_every),
+                         cache_dir=str(cache_dir) if cache_dir else None,
+                         prior=str(prior) if prior else None)
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[s]}"),
+                  TimeElapsedColumn(), transient=True) as bar:
+        task = bar.add_task(f"{method} seed {seed}", total=value, s="")
+
+        def on_row(row):
+            done = {"episodes": row["episodes"], "frames": row["frames"],
+                    "minutes": row["wall_s"] / 60}[unit]
+            val = f" val SR {row['val_sr']:.1f}" if row["val_sr"] == row["val_sr"] else ""
+            bar.update(task, completed=done, s=f"ep {row['episodes']} SR {row['sr']:.1f} "
+                                               f"{row['fps']:.0f} fps{val}")
+
+        run = run_train(cfg, out, resume=resume, force=force, on_row=on_row)
+    c = run.meta
+    typer.echo(f"{method}: {c.get('episodes')} episodes, {c.get('frames')} frames -> {run.path}")
+
+
+@app.command("eval")
+def evaluate(
+    run_dir: Path = typer.Argument(..., help="a nav training run directory"),
+    split: str = typer.Option("test", help="val | test"),
+    episodes: int = typer.Option(250, help="episodes per room type (first N of the fixed list)"),
+    checkpoint: str = typer.Option("best", help="best (latest when the run has none) | latest"),
+    seed: int = typer.Option(0, help="seed of the action sampling"),
+    greedy: bool = typer.Option(False, help="take the most probable action"),
+    scenes: str = typer.Option(None, help="scene indices of the split (default: all five)"),
+    out: Path = typer.Option(None, help="run directory to write (default RUN_DIR/eval/SPLIT)"),
+    force: bool = typer.Option(False, help="overwrite a complete evaluation"),
+) -> None:
+    """Evaluate a trained agent on the fixed val/test episodes (records for oih report nav)."""
+    from rich.progress import Progress
+
+    from algos.nav_eval import NavEvalConfig
+    from algos.nav_eval import evaluate as run_eval
+    from cli.errors import choice
+
+    choice(split, ("val", "test"), "split")
+    positive(episodes, "episodes")
+    cfg = NavEvalConfig(split=split, episodes=episodes, checkpoint=checkpoint, seed=seed,
+                        greedy=greedy, scenes=_scene_ints(scenes, "--scenes"))
+    with Progress(transient=True) as bar:
+        task = bar.add_task(f"eval on {split}", total=None)
+        run = run_eval(run_dir, cfg, out, force=force, on_episode=lambda i: bar.advance(task))
+    df = run.read_table("episodes.csv")
+    typer.echo(f"{len(df)} episodes -> {run.path}: SR {100 * df.success.mean():.2f}  "
+               f"SPL {100 * df.spl.mean():.2f}")
+
+
+@app.command("value-error")
+def value_error(
+    run_dir: Path = typer.Argument(..., help="a nav training run directory"),
+    episodes: int = typer.Option(250, help="test episodes per room type (>= 1000 in all "
+                                           "with the four room types)"),
+    checkpoint: str = typer.Option("best", help="best | latest"),
+    seed: int = typer.Option(0, help="seed of the action sampling"),
+    scenes: str = typer.Option(None, help="test scene indices (default: all five)"),
+    out: Path = typer.Option(None, help="CSV to write (default RUN_DIR/value_error.csv)"),
+) -> None:
+    """Per-step |V(s_t) - G_t| of the critic over test trajectories (thesis figure 4.3)."""
+    from rich.progress import Progress
+
+    from algos.nav_eval import value_error as measure
+    from reports.records import atomic_write_text
+
+    positive(episodes, "episodes")
+    out = _writable(out or Path(run_dir) / "value_error.csv")
+    with Progress(transient=True) as bar:
+        task = bar.add_task("test trajectories", total=None)
+        table, n = measure(run_dir, episodes, checkpoint, seed, lambda i: bar.advance(task),
+                           _scene_ints(scenes, "--scenes"))
+    atomic_write_text(out, table.to_csv(index=False))
+    first = table.iloc[: min(len(table), 50)]
+    typer.echo(f"{n} trajectories -> {out}: mean |V - G| {first.mean_error.mean():.3f} over "
+               f"the first {len(first)} steps")

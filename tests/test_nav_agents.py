@@ -1,0 +1,255 @@
+"""The navigation agents (issue 4): every method end to end on a tiny cached world, the
+parts that make each method what it is, resume, determinism and CLI errors."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from algos.checkpoint import load_checkpoint
+from algos.nav_episode import A3CParams, act_episode, replay_loss, run_episode
+from algos.nav_eval import load_run_model
+from algos.nav_model import METHODS, NavNet, load_prior
+from algos.nav_train import NavTrainConfig, parse_budget, train
+
+RES = 32
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    """A tiny encoder, a cache of one train, val and test bathroom and a small prior."""
+    from navsim.cache import CacheSettings, build
+    from navsim.perception import PerceptionConfig, encoder_fingerprint, train_encoder
+    from navsim.prior import PriorConfig, build_prior
+
+    root = tmp_path_factory.mktemp("navworld")
+    enc = root / "encoder.pt"
+    train_encoder(PerceptionConfig(views_per_scene=16, val_views_per_scene=4, epochs=1,
+                                   rooms=("bathroom",), train_scenes=(1,), val_scenes=(21,)),
+                  enc)
+    cache = root / "cache"
+    build(cache, CacheSettings(RES, encoder=encoder_fingerprint(str(enc))),
+          [("bathroom", 1), ("bathroom", 21), ("bathroom", 26)], images=False,
+          encoder_path=str(enc), workers=1)
+    prior = root / "prior.npz"
+    build_prior(PriorConfig(views_per_scene=6, train_scenes=(1,)), prior)
+    return {"cache": str(cache), "prior": str(prior)}
+
+
+def tiny(world, method, **kw) -> NavTrainConfig:
+    options = dict(method=method, budget="24episodes", workers=0, rooms=("bathroom",),
+                   scenes=(1,), val_scenes=(21,), val_every=12, val_episodes=2, log_every=6,
+                   checkpoint_every=12, resolution=RES, cache_dir=world["cache"],
+                   prior=world["prior"])
+    return NavTrainConfig(**{**options, **kw})
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_trains_checkpoints_and_evaluates(world, tmp_path, method):
+    run = train(tiny(world, method), tmp_path / method)
+    assert run.status == "complete"
+    prog = pd.read_csv(tmp_path / method / "progress.csv")
+    assert list(prog.episodes) == [6, 12, 18, 24]
+    assert (prog.frames.diff().dropna() > 0).all()
+    assert prog.val_sr.notna().sum() == 2  # validated at 12 and 24 episodes
+    if method != "random":
+        losses = prog[["policy_loss", "value_loss", "entropy"]].dropna()
+        assert len(losses) and np.isfinite(losses.to_numpy()).all()
+        assert (prog.entropy.dropna() <= np.log(6) + 1e-6).all()
+    for name in ("latest", "best"):
+        assert (tmp_path / method / "checkpoints" / f"{name}.pt").is_file()
+    # checkpoint round trip: the evaluation model is the trained one
+    payload = load_checkpoint(tmp_path / method / "checkpoints" / "latest.pt")
+    assert payload["counters"]["episodes"] == 24
+    model, cfg, _ = load_run_model(tmp_path / method, "latest")
+    if method == "random":
+        assert model is None
+    else:
+        for k, v in model.state_dict().items():
+            assert torch.equal(v, payload["model"][k]), k
+    from algos.nav_eval import NavEvalConfig, evaluate
+
+    ev = evaluate(tmp_path / method, NavEvalConfig(split="test", episodes=3, scenes=(26,)))
+    df = ev.read_table("episodes.csv")
+    assert len(df) == 3 and set(df.room_type) == {"bathroom"}
+    assert {"episode", "room_type", "scene", "target", "success", "steps", "shortest_path",
+            "spl", "return"} <= set(df.columns)
+    assert (df.scene == 26).all() and ev.config["method"] == method
+
+
+def test_method_parts_are_present_where_they_belong(world):
+    prior = load_prior(world["prior"])
+    nets = {m: NavNet(m, prior) for m in METHODS if m != "random"}
+    assert all(n.lstm.hidden_size == 512 and n.actor.out_features == 6 for n in nets.values())
+    assert hasattr(nets["a3c-graph"], "graph") and not hasattr(nets["a3c"], "graph")
+    assert hasattr(nets["gve"], "gve") and hasattr(nets["savn-gve"], "gve")
+    assert not hasattr(nets["gve"], "graph")  # GVE feeds the critic only, never the policy
+    assert hasattr(nets["foresi"], "generator") and nets["foresi"].actor.in_features == 1024
+    assert hasattr(nets["savn"], "learned_loss") and not hasattr(nets["a3c"], "learned_loss")
+    with pytest.raises(ValueError, match="needs the prior"):
+        NavNet("gve", None)
+
+
+class FakeEnv:
+    """A corridor: MoveAhead (0) advances, Stop (5) at the end succeeds. Features encode the
+    position, so the episode is fully controlled by the actions."""
+
+    def __init__(self, length=4, max_steps=50):
+        self.length, self.max_steps = length, max_steps
+
+    def _obs(self):
+        f = np.zeros(512, np.float32)
+        f[self.pos] = 1.0
+        return {"features": f, "target": 3}
+
+    def _info(self, success):
+        return {"success": success, "shortest_path": self.length + 1, "room_type": "bathroom",
+                "scene": 1, "target": "sink"}
+
+    def reset(self):
+        self.pos, self.t = 0, 0
+        return self._obs(), self._info(False)
+
+    def step(self, a):
+        self.t += 1
+        if a == 5:
+            return self._obs(), 5.0 if self.pos == self.length else -0.01, True, False, \
+                self._info(self.pos == self.length)
+        self.pos = min(self.pos + (a == 0), self.length)
+        return self._obs(), -0.01, False, self.t >= self.max_steps, self._info(False)
+
+
+def _scripted(model, actions):
+    """Make the model's actor pick `actions` in order (logits dominated by a bias)."""
+    it = iter(actions)
+    real = model._act
+
+    def act(h, subgoal=None):
+        out = real(h, subgoal)
+        bias = torch.full_like(out, -1e4)
+        bias[:, next(it)] = 0.0
+        return out + bias
+
+    model._act = act
+    return model
+
+
+def test_savn_adapts_its_acting_parameters_and_the_meta_gradient_reaches_everything():
+    model = NavNet("savn")
+    hp = A3CParams()
+    env = FakeEnv(length=20)
+    obs, info = env.reset()
+    _scripted(model, [0] * 20 + [5])
+    ep = run_episode(model, env, obs, info, torch.Generator().manual_seed(0), hp, train=True)
+    assert ep.success and ep.steps == 21 and ep.inner_steps == 3  # after steps 6, 12, 18
+    ep.loss.backward()
+    grads = {n: p.grad for n, p in model.named_parameters()}
+    # the learned loss only acts through the inner steps: its gradient is the meta-gradient
+    assert any(g is not None and g.abs().sum() > 0 for n, g in grads.items()
+               if n.startswith("learned_loss"))
+    assert grads["lstm.weight_hh_l0"].abs().sum() > 0 and grads["critic.weight"].abs().sum() > 0
+    # at test time the adaptation changes the parameters used for acting
+    from algos.nav_savn import inner_step
+
+    model.__dict__.pop("_act")
+    params = dict(model.named_parameters())
+    adapted = [n for n in params if not n.startswith(("critic", "learned_loss"))]
+    hs = torch.randn(6, 512)
+    ps = torch.softmax(torch.func.functional_call(model, params, (hs,), {"part": "act"}), 1)
+    new = inner_step(model.learned_loss(hs, ps), params, adapted, 1e-1, create_graph=False)
+    assert not torch.equal(new["actor.weight"], params["actor.weight"])
+    assert new["critic.weight"] is params["critic.weight"]
+
+
+def test_foresi_fills_its_buffer_on_success_only_and_its_noise_follows_eq_5_7():
+    from algos.nav_foresi import noise_variance
+
+    model = NavNet("foresi")
+    hp = A3CParams()
+    rng = torch.Generator().manual_seed(0)
+    env = FakeEnv(length=3)
+    for actions, success in (([0, 0, 0, 5], True), ([0, 5], False)):
+        obs, info = env.reset()
+        _scripted(model, actions)
+        with torch.no_grad():
+            rec = act_episode(model, env, obs, info, rng, sigma2=0.0)
+        model.__dict__.pop("_act")
+        loss, _ = replay_loss(model, [rec], hp)
+        assert rec.episode.success is success and torch.isfinite(loss)
+        if success:
+            s0, g, sub = rec.episode.subgoal
+            assert s0.shape == g.shape == sub.shape == (512,)
+        else:
+            assert rec.episode.subgoal is None
+    _, alphas = model.attention.forward_all(torch.randn(7, 512))
+    assert torch.allclose(alphas.sum(1), torch.ones(7))
+    assert [noise_variance(r) for r in (0.0, 0.5, 0.9, 1.0)] == pytest.approx([0.9, 0.4, 0, 0])
+
+
+def test_replayed_rollout_matches_stepping_and_sums_episode_losses():
+    model = NavNet("a3c")
+    hp = A3CParams()
+    env = FakeEnv(length=2, max_steps=7)
+    rng = torch.Generator().manual_seed(1)
+    recs = []
+    for _ in range(3):
+        obs, info = env.reset()
+        with torch.no_grad():
+            recs.append(act_episode(model, env, obs, info, rng))
+    together, _ = replay_loss(model, recs, hp)
+    alone = sum(replay_loss(model, [r], hp)[0] for r in recs)
+    assert torch.allclose(together, alone, rtol=1e-4, atol=1e-5)
+    # replayed hidden states equal stepping the cell
+    r = recs[0]
+    h, c = model.initial_state()
+    for f, p in zip(r.feats, r.prev, strict=True):
+        h, c = model(f, r.target, torch.tensor([p]), h, c, part="encode")
+    H = model.replay(torch.cat(r.feats), r.target.expand(len(r.feats)), torch.tensor(r.prev))
+    assert torch.allclose(H[-1, 0], h[0], atol=1e-5)
+
+
+def test_same_seed_same_progress_and_resume_continues(world, tmp_path):
+    a = train(tiny(world, "a3c", val_every=0), tmp_path / "a")
+    b = train(tiny(world, "a3c", val_every=0), tmp_path / "b")
+    cols = ["episodes", "frames", "sr", "spl", "return", "policy_loss", "value_loss"]
+    pa, pb = pd.read_csv(a.path / "progress.csv"), pd.read_csv(b.path / "progress.csv")
+    pd.testing.assert_frame_equal(pa[cols], pb[cols])
+    cfg = tiny(world, "a3c", val_every=0, budget="36episodes")
+    r = train(cfg, tmp_path / "a", resume=True)
+    prog = pd.read_csv(r.path / "progress.csv")
+    assert list(prog.episodes) == [6, 12, 18, 24, 30, 36]
+    assert json.loads((r.path / "run.json").read_text())["status"] == "complete"
+    assert load_checkpoint(r.path / "checkpoints" / "latest.pt")["counters"]["episodes"] == 36
+
+
+def test_budget_parsing():
+    assert parse_budget("2000episodes") == (2000, "episodes")
+    assert parse_budget("1e6 frames") == (1e6, "frames")
+    assert parse_budget("5k frames") == (5000, "frames")
+    assert parse_budget("30minutes") == (30, "minutes")
+    for bad in ("", "10", "ten episodes", "-5episodes", "5 parsecs", "0frames"):
+        with pytest.raises(ValueError, match="budget"):
+            parse_budget(bad)
+
+
+def oih(*args):
+    return subprocess.run([sys.executable, "-m", "cli.main", *args], capture_output=True,
+                          text=True)
+
+
+def test_cli_errors_are_one_line_and_write_nothing(world, tmp_path):
+    out = tmp_path / "run"
+    for args, msg in ((["--method", "dqn"], "unknown method"),
+                      (["--budget", "7 parsecs"], "budget"),
+                      (["--rooms", "garage"], "garage"),
+                      (["--cache-dir", str(tmp_path / "none")], "cache")):
+        res = oih("nav", "train", "--out", str(out), *args)
+        assert res.returncode != 0 and res.stderr.startswith("error:"), res.stderr
+        assert msg in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
+        assert not out.exists()
+    res = oih("nav", "eval", str(tmp_path / "missing"))
+    assert res.returncode != 0 and res.stderr.startswith("error:")
