@@ -211,7 +211,7 @@ def test_a_root_is_not_reused_for_another_preset_or_changed_commands(tmp_path):
     assert res.returncode == 2 and "was run with other commands" in res.stderr
     other = rollout_preset(tmp_path, seeds=(0,), name="other.yaml")
     res = oih("sweep", other, "--out", root)
-    assert res.returncode == 2 and "holds the sweep tiny at scale mini" in res.stderr
+    assert res.returncode == 2 and "holds the sweep tiny at scale any" in res.stderr
 
 
 def test_the_small_drive_results_sweep_is_a_preset_file():

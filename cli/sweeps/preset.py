@@ -69,7 +69,7 @@ class Preset:
     world: str
     """drive | nav | drive-rollout."""
     scale: str
-    """The --scale it was resolved at."""
+    """The --scale it was resolved at ("any" for a preset without scales)."""
     grids: list[dict[str, list[Any]]]
     """Grid blocks (axis -> values); the trials are the union of their products."""
     description: str = ""
@@ -229,7 +229,10 @@ def load_preset(name_or_path: str, scale: str = "mini") -> Preset:
                               f"axis {missing[0]!r}")
         if world != "drive-rollout" and "budget" not in g and layer.get("budget") is None:
             raise PresetError(f"{where}: key 'budget' is missing (at scale {scale})")
-    return Preset(name=name, source=where, world=world, scale=scale, grids=grids,
+    # a preset without scales is the same at every --scale: "any", so a rerun with another
+    # --scale is the same sweep
+    return Preset(name=name, source=where, world=world, scale=scale if scales else "any",
+                  grids=grids,
                   description=str(layer.get("description") or ""),
                   thesis=layer.get("thesis"), budget=layer.get("budget"),
                   emotion=list(layer.get("emotion") or ["off"]),
