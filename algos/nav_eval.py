@@ -73,7 +73,8 @@ def _rows(model, env, eps, seed, hp, greedy, values, on_episode):
             if model is None:
                 out = _random(env, rng)
             else:
-                e = run_episode(model, env, obs, info, rng, hp, train=False, greedy=greedy)
+                e = run_episode(model, env, obs, info, rng, hp, train=False, greedy=greedy,
+                                values=values)
                 out = {"success": e.success, "steps": e.steps, "return": e.reward,
                        "values": e.values, "rewards": e.rewards, "inner_steps": e.inner_steps}
             row = {"episode": i, "room_type": ep.room_type, "scene": ep.scene,
@@ -171,9 +172,11 @@ def discounted_returns(rewards: list[float], gamma: float) -> np.ndarray:
 
 def value_error(run_dir: str | Path, episodes: int = 250, checkpoint: str = "best",
                 seed: int = 0, on_episode: Callable[[int], None] | None = None,
-                scenes: tuple[int, ...] | None = None):
+                scenes: tuple[int, ...] | None = None, min_trajectories: int = 1000):
     """Per-step |V(s_t) − G_t| over the test episodes (figure 4.3): a DataFrame with
-    step, mean_error, std_error, n, mean_value, mean_return, method."""
+    step, mean_error, std_error, n, mean_value, mean_return, method. The episode list is
+    played again with new action seeds until there are `min_trajectories` trajectories
+    (the fixed list holds 250 per room type)."""
     import pandas as pd
 
     model, tcfg, _ = load_run_model(run_dir, checkpoint)
@@ -181,8 +184,10 @@ def value_error(run_dir: str | Path, episodes: int = 250, checkpoint: str = "bes
         raise ValueError("the random baseline has no critic to measure")
     env_options = {**tcfg.env_options("test"), "scenes": scenes}
     env, eps = _env_and_episodes(env_options, episodes)
+    rows = []
     try:
-        rows = _rows(model, env, eps, seed, tcfg.hp, False, True, on_episode)
+        while not rows or len(rows) < min_trajectories:
+            rows += _rows(model, env, eps, seed + len(rows), tcfg.hp, False, True, on_episode)
     finally:
         env.close()
     per_step: dict[int, list[tuple[float, float]]] = {}

@@ -460,6 +460,8 @@ def value_error(
     checkpoint: str = typer.Option("best", help="best | latest"),
     seed: int = typer.Option(0, help="seed of the action sampling"),
     scenes: str = typer.Option(None, help="test scene indices (default: all five)"),
+    min_trajectories: int = typer.Option(1000, help="replay the episode list with new action "
+                                                    "seeds until this many trajectories"),
     out: Path = typer.Option(None, help="CSV to write (default RUN_DIR/value_error.csv)"),
 ) -> None:
     """Per-step |V(s_t) - G_t| of the critic over test trajectories (thesis figure 4.3)."""
@@ -469,11 +471,12 @@ def value_error(
     from reports.records import atomic_write_text
 
     positive(episodes, "episodes")
+    positive(min_trajectories, "min trajectories")
     out = _writable(out or Path(run_dir) / "value_error.csv")
     with Progress(transient=True) as bar:
         task = bar.add_task("test trajectories", total=None)
         table, n = measure(run_dir, episodes, checkpoint, seed, lambda i: bar.advance(task),
-                           _scene_ints(scenes, "--scenes"))
+                           _scene_ints(scenes, "--scenes"), min_trajectories)
     atomic_write_text(out, table.to_csv(index=False))
     first = table.iloc[: min(len(table), 50)]
     typer.echo(f"{n} trajectories -> {out}: mean |V - G| {first.mean_error.mean():.3f} over "
