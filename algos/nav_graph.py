@@ -10,9 +10,11 @@ Q = ReLU(Ẽ⁻¹ Ã_new N W_N) (eq 4.4). The critic's V = W1·Q + W2·h (eq 4.5
 
 Note on eq 4.4 with the thesis's node features N = [f ⊕ w_i] (the same image features f on
 every node): Ẽ⁻¹Ã is row-stochastic, so it maps the broadcast part 1·(f W_a) to itself and
-only the word part is mixed by the graph. The learned adjacency therefore changes a
-batch-independent per-node offset Ẽ⁻¹Ã (words W_b), which still matters through the ReLU
-and the output layer but does not propagate observation-specific evidence along edges.
+only the word part is mixed by the graph; the learned adjacency would only change a
+batch-independent per-node offset and never propagate observation evidence along edges.
+So node i's visual part is gated by a learned per-object score of the view,
+N_i = [s_i(f)·f ⊕ w_i] (s_i = sigmoid(u_i·f), as the detection scores of Yang et al.'s
+nodes), and the graph mixes the scores of co-located objects.
 """
 
 from __future__ import annotations
@@ -98,6 +100,10 @@ class GVEHead(nn.Module):
         # W_N split into its image and word blocks: [f ⊕ w] W_N = f W_a + w W_b.
         self.W_a = nn.Linear(feat_dim, node_dim)  # carries W_N's bias
         self.W_b = nn.Linear(word_dim, node_dim, bias=False)
+        # Per-node visual gate s_i(f) ∈ (0, 1), how much object i shows in the view: node i
+        # carries s_i·f, so the graph propagates observation evidence between co-located
+        # objects (with the same f on every node a row-stochastic P cannot; see above).
+        self.scores = nn.Linear(feat_dim, self.n)
         self.out = nn.Linear(self.n * node_dim, out_dim)
 
     def channel_weights(self) -> Tensor:
@@ -124,18 +130,21 @@ class GVEHead(nn.Module):
     def node_embedding(self, features: Tensor, node_words: Tensor) -> Tensor:
         """ReLU(Ẽ⁻¹Ã N W_N) (eq 4.4): (B, n, node_dim).
 
-        Computed without building N (B×n×(feat+word)): P(1·fW_a) = 1·fW_a because P is
-        row-stochastic, and P(w W_b) is shared by the batch.
+        Computed without building N (B×n×(feat+word)): node i's row of N W_N is
+        s_i·(f W_a) + b + w_i W_b, so P N W_N = (P s)_i·(f W_a) + b + (P w W_b)_i (P is
+        row-stochastic, so the bias passes through), and P(w W_b) is shared by the batch.
         """
         P = self.propagation()
         words = P @ self.W_b(node_words)  # (n, node_dim)
-        return F.relu(self.W_a(features).unsqueeze(1) + words.unsqueeze(0))
+        gate = torch.sigmoid(self.scores(features)) @ P.T  # (B, n): (P s)_i
+        fa = features @ self.W_a.weight.T  # (B, node_dim)
+        return F.relu(gate.unsqueeze(2) * fa.unsqueeze(1) + self.W_a.bias + words.unsqueeze(0))
 
     def node_embedding_explicit(self, features: Tensor, node_words: Tensor) -> Tensor:
         """The same as ``node_embedding`` via the explicit concatenation N (for tests)."""
         B = features.shape[0]
-        N = torch.cat([features.unsqueeze(1).expand(B, self.n, -1),
-                       node_words.unsqueeze(0).expand(B, -1, -1)], dim=-1)
+        gated = torch.sigmoid(self.scores(features)).unsqueeze(2) * features.unsqueeze(1)
+        N = torch.cat([gated, node_words.unsqueeze(0).expand(B, -1, -1)], dim=-1)
         W_N = torch.cat([self.W_a.weight, self.W_b.weight], dim=1)  # (node_dim, feat+word)
         return F.relu(self.propagation() @ (N @ W_N.T + self.W_a.bias))
 

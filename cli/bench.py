@@ -65,8 +65,10 @@ def nav(resolution: int = typer.Option(128, help="observation size (px)"),
 
 
 @app.command("train")
-def train_bench(world: str = typer.Option("drive", help="drive (nav training is not benched)"),
-                method: str = typer.Option("ippo", help="ippo | copo | nepo | ippo-shaped"),
+def train_bench(world: str = typer.Option("drive", help="drive | nav"),
+                method: str = typer.Option(None, help="drive: ippo | copo | nepo | "
+                                                      "ippo-shaped (default ippo); nav: a3c, "
+                                                      "gve, savn, ... (default a3c)"),
                 scenario: str = typer.Option("bottleneck", help="scenario to measure"),
                 workers: int = typer.Option(2, help="rollout processes"),
                 agents: int = typer.Option(None, help="agents (default: the scenario's)"),
@@ -78,12 +80,17 @@ def train_bench(world: str = typer.Option("drive", help="drive (nav training is 
                 as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
                 ) -> None:
     """Training agent-steps/s against env-only agent-steps/s (random actions), same
-    scenario and workers; their ratio train_over_env (goal >= 0.5)."""
+    scenario and workers; their ratio train_over_env (goal >= 0.5). With --world nav:
+    A3C training frames/s on the cached env (goal for a3c >= 1000 with 2 workers)."""
+    choice(world, ["drive", "nav"], "world")
+    if world == "nav":
+        _train_nav(method or "a3c", workers, seed, as_json)
+        return
     from algos.drive_bench import bench_train
     from algos.drive_train import METHODS, TrainConfig
     from sumo_nets import SCENARIOS
 
-    choice(world, ["drive"], "world")
+    method = method or "ippo"
     choice(method, METHODS, "method")
     choice(scenario, SCENARIOS, "scenario")
     positive(workers, "--workers")
@@ -95,6 +102,23 @@ def train_bench(world: str = typer.Option("drive", help="drive (nav training is 
     cfg = TrainConfig(scenario=scenario, method=method, seed=seed, workers=workers,
                       batch_size=batch, num_agents=agents, overlap=overlap)
     res = bench_train(cfg, updates)
+    if as_json:
+        typer.echo(json.dumps(res))
+        return
+    for key, value in res.items():
+        typer.echo(f"{key:26s} {value}")
+
+
+def _train_nav(method: str, workers: int, seed: int, as_json: bool) -> None:
+    from algos.nav_bench import bench_train_nav
+    from algos.nav_model import METHODS
+    from algos.nav_train import NavTrainConfig
+
+    choice(method, METHODS, "method")
+    if method == "random":
+        raise ValueError("random does not train; bench a learning method")
+    res = bench_train_nav(NavTrainConfig(method=method, seed=seed, workers=workers,
+                                         rooms=("bathroom", "kitchen")))
     if as_json:
         typer.echo(json.dumps(res))
         return

@@ -253,3 +253,24 @@ def test_cli_errors_are_one_line_and_write_nothing(world, tmp_path):
         assert not out.exists()
     res = oih("nav", "eval", str(tmp_path / "missing"))
     assert res.returncode != 0 and res.stderr.startswith("error:")
+
+
+def test_gve_graph_carries_observation_evidence_between_objects():
+    from algos.nav_graph import GVEHead
+
+    rng = np.random.default_rng(0)
+    A = (rng.random((6, 6, 3)) < 0.5).astype(np.float32)
+    A[:, :, -1] = np.eye(6)
+    head = GVEHead(A, feat_dim=8, word_dim=4, node_dim=5, out_dim=3)
+    f, words = torch.randn(2, 8), torch.randn(6, 4)
+
+    def evidence():  # how the node embedding changes with the view
+        e = head.node_embedding(f, words)
+        return e[0] - e[1]
+
+    before = evidence()
+    with torch.no_grad():
+        head.channel_logits[:] = torch.tensor([[9.0, -9.0, -9.0], [-9.0, 9.0, -9.0]])
+    assert not torch.allclose(before, evidence(), atol=1e-4)  # the graph routes the view
+    assert torch.allclose(head.node_embedding(f, words), head.node_embedding_explicit(f, words),
+                          atol=1e-5)
