@@ -70,3 +70,28 @@ def test_ray_sweep_joins_an_existing_instance_through_address(tmp_path):
     finally:
         head.stdin.close()
         head.wait(timeout=60)
+
+
+def test_stopping_a_ray_sweep_interrupts_its_commands_cleanly(tmp_path):
+    import signal
+    import time
+
+    preset = tmp_path / "slow.yaml"
+    preset.write_text("world: drive-rollout\ngrid: {scenario: [t-intersection], "
+                      "policy: [random], seed: [0]}\n"
+                      "train: {agents: 4, horizon: 800, episodes: 3}\n")
+    root = tmp_path / "root"
+    proc = subprocess.Popen([sys.executable, "-m", "cli.main", "sweep", str(preset), "--out",
+                             str(root), "--backend", "ray"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    run_json = root / "t-intersection-random-s0" / "run.json"
+    deadline = time.time() + 120
+    while not run_json.is_file() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.1)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, out + err
+    # the cancelled task passed SIGINT on to its command (Ray's workers block SIGINT)
+    assert json.loads(run_json.read_text())["status"] == "interrupted"
+    assert json.loads((root / "sweep.json").read_text())["trials"][0]["status"] == "interrupted"

@@ -9,6 +9,7 @@ run wants.
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -37,6 +38,16 @@ def busy_pid(trial: Trial, logs: Path) -> int | None:
     return pid if pid != os.getpid() and _alive(pid, trial.run_dir) else None
 
 
+def _wait(proc: subprocess.Popen) -> int:
+    """proc.wait() in short slices: Ray delivers a task's cancel as an exception that can
+    only be raised while Python code runs, not inside one long blocking wait."""
+    while True:
+        try:
+            return proc.wait(timeout=0.5)
+        except subprocess.TimeoutExpired:
+            continue
+
+
 def trial_from(spec: dict[str, Any]) -> Trial:
     return Trial(spec["name"], spec["values"], [Step(**s) for s in spec["steps"]])
 
@@ -56,7 +67,7 @@ def run_trial(spec: dict[str, Any], logs: str, stop: Callable[[], bool] = lambda
                               "step": None, "ran": 0, "log": str(log_file)}
     if (pid := busy_pid(trial, logs_dir)) is not None:
         return {**result, "status": "busy", "pid": pid}
-    t0 = time.time()
+    t0, stopped = time.time(), False
     for step in trial.steps:
         args = command_for(step)
         if args is None:
@@ -69,15 +80,20 @@ def run_trial(spec: dict[str, Any], logs: str, stop: Callable[[], bool] = lambda
             log.write(f"\n$ oih {' '.join(args)}\n")
             log.flush()
             env = {**os.environ, "COLUMNS": "120"}
-            proc = subprocess.Popen([sys.executable, "-m", "cli.main", *args], stdout=log,
+            proc = subprocess.Popen([sys.executable, "-m", "cli.sweeps.command", *args], stdout=log,
                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
             pid_file.write_text(str(proc.pid))
             on_start(proc)
-            code = proc.wait()
+            try:
+                code = _wait(proc)
+            except KeyboardInterrupt:  # a cancelled Ray task: let the command stop cleanly
+                proc.send_signal(signal.SIGINT)
+                code = proc.wait(timeout=120)
+                stopped = True
             log.write(f"[exit {code}]\n")
         result["ran"] += 1
-        if code != 0:
-            interrupted = stop() or code in (130, -2, -15)
+        if code != 0 or stopped:
+            interrupted = stopped or stop() or code in (130, -2, -15)
             result.update(status="interrupted" if interrupted else "failed", returncode=code,
                           step=step.kind)
             break

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from cli.errors import UserError
-from cli.sweeps.runner import Manifest, Report, _now, finish
+from cli.sweeps.runner import Manifest, Report, _now, finish, interruptible
 from cli.sweeps.trials import Trial, describe
 
 # A local Ray instance started for a sweep keeps its object store small: trials exchange
@@ -49,7 +49,9 @@ def run_ray(todo: list[Trial], root: Path, max_parallel: int, cpus: int, manifes
     """At most `max_parallel` trial tasks in flight; results recorded as they arrive."""
     import ray
 
+    interruptible()  # before ray.init too: the workers it starts inherit SIGINT's disposition
     init_ray(address)
+    interruptible()  # ray.init sets a SIGTERM handler of its own
     task = ray.remote(num_cpus=cpus, max_retries=0)(_trial_task)
     logs = str(root / "logs")
     queue, running, results = list(todo), {}, []
@@ -72,7 +74,12 @@ def run_ray(todo: list[Trial], root: Path, max_parallel: int, cpus: int, manifes
                 results.append(res)
                 finish(manifest, res, report)
     except KeyboardInterrupt:
+        # a plain cancel raises KeyboardInterrupt in the task, which stops its command with
+        # SIGINT (run directory marked interrupted); wait a little for that before leaving
         for ref in running:
-            ray.cancel(ref, force=True)
+            ray.cancel(ref)
+        ray.wait(list(running), num_returns=len(running), timeout=60)
+        for trial in running.values():
+            manifest.update(trial.name, status="interrupted", ended=_now())
         raise
     return results

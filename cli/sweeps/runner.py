@@ -124,6 +124,19 @@ def lock_root(root: Path):
 Report = Callable[[str, dict[str, Any]], None]
 
 
+def interruptible() -> None:
+    """`kill PID` stops a sweep as Ctrl-C does (KeyboardInterrupt in the main thread), and a
+    sweep started in the background by a shell, where SIGINT is ignored and its commands
+    would inherit that, catches SIGINT so that the commands start with the default."""
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_term)  # after ray.init, which sets its own
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def run_local(todo: list[Trial], root: Path, max_parallel: int, manifest: Manifest,
               report: Report) -> list[dict[str, Any]]:
     """Trials in threads, each driving its own `oih` processes; Ctrl-C or SIGTERM stops
@@ -139,17 +152,10 @@ def run_local(todo: list[Trial], root: Path, max_parallel: int, manifest: Manife
         finish(manifest, res, report)  # here, so a trial's end is told before the next start
         return res
 
-    def on_term(signum, frame):  # `kill PID` stops like Ctrl-C does
-        raise KeyboardInterrupt
-
-    old = signal.signal(signal.SIGTERM, on_term)
-    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
-        # started in the background by a shell: SIGINT is ignored, and the commands would
-        # inherit that and could not be interrupted cleanly; catch it, so they get SIG_DFL
-        signal.signal(signal.SIGINT, signal.default_int_handler)
     results = []
     pool = ThreadPoolExecutor(max_workers=max_parallel)
     try:
+        interruptible()
         pending = {pool.submit(one, t): t for t in todo}
         while pending:
             done, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
@@ -164,7 +170,6 @@ def run_local(todo: list[Trial], root: Path, max_parallel: int, manifest: Manife
         pool.shutdown(wait=True, cancel_futures=True)  # running trials record themselves
         raise
     finally:
-        signal.signal(signal.SIGTERM, old)
         pool.shutdown(wait=False)
     return results
 
