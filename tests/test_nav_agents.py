@@ -274,3 +274,20 @@ def test_gve_graph_carries_observation_evidence_between_objects():
     assert not torch.allclose(before, evidence(), atol=1e-4)  # the graph routes the view
     assert torch.allclose(head.node_embedding(f, words), head.node_embedding_explicit(f, words),
                           atol=1e-5)
+
+
+def test_value_error_compares_the_critic_with_realised_returns(world, tmp_path):
+    from algos.nav_eval import discounted_returns, value_error
+
+    assert discounted_returns([-0.01, -0.01, 5.0], 0.5) == pytest.approx(
+        [-0.01 - 0.005 + 1.25, -0.01 + 2.5, 5.0])
+    run = train(tiny(world, "gve", val_every=0), tmp_path / "gve")
+    table, n = value_error(run.path, episodes=2, checkpoint="latest", scenes=(26,),
+                           min_trajectories=5)
+    assert n == 6  # the 2-episode list played 3 times with new action seeds
+    assert list(table.step) == list(range(len(table))) and table.n.iloc[0] == n
+    assert (table.n.diff().dropna() <= 0).all()  # fewer trajectories last longer
+    assert (table.mean_error >= 0).all() and set(table.method) == {"gve"}
+    with pytest.raises(ValueError, match="no critic"):
+        value_error(train(tiny(world, "random", val_every=0), tmp_path / "r").path, 2,
+                    "latest", scenes=(26,))
