@@ -17,6 +17,7 @@ grid:
 budget: 7000000episodes
 split: [test]
 value_error: 250  # per room type: 1000 test trajectories, as figure 4.3
+value_error_options: {min-trajectories: 1000}
 value_error_methods: [a3c, a3c-graph, savn, gve, savn-gve]
 train: {workers: 2}
 eval: {}
@@ -25,6 +26,7 @@ scales:
     grid: {seed: [0, 1]}
     budget: 200episodes
     value_error: 5
+    value_error_options: {min-trajectories: 20}
     train: {workers: 1}
     eval: {episodes: 10}
   full: {}

@@ -43,11 +43,13 @@ REQUIRED_AXES = {"drive": ("scenario", "method", "seed"), "nav": ("method", "see
                  "drive-rollout": ("scenario", "policy", "seed")}
 # Keys that may stand at the top level (and, except world/thesis/scales, inside a scale).
 TOP_KEYS = ("description", "world", "thesis", "grid", "budget", "emotion", "split",
-            "value_error", "value_error_methods", "train", "eval", "scales")
+            "value_error", "value_error_methods", "value_error_options", "train", "eval",
+            "scales")
 SCALE_KEYS = ("description", "grid", "budget", "emotion", "split", "value_error",
-              "value_error_methods", "train", "eval")
+              "value_error_methods", "value_error_options", "train", "eval")
 WORLD_KEYS = {"drive": ("budget", "emotion", "train", "eval"),
-              "nav": ("budget", "split", "value_error", "value_error_methods", "train", "eval"),
+              "nav": ("budget", "split", "value_error", "value_error_methods",
+                      "value_error_options", "train", "eval"),
               "drive-rollout": ("train",)}
 # Options the runner passes itself: a preset may not set them in train/eval.
 RESERVED = ("out", "resume", "force", "seed", "scenario", "method", "policy", "steps", "budget",
@@ -87,6 +89,8 @@ class Preset:
     value_error_methods: list[str] | None = None
     """nav: the methods whose trials run value-error (None: all; a random policy has no
     value function to measure)."""
+    value_error_options: dict[str, Any] = field(default_factory=dict)
+    """nav: more options of `oih nav value-error` (e.g. min-trajectories)."""
     train: dict[str, Any] = field(default_factory=dict)
     """Extra options of the train (or rollout) command."""
     eval: dict[str, Any] = field(default_factory=dict)
@@ -183,7 +187,7 @@ def _check_layer(where: str, world: str, layer: dict, prefix: str) -> None:
     if "value_error" in layer and layer["value_error"] is not None and not (
             isinstance(layer["value_error"], int) and layer["value_error"] > 0):
         raise PresetError(f"{where}: {prefix}value_error must be a positive number of episodes")
-    for key in ("train", "eval"):
+    for key in ("train", "eval", "value_error_options"):
         if key in layer:
             _options(where, layer[key], prefix + key)
 
@@ -217,10 +221,10 @@ def load_preset(name_or_path: str, scale: str = "mini") -> Preset:
     if "grid" in over:  # a scale's grid replaces axes of every block (e.g. fewer seeds)
         (patch,) = _grids(where, world, over["grid"], f"scales.{scale}.grid")
         grids = [{**g, **patch} for g in grids]
-    for key in ("train", "eval"):
+    for key in ("train", "eval", "value_error_options"):
         layer[key] = {**(layer.get(key) or {}), **(over.get(key) or {})}
     for key, value in over.items():
-        if key not in ("grid", "train", "eval"):
+        if key not in ("grid", "train", "eval", "value_error_options"):
             layer[key] = value
     for i, g in enumerate(grids):
         missing = [a for a in REQUIRED_AXES[world] if a not in g]
@@ -239,4 +243,5 @@ def load_preset(name_or_path: str, scale: str = "mini") -> Preset:
                   split=list(layer.get("split") or ["test"]),
                   value_error=layer.get("value_error"),
                   value_error_methods=layer.get("value_error_methods"),
+                  value_error_options=layer.get("value_error_options") or {},
                   train=layer.get("train") or {}, eval=layer.get("eval") or {})

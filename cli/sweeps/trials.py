@@ -126,7 +126,9 @@ def _steps(preset: Preset, v: dict[str, Any], run: Path) -> list[Step]:
                                or v["method"] in preset.value_error_methods):
         out = run / "value_error.csv"
         steps.append(Step("value-error", ["nav", "value-error", str(run), "--episodes",
-                                          str(preset.value_error), "--out", str(out)], str(out)))
+                                          str(preset.value_error),
+                                          *options_args(preset.value_error_options),
+                                          "--out", str(out)], str(out)))
     return steps
 
 
