@@ -123,8 +123,8 @@ class MINE(nn.Module):
         # LeakyReLU's backward as autograd runs it (torch.where is far slower on CPU)
         dh = torch.ops.aten.leaky_relu_backward(da, h, act.negative_slope, False)
         dh_x = dh[0] + dh[1]
-        d_w1 = torch.cat([dh_x.t() @ x, dh.reshape(2 * b, -1).t() @ zs.reshape(2 * b, -1)],
-                         dim=1)
+        d_w1z = (zs.reshape(2 * b, -1).t() @ dh.reshape(2 * b, -1)).t()  # skinny: (2, H)ᵀ
+        d_w1 = torch.cat([dh_x.t() @ x, d_w1z], dim=1)
         d_b1 = dh_x.sum(0)
         d_w2 = (g.reshape(1, -1) @ a.reshape(2 * b, -1))
         d_b2 = g.sum().reshape(1)
