@@ -48,6 +48,7 @@ def evaluate_model(model: NavNet | None, env_options: dict[str, Any], episodes: 
                    seed: int, hp: A3CParams, greedy: bool = False, values: bool = False,
                    on_episode: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
     """One row per episode (DESIGN's nav columns); `values` adds per-step V and rewards."""
+    torch.set_num_threads(1)  # batch-1 steps: more threads only contend (measured 100x slower)
     env, eps = _env_and_episodes(env_options, episodes)
     try:
         return _rows(model, env, eps, seed, hp, greedy, values, on_episode)
@@ -59,6 +60,7 @@ def _rows(model, env, eps, seed, hp, greedy, values, on_episode):
     from navsim.catalog import ROOM_TYPES
     from navsim.rollout import spl
 
+    torch.set_num_threads(1)  # batch-1 steps: more threads only contend (measured 100x slower)
     rows, per_room = [], {}
     was_training = model.training if model is not None else False
     if model is not None:

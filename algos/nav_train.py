@@ -169,6 +169,7 @@ def train(cfg: NavTrainConfig, out: str | Path, *, resume: bool = False, force: 
     from navsim.env import ObjectNavEnv
 
     out = Path(out)
+    torch.set_num_threads(1)  # the learner validates with batch-1 steps, beside its workers
     if resume:
         cfg, run, payload = _resume(cfg, out)
         learner = Learner(cfg)
