@@ -10,7 +10,7 @@ test time in the thesis; ForeSI imagines its sub-goal without noise.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +32,7 @@ class NavEvalConfig:
     split: str = "test"  # val | test
     episodes: int = 250  # episodes per room type (the first N of each fixed list)
     checkpoint: str = "best"  # best (by val SR; latest if the run has none) | latest
-    seed: int = 0  # action sampling
+    seed: int | None = None  # action sampling (None: the training run's seed)
     greedy: bool = False  # act with the most probable action instead of sampling
     scenes: tuple[int, ...] | None = None  # scenes of the split (None: all five)
 
@@ -139,6 +139,8 @@ def evaluate(run_dir: str | Path, cfg: NavEvalConfig, out: str | Path | None = N
     if cfg.episodes <= 0:
         raise ValueError(f"episodes must be a positive number, got {cfg.episodes}")
     model, tcfg, used = load_run_model(run_dir, cfg.checkpoint)
+    if cfg.seed is None:  # seeds of a method differ in their actions, random ones included
+        cfg = replace(cfg, seed=tcfg.seed)
     env_options = {**tcfg.env_options(cfg.split), "scenes": cfg.scenes}
     env, eps = _env_and_episodes(env_options, cfg.episodes)
     out = Path(out) if out else Path(run_dir) / "eval" / cfg.split

@@ -427,7 +427,7 @@ def evaluate(
     split: str = typer.Option("test", help="val | test"),
     episodes: int = typer.Option(250, help="episodes per room type (first N of the fixed list)"),
     checkpoint: str = typer.Option("best", help="best (latest when the run has none) | latest"),
-    seed: int = typer.Option(0, help="seed of the action sampling"),
+    seed: int = typer.Option(None, help="seed of the action sampling (default: the run's)"),
     greedy: bool = typer.Option(False, help="take the most probable action"),
     scenes: str = typer.Option(None, help="scene indices of the split (default: all five)"),
     out: Path = typer.Option(None, help="run directory to write (default RUN_DIR/eval/SPLIT)"),
