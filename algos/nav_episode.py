@@ -135,15 +135,17 @@ def act_episode(model, env, obs, info, rng, sigma2: float = 0.0, greedy: bool = 
     rec = _Record(None, torch.tensor([int(obs["target"])]))
     h, c = model.initial_state()
     prev, rewards = N_ACTIONS, []
+    goal = model.goal_input(rec.target)
+    prev_t = [torch.tensor([a]) for a in range(N_ACTIONS + 1)]
     terminated = truncated = False
     while not (terminated or truncated):
         f = _feat(obs)
         rec.feats.append(f)
         rec.prev.append(prev)
-        h, c = model(f, rec.target, torch.tensor([prev]), h, c, part="encode")
+        h, c = model._encode(f, rec.target, prev_t[prev], h, c, goal)
         if "foresi" in model.parts and rec.subgoal is None:
             rec.s0, rec.g, rec.subgoal = _imagine(model, h, rec.target, sigma2, rng)
-        a, _, _ = _sample(model(h, rec.subgoal, part="act"), rng, greedy)
+        a, _, _ = _sample(model._act(h, rec.subgoal), rng, greedy)
         rec.actions.append(a)
         obs, r, terminated, truncated, info = env.step(a)
         rewards.append(float(r))

@@ -138,17 +138,22 @@ class NavNet(nn.Module):
             return self._values(*args)
         raise ValueError(f"unknown part {part!r}")
 
-    def _inputs(self, features, target, prev_action):
-        g = self.word_vectors(target)
-        x = [F.relu(self.visual(features)), F.relu(self.goal(g)), self.prev_action(prev_action)]
+    def _inputs(self, features, target, prev_action, goal=None):
+        if goal is None:  # acting passes the episode's goal input, computed once
+            goal = self.goal_input(target)
+        x = [F.relu(self.visual(features)), goal, self.prev_action(prev_action)]
         if "graph" in self.parts:
             x.append(self.graph(features, self.word_vectors(self.nodes)))
         return torch.cat(x, dim=1)
 
-    def _encode(self, features, target, prev_action, h, c):
+    def goal_input(self, target):
+        """The target's part of the LSTM input (constant over an episode)."""
+        return F.relu(self.goal(self.word_vectors(target)))
+
+    def _encode(self, features, target, prev_action, h, c, goal=None):
         """The recurrent state after one observation: (h, c), each [B, 512]."""
         m = self.lstm
-        return torch._VF.lstm_cell(self._inputs(features, target, prev_action), (h, c),
+        return torch._VF.lstm_cell(self._inputs(features, target, prev_action, goal), (h, c),
                                    m.weight_ih_l0, m.weight_hh_l0, m.bias_ih_l0, m.bias_hh_l0)
 
     def replay(self, features, target, prev_action, batch: int = 1):

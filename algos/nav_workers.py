@@ -25,7 +25,8 @@ class SharedAdam(torch.optim.Adam):
     """Adam whose moments live in shared memory, so every worker process updates them."""
 
     def __init__(self, params, lr: float = 1e-4, amsgrad: bool = True):
-        super().__init__(params, lr=lr, amsgrad=amsgrad, foreach=False)
+        # fused: one CPU kernel per step instead of a dozen passes over 2.6M parameters
+        super().__init__(params, lr=lr, amsgrad=amsgrad, fused=True)
         for group in self.param_groups:
             for p in group["params"]:
                 state = self.state[p]
