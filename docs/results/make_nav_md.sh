@@ -13,7 +13,7 @@ oih report curves "$RUNS"/{a3c,gve,a3c-graph,foresi,savn,savn-gve,savn-foresi}-*
   echo
   echo "## Tables 4.1 / 5.1 columns: test split, setup 1, bathroom + kitchen (3 seeds each)"
   echo
-  echo "Made by \`oih report nav $RUNS/*/eval/test\` (percent; mean ± std over seeds)."
+  echo "Made by \`oih report nav runs/nav-small/*/eval/test\` (percent; mean ± std over seeds)."
   echo
   oih report nav "$RUNS"/*/eval/test
   echo
