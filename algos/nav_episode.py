@@ -126,7 +126,11 @@ class _Record:
 def _sample(logits: torch.Tensor, rng: torch.Generator, greedy: bool):
     logp_all = F.log_softmax(logits, dim=1)
     p = logp_all.exp()
-    a = int(p.argmax()) if greedy else int(torch.multinomial(p.detach(), 1, generator=rng))
+    if greedy:
+        a = int(p.argmax())
+    else:  # inverse CDF: a quarter of torch.multinomial's cost at batch 1
+        u = torch.rand((), generator=rng)
+        a = min(int((p.detach().cumsum(1)[0] < u).sum()), p.shape[1] - 1)
     return a, logp_all, p
 
 

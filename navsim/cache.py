@@ -250,10 +250,10 @@ class CachedViews:
         if entry is None:
             raise CacheError(f"scene {scene.name} is not in the cache {self.folder}; build it "
                              "with `oih nav cache build`")
-        if entry["scene_hash"] != truth.scene_hash(scene):
-            raise CacheError(f"cache entry of {scene.name} is stale (the generator changed); "
-                             "rebuild the cache")
-        if scene.name not in self._scenes:
+        if scene.name not in self._scenes:  # checked once per scene: the hash reprs it all
+            if entry["scene_hash"] != truth.scene_hash(scene):
+                raise CacheError(f"cache entry of {scene.name} is stale (the generator "
+                                 "changed); rebuild the cache")
             self._scenes[scene.name] = self._read(scene.name, room)
         d = self._scenes[scene.name]
         self.__dict__.update(transitions=d["transitions"], _d=d)
