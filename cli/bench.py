@@ -57,11 +57,7 @@ def nav(resolution: int = typer.Option(128, help="observation size (px)"),
     if not 16 <= resolution <= 300:
         raise ValueError(f"resolution must be within 16..300, got {resolution}")
     res = bench_nav(resolution, steps)
-    if as_json:
-        typer.echo(json.dumps(res))
-        return
-    for key, value in res.items():
-        typer.echo(f"{key:24s} {value}")
+    _print(res, as_json)
 
 
 @app.command("train")
@@ -102,11 +98,7 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
     cfg = TrainConfig(scenario=scenario, method=method, seed=seed, workers=workers,
                       batch_size=batch, num_agents=agents, overlap=overlap)
     res = bench_train(cfg, updates)
-    if as_json:
-        typer.echo(json.dumps(res))
-        return
-    for key, value in res.items():
-        typer.echo(f"{key:26s} {value}")
+    _print(res, as_json)
 
 
 def _train_nav(method: str, workers: int, seed: int, as_json: bool) -> None:
@@ -119,6 +111,11 @@ def _train_nav(method: str, workers: int, seed: int, as_json: bool) -> None:
         raise ValueError("random does not train; bench a learning method")
     res = bench_train_nav(NavTrainConfig(method=method, seed=seed, workers=workers,
                                          rooms=("bathroom", "kitchen")))
+    _print(res, as_json)
+
+
+def _print(res: dict, as_json: bool) -> None:
+    """One JSON object, or one `key value` line per figure."""
     if as_json:
         typer.echo(json.dumps(res))
         return
