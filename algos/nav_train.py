@@ -184,8 +184,11 @@ def train(cfg: NavTrainConfig, out: str | Path, *, resume: bool = False, force: 
                             config=asdict(cfg), force=force)
     value, unit = parse_budget(cfg.budget)
     with run.tracking():
-        _loop(learner, run, value, unit, on_row)
-        save_checkpoint(run.path / "checkpoints" / "latest.pt", learner.state())
+        try:
+            _loop(learner, run, value, unit, on_row)
+        finally:  # also on Ctrl-C: --resume then continues from here, not the last periodic one
+            if learner.counters["episodes"]:
+                save_checkpoint(run.path / "checkpoints" / "latest.pt", learner.state())
     run.set_status("complete", episodes=learner.counters["episodes"],
                    frames=learner.counters["frames"])
     return run
