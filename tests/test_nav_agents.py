@@ -296,7 +296,7 @@ def test_value_error_compares_the_critic_with_realised_returns(world, tmp_path):
 def test_a3c_learns_to_find_the_sink_well_above_random(tmp_path_factory):
     """Learning regression (fixed seed, one process, about 3-5 minutes): A3C on bathroom 1,
     target sink, success within 1.5 m, with an encoder trained on 40 views of every training
-    scene for 2 epochs. Measured on this machine: A3C 81 % / 84 % SR (seeds 0 / 1) against
+    scene for 2 epochs. Measured on this machine: A3C 83 % / 82 % SR (seeds 0 / 1) against
     random 1 % on the same 100 training episodes after 3000 episodes; the test asks for 30
     points above random."""
     from algos.nav_eval import evaluate_model
