@@ -169,10 +169,20 @@ def _episode(info: dict, rewards: list[float], inner: int) -> Episode:
                    inner_steps=inner)
 
 
+def random_episode(env, rng: torch.Generator) -> Episode:
+    """The uniform-random baseline on the episode that `env.reset` just started."""
+    rewards, done = [], False
+    while not done:
+        _, r, term, trunc, info = env.step(int(torch.randint(N_ACTIONS, (1,), generator=rng)))
+        rewards.append(float(r))
+        done = term or trunc
+    return _episode(info, rewards, 0)
+
+
 def _imagine(model, h, target, sigma2, rng):
     from algos.nav_foresi import imagine
 
-    s0, g = h.detach(), model.goal_vector(target).detach()
+    s0, g = h.detach(), model.word_vectors(target).detach()
     return s0, g, imagine(model.generator, s0, g, sigma2, rng)
 
 

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from algos.checkpoint import CheckpointError, load_checkpoint
-from algos.nav_episode import A3CParams, run_episode
+from algos.nav_episode import A3CParams, random_episode, run_episode
 from algos.nav_model import NavNet, build_model
 from reports.records import RunDir, RunDirError
 
@@ -73,12 +73,12 @@ def _rows(model, env, eps, seed, hp, greedy, values, on_episode):
                     .generate_state(1)[0]))
             obs, info = env.reset(seed=seed + i, options={"episode": ep})
             if model is None:
-                out = _random(env, rng)
+                e = random_episode(env, rng)
             else:
                 e = run_episode(model, env, obs, info, rng, hp, train=False, greedy=greedy,
                                 values=values)
-                out = {"success": e.success, "steps": e.steps, "return": e.reward,
-                       "values": e.values, "rewards": e.rewards, "inner_steps": e.inner_steps}
+            out = {"success": e.success, "steps": e.steps, "return": e.reward,
+                   "values": e.values, "rewards": e.rewards}
             row = {"episode": i, "room_type": ep.room_type, "scene": ep.scene,
                    "target": ep.target, "success": int(out["success"]), "steps": out["steps"],
                    "shortest_path": info["shortest_path"],
@@ -93,16 +93,6 @@ def _rows(model, env, eps, seed, hp, greedy, values, on_episode):
         if model is not None and was_training:
             model.train()
     return rows
-
-
-def _random(env, rng: torch.Generator) -> dict[str, Any]:
-    ret, steps, done, rewards = 0.0, 0, False, []
-    while not done:
-        _, r, term, trunc, info = env.step(int(torch.randint(6, (1,), generator=rng)))
-        rewards.append(float(r))
-        ret, steps, done = ret + r, steps + 1, term or trunc
-    return {"success": info["success"], "steps": steps, "return": ret, "rewards": rewards,
-            "values": None}
 
 
 def load_run_model(run_dir: str | Path, checkpoint: str = "best"):

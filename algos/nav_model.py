@@ -180,12 +180,6 @@ class NavNet(nn.Module):
             v = v + self.gve_value(q).reshape(-1)
         return v
 
-    def goal_vector(self, target: torch.Tensor) -> torch.Tensor:
-        return self.word_vectors(target)
-
-    def num_parameters(self) -> int:
-        return sum(p.numel() for p in self.parameters())
-
 
 def build_model(method: str, prior_path: str | Path | None, seed: int) -> NavNet | None:
     """The model of `method` initialised from `seed` (None for `random`)."""

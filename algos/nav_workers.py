@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from algos.nav_episode import A3CParams, run_episode
+from algos.nav_episode import A3CParams, random_episode, run_episode
 from algos.nav_model import NavNet, build_model
 
 
@@ -91,7 +91,7 @@ def worker_episodes(spec: WorkerSpec, shared: NavNet | None, optimizer: SharedAd
     try:
         while not stop():
             if local is None:  # the random baseline: uniform actions, nothing learned
-                yield _random_episode(env, obs, info, rng)
+                yield _stats(random_episode(env, rng), {})
             else:
                 ep, logs, subgoals = _train_step(local, shared, optimizer, env, obs, info, rng,
                                                  spec, pending, tracker.rate if foresi else 0.0)
@@ -112,7 +112,7 @@ def worker_episodes(spec: WorkerSpec, shared: NavNet | None, optimizer: SharedAd
 def _train_step(local, shared, optimizer, env, obs, info, rng, spec, pending, rho):
     """Play one episode; when the rollout holds >= `spec.rollout` frames, compute its loss,
     push the gradients and step the shared optimiser. Returns (episode, logs)."""
-    from algos.nav_episode import act_episode, replay_loss
+    from algos.nav_episode import _Record, act_episode, replay_loss
 
     if not pending:
         local.load_state_dict(shared.state_dict())
@@ -129,13 +129,13 @@ def _train_step(local, shared, optimizer, env, obs, info, rng, spec, pending, rh
         ep = run_episode(local, env, obs, info, rng, spec.hp, train=True, sigma2=sigma2)
         ep.loss.backward()
         ep.loss = None
-        pending.append(ep)
+        pending.append(_Record(ep, None))
     else:
         with torch.no_grad():
             rec = act_episode(local, env, obs, info, rng, sigma2)
         pending.append(rec)
         ep = rec.episode
-    if sum(p.steps if hasattr(p, "steps") else p.episode.steps for p in pending) < spec.rollout:
+    if sum(r.episode.steps for r in pending) < spec.rollout:
         return ep, {**logs, "inner_steps": ep.inner_steps}, []
     if "savn" not in local.parts:
         local.zero_grad(set_to_none=True)
@@ -144,9 +144,8 @@ def _train_step(local, shared, optimizer, env, obs, info, rng, spec, pending, rh
     norm = torch.nn.utils.clip_grad_norm_(local.parameters(), spec.grad_clip)
     _push_grads(local, shared)
     optimizer.step()
-    done = [p if hasattr(p, "steps") else p.episode for p in pending]
+    subgoals = [r.episode.subgoal for r in pending if r.episode.subgoal is not None]
     pending.clear()
-    subgoals = [e.subgoal for e in done if e.subgoal is not None]
     return ep, {**ep.logs, **logs, "inner_steps": ep.inner_steps, "grad_norm": float(norm)}, \
         subgoals
 
@@ -171,19 +170,6 @@ def _stats(ep, logs: dict[str, float]) -> dict[str, Any]:
 
     return {"success": int(ep.success), "steps": ep.steps, "return": ep.reward,
             "spl": spl(ep.success, ep.shortest, ep.steps), "room_type": ep.room_type, **logs}
-
-
-def _random_episode(env, obs, info, rng: torch.Generator) -> dict[str, Any]:
-    from navsim.rollout import spl
-
-    ret, steps, done = 0.0, 0, False
-    while not done:
-        a = int(torch.randint(env.action_space.n, (1,), generator=rng))
-        obs, r, term, trunc, info = env.step(a)
-        ret, steps, done = ret + r, steps + 1, term or trunc
-    return {"success": int(info["success"]), "steps": steps, "return": ret,
-            "spl": spl(info["success"], info["shortest_path"], steps),
-            "room_type": info["room_type"]}
 
 
 def worker_process(spec: WorkerSpec, shared, optimizer, stop_event, queue) -> None:
