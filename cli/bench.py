@@ -82,8 +82,8 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
     if world == "nav":
         _train_nav(method or "a3c", workers, seed, as_json)
         return
-    from algos.drive_bench import bench_train
-    from algos.drive_train import METHODS, TrainConfig
+    from algos.drive.bench import bench_train
+    from algos.drive.train import METHODS, TrainConfig
     from sumo_nets import SCENARIOS
 
     method = method or "ippo"
@@ -102,9 +102,9 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
 
 
 def _train_nav(method: str, workers: int, seed: int, as_json: bool) -> None:
-    from algos.nav_bench import bench_train_nav
-    from algos.nav_model import METHODS
-    from algos.nav_train import NavTrainConfig
+    from algos.nav.bench import bench_train_nav
+    from algos.nav.model import METHODS
+    from algos.nav.train import NavTrainConfig
 
     choice(method, METHODS, "method")
     if method == "random":

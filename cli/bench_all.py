@@ -53,8 +53,8 @@ def _rows(name: str, setting: str, res: dict[str, Any], keys: dict[str, str]) ->
 
 
 def run_all(quick: bool) -> list[dict]:
-    from algos.drive_bench import bench_train
-    from algos.drive_train import TrainConfig
+    from algos.drive.bench import bench_train
+    from algos.drive.train import TrainConfig
     from navsim.bench import bench_nav
     from sumo_nets.bench import bench_drive
 

@@ -34,7 +34,7 @@ def rollout(
     """Run a reference policy and write a run directory (run.json, episodes.csv, ...)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
-    from algos.drive_rollout import POLICIES, RolloutConfig, run_drive_rollout
+    from algos.drive.rollout import POLICIES, RolloutConfig, run_drive_rollout
     from reports.metrics import run_metrics
     from sumo_nets.config import EMOTION_MODES
 
@@ -115,8 +115,8 @@ def train(
     """Train IPPO, CoPO, NePO or IPPO with reward shaping; writes a run directory."""
     import dataclasses
 
-    from algos.drive_train import METHODS, TrainConfig
-    from algos.drive_train import train as run_training
+    from algos.drive.train import METHODS, TrainConfig
+    from algos.drive.train import train as run_training
     from algos.nepo import NePOConfig
     from algos.ppo import PPOConfig
 
@@ -175,7 +175,7 @@ def eval_(
 ) -> None:
     """Evaluate a checkpoint: episode records for `oih report drive` (group by method and
     emotion: `oih report drive RUNS/*/eval/*`)."""
-    from algos.drive_eval import CHECKPOINTS, EvalConfig, evaluate
+    from algos.drive.eval import CHECKPOINTS, EvalConfig, evaluate
     from reports.metrics import run_metrics
     from sumo_nets.config import EMOTION_MODES
 

@@ -384,9 +384,9 @@ def train(
     checkpoints/ (latest.pt, best.pt by val SR)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from algos.nav_model import METHODS
-    from algos.nav_train import NavTrainConfig, parse_budget
-    from algos.nav_train import train as run_train
+    from algos.nav.model import METHODS
+    from algos.nav.train import NavTrainConfig, parse_budget
+    from algos.nav.train import train as run_train
     from cli.errors import choice, non_negative
 
     choice(method, METHODS, "method")
@@ -436,8 +436,8 @@ def evaluate(
     """Evaluate a trained agent on the fixed val/test episodes (records for oih report nav)."""
     from rich.progress import Progress
 
-    from algos.nav_eval import NavEvalConfig
-    from algos.nav_eval import evaluate as run_eval
+    from algos.nav.eval import NavEvalConfig
+    from algos.nav.eval import evaluate as run_eval
     from cli.errors import choice
 
     choice(split, ("val", "test"), "split")
@@ -467,7 +467,7 @@ def value_error(
     """Per-step |V(s_t) - G_t| of the critic over test trajectories (thesis figure 4.3)."""
     from rich.progress import Progress
 
-    from algos.nav_eval import value_error as measure
+    from algos.nav.eval import value_error as measure
     from reports.records import atomic_write_text
 
     positive(episodes, "episodes")

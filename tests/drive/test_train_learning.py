@@ -10,13 +10,15 @@ for a gain of at least 600 (below the smallest measured gain, 860).
 
 import numpy as np
 import pandas as pd
+import pytest
 import torch
 
-from algos.drive_train import TrainConfig, train
+from algos.drive.train import TrainConfig, train
 
 MIN_GAIN = 600.0
 
 
+@pytest.mark.slow
 def test_ippo_learns_on_the_bottleneck(tmp_path):
     torch.set_num_threads(1)
     cfg = TrainConfig(scenario="bottleneck", method="ippo", seed=0, steps=15 * 2048,

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from algos.copo import coordinated_advantage
-from algos.drive_workers import Fragment
+from algos.drive.workers import Fragment
 from algos.gae import compute_gae, contiguous_order
 from algos.ppo import PPOBatch
 

@@ -15,11 +15,6 @@ COLUMNS = ["episode", "room_type", "scene", "target", "success", "steps", "short
            "spl", "return"]
 
 
-def oih(*args):
-    return subprocess.run([sys.executable, "-m", "cli.main", *args], capture_output=True,
-                          text=True, timeout=600)
-
-
 def test_spl_definition():
     assert spl(True, 5, 5) == 1.0 and spl(True, 5, 10) == 0.5 and spl(False, 5, 5) == 0.0
     assert spl(True, 5, 3) == 1.0
@@ -43,7 +38,7 @@ def test_oracle_is_perfect_and_random_is_far_below():
         assert first.equals(oracle[oracle.room_type == room][key].reset_index(drop=True))
 
 
-def test_cli_rollout_writes_run_dir_and_report(tmp_path):
+def test_cli_rollout_writes_run_dir_and_report(oih, tmp_path):
     runs = []
     for policy, seed in (("oracle", 0), ("random", 1), ("random", 2)):
         out = tmp_path / f"{policy}{seed}"
@@ -89,7 +84,7 @@ def test_cli_rollout_writes_run_dir_and_report(tmp_path):
     (["nav", "cache", "build", "--split", "val", "--encoder", "none", "--cache-dir",
       "/tmp/oih-never-built"], "needs a visual input"),
 ])
-def test_bad_input_one_clear_line(args, message, tmp_path):
+def test_bad_input_one_clear_line(oih, args, message, tmp_path):
     args = [str(tmp_path / "X") if a == "X" else a for a in args]
     res = oih(*args)
     assert res.returncode == 2, (res.stdout, res.stderr)

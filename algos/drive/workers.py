@@ -11,7 +11,7 @@ V(final observation) at a truncation (the bootstrap), 0 at a termination.
 For NePO the worker also records joint pairs (o_i(t), a_i(t), SA_j(t+H)) for neighbours
 j of i at time t, resolved H decisions later (SA is read from ``infos``).
 
-``algos.drive_pool`` runs collectors in separate processes.
+``algos.drive.pool`` runs collectors in separate processes.
 """
 
 from __future__ import annotations

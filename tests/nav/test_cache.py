@@ -1,8 +1,6 @@
 """The offline cache: cached observations equal live ones; mismatched caches are refused."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -98,12 +96,7 @@ def test_mismatched_or_missing_caches_are_refused(cache, tmp_path):
         CachedViews(RES, copy).load(ROOM, INDEX)
 
 
-def oih(*args):
-    return subprocess.run([sys.executable, "-m", "cli.main", *args], capture_output=True,
-                          text=True, timeout=600)
-
-
-def test_cli_cache_build_and_refusal(tmp_path):
+def test_cli_cache_build_and_refusal(oih, tmp_path):
     base = ["nav", "cache", "build", "--split", "val", "--rooms", ROOM, "--scenes", str(INDEX),
             "--encoder", "none", "--workers", "1", "--cache-dir", str(tmp_path / "c")]
     # neither views nor features: nothing to observe, refused before any work

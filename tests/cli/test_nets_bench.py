@@ -1,18 +1,11 @@
 """`oih nets ...` and `oih bench drive` end to end (figures printed, never asserted on speed)."""
 
 import json
-import subprocess
-import sys
 
 import pytest
 
 
-def oih(*args):
-    return subprocess.run([sys.executable, "-m", "cli.main", *args], capture_output=True,
-                          text=True, timeout=300)
-
-
-def test_nets_list_build_show(tmp_path):
+def test_nets_list_build_show(oih, tmp_path):
     res = oih("nets", "list")
     assert res.returncode == 0
     assert [ln.split()[0] for ln in res.stdout.splitlines()] == ["bottleneck", "roundabout",
@@ -28,7 +21,7 @@ def test_nets_list_build_show(tmp_path):
     assert res.returncode == 2 and "valid choices: bottleneck" in res.stderr
 
 
-def test_bench_drive_json_reports_the_ratio():
+def test_bench_drive_json_reports_the_ratio(oih):
     res = oih("bench", "drive", "--agents", "4,8", "--decisions", "10", "--json")
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)

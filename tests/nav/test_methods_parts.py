@@ -10,7 +10,7 @@ import torch
 from torch import nn
 from torch.func import functional_call
 
-from algos.nav_foresi import (
+from algos.nav.foresi import (
     AttentionCritic,
     SubgoalBuffer,
     SubgoalGenerator,
@@ -20,8 +20,8 @@ from algos.nav_foresi import (
     noise_variance,
     select_subgoal,
 )
-from algos.nav_graph import GVEHead, PriorGCN, binary_graph, row_normalise
-from algos.nav_savn import LearnedLoss, adapted_names, inner_step
+from algos.nav.graph import GVEHead, PriorGCN, binary_graph, row_normalise
+from algos.nav.savn import LearnedLoss, adapted_names, inner_step
 
 
 def random_prior(n: int = 7, rooms: int = 4, seed: int = 0) -> np.ndarray:

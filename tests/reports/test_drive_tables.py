@@ -5,7 +5,6 @@ from __future__ import annotations
 import io
 import json
 import math
-import sys
 
 import pandas as pd
 import pytest
@@ -207,41 +206,32 @@ def test_errors_are_run_dir_errors(tmp_path):
 
 
 # ---- CLI --------------------------------------------------------------------------------
-def run_oih(monkeypatch, capsys, *args):
-    """Run `oih ...` in-process through cli.main.main (user errors -> exit 2)."""
-    from cli.main import main
-
-    monkeypatch.setattr(sys, "argv", ["oih", *map(str, args)])
-    with pytest.raises(SystemExit) as exc:
-        main()
-    out = capsys.readouterr()
-    return exc.value.code, out.out, out.err
 
 
-def test_cli_prints_and_writes(runs, tmp_path, monkeypatch, capsys):
-    code, out, _ = run_oih(monkeypatch, capsys, "report", "drive", *runs)
+def test_cli_prints_and_writes(oih_inprocess, runs, tmp_path):
+    code, out, _ = oih_inprocess("report", "drive", *runs)
     assert code == 0 and "80.00 ± 14.14" in out
     md, csv = tmp_path / "t.md", tmp_path / "t.csv"
-    code, out, _ = run_oih(monkeypatch, capsys, "report", "drive", *runs, "--out", md)
+    code, out, _ = oih_inprocess("report", "drive", *runs, "--out", md)
     assert code == 0 and md.read_text() == out
-    code, _, _ = run_oih(monkeypatch, capsys, "report", "drive", *runs, "--out", csv)
+    code, _, _ = oih_inprocess("report", "drive", *runs, "--out", csv)
     assert code == 0 and pd.read_csv(csv)["Runs"].tolist() == [2, 1]
 
 
-def test_cli_warns_about_unfinished_runs(tmp_path, monkeypatch, capsys):
+def test_cli_warns_about_unfinished_runs(oih_inprocess, tmp_path):
     p = make_run(tmp_path / "r", ROWS_B, status="running")
-    code, _, err = run_oih(monkeypatch, capsys, "report", "drive", p)
+    code, _, err = oih_inprocess("report", "drive", p)
     assert code == 0 and "warning" in err and "running" in err
 
 
 @pytest.mark.parametrize("case", ["missing", "corrupt", "suffix"])
-def test_cli_errors_one_line_exit_2(case, runs, tmp_path, monkeypatch, capsys):
+def test_cli_errors_one_line_exit_2(oih_inprocess, case, runs, tmp_path):
     args = {"missing": [tmp_path / "nope"],
             "corrupt": [tmp_path / "corrupt"],
             "suffix": [runs[0], "--out", tmp_path / "t.txt"]}[case]
     (tmp_path / "corrupt").mkdir()
     (tmp_path / "corrupt" / "run.json").write_text("[1, 2")
-    code, out, err = run_oih(monkeypatch, capsys, "report", "drive", *args)
+    code, out, err = oih_inprocess("report", "drive", *args)
     assert code == 2 and out == ""
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ")

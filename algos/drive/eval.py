@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from algos.checkpoint import load_checkpoint
-from algos.drive_pool import WorkerPool
-from algos.drive_workers import PolicySpec
+from algos.drive.pool import WorkerPool
+from algos.drive.workers import PolicySpec
 from reports.records import RunDir, RunDirError
 
 CHECKPOINTS = ("latest", "best")

@@ -1,14 +1,12 @@
 """Reference-policy rollouts: regression figures, run directories, the CLI and bad input."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from algos.drive_rollout import RolloutConfig, run_drive_rollout
+from algos.drive.rollout import RolloutConfig, run_drive_rollout
 from reports.metrics import run_metrics
 from reports.records import RunDir
 
@@ -67,12 +65,7 @@ def test_same_seed_same_records(tmp_path):
     pd.testing.assert_frame_equal(a, b)
 
 
-def oih(*args):
-    return subprocess.run([sys.executable, "-m", "cli.main", *args], capture_output=True,
-                          text=True, timeout=300)
-
-
-def test_cli_rollout_report_and_plot(tmp_path):
+def test_cli_rollout_report_and_plot(oih, tmp_path):
     out = tmp_path / "run"
     res = oih("drive", "rollout", "--scenario", "bottleneck", "--agents", "6", "--horizon",
               "80", "--seed", "2", "--out", str(out))
@@ -103,7 +96,7 @@ def test_cli_rollout_report_and_plot(tmp_path):
     (["--episodes", "abc"], "Invalid value for '--episodes'"),
     (["--warp", "9"], "No such option: --warp"),
 ])
-def test_cli_bad_input_one_line(tmp_path, args, needle):
+def test_cli_bad_input_one_line(oih, tmp_path, args, needle):
     res = oih("drive", "rollout", *args, "--out", str(tmp_path / "x"))
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
@@ -111,7 +104,7 @@ def test_cli_bad_input_one_line(tmp_path, args, needle):
     assert not (tmp_path / "x").exists()
 
 
-def test_cli_unwritable_output_and_not_a_run_dir(tmp_path):
+def test_cli_unwritable_output_and_not_a_run_dir(oih, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     res = oih("drive", "rollout", "--agents", "2", "--horizon", "5", "--out",

@@ -2,8 +2,6 @@
 parts that make each method what it is, resume, determinism and CLI errors."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
@@ -11,10 +9,10 @@ import pytest
 import torch
 
 from algos.checkpoint import load_checkpoint
-from algos.nav_episode import A3CParams, act_episode, replay_loss, run_episode
-from algos.nav_eval import load_run_model
-from algos.nav_model import METHODS, NavNet, load_prior
-from algos.nav_train import NavTrainConfig, parse_budget, train
+from algos.nav.episode import A3CParams, act_episode, replay_loss, run_episode
+from algos.nav.eval import load_run_model
+from algos.nav.model import METHODS, NavNet, load_prior
+from algos.nav.train import NavTrainConfig, parse_budget, train
 
 RES = 32
 
@@ -71,7 +69,7 @@ def test_every_method_trains_checkpoints_and_evaluates(world, tmp_path, method):
     else:
         for k, v in model.state_dict().items():
             assert torch.equal(v, payload["model"][k]), k
-    from algos.nav_eval import NavEvalConfig, evaluate
+    from algos.nav.eval import NavEvalConfig, evaluate
 
     ev = evaluate(tmp_path / method, NavEvalConfig(split="test", episodes=3, scenes=(26,)))
     df = ev.read_table("episodes.csv")
@@ -153,7 +151,7 @@ def test_savn_adapts_its_acting_parameters_and_the_meta_gradient_reaches_everyth
                if n.startswith("learned_loss"))
     assert grads["lstm.weight_hh_l0"].abs().sum() > 0 and grads["critic.weight"].abs().sum() > 0
     # at test time the adaptation changes the parameters used for acting
-    from algos.nav_savn import inner_step
+    from algos.nav.savn import inner_step
 
     model.__dict__.pop("_act")
     params = dict(model.named_parameters())
@@ -166,7 +164,7 @@ def test_savn_adapts_its_acting_parameters_and_the_meta_gradient_reaches_everyth
 
 
 def test_foresi_fills_its_buffer_on_success_only_and_its_noise_follows_eq_5_7():
-    from algos.nav_foresi import noise_variance
+    from algos.nav.foresi import noise_variance
 
     model = NavNet("foresi")
     hp = A3CParams()
@@ -236,12 +234,7 @@ def test_budget_parsing():
             parse_budget(bad)
 
 
-def oih(*args):
-    return subprocess.run([sys.executable, "-m", "cli.main", *args], capture_output=True,
-                          text=True)
-
-
-def test_cli_errors_are_one_line_and_write_nothing(world, tmp_path):
+def test_cli_errors_are_one_line_and_write_nothing(oih, world, tmp_path):
     out = tmp_path / "run"
     for args, msg in ((["--method", "dqn"], "unknown method"),
                       (["--budget", "7 parsecs"], "budget"),
@@ -256,7 +249,7 @@ def test_cli_errors_are_one_line_and_write_nothing(world, tmp_path):
 
 
 def test_gve_graph_carries_observation_evidence_between_objects():
-    from algos.nav_graph import GVEHead
+    from algos.nav.graph import GVEHead
 
     rng = np.random.default_rng(0)
     A = (rng.random((6, 6, 3)) < 0.5).astype(np.float32)
@@ -277,7 +270,7 @@ def test_gve_graph_carries_observation_evidence_between_objects():
 
 
 def test_value_error_compares_the_critic_with_realised_returns(world, tmp_path):
-    from algos.nav_eval import discounted_returns, value_error
+    from algos.nav.eval import discounted_returns, value_error
 
     assert discounted_returns([-0.01, -0.01, 5.0], 0.5) == pytest.approx(
         [-0.01 - 0.005 + 1.25, -0.01 + 2.5, 5.0])
@@ -293,13 +286,14 @@ def test_value_error_compares_the_critic_with_realised_returns(world, tmp_path):
                     "latest", scenes=(26,))
 
 
+@pytest.mark.slow
 def test_a3c_learns_to_find_the_sink_well_above_random(tmp_path_factory):
     """Learning regression (fixed seed, one process, about 3-5 minutes): A3C on bathroom 1,
     target sink, success within 1.5 m, with an encoder trained on 40 views of every training
     scene for 2 epochs. Measured on this machine: A3C 83 % / 82 % SR (seeds 0 / 1) against
     random 1 % on the same 100 training episodes after 3000 episodes; the test asks for 30
     points above random."""
-    from algos.nav_eval import evaluate_model
+    from algos.nav.eval import evaluate_model
     from navsim.cache import CacheSettings, build
     from navsim.perception import PerceptionConfig, encoder_fingerprint, train_encoder
 

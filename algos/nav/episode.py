@@ -18,7 +18,7 @@ import torch
 import torch.nn.functional as F
 from torch.func import functional_call
 
-from algos.nav_model import CRITIC_PREFIXES, N_ACTIONS, NavNet
+from algos.nav.model import CRITIC_PREFIXES, N_ACTIONS, NavNet
 
 
 @dataclass
@@ -180,7 +180,7 @@ def random_episode(env, rng: torch.Generator) -> Episode:
 
 
 def _imagine(model, h, target, sigma2, rng):
-    from algos.nav_foresi import imagine
+    from algos.nav.foresi import imagine
 
     s0, g = h.detach(), model.word_vectors(target).detach()
     return s0, g, imagine(model.generator, s0, g, sigma2, rng)
@@ -188,7 +188,7 @@ def _imagine(model, h, target, sigma2, rng):
 
 def _subgoal(model, H, steps, rec):
     """Algorithm 1: the state of maximal attention at the last step joins the buffer."""
-    from algos.nav_foresi import select_subgoal
+    from algos.nav.foresi import select_subgoal
 
     _, alphas = model.attention.forward_all(H[:steps])
     return rec.s0[0], rec.g[0], select_subgoal(H[:steps], alphas[steps - 1][:steps])
@@ -250,7 +250,7 @@ def _play_savn(model, env, obs, info, rng, hp, train, sigma2, greedy) -> Episode
 
 
 def _adapt(model, params, adapted, hs, probs, hp, train):
-    from algos.nav_savn import inner_step
+    from algos.nav.savn import inner_step
 
     loss = model.learned_loss(torch.cat(hs), torch.cat(probs))
     new = inner_step(loss, params, adapted, hp.savn_lr, create_graph=train)

@@ -3,8 +3,6 @@ bootstrap, finite losses, checkpoints, --resume, evaluation records and NePO's M
 gradient. Small populations and short episodes keep each test to seconds."""
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
@@ -12,9 +10,9 @@ import pytest
 import torch
 
 from algos.checkpoint import load_checkpoint
-from algos.drive_eval import EvalConfig, evaluate
-from algos.drive_train import TrainConfig, Trainer, policy_spec, train
-from algos.drive_workers import Collector, PolicySpec, build_policy
+from algos.drive.eval import EvalConfig, evaluate
+from algos.drive.train import TrainConfig, Trainer, policy_spec, train
+from algos.drive.workers import Collector, PolicySpec, build_policy
 from algos.nepo import CrossEmpowerment, NePOConfig
 from reports.tables import drive_table
 from sumo_nets.observe import obs_size
@@ -169,7 +167,6 @@ def test_nepo_mi_term_gradient():
     assert full.grad[:, : spec.obs_dim].abs().sum() > 0
 
 
-
 def test_nepo_mi_term_equals_the_plain_formula():
     """extra_loss computes T's x half once per update and holds T fixed: the same loss
     and the same policy gradient as the DV bound written out per minibatch."""
@@ -233,11 +230,6 @@ def test_eval_records_for_report(tmp_path):
     assert list(table["Emotion"]) == ["off", "act"]
 
 
-def _oih(*args):
-    return subprocess.run([sys.executable, "-m", "cli.main", *args], capture_output=True,
-                          text=True, timeout=120)
-
-
 @pytest.mark.parametrize("args, message", [
     (["drive", "train", "--method", "mappo", "--out", "x"], "unknown method 'mappo'"),
     (["drive", "train", "--scenario", "moon", "--out", "x"], "unknown scenario 'moon'"),
@@ -245,19 +237,19 @@ def _oih(*args):
     (["drive", "eval", "/no/such/run"], "is not a run directory"),
     (["drive", "eval", ".", "--emotion", "angry"], "unknown emotion mode 'angry'"),
 ])
-def test_cli_errors_are_one_line(args, message):
-    res = _oih(*args)
+def test_cli_errors_are_one_line(oih, args, message):
+    res = oih(*args)
     assert res.returncode == 2
     assert message in res.stderr and res.stderr.count("\n") == 1, res.stderr
 
 
-def test_resume_without_checkpoint_is_an_error(tmp_path):
-    res = _oih("drive", "train", "--resume", "--out", str(tmp_path / "none"))
+def test_resume_without_checkpoint_is_an_error(oih, tmp_path):
+    res = oih("drive", "train", "--resume", "--out", str(tmp_path / "none"))
     assert res.returncode == 2 and "not a run directory" in res.stderr
 
 
 def test_bench_train_smoke():
-    from algos.drive_bench import bench_train
+    from algos.drive.bench import bench_train
 
     cfg = TrainConfig(method="ippo", workers=1, overlap=True, **{**SMALL, "batch_size": 256})
     res = bench_train(cfg, updates=3)

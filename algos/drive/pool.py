@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from algos.drive_workers import Collector, Fragment
+from algos.drive.workers import Collector, Fragment
 
 
 def _worker_main(conn: Any, kwargs: dict) -> None:

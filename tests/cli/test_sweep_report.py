@@ -8,7 +8,6 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -20,11 +19,6 @@ from reports.sweep_tables import add_thesis, drive_result_table, nav_result_tabl
 CHROMIUM = "/usr/bin/chromium"
 # success count out of 4 agents per method: nepo best, ippo worst
 SUCCESSES = {"ippo": 1, "copo": 2, "nepo": 3}
-
-
-def oih(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)],
-                          capture_output=True, text=True, timeout=120)
 
 
 def drive_eval(path: Path, method: str, seed: int, emotion: str = "off") -> None:
@@ -48,7 +42,7 @@ def drive_root(tmp_path):
     return root
 
 
-def test_table_has_mean_std_bold_best_and_the_thesis_numbers(drive_root, tmp_path):
+def test_table_has_mean_std_bold_best_and_the_thesis_numbers(oih, drive_root, tmp_path):
     res = oih("report", "table", drive_root, "--out", tmp_path / "t.md")
     assert res.returncode == 0, res.stderr
     md = (tmp_path / "t.md").read_text()
@@ -107,7 +101,7 @@ def _chromium() -> str | None:
     pytest.skip("chromium is not installed")
 
 
-def test_html_page_renders_with_its_images_in_chromium(tmp_path):
+def test_html_page_renders_with_its_images_in_chromium(oih, tmp_path):
     chromium = _chromium()
     root = tmp_path / "sweep"
     preset = tmp_path / "p.yaml"
@@ -152,7 +146,7 @@ def test_bench_all_table_describes_the_machine():
     assert "| drive " in text and "- **cpu**:" in text and "quick" not in text
 
 
-def test_value_error_and_nav_curve_figures(tmp_path):
+def test_value_error_and_nav_curve_figures(oih, tmp_path):
     for method, scale in (("savn", 1.0), ("savn-gve", 0.5)):
         for seed in (0, 1):
             run = RunDir.create(tmp_path / f"{method}-s{seed}", world="nav", command="nav train",

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from algos.nav_episode import A3CParams, random_episode, run_episode
-from algos.nav_model import NavNet, build_model
+from algos.nav.episode import A3CParams, random_episode, run_episode
+from algos.nav.model import NavNet, build_model
 
 
 class SharedAdam(torch.optim.Adam):
@@ -82,7 +82,7 @@ def worker_episodes(spec: WorkerSpec, shared: NavNet | None, optimizer: SharedAd
     local = build_model(spec.method, spec.prior, spec.seed) if shared is not None else None
     foresi = local is not None and "foresi" in local.parts
     if foresi:
-        from algos.nav_foresi import SubgoalBuffer, SuccessTracker, generator_loss
+        from algos.nav.foresi import SubgoalBuffer, SuccessTracker, generator_loss
 
         buffer, tracker = SubgoalBuffer(spec.buffer_size), SuccessTracker(100)
     env_seed = int(np.random.SeedSequence(seed + [1]).generate_state(1)[0])
@@ -112,14 +112,14 @@ def worker_episodes(spec: WorkerSpec, shared: NavNet | None, optimizer: SharedAd
 def _train_step(local, shared, optimizer, env, obs, info, rng, spec, pending, rho):
     """Play one episode; when the rollout holds >= `spec.rollout` frames, compute its loss,
     push the gradients and step the shared optimiser. Returns (episode, logs)."""
-    from algos.nav_episode import _Record, act_episode, replay_loss
+    from algos.nav.episode import _Record, act_episode, replay_loss
 
     if not pending:
         local.load_state_dict(shared.state_dict())
     foresi = "foresi" in local.parts
     sigma2 = 0.0
     if foresi:
-        from algos.nav_foresi import noise_variance
+        from algos.nav.foresi import noise_variance
 
         sigma2 = noise_variance(rho, spec.hp.sigma2_max)
     logs = {"sigma2": sigma2 if foresi else math.nan}

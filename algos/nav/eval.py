@@ -18,8 +18,8 @@ import numpy as np
 import torch
 
 from algos.checkpoint import CheckpointError, load_checkpoint
-from algos.nav_episode import A3CParams, random_episode, run_episode
-from algos.nav_model import NavNet, build_model
+from algos.nav.episode import A3CParams, random_episode, run_episode
+from algos.nav.model import NavNet, build_model
 from reports.records import RunDir, RunDirError
 
 CHECKPOINTS = ("best", "latest")
@@ -97,7 +97,7 @@ def _rows(model, env, eps, seed, hp, greedy, values, on_episode):
 
 def load_run_model(run_dir: str | Path, checkpoint: str = "best"):
     """(model or None for random, training config dict, the checkpoint used)."""
-    from algos.nav_train import config_from_dict
+    from algos.nav.train import config_from_dict
 
     if checkpoint not in CHECKPOINTS:
         raise ValueError(f"unknown checkpoint {checkpoint!r}; valid choices: "

@@ -50,6 +50,7 @@ def _batch(policy: ActorCritic, g: torch.Generator, cfg: PPOConfig):
     return batch, reward.mean().item()
 
 
+@pytest.mark.slow
 def test_ppo_update_learns_a_contextual_bandit():
     torch.manual_seed(0)
     g = torch.Generator().manual_seed(0)

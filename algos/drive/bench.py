@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from algos.drive_pool import WorkerPool
-from algos.drive_train import TrainConfig, env_options_for, policy_spec, train
+from algos.drive.pool import WorkerPool
+from algos.drive.train import TrainConfig, env_options_for, policy_spec, train
 
 
 def bench_train(cfg: TrainConfig, updates: int = 6) -> dict[str, Any]:

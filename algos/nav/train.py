@@ -1,7 +1,7 @@
 """Training the navigation agents (thesis chapters 4 and 5): `oih nav train`.
 
 The learner process holds the shared model and shared Adam, starts W worker processes
-(`algos.nav_workers`), gathers their episode statistics into progress.csv and TensorBoard,
+(`algos.nav.workers`), gathers their episode statistics into progress.csv and TensorBoard,
 validates on the first episodes of the fixed val lists to keep ``best.pt`` (best val SR),
 and writes ``latest.pt`` atomically. ``--resume`` restores model, optimiser, counters and
 RNG; workers then draw new episode seeds (their seed includes the episodes done), and
@@ -23,9 +23,9 @@ import numpy as np
 import torch
 
 from algos.checkpoint import load_checkpoint, rng_states, save_checkpoint, set_rng_states
-from algos.nav_episode import A3CParams
-from algos.nav_model import build_model, check_method, needs_prior
-from algos.nav_workers import SharedAdam, WorkerSpec, worker_episodes, worker_process
+from algos.nav.episode import A3CParams
+from algos.nav.model import build_model, check_method, needs_prior
+from algos.nav.workers import SharedAdam, WorkerSpec, worker_episodes, worker_process
 from reports.records import RunDir, RunDirError
 
 BUDGET_UNITS = ("episodes", "frames", "minutes")
@@ -299,7 +299,7 @@ def _account(learner, run, writer, stats, started, marks, on_row) -> None:
 
 def validate(learner: Learner) -> tuple[float, float]:
     """SR and SPL (percent) on the first `val_episodes` of each room's val list."""
-    from algos.nav_eval import evaluate_model
+    from algos.nav.eval import evaluate_model
 
     cfg = learner.cfg
     rows = evaluate_model(learner.model, cfg.env_options("val"), cfg.val_episodes, seed=cfg.seed,

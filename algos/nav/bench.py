@@ -16,14 +16,14 @@ from typing import Any
 
 import pandas as pd
 
-from algos.nav_train import NavTrainConfig, train
+from algos.nav.train import NavTrainConfig, train
 
 
 def _env_only(args) -> tuple[int, float]:
     env_options, seconds, seed = args
     import numpy as np
 
-    from algos.nav_workers import make_env
+    from algos.nav.workers import make_env
 
     env = make_env(env_options)
     rng = np.random.default_rng(seed)

@@ -33,9 +33,9 @@ import torch
 
 from algos.checkpoint import load_checkpoint, rng_states, save_checkpoint, set_rng_states
 from algos.copo import LCFDistribution, lcf_grad_dots, lcf_meta_update
-from algos.drive_batch import TrainBatch, build_batch
-from algos.drive_pool import WorkerPool, numpy_params
-from algos.drive_workers import Fragment, PolicySpec, build_policy
+from algos.drive.batch import TrainBatch, build_batch
+from algos.drive.pool import WorkerPool, numpy_params
+from algos.drive.workers import Fragment, PolicySpec, build_policy
 from algos.nepo import CrossEmpowerment, NePOConfig
 from algos.ppo import PPOConfig, adam, normalize, ppo_update
 from reports.records import RunDir, RunDirError

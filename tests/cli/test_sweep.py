@@ -22,11 +22,6 @@ from cli.sweeps.trials import command_for, plan, trial_status
 THESIS_PRESETS = ("table-4-1", "table-5-1", "table-6-1", "table-6-2", "table-6-3", "fig-6-2")
 
 
-def oih(*args, timeout=120, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)],
-                          capture_output=True, text=True, timeout=timeout, **kw)
-
-
 def rollout_preset(tmp_path: Path, policies=("random",), seeds=(0, 1), horizon=10,
                    episodes=1, name="tiny.yaml") -> Path:
     path = tmp_path / name
@@ -60,7 +55,7 @@ def test_every_thesis_preset_is_shipped_at_both_scales():
     assert setups == {1, 2}
 
 
-def test_dry_run_lists_the_grid_and_runs_nothing(tmp_path):
+def test_dry_run_lists_the_grid_and_runs_nothing(oih, tmp_path):
     root = tmp_path / "root"
     res = oih("sweep", "table-6-3", "--dry-run", "--out", root)
     assert res.returncode == 0, res.stderr
@@ -84,7 +79,7 @@ def test_dry_run_lists_the_grid_and_runs_nothing(tmp_path):
      "train: {seed: 3}\n", "train.seed"),
     ("world: drives\ngrid: {}\n", "'world'"),
 ])
-def test_malformed_preset_gets_one_line_naming_the_key(tmp_path, text, key):
+def test_malformed_preset_gets_one_line_naming_the_key(oih, tmp_path, text, key):
     path = tmp_path / "bad.yaml"
     path.write_text(text)
     with pytest.raises(PresetError, match=key.replace(".", r"\.")):
@@ -96,14 +91,14 @@ def test_malformed_preset_gets_one_line_naming_the_key(tmp_path, text, key):
     assert "Traceback" not in res.stderr and not (tmp_path / "root").exists()
 
 
-def test_unknown_preset_and_scale(tmp_path):
+def test_unknown_preset_and_scale(oih, tmp_path):
     res = oih("sweep", "table-9-9", "--out", tmp_path)
     assert res.returncode == 2 and "unknown preset 'table-9-9'" in res.stderr
     res = oih("sweep", "table-6-1", "--scale", "huge", "--out", tmp_path)
     assert res.returncode == 2 and "unknown scale 'huge'" in res.stderr
 
 
-def test_sweep_completes_then_skips_and_a_failing_trial_does_not_stop_the_others(tmp_path):
+def test_sweep_completes_then_skips_and_a_failing_trial_does_not_stop_the_others(oih, tmp_path):
     root = tmp_path / "root"
     preset = rollout_preset(tmp_path, policies=("random", "bogus"), seeds=(0,))
     res = oih("sweep", preset, "--out", root, "--max-parallel", "2")
@@ -128,7 +123,7 @@ def test_sweep_completes_then_skips_and_a_failing_trial_does_not_stop_the_others
     assert (good / "run.json").stat().st_mtime_ns == before
 
 
-def test_killed_sweep_finishes_on_rerun_without_touching_completed_trials(tmp_path):
+def test_killed_sweep_finishes_on_rerun_without_touching_completed_trials(oih, tmp_path):
     root = tmp_path / "root"
     preset = rollout_preset(tmp_path, seeds=(0, 1, 2), horizon=60, episodes=2)
     proc = subprocess.Popen([sys.executable, "-m", "cli.main", "sweep", str(preset), "--out",
@@ -202,7 +197,7 @@ def test_sigterm_interrupts_the_running_commands_cleanly(tmp_path):
     assert manifest["trials"][0]["status"] == "interrupted"
 
 
-def test_a_root_is_not_reused_for_another_preset_or_changed_commands(tmp_path):
+def test_a_root_is_not_reused_for_another_preset_or_changed_commands(oih, tmp_path):
     root = tmp_path / "root"
     assert oih("sweep", rollout_preset(tmp_path, seeds=(0,)), "--out", root).returncode == 0
     (tmp_path / "x").mkdir()  # the same preset name, another horizon
@@ -215,7 +210,7 @@ def test_a_root_is_not_reused_for_another_preset_or_changed_commands(tmp_path):
 
 
 def test_the_small_drive_results_sweep_is_a_preset_file():
-    path = Path(__file__).resolve().parents[1] / "docs" / "results" / "drive-small.yaml"
+    path = Path(__file__).resolve().parents[2] / "docs" / "results" / "drive-small.yaml"
     trials = plan(load_preset(str(path)), "/r")
     assert len(trials) == 4 * 3 + 2 * 3  # T-intersection x 4 methods x 3 seeds, 2 x 3 x 1
     assert [s.args[-1] for s in trials[0].steps[1:]] == ["2"] * 3  # eval --workers 2

@@ -1,0 +1,1 @@
+"""The PPO family for multi-agent driving (to be documented: data flow of one update)."""

@@ -1,0 +1,1 @@
+"""The A3C family for object-goal navigation (to be documented: data flow of one update)."""
