@@ -15,19 +15,16 @@ _EXPORTS: dict[str, str] = {
         [
             "LCFDistribution",
             "coordinated_advantage",
-            "global_reward",
             "global_surrogate_grad",
             "grad_dots_per_sample",
             "lcf_grad_dots",
             "lcf_meta_loss",
             "lcf_meta_update",
-            "neighbour_mask",
-            "neighbourhood_reward",
             "policy_log_prob_fn",
         ],
         "algos.copo",
     ),
-    **dict.fromkeys(["compute_gae", "next_values_from", "contiguous_order"], "algos.gae"),
+    **dict.fromkeys(["compute_gae", "contiguous_order"], "algos.gae"),
     **dict.fromkeys(
         ["MINE", "estimate_mi", "mi_lower_bound", "shuffled", "train_mine"], "algos.mine"
     ),

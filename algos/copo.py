@@ -1,5 +1,6 @@
-"""CoPO (Peng et al. 2021): neighbourhood and global rewards, the local coordination
-factor (LCF) φ, the coordinated advantage and the LCF meta-gradient update.
+"""CoPO (Peng et al. 2021): the local coordination factor (LCF) φ, the coordinated
+advantage and the LCF meta-gradient update. (The neighbourhood and global rewards come
+from the env's per-agent neighbour lists; the drive collector averages them.)
 
 φ ∈ [−1, 1] is an angle in units of π/2 ("angle" mode): φ = 0 is selfish, φ = 1 cares
 only about the neighbours, φ = −1 about their loss. The coordinated advantage is
@@ -24,46 +25,9 @@ import math
 import warnings
 from collections.abc import Callable, Mapping
 
-import numpy as np
 import torch
-from numpy.typing import ArrayLike, NDArray
 from torch import Tensor, nn
 from torch.func import functional_call, jvp
-
-NEIGHBOUR_RADIUS_M = 40.0
-
-
-def neighbour_mask(positions: ArrayLike, radius: float = NEIGHBOUR_RADIUS_M) -> NDArray[np.bool_]:
-    """(N, N) boolean: j is a neighbour of i when their distance is ≤ ``radius`` and
-    j ≠ i. ``positions`` is (N, 2) or (N, 3), in metres, one row per live agent."""
-    p = np.asarray(positions, dtype=np.float64)
-    if p.ndim != 2:
-        raise ValueError(f"positions must be (N, dims), got shape {p.shape}")
-    diff = p[:, None, :] - p[None, :, :]
-    dist2 = np.einsum("ijk,ijk->ij", diff, diff)
-    mask = dist2 <= radius * radius
-    np.fill_diagonal(mask, False)
-    return mask
-
-
-def neighbourhood_reward(
-    rewards: ArrayLike, positions: ArrayLike, radius: float = NEIGHBOUR_RADIUS_M
-) -> NDArray[np.float64]:
-    """Per agent, the mean reward of its neighbours within ``radius`` (itself
-    excluded), 0 for an agent with no neighbour."""
-    r = np.asarray(rewards, dtype=np.float64)
-    mask = neighbour_mask(positions, radius)
-    if r.shape != (mask.shape[0],):
-        raise ValueError("rewards must have one entry per row of positions")
-    count = mask.sum(axis=1)
-    total = mask.astype(np.float64) @ r
-    return np.divide(total, count, out=np.zeros_like(total), where=count > 0)
-
-
-def global_reward(rewards: ArrayLike) -> NDArray[np.float64]:
-    """The mean reward over all agents, broadcast to each agent (0 when there are none)."""
-    r = np.asarray(rewards, dtype=np.float64)
-    return np.full_like(r, r.mean() if r.size else 0.0)
 
 
 def coordinated_advantage(adv_ego: Tensor, adv_nei: Tensor, phi: Tensor) -> Tensor:

@@ -38,23 +38,6 @@ def contiguous_order(agent_keys: ArrayLike) -> NDArray[np.intp]:
     return np.argsort(np.asarray(agent_keys), kind="stable")
 
 
-def next_values_from(
-    values: ArrayLike, segment_end: ArrayLike, final_values: ArrayLike
-) -> NDArray[np.float64]:
-    """V(o_{t+1}) for every step: ``values[t + 1]`` inside a segment, and at the k-th
-    segment end ``final_values[k]`` (the value of that segment's final observation; any
-    number for a terminated end, since it is multiplied by 0)."""
-    v = _as_1d("values", values)
-    end = np.asarray(segment_end, dtype=bool)
-    if end.shape != v.shape:
-        raise ValueError("segment_end must have the same shape as values")
-    fin = _as_1d("final_values", final_values, int(end.sum()))
-    nxt = np.empty_like(v)
-    nxt[:-1] = v[1:]
-    nxt[end] = fin
-    return nxt
-
-
 def compute_gae(
     rewards: ArrayLike,
     values: ArrayLike,

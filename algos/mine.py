@@ -82,21 +82,6 @@ class MINE(nn.Module):
         parameters); logsumexp keeps the second term finite for large T."""
         return self.dv_bound(*self.pair_scores(x, z, z_marginal))
 
-    def training_loss(self, x: Tensor, z: Tensor, z_marginal: Tensor) -> Tensor:
-        """Loss whose gradient is MINE's bias-corrected gradient of −bound, and update
-        the moving average of mean exp T on marginal pairs. The EMA is detached:
-        otherwise every step's graph stays attached to it and memory grows without end."""
-        t_joint, t_marg = self.pair_scores(x, z, z_marginal)
-        exp_marg = torch.exp(t_marg).mean()
-        with torch.no_grad():
-            if torch.isnan(self.ema):
-                self.ema.copy_(exp_marg.detach())
-            else:
-                self.ema.mul_(1.0 - self.ema_rate).add_(self.ema_rate * exp_marg.detach())
-        # d/dθ [mean exp T / ema] = ∇ mean exp T / ema ≈ ∇ log mean exp T, unbiased-ish.
-        return -(t_joint.mean() - exp_marg / self.ema.clone())
-
-
     @torch.no_grad()
     def training_grads(self, x: Tensor, z: Tensor, z_marginal: Tensor) -> list[Tensor]:
         """The gradients ``training_loss(x, z, z_marginal).backward()`` gives, in the

@@ -103,8 +103,8 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
 
 def _train_nav(method: str, workers: int, seed: int, as_json: bool) -> None:
     from algos.nav.bench import bench_train_nav
+    from algos.nav.config import NavTrainConfig
     from algos.nav.model import METHODS
-    from algos.nav.train import NavTrainConfig
 
     choice(method, METHODS, "method")
     if method == "random":

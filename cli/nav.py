@@ -384,8 +384,8 @@ def train(
     checkpoints/ (latest.pt, best.pt by val SR)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from algos.nav.config import NavTrainConfig, parse_budget
     from algos.nav.model import METHODS
-    from algos.nav.train import NavTrainConfig, parse_budget
     from algos.nav.train import train as run_train
     from cli.errors import choice, non_negative
 
@@ -436,7 +436,7 @@ def evaluate(
     """Evaluate a trained agent on the fixed val/test episodes (records for oih report nav)."""
     from rich.progress import Progress
 
-    from algos.nav.eval import NavEvalConfig
+    from algos.nav.config import NavEvalConfig
     from algos.nav.eval import evaluate as run_eval
     from cli.errors import choice
 

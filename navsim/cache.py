@@ -43,17 +43,30 @@ class CacheError(ValueError):
 class CacheSettings:
     """Everything that determines the cached views (hashed into the fingerprint)."""
 
-    resolution: int  # RGB side (px)
-    encoder: str = "none"  # fingerprint of the frozen encoder's weights, or "none"
-    grid_step: float = G.STEP  # lattice step (m)
-    n_yaw: int = G.N_YAW  # yaw steps per turn
-    horizons: tuple[int, ...] = G.HORIZONS  # camera pitches (deg down)
-    agent_radius: float = G.AGENT_RADIUS  # obstacle clearance (m)
-    eye_height: float = EYE_HEIGHT  # camera height (m)
-    fov: float = FOV  # field of view (deg)
-    renderer: str = "pybullet-tiny"  # never mix renderers in one experiment
+    resolution: int
+    """RGB side (px)."""
+    encoder: str = "none"
+    """Fingerprint of the frozen encoder's weights, or "none"."""
+    grid_step: float = G.STEP
+    """Lattice step (m)."""
+    n_yaw: int = G.N_YAW
+    """Yaw steps per turn."""
+    horizons: tuple[int, ...] = G.HORIZONS
+    """Camera pitches (deg down)."""
+    agent_radius: float = G.AGENT_RADIUS
+    """Obstacle clearance (m)."""
+    eye_height: float = EYE_HEIGHT
+    """Camera height (m)."""
+    fov: float = FOV
+    """Field of view (deg)."""
+    renderer: str = "pybullet-tiny"
+    """The renderer that drew the views (part of the fingerprint: never mix renderers in one
+    experiment)."""
     visibility: tuple[int, int] = (VisibilityConfig().resolution, VisibilityConfig().min_pixels)
-    format: int = FORMAT  # cache file layout version
+    """(segmentation side in px, pixels an item needs to count as visible) of the success
+    rule."""
+    format: int = FORMAT
+    """Cache file layout version."""
 
     def fingerprint(self) -> str:
         import hashlib

@@ -108,15 +108,6 @@ def check_index(index: int) -> int:
     return int(index)
 
 
-def check_target(room: str, target: str) -> str:
-    check_room(room)
-    if target not in TARGETS[room]:
-        raise CatalogError(
-            f"unknown target {target!r} for {room}; valid choices: {', '.join(TARGETS[room])}"
-        )
-    return target
-
-
 def split_of(index: int) -> str:
     check_index(index)
     return next(name for name, r in SPLITS.items() if index in r)

@@ -46,16 +46,26 @@ FEATURE_DIM = 512
 class NavConfig:
     """Options of the ObjectNav env."""
 
-    split: str = "train"  # train | val | test
-    rooms: tuple[str, ...] = ROOM_TYPES  # room types episodes are drawn from
-    setup: int = 1  # 1: success within 1.0 m; 2: within 1.5 m
-    resolution: int = 128  # square RGB observation side (16..300 px)
-    max_steps: int | None = None  # step limit; None -> 50 for train, 200 for val/test
-    cached: bool = False  # read views and features from the offline cache
-    cache_dir: str | None = None  # cache folder; None -> the default under the oih cache
-    encoder: str | None = None  # cached: insist on this encoder file (None: the cache's own)
-    scenes: tuple[int, ...] | None = None  # restrict to these scene indices of the split
-    targets: tuple[str, ...] | None = None  # restrict to these target categories
+    split: str = "train"
+    """Which scenes: train | val | test."""
+    rooms: tuple[str, ...] = ROOM_TYPES
+    """Room types episodes are drawn from."""
+    setup: int = 1
+    """1: success within 1.0 m; 2: within 1.5 m."""
+    resolution: int = 128
+    """Square RGB observation side (16..300 px)."""
+    max_steps: int | None = None
+    """Step limit; None -> 50 for train, 200 for val/test."""
+    cached: bool = False
+    """Read views and features from the offline cache."""
+    cache_dir: str | None = None
+    """Cache folder; None -> the default under the oih cache."""
+    encoder: str | None = None
+    """Cached: insist on this encoder file (None: the cache's own)."""
+    scenes: tuple[int, ...] | None = None
+    """Restrict to these scene indices of the split."""
+    targets: tuple[str, ...] | None = None
+    """Restrict to these target categories."""
 
     def __post_init__(self) -> None:
         check_split(self.split)
@@ -178,7 +188,7 @@ class ObjectNavEnv(gym.Env):
         super().reset(seed=seed)
         ep = self._pick(options)
         self.episode = ep
-        self._scene = self.views.load(ep.room_type, ep.scene)
+        self.views.load(ep.room_type, ep.scene)
         if self.config.cached:
             self._dist = self.views.distances(ep.target, self.config.setup)
         else:

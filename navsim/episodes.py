@@ -25,10 +25,14 @@ class Episode:
     """One navigation task."""
 
     room_type: str
-    scene: int  # scene index 1..30
-    target: str  # target category
-    cell: int  # start point: index into the scene grid's cells
-    yaw: int  # start yaw index (45° steps)
+    scene: int
+    """Scene index 1..30."""
+    target: str
+    """Target category."""
+    cell: int
+    """Start point: index into the scene grid's cells."""
+    yaw: int
+    """Start yaw index (45° steps)."""
 
     @property
     def start_state(self) -> int:

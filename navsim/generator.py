@@ -16,68 +16,17 @@ from functools import lru_cache
 import numpy as np
 
 from navsim import recipes as R
-from navsim.catalog import ROOM_TYPES, TARGETS, check_index, check_room, scene_name
-from navsim.grid import NavGrid, rect_distance
-from navsim.shapes import BUILDERS, Part, jitter
+from navsim.catalog import ROOM_TYPES, TARGETS, check_index, check_room
+from navsim.grid import rect_distance
+from navsim.scene import Item, Rect, Scene
+from navsim.shapes import BUILDERS, jitter
 from navsim.walls import WallPlanner
 
-Rect = tuple[float, float, float, float]
-WALL_HEIGHT = 2.6
+# Keeps the layout stream of a (room, index, attempt) apart from other seeded draws.
+LAYOUT_SALT = 7
 REACH = 0.85  # a target must have a free point this close (m) (success needs <= 1.0 m)
 LOOK_UP_LIMIT = 1.6  # instances standing higher (on a fridge) are hidden by their host
 # from any point close enough, so they do not count as the reachable instance of a target
-
-
-@dataclass(frozen=True)
-class Item:
-    """One object instance: a category, a pose and the parts it is drawn with."""
-
-    category: str
-    pos: tuple[float, float, float]  # base centre (m); z is the surface it stands on
-    quarter: int  # yaw in quarter turns; its front (+y local) faces (-sin, cos)(quarter*90°)
-    size: tuple[float, float, float]  # (w, d, h) in its own frame
-    parts: tuple[Part, ...]
-    parent: int = -1  # index of the receptacle it stands on, -1 floor or wall
-    blocks: bool = False  # an obstacle on the floor for the agent
-
-    @property
-    def footprint(self) -> Rect:
-        w, d, _ = self.size
-        if self.quarter % 2:
-            w, d = d, w
-        x, y, _ = self.pos
-        return (x - w / 2, y - d / 2, x + w / 2, y + d / 2)
-
-
-@dataclass(frozen=True)
-class Scene:
-    """A generated room: its size and every item (structure included)."""
-
-    room_type: str
-    index: int
-    width: float
-    depth: float
-    items: tuple[Item, ...]
-    attempt: int = 0  # which sub-seed produced it
-    height: float = WALL_HEIGHT
-
-    @property
-    def name(self) -> str:
-        return scene_name(self.room_type, self.index)
-
-    def instances(self, category: str) -> list[int]:
-        return [i for i, it in enumerate(self.items) if it.category == category]
-
-    def obstacles(self) -> list[Rect]:
-        return [it.footprint for it in self.items if it.blocks]
-
-    def grid(self) -> NavGrid:
-        return _grid(self)
-
-
-@lru_cache(maxsize=256)
-def _grid(scene: Scene) -> NavGrid:
-    return NavGrid.build(scene.width, scene.depth, scene.obstacles())
 
 
 def rotate(quarter: int, lx: float, ly: float) -> tuple[float, float]:
@@ -101,8 +50,10 @@ def _u(rng, r: tuple[float, float]) -> float:
 @dataclass
 class _Placed:
     item: Item
-    zone: Rect | None  # floor kept free in front (or around, for middle items)
-    children: list[tuple[int, Rect]] = field(default_factory=list)  # (surface, local rect)
+    zone: Rect | None
+    """Floor kept free in front (or around, for middle items)."""
+    children: list[tuple[int, Rect]] = field(default_factory=list)
+    """(surface, local rect)."""
 
 
 class _Layout:
@@ -264,7 +215,7 @@ class _Layout:
 
 
 def _build(room: str, index: int, attempt: int) -> Scene | None:
-    rng = np.random.default_rng([ROOM_TYPES.index(room), index, attempt, 7])
+    rng = np.random.default_rng([ROOM_TYPES.index(room), index, attempt, LAYOUT_SALT])
     lay = _Layout(room, rng)
     for item, zone in lay.walls.door_and_switch(lay.make):
         lay.add(item, zone)
@@ -343,4 +294,4 @@ def generate_scene(room: str, index: int) -> Scene:
     raise RuntimeError(f"no valid layout for {room} {index} after 200 attempts")
 
 
-__all__ = ["Item", "Scene", "generate_scene"]
+__all__ = ["generate_scene"]

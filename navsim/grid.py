@@ -39,10 +39,14 @@ class NavGrid:
 
     width: float
     depth: float
-    cells: np.ndarray  # (n, 2) int lattice indices (i, j) of states' points
-    xy: np.ndarray  # (n, 2) float positions of the points (m)
-    transitions: np.ndarray  # (n * 16, 6) int32: next state per action
-    free_mask: np.ndarray  # (nx, ny) bool: every free lattice point (any component)
+    cells: np.ndarray
+    """(n, 2) int lattice indices (i, j) of states' points."""
+    xy: np.ndarray
+    """(n, 2) float positions of the points (m)."""
+    transitions: np.ndarray
+    """(n * 16, 6) int32: next state per action."""
+    free_mask: np.ndarray
+    """(nx, ny) bool: every free lattice point (any component)."""
 
     @classmethod
     def build(

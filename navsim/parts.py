@@ -20,11 +20,15 @@ RGBA = tuple[float, float, float, float]
 class Part:
     """One primitive of a model."""
 
-    shape: str  # "box" | "cylinder" | "sphere"
-    dims: tuple[float, ...]  # box: half extents; cylinder: (radius, height); sphere: (radius,)
-    offset: tuple[float, float, float]  # centre in the item frame (m)
+    shape: str
+    """"box" | "cylinder" | "sphere"."""
+    dims: tuple[float, ...]
+    """Box: half extents; cylinder: (radius, height); sphere: (radius,)."""
+    offset: tuple[float, float, float]
+    """Centre in the item frame (m)."""
     rgba: RGBA
-    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)  # orientation in the item frame (rad)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Orientation in the item frame (rad)."""
 
 
 def jitter(rng: np.random.Generator, rgb: tuple[float, float, float], amount: float = 0.12) -> RGBA:

@@ -32,18 +32,29 @@ OBJECT_IDS = np.flatnonzero(OBJECT_CATEGORY)
 class PerceptionConfig:
     """How the encoder is trained."""
 
-    views_per_scene: int = 120  # sampled training views per training scene
-    val_views_per_scene: int = 40  # held-out views per val scene (for mAP)
-    epochs: int = 6  # passes over the training views
-    batch: int = 64  # minibatch size
-    lr: float = 1e-3  # Adam learning rate
-    seed: int = 0  # view sampling and initialisation
-    rooms: tuple[str, ...] = ROOM_TYPES  # room types whose scenes are used
-    train_scenes: tuple[int, ...] = tuple(SPLITS["train"])  # scene indices trained on
-    val_scenes: tuple[int, ...] = tuple(SPLITS["val"])  # scene indices for held-out mAP
-    threads: int = 1  # torch CPU threads
-    render_resolution: int = 128  # views rendered at this size, then area-resized to the
-    # encoder input exactly as cached views are
+    views_per_scene: int = 120
+    """Sampled training views per training scene."""
+    val_views_per_scene: int = 40
+    """Held-out views per val scene (for mAP)."""
+    epochs: int = 6
+    """Passes over the training views."""
+    batch: int = 64
+    """Minibatch size."""
+    lr: float = 1e-3
+    """Adam learning rate."""
+    seed: int = 0
+    """View sampling and initialisation."""
+    rooms: tuple[str, ...] = ROOM_TYPES
+    """Room types whose scenes are used."""
+    train_scenes: tuple[int, ...] = tuple(SPLITS["train"])
+    """Scene indices trained on."""
+    val_scenes: tuple[int, ...] = tuple(SPLITS["val"])
+    """Scene indices for held-out mAP."""
+    threads: int = 1
+    """Torch CPU threads."""
+    render_resolution: int = 128
+    """Views are rendered at this size, then area-resized to the encoder input exactly as
+    cached views are."""
 
 
 class _Block(nn.Module):

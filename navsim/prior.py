@@ -19,10 +19,14 @@ from navsim.catalog import ROOM_TYPES, SPLITS
 class PriorConfig:
     """How the prior is built."""
 
-    views_per_scene: int = 200  # sampled views per training scene
-    min_count: int = 3  # co-occurrences (views) needed for an edge
-    seed: int = 0  # view sampling
-    train_scenes: tuple[int, ...] = tuple(SPLITS["train"])  # never val or test scenes
+    views_per_scene: int = 200
+    """Sampled views per training scene."""
+    min_count: int = 3
+    """Co-occurrences (views) needed for an edge."""
+    seed: int = 0
+    """Seed of the view sampling."""
+    train_scenes: tuple[int, ...] = tuple(SPLITS["train"])
+    """Scenes whose views are counted (training scenes only, never val or test)."""
 
 
 def cooccurrence(labels: np.ndarray, rooms: np.ndarray) -> np.ndarray:

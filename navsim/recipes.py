@@ -17,15 +17,24 @@ Range = tuple[float, float]
 class FurnitureSpec:
     """One kind of floor-standing furniture in a room recipe."""
 
-    category: str  # catalog category
-    p: float  # probability that the room has it at all
-    anchor: str  # "wall" | "corner" | "middle" | "beside:CAT" | "front:CAT" | "around:CAT"
-    w: Range  # width range (m), along the wall it backs onto
-    d: Range  # depth range (m)
-    h: Range  # height range (m)
-    count: tuple[int, int] = (1, 1)  # how many instances when present
-    clearance: float = 0.45  # free floor kept in front of it (m)
-    blocks: bool = True  # an obstacle for the agent
+    category: str
+    """Catalog category."""
+    p: float
+    """Probability that the room has it at all."""
+    anchor: str
+    """"wall" | "corner" | "middle" | "beside:CAT" | "front:CAT" | "around:CAT"."""
+    w: Range
+    """Width range (m), along the wall it backs onto."""
+    d: Range
+    """Depth range (m)."""
+    h: Range
+    """Height range (m)."""
+    count: tuple[int, int] = (1, 1)
+    """How many instances when present."""
+    clearance: float = 0.45
+    """Free floor kept in front of it (m)."""
+    blocks: bool = True
+    """An obstacle for the agent."""
 
 
 F = FurnitureSpec

@@ -16,16 +16,24 @@ from navsim.env import NavConfig, ObjectNavEnv
 from navsim.episodes import Episode, fixed_episodes, sample_episode
 
 POLICIES = ("random", "oracle")
+# Salts that keep the seeded streams of one rollout seed apart: the training-episode
+# draws, and each episode's policy.
+TRAIN_LIST_SALT = 17
+POLICY_SALT = 23
 
 
 @dataclass
 class RolloutConfig:
     """What `oih nav rollout` runs."""
 
-    policy: str = "random"  # random | oracle
-    episodes: int = 250  # episodes per room type (val/test: the first N of the fixed list)
-    seed: int = 0  # seeds the policy and training-episode draws
-    video: int = 0  # write a GIF of the first `video` episodes
+    policy: str = "random"
+    """Which policy acts: random | oracle."""
+    episodes: int = 250
+    """Episodes per room type (val/test: the first N of the fixed list)."""
+    seed: int = 0
+    """Seeds the policy and training-episode draws."""
+    video: int = 0
+    """Write a GIF of the first `video` episodes."""
 
 
 def spl(success: bool, shortest: int, steps: int) -> float:
@@ -46,7 +54,7 @@ def episode_list(env_cfg: NavConfig, n: int, seed: int) -> list[Episode]:
             ]
             out += eps[:n]
         return out
-    rng = np.random.default_rng([seed, 17])
+    rng = np.random.default_rng([seed, TRAIN_LIST_SALT])
     scenes = env_cfg.scene_indices
     return [
         sample_episode(rng, (room,), scenes, rooms, env_cfg.distance)
@@ -80,7 +88,8 @@ def run_episodes(
             # an episode's draws depend on the seed, its room type and its rank in that
             # room's list only, so selecting other rooms never changes them
             k = per_room[ep.room_type] = per_room.get(ep.room_type, -1) + 1
-            policy = make_policy(cfg.policy, env, [cfg.seed, 23, ROOM_TYPES.index(ep.room_type), k])
+            stream = [cfg.seed, POLICY_SALT, ROOM_TYPES.index(ep.room_type), k]
+            policy = make_policy(cfg.policy, env, stream)
             obs, info = env.reset(seed=cfg.seed + i, options={"episode": ep})
             if on_frame and i < cfg.video:
                 on_frame(i, obs, info)

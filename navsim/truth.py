@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from navsim.catalog import TARGETS
-from navsim.generator import Scene, generate_scene
+from navsim.generator import generate_scene
+from navsim.scene import Scene
 from navsim.visibility import VisibilityConfig, success_sets
 from navsim.world import World
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navsim.generator import Scene
 from navsim.grid import HORIZONS, N_YAW, NavGrid, rect_distance
+from navsim.scene import Scene
 from navsim.world import EYE_HEIGHT, NEAR, World
 
 
@@ -23,18 +23,16 @@ from navsim.world import EYE_HEIGHT, NEAR, World
 class VisibilityConfig:
     """How visibility is decided (part of every cache fingerprint)."""
 
-    resolution: int = 64  # side of the segmentation image used for visibility (px)
-    min_pixels: int = 2  # pixels an item needs in it to count as visible
+    resolution: int = 64
+    """Side of the segmentation image used for visibility (px)."""
+    min_pixels: int = 2
+    """Pixels an item needs in it to count as visible."""
 
 
 def pixel_counts(seg: np.ndarray) -> dict[int, int]:
     """item index -> number of pixels, for every item in a segmentation image."""
     ids, counts = np.unique(seg[seg >= 0], return_counts=True)
     return dict(zip(ids.tolist(), counts.tolist(), strict=True))
-
-
-def visible_items(seg: np.ndarray, min_pixels: int) -> list[int]:
-    return [k for k, n in pixel_counts(seg).items() if n >= min_pixels]
 
 
 def _corners(item, margin: float = 0.08) -> np.ndarray:
@@ -98,17 +96,3 @@ def success_sets(
             if counts.get(k, 0) >= vis.min_pixels:
                 found[scene.items[k].category].append(s)
     return {t: np.unique(np.asarray(v, np.int64)) for t, v in found.items()}
-
-
-def success_from_visibility(
-    scene: Scene, grid: NavGrid, target: str, distance: float, visible: list[np.ndarray]
-) -> np.ndarray:
-    """The same set as `success_states`, from a cached per-state visible-item list."""
-    px, py = grid.xy[:, 0], grid.xy[:, 1]
-    out = []
-    for k in scene.instances(target):
-        near = set(np.flatnonzero(rect_distance(px, py, scene.items[k].footprint) <= distance))
-        for s, items in enumerate(visible):
-            if s // (N_YAW * len(HORIZONS)) in near and k in items:
-                out.append(s)
-    return np.unique(np.asarray(out, np.int64))

@@ -12,9 +12,7 @@ import numpy as np
 
 from navsim import recipes as R
 from navsim.parts import Part, box, jitter
-
-Rect = tuple[float, float, float, float]
-WALL_HEIGHT = 2.6
+from navsim.scene import WALL_HEIGHT, Item, Rect
 
 
 class WallPlanner:
@@ -122,8 +120,6 @@ class WallPlanner:
 
     # ---- the shell -----------------------------------------------------------------
     def structure(self, make: Callable, room: str) -> list:
-        from navsim.generator import Item
-
         rng, W, D, H = self.rng, self.W, self.D, WALL_HEIGHT
         pal = R.PALETTE["floor"]
         if room in ("bathroom", "kitchen"):

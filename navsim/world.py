@@ -14,7 +14,7 @@ import sys
 import numpy as np
 
 from navsim.catalog import CATEGORY_INDEX
-from navsim.generator import Scene
+from navsim.scene import Scene
 
 
 @contextlib.contextmanager

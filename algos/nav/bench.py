@@ -14,16 +14,16 @@ import time
 from dataclasses import replace
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
-from algos.nav.train import NavTrainConfig, train
+from algos.nav.config import NavTrainConfig
+from algos.nav.train import train
+from algos.nav.workers import make_env
 
 
 def _env_only(args) -> tuple[int, float]:
     env_options, seconds, seed = args
-    import numpy as np
-
-    from algos.nav.workers import make_env
 
     env = make_env(env_options)
     rng = np.random.default_rng(seed)

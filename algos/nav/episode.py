@@ -18,21 +18,10 @@ import torch
 import torch.nn.functional as F
 from torch.func import functional_call
 
+from algos.nav.config import A3CParams
+from algos.nav.foresi import imagine, select_subgoal
 from algos.nav.model import CRITIC_PREFIXES, N_ACTIONS, NavNet
-
-
-@dataclass
-class A3CParams:
-    """Hyper-parameters of the A3C family (SAVN's defaults, thesis 4.3.1 / 5.3.1)."""
-
-    gamma: float = 0.99  # discount
-    tau: float = 1.0  # GAE parameter
-    entropy: float = 0.01  # entropy bonus coefficient
-    value_coef: float = 0.5  # value loss coefficient
-    savn_interval: int = 6  # steps between SAVN's inner adaptations
-    savn_steps: int = 4  # inner adaptations per episode at most
-    savn_lr: float = 1e-4  # inner SGD learning rate
-    sigma2_max: float = 0.9  # ForeSI: noise variance when nothing succeeds (eq. 5.7)
+from algos.nav.savn import adapted_names, inner_step
 
 
 @dataclass
@@ -180,16 +169,12 @@ def random_episode(env, rng: torch.Generator) -> Episode:
 
 
 def _imagine(model, h, target, sigma2, rng):
-    from algos.nav.foresi import imagine
-
     s0, g = h.detach(), model.word_vectors(target).detach()
     return s0, g, imagine(model.generator, s0, g, sigma2, rng)
 
 
 def _subgoal(model, H, steps, rec):
     """Algorithm 1: the state of maximal attention at the last step joins the buffer."""
-    from algos.nav.foresi import select_subgoal
-
     _, alphas = model.attention.forward_all(H[:steps])
     return rec.s0[0], rec.g[0], select_subgoal(H[:steps], alphas[steps - 1][:steps])
 
@@ -197,7 +182,7 @@ def _subgoal(model, H, steps, rec):
 def _play_savn(model, env, obs, info, rng, hp, train, sigma2, greedy) -> Episode:
     """SAVN steps with autograd: the inner steps need the graph of the steps they adapt on."""
     params = dict(model.named_parameters())
-    adapted = [n for n in params if not n.startswith(CRITIC_PREFIXES)]
+    adapted = adapted_names(model, CRITIC_PREFIXES)
 
     def call(*args, part):
         return functional_call(model, params, args, {"part": part})
@@ -250,8 +235,6 @@ def _play_savn(model, env, obs, info, rng, hp, train, sigma2, greedy) -> Episode
 
 
 def _adapt(model, params, adapted, hs, probs, hp, train):
-    from algos.nav.savn import inner_step
-
     loss = model.learned_loss(torch.cat(hs), torch.cat(probs))
     new = inner_step(loss, params, adapted, hp.savn_lr, create_graph=train)
     if not train:

@@ -10,7 +10,7 @@ test time in the thesis; ForeSI imagines its sub-goal without noise.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -18,29 +18,20 @@ import numpy as np
 import torch
 
 from algos.checkpoint import CheckpointError, load_checkpoint
-from algos.nav.episode import A3CParams, random_episode, run_episode
+from algos.nav.config import A3CParams, NavEvalConfig, config_from_dict
+from algos.nav.episode import random_episode, run_episode
 from algos.nav.model import NavNet, build_model
+from navsim.catalog import ROOM_TYPES
+from navsim.env import NavConfig, ObjectNavEnv
+from navsim.rollout import episode_list, spl
 from reports.records import RunDir, RunDirError
 
 CHECKPOINTS = ("best", "latest")
-
-
-@dataclass
-class NavEvalConfig:
-    """An evaluation of a nav training run."""
-
-    split: str = "test"  # val | test
-    episodes: int = 250  # episodes per room type (the first N of each fixed list)
-    checkpoint: str = "best"  # best (by val SR; latest if the run has none) | latest
-    seed: int | None = None  # action sampling (None: the training run's seed)
-    greedy: bool = False  # act with the most probable action instead of sampling
-    scenes: tuple[int, ...] | None = None  # scenes of the split (None: all five)
+# Keeps the action stream of an evaluated episode apart from the rollout policies' streams.
+EVAL_ACTION_SALT = 29
 
 
 def _episodes(env_options: dict[str, Any], n: int):
-    from navsim.env import NavConfig
-    from navsim.rollout import episode_list
-
     return episode_list(NavConfig(**env_options), n, 0)
 
 
@@ -57,9 +48,6 @@ def evaluate_model(model: NavNet | None, env_options: dict[str, Any], episodes: 
 
 
 def _rows(model, env, eps, seed, hp, greedy, values, on_episode):
-    from navsim.catalog import ROOM_TYPES
-    from navsim.rollout import spl
-
     torch.set_num_threads(1)  # batch-1 steps: more threads only contend (measured 100x slower)
     rows, per_room = [], {}
     was_training = model.training if model is not None else False
@@ -68,9 +56,9 @@ def _rows(model, env, eps, seed, hp, greedy, values, on_episode):
     try:
         for i, ep in enumerate(eps):
             k = per_room[ep.room_type] = per_room.get(ep.room_type, -1) + 1
+            stream = [seed, EVAL_ACTION_SALT, ROOM_TYPES.index(ep.room_type), k]
             rng = torch.Generator().manual_seed(
-                int(np.random.SeedSequence([seed, 29, ROOM_TYPES.index(ep.room_type), k])
-                    .generate_state(1)[0]))
+                int(np.random.SeedSequence(stream).generate_state(1)[0]))
             obs, info = env.reset(seed=seed + i, options={"episode": ep})
             if model is None:
                 e = random_episode(env, rng)
@@ -97,8 +85,6 @@ def _rows(model, env, eps, seed, hp, greedy, values, on_episode):
 
 def load_run_model(run_dir: str | Path, checkpoint: str = "best"):
     """(model or None for random, training config dict, the checkpoint used)."""
-    from algos.nav.train import config_from_dict
-
     if checkpoint not in CHECKPOINTS:
         raise ValueError(f"unknown checkpoint {checkpoint!r}; valid choices: "
                          f"{', '.join(CHECKPOINTS)}")
@@ -148,8 +134,6 @@ def evaluate(run_dir: str | Path, cfg: NavEvalConfig, out: str | Path | None = N
 
 
 def _env_and_episodes(env_options: dict[str, Any], n: int):
-    from navsim.env import ObjectNavEnv
-
     env = ObjectNavEnv(**env_options)
     return env, _episodes(env_options, n)
 

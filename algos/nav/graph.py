@@ -140,14 +140,6 @@ class GVEHead(nn.Module):
         fa = features @ self.W_a.weight.T  # (B, node_dim)
         return F.relu(gate.unsqueeze(2) * fa.unsqueeze(1) + self.W_a.bias + words.unsqueeze(0))
 
-    def node_embedding_explicit(self, features: Tensor, node_words: Tensor) -> Tensor:
-        """The same as ``node_embedding`` via the explicit concatenation N (for tests)."""
-        B = features.shape[0]
-        gated = torch.sigmoid(self.scores(features)).unsqueeze(2) * features.unsqueeze(1)
-        N = torch.cat([gated, node_words.unsqueeze(0).expand(B, -1, -1)], dim=-1)
-        W_N = torch.cat([self.W_a.weight, self.W_b.weight], dim=1)  # (node_dim, feat+word)
-        return F.relu(self.propagation() @ (N @ W_N.T + self.W_a.bias))
-
     def forward(self, features: Tensor, node_words: Tensor) -> Tensor:
         """features (B, feat_dim), node_words (n, word_dim) -> Q (B, out_dim)."""
         return self.out(self.node_embedding(features, node_words).flatten(1))

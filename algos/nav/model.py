@@ -28,6 +28,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from algos.nav.foresi import AttentionCritic, SubgoalGenerator
+from algos.nav.graph import GVEHead, PriorGCN
+from algos.nav.savn import LearnedLoss
 from navsim.catalog import CATEGORIES, CATEGORY_INDEX
 from navsim.grid import ACTIONS
 
@@ -96,29 +99,21 @@ class NavNet(nn.Module):
         if prior is not None:
             self.register_buffer("nodes", torch.as_tensor(prior[1], dtype=torch.long))
         if "graph" in self.parts:
-            from algos.nav.graph import PriorGCN
-
             self.graph = PriorGCN(prior[0], feat_dim=FEATURES, word_dim=512, out_dim=256)
             width += 256
         self.lstm = nn.LSTM(width, HIDDEN)  # stepped one cell at a time, replayed whole
         actor_in = HIDDEN
         if "foresi" in self.parts:
-            from algos.nav.foresi import AttentionCritic, SubgoalGenerator
-
             self.attention = AttentionCritic(HIDDEN)
             self.generator = SubgoalGenerator(HIDDEN, goal_dim=512)
             actor_in += HIDDEN
         else:
             self.critic = nn.Linear(HIDDEN, 1)
         if "gve" in self.parts:
-            from algos.nav.graph import GVEHead
-
             self.gve = GVEHead(prior[0], feat_dim=FEATURES, word_dim=512, out_dim=512)
             self.gve_value = nn.Linear(512, 1, bias=False)  # W1 of eq. 4.5 (W2 = critic)
         self.actor = nn.Linear(actor_in, N_ACTIONS)
         if "savn" in self.parts:
-            from algos.nav.savn import LearnedLoss
-
             self.learned_loss = LearnedLoss(HIDDEN, N_ACTIONS)
 
     # ---- pieces ---------------------------------------------------------------------

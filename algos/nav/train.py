@@ -11,11 +11,10 @@ ForeSI's per-worker sub-goal buffers start empty.
 from __future__ import annotations
 
 import math
-import re
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -23,92 +22,18 @@ import numpy as np
 import torch
 
 from algos.checkpoint import load_checkpoint, rng_states, save_checkpoint, set_rng_states
-from algos.nav.episode import A3CParams
-from algos.nav.model import build_model, check_method, needs_prior
+from algos.nav.config import NavTrainConfig, config_from_dict, parse_budget
+from algos.nav.eval import evaluate_model
+from algos.nav.model import build_model
 from algos.nav.workers import SharedAdam, WorkerSpec, worker_episodes, worker_process
+from navsim.env import ObjectNavEnv
 from reports.records import RunDir, RunDirError
 
-BUDGET_UNITS = ("episodes", "frames", "minutes")
-PROGRESS_COLUMNS = ("episodes", "frames", "wall_s", "fps", "sr", "spl", "return", "steps",
-                    "policy_loss", "value_loss", "entropy", "grad_norm", "inner_steps", "sigma2",
-                    "generator_loss", "val_sr", "val_spl")
-
-
-def parse_budget(text: str) -> tuple[float, str]:
-    """'2000episodes', '1e6 frames', '30minutes', '5k frames' -> (value, unit)."""
-    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:e[0-9]+)?)\s*(k\s+|m\s+|k(?=[a-z]))?([a-z]+)\s*",
-                     str(text).lower())
-    unit = m and next((u for u in BUDGET_UNITS if u.startswith(m.group(3))), None)
-    if not m or not unit or len(m.group(3)) < 3:
-        raise ValueError(f"budget {text!r} is not N followed by one of {', '.join(BUDGET_UNITS)}"
-                         " (e.g. 2000episodes, 1e6frames, 30minutes)")
-    value = float(m.group(1)) * {"": 1, "k": 1e3, "m": 1e6}[(m.group(2) or "").strip()]
-    if value <= 0:
-        raise ValueError(f"budget must be positive, got {text!r}")
-    return value, unit
-
-
-@dataclass
-class NavTrainConfig:
-    """A navigation training run; run.json stores it."""
-
-    method: str = "a3c"  # random | a3c | a3c-graph | gve | savn | savn-gve | foresi | savn-foresi
-    seed: int = 0  # model init, episode draws, action sampling
-    budget: str = "2000episodes"  # N episodes | frames | minutes
-    workers: int = 2  # worker processes (0: one worker inside the learner, deterministic)
-    rooms: tuple[str, ...] = ("kitchen", "living_room", "bedroom", "bathroom")  # room types
-    setup: int = 1  # success within 1.0 m (1) or 1.5 m (2)
-    scenes: tuple[int, ...] | None = None  # training scenes (None: all 20 of the split)
-    targets: tuple[str, ...] | None = None  # restrict to these target categories
-    resolution: int = 128  # the cache's view size (picks the default cache folder)
-    cache_dir: str | None = None  # offline cache (None: the default under the oih cache)
-    prior: str | None = None  # prior graph (None: the default under the oih cache)
-    lr: float = 1e-4  # shared Adam (amsgrad)
-    grad_clip: float = 100.0  # gradient norm clip per update
-    hp: A3CParams = field(default_factory=A3CParams)  # γ, τ, entropy, value, SAVN, ForeSI
-    val_every: int = 500  # validate every N training episodes (0: never)
-    val_episodes: int = 20  # val episodes per room type (the first of the fixed lists)
-    val_scenes: tuple[int, ...] | None = None  # val scenes (None: all 5)
-    log_every: int = 50  # progress row every N episodes
-    checkpoint_every: int = 500  # latest.pt every N episodes
-
-    def __post_init__(self) -> None:
-        check_method(self.method)
-        parse_budget(self.budget)
-        from navsim.catalog import parse_rooms
-
-        self.rooms = parse_rooms(self.rooms)
-        for name in ("workers", "val_every", "val_episodes", "log_every", "checkpoint_every"):
-            if int(getattr(self, name)) < 0:
-                raise ValueError(f"{name.replace('_', ' ')} must not be negative")
-        if self.log_every == 0 or self.checkpoint_every == 0:
-            raise ValueError("log every and checkpoint every must be positive")
-        if not self.lr > 0:
-            raise ValueError(f"learning rate must be positive, got {self.lr}")
-        if isinstance(self.hp, dict):
-            self.hp = A3CParams(**self.hp)
-
-    def env_options(self, split: str = "train") -> dict[str, Any]:
-        scenes = self.scenes if split == "train" else self.val_scenes
-        return {"split": split, "rooms": tuple(self.rooms), "setup": self.setup, "cached": True,
-                "cache_dir": self.cache_dir, "scenes": scenes, "targets": self.targets,
-                "resolution": self.resolution}
-
-    def prior_path(self) -> str | None:
-        if not needs_prior(self.method):
-            return None
-        from navsim.truth import cache_root
-
-        return self.prior or str(cache_root() / "prior.npz")
-
-
-def config_from_dict(d: dict[str, Any]) -> NavTrainConfig:
-    known = NavTrainConfig.__dataclass_fields__
-    d = {k: v for k, v in d.items() if k in known}
-    for k in ("rooms", "scenes", "val_scenes", "targets"):
-        if d.get(k) is not None:
-            d[k] = tuple(d[k])
-    return NavTrainConfig(**d)
+# Episode statistics averaged over the last `log_every` episodes of the workers.
+WINDOW_MEANS = ("return", "steps", "policy_loss", "value_loss", "entropy", "grad_norm",
+                "inner_steps", "sigma2", "generator_loss")
+PROGRESS_COLUMNS = ("episodes", "frames", "wall_s", "fps", "sr", "spl", *WINDOW_MEANS,
+                    "val_sr", "val_spl")
 
 
 class Learner:
@@ -166,8 +91,6 @@ def _resume(cfg: NavTrainConfig, out: Path) -> tuple[NavTrainConfig, RunDir, dic
 def train(cfg: NavTrainConfig, out: str | Path, *, resume: bool = False, force: bool = False,
           on_row: Callable[[dict[str, Any]], None] | None = None) -> RunDir:
     """Train until the budget is spent, writing the run directory `out`."""
-    from navsim.env import ObjectNavEnv
-
     out = Path(out)
     torch.set_num_threads(1)  # the learner validates with batch-1 steps, beside its workers
     if resume:
@@ -272,8 +195,8 @@ def _account(learner, run, writer, stats, started, marks, on_row) -> None:
            "wall_s": round(ctr["wall_s"] + now - started, 2),
            "fps": (ctr["frames"] - marks["frames"]) / max(now - marks["t"], 1e-9)}
     marks.update(t=now, frames=ctr["frames"])
-    for key in PROGRESS_COLUMNS[6:-2]:  # episode means over the window
-        vals = [s[key] for s in w if key in s and s[key] == s[key]]
+    for key in WINDOW_MEANS:
+        vals = [s[key] for s in w if key in s and not math.isnan(s[key])]
         row[key] = float(np.mean(vals)) if vals else math.nan
     row["sr"] = 100 * float(np.mean([s["success"] for s in w]))
     row["spl"] = 100 * float(np.mean([s["spl"] for s in w]))
@@ -286,10 +209,10 @@ def _account(learner, run, writer, stats, started, marks, on_row) -> None:
     row = {k: row.get(k, math.nan) for k in PROGRESS_COLUMNS}
     run.append_rows("progress.csv", [row])
     for key in ("sr", "spl", "return", "steps", "fps", "val_sr", "val_spl", "sigma2"):
-        if row[key] == row[key]:
+        if not math.isnan(row[key]):
             writer.add_scalar(f"charts/{key}", row[key], ctr["frames"])
     for key in ("policy_loss", "value_loss", "entropy", "grad_norm", "generator_loss"):
-        if row[key] == row[key]:
+        if not math.isnan(row[key]):
             writer.add_scalar(f"losses/{key}", row[key], ctr["frames"])
     if ctr["episodes"] % cfg.checkpoint_every == 0:
         save_checkpoint(run.path / "checkpoints" / "latest.pt", learner.state())
@@ -299,8 +222,6 @@ def _account(learner, run, writer, stats, started, marks, on_row) -> None:
 
 def validate(learner: Learner) -> tuple[float, float]:
     """SR and SPL (percent) on the first `val_episodes` of each room's val list."""
-    from algos.nav.eval import evaluate_model
-
     cfg = learner.cfg
     rows = evaluate_model(learner.model, cfg.env_options("val"), cfg.val_episodes, seed=cfg.seed,
                           hp=cfg.hp)
@@ -308,4 +229,3 @@ def validate(learner: Learner) -> tuple[float, float]:
             100 * float(np.mean([r["spl"] for r in rows])))
 
 
-__all__ = ["NavTrainConfig", "parse_budget", "train", "config_from_dict", "torch"]

@@ -17,8 +17,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from algos.nav.episode import A3CParams, random_episode, run_episode
+from algos.nav.config import A3CParams
+from algos.nav.episode import _Record, act_episode, random_episode, replay_loss, run_episode
+from algos.nav.foresi import SubgoalBuffer, SuccessTracker, generator_loss, noise_variance
 from algos.nav.model import NavNet, build_model
+from navsim.env import NavConfig, ObjectNavEnv
+from navsim.rollout import spl
+
+# The env of a worker draws from a stream of its own, apart from its action sampler.
+ENV_SALT = 1
 
 
 class SharedAdam(torch.optim.Adam):
@@ -62,8 +69,6 @@ class WorkerSpec:
 
 
 def make_env(options: dict[str, Any]):
-    from navsim.env import NavConfig, ObjectNavEnv
-
     return ObjectNavEnv(NavConfig(**options))
 
 
@@ -82,10 +87,8 @@ def worker_episodes(spec: WorkerSpec, shared: NavNet | None, optimizer: SharedAd
     local = build_model(spec.method, spec.prior, spec.seed) if shared is not None else None
     foresi = local is not None and "foresi" in local.parts
     if foresi:
-        from algos.nav.foresi import SubgoalBuffer, SuccessTracker, generator_loss
-
         buffer, tracker = SubgoalBuffer(spec.buffer_size), SuccessTracker(100)
-    env_seed = int(np.random.SeedSequence(seed + [1]).generate_state(1)[0])
+    env_seed = int(np.random.SeedSequence(seed + [ENV_SALT]).generate_state(1)[0])
     obs, info = env.reset(seed=env_seed)
     pending: list = []  # episodes of the current rollout, their gradients accumulated
     try:
@@ -112,15 +115,11 @@ def worker_episodes(spec: WorkerSpec, shared: NavNet | None, optimizer: SharedAd
 def _train_step(local, shared, optimizer, env, obs, info, rng, spec, pending, rho):
     """Play one episode; when the rollout holds >= `spec.rollout` frames, compute its loss,
     push the gradients and step the shared optimiser. Returns (episode, logs)."""
-    from algos.nav.episode import _Record, act_episode, replay_loss
-
     if not pending:
         local.load_state_dict(shared.state_dict())
     foresi = "foresi" in local.parts
     sigma2 = 0.0
     if foresi:
-        from algos.nav.foresi import noise_variance
-
         sigma2 = noise_variance(rho, spec.hp.sigma2_max)
     logs = {"sigma2": sigma2 if foresi else math.nan}
     if "savn" in local.parts:  # per-episode meta-gradients, accumulated over the rollout
@@ -166,8 +165,6 @@ def _train_generator(local, shared, optimizer, batch, spec, generator_loss) -> f
 
 
 def _stats(ep, logs: dict[str, float]) -> dict[str, Any]:
-    from navsim.rollout import spl
-
     return {"success": int(ep.success), "steps": ep.steps, "return": ep.reward,
             "spl": spl(ep.success, ep.shortest, ep.steps), "room_type": ep.room_type, **logs}
 

@@ -1,22 +1,17 @@
-"""CoPO: neighbourhood and global rewards on hand-made positions, the LCF distribution,
-the coordinated advantage and the LCF meta-gradient."""
+"""CoPO: the LCF distribution, the coordinated advantage and the LCF meta-gradient."""
 
 import math
 
-import numpy as np
 import pytest
 import torch
 
 from algos.copo import (
     LCFDistribution,
     coordinated_advantage,
-    global_reward,
     global_surrogate_grad,
     grad_dots_per_sample,
     lcf_grad_dots,
     lcf_meta_update,
-    neighbour_mask,
-    neighbourhood_reward,
     policy_log_prob_fn,
 )
 from algos.policy import ActorCritic
@@ -26,36 +21,6 @@ from algos.policy import ActorCritic
 def _one_thread():
     torch.set_num_threads(1)
     torch.manual_seed(0)
-
-
-# A–B 30 m apart; A–F 35 m; B–F √(30² + 35²) ≈ 46 m (not neighbours); C–D exactly 40 m
-# (neighbours: the radius is inclusive); B–C 70 m; E far from everyone.
-POSITIONS = np.array(
-    [[0.0, 0.0], [30.0, 0.0], [100.0, 0.0], [100.0, 40.0], [200.0, 200.0], [0.0, 35.0]]
-)
-REWARDS = np.array([1.0, 3.0, 5.0, 7.0, 9.0, 11.0])  # A B C D E F
-
-
-def test_neighbour_mask_hand_made_positions():
-    expected = np.zeros((6, 6), dtype=bool)
-    for i, j in [(0, 1), (0, 5), (2, 3)]:
-        expected[i, j] = expected[j, i] = True
-    np.testing.assert_array_equal(neighbour_mask(POSITIONS, 40.0), expected)
-
-
-def test_neighbourhood_reward_hand_made_positions():
-    # A: mean(B, F) = 7; B: A = 1; C: D = 7; D: C = 5; E: no neighbour → 0; F: A = 1.
-    np.testing.assert_allclose(
-        neighbourhood_reward(REWARDS, POSITIONS), [7.0, 1.0, 7.0, 5.0, 0.0, 1.0]
-    )
-    # A smaller radius cuts A–F (35 m) and C–D (40 m).
-    np.testing.assert_allclose(
-        neighbourhood_reward(REWARDS, POSITIONS, radius=32.0), [3.0, 1.0, 0.0, 0.0, 0.0, 0.0]
-    )
-
-
-def test_global_reward_is_the_mean_over_all_agents():
-    np.testing.assert_allclose(global_reward(REWARDS), np.full(6, 6.0))
 
 
 def test_coordinated_advantage_angle_mode():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from algos.gae import compute_gae, contiguous_order, next_values_from
+from algos.gae import compute_gae, contiguous_order
 
 GAMMA, LAM = 0.9, 0.5
 
@@ -17,17 +17,19 @@ TRUNCATED = [False, False, True, False, False]
 FINAL_VALUES = [2.0, 100.0]
 
 
+def next_values_from(values, segment_end, final_values):
+    """V(o_{t+1}) per step: the next row's value inside a segment, the segment's final
+    value at its end (the collector's job in training, rebuilt here to feed the tests)."""
+    nxt = np.empty(len(values))
+    nxt[:-1] = np.asarray(values, float)[1:]
+    nxt[np.asarray(segment_end, bool)] = final_values
+    return nxt
+
+
 def _gae(lam: float = LAM, final_values: list[float] = FINAL_VALUES):
     ends = np.logical_or(TERMINATED, TRUNCATED)
     nxt = next_values_from(VALUES, ends, final_values)
     return compute_gae(REWARDS, VALUES, nxt, TERMINATED, TRUNCATED, GAMMA, lam)
-
-
-def test_next_values_shift_within_segments_and_take_final_values_at_ends():
-    ends = np.logical_or(TERMINATED, TRUNCATED)
-    np.testing.assert_allclose(
-        next_values_from(VALUES, ends, FINAL_VALUES), [1.0, 1.5, 2.0, 2.0, 100.0]
-    )
 
 
 def test_gae_hand_computed_truncation_and_termination():

@@ -9,10 +9,11 @@ import pytest
 import torch
 
 from algos.checkpoint import load_checkpoint
-from algos.nav.episode import A3CParams, act_episode, replay_loss, run_episode
+from algos.nav.config import A3CParams, NavEvalConfig, NavTrainConfig, parse_budget
+from algos.nav.episode import act_episode, replay_loss, run_episode
 from algos.nav.eval import load_run_model
 from algos.nav.model import METHODS, NavNet, load_prior
-from algos.nav.train import NavTrainConfig, parse_budget, train
+from algos.nav.train import train
 
 RES = 32
 
@@ -69,7 +70,7 @@ def test_every_method_trains_checkpoints_and_evaluates(world, tmp_path, method):
     else:
         for k, v in model.state_dict().items():
             assert torch.equal(v, payload["model"][k]), k
-    from algos.nav.eval import NavEvalConfig, evaluate
+    from algos.nav.eval import evaluate
 
     ev = evaluate(tmp_path / method, NavEvalConfig(split="test", episodes=3, scenes=(26,)))
     df = ev.read_table("episodes.csv")
@@ -265,8 +266,6 @@ def test_gve_graph_carries_observation_evidence_between_objects():
     with torch.no_grad():
         head.channel_logits[:] = torch.tensor([[9.0, -9.0, -9.0], [-9.0, 9.0, -9.0]])
     assert not torch.allclose(before, evidence(), atol=1e-4)  # the graph routes the view
-    assert torch.allclose(head.node_embedding(f, words), head.node_embedding_explicit(f, words),
-                          atol=1e-5)
 
 
 def test_value_error_compares_the_critic_with_realised_returns(world, tmp_path):

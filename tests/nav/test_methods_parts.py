@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F
 from torch import nn
 from torch.func import functional_call
 
@@ -57,6 +58,16 @@ def test_channel_weights_are_softmax_and_adjacency_is_product():
     torch.testing.assert_close(P, row_normalise(H1 @ H2 + torch.eye(7)))
 
 
+def node_embedding_explicit(head: GVEHead, features, node_words):
+    """Eq. 4.4 as written, ReLU(P N W_N) with the concatenation N built explicitly: the
+    reference the fast ``GVEHead.node_embedding`` must equal."""
+    B = features.shape[0]
+    gated = torch.sigmoid(head.scores(features)).unsqueeze(2) * features.unsqueeze(1)
+    N = torch.cat([gated, node_words.unsqueeze(0).expand(B, -1, -1)], dim=-1)
+    W_N = torch.cat([head.W_a.weight, head.W_b.weight], dim=1)  # (node_dim, feat+word)
+    return F.relu(head.propagation() @ (N @ W_N.T + head.W_a.bias))
+
+
 def test_broadcast_split_equals_explicit_concatenation():
     torch.manual_seed(1)
     head = GVEHead(random_prior(), feat_dim=8, word_dim=6, node_dim=4, out_dim=5)
@@ -65,7 +76,7 @@ def test_broadcast_split_equals_explicit_concatenation():
     f, words = torch.randn(3, 8), torch.randn(7, 6)
     fast = head.node_embedding(f, words)
     assert fast.shape == (3, 7, 4)
-    torch.testing.assert_close(fast, head.node_embedding_explicit(f, words))
+    torch.testing.assert_close(fast, node_embedding_explicit(head, f, words))
     assert (fast > 0).any()  # not all clipped by the ReLU: the comparison is not trivial
 
 

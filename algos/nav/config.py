@@ -1,0 +1,153 @@
+"""The configs of the navigation agents; run.json stores them.
+
+- `A3CParams`: the A3C family's hyper-parameters (and SAVN's and ForeSI's);
+- `NavTrainConfig` (with `parse_budget` and `config_from_dict`, which rebuilds it from a
+  run.json): one `oih nav train` run;
+- `NavEvalConfig`: one `oih nav eval` of a training run.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+from algos.nav.model import check_method, needs_prior
+from navsim.catalog import parse_rooms
+from navsim.truth import cache_root
+
+BUDGET_UNITS = ("episodes", "frames", "minutes")
+
+
+@dataclass
+class A3CParams:
+    """Hyper-parameters of the A3C family (SAVN's defaults, thesis 4.3.1 / 5.3.1)."""
+
+    gamma: float = 0.99
+    """Discount factor."""
+    tau: float = 1.0
+    """GAE parameter."""
+    entropy: float = 0.01
+    """Entropy bonus coefficient."""
+    value_coef: float = 0.5
+    """Value loss coefficient."""
+    savn_interval: int = 6
+    """Steps between SAVN's inner adaptations."""
+    savn_steps: int = 4
+    """Inner adaptations per episode at most."""
+    savn_lr: float = 1e-4
+    """Inner SGD learning rate."""
+    sigma2_max: float = 0.9
+    """ForeSI: noise variance when nothing succeeds (eq. 5.7)."""
+
+
+def parse_budget(text: str) -> tuple[float, str]:
+    """'2000episodes', '1e6 frames', '30minutes', '5k frames' -> (value, unit)."""
+    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:e[0-9]+)?)\s*(k\s+|m\s+|k(?=[a-z]))?([a-z]+)\s*",
+                     str(text).lower())
+    unit = m and next((u for u in BUDGET_UNITS if u.startswith(m.group(3))), None)
+    if not m or not unit or len(m.group(3)) < 3:
+        raise ValueError(f"budget {text!r} is not N followed by one of {', '.join(BUDGET_UNITS)}"
+                         " (e.g. 2000episodes, 1e6frames, 30minutes)")
+    value = float(m.group(1)) * {"": 1, "k": 1e3, "m": 1e6}[(m.group(2) or "").strip()]
+    if value <= 0:
+        raise ValueError(f"budget must be positive, got {text!r}")
+    return value, unit
+
+
+@dataclass
+class NavTrainConfig:
+    """A navigation training run; run.json stores it."""
+
+    method: str = "a3c"
+    """One of `METHODS`: random | a3c | a3c-graph | gve | savn | savn-gve | foresi |
+    savn-foresi."""
+    seed: int = 0
+    """Seeds the model init, the episode draws and the action sampling."""
+    budget: str = "2000episodes"
+    """How long to train: N followed by episodes, frames or minutes (`parse_budget`)."""
+    workers: int = 2
+    """Worker processes (0: one worker inside the learner, deterministic)."""
+    rooms: tuple[str, ...] = ("kitchen", "living_room", "bedroom", "bathroom")
+    """Room types to train on."""
+    setup: int = 1
+    """Success within 1.0 m (1) or 1.5 m (2)."""
+    scenes: tuple[int, ...] | None = None
+    """Training scenes (None: all 20 of the split)."""
+    targets: tuple[str, ...] | None = None
+    """Restrict to these target categories."""
+    resolution: int = 128
+    """The cache's view size (picks the default cache folder)."""
+    cache_dir: str | None = None
+    """Offline cache (None: the default under the oih cache)."""
+    prior: str | None = None
+    """Prior graph (None: the default under the oih cache)."""
+    lr: float = 1e-4
+    """Learning rate of the shared Adam (amsgrad)."""
+    grad_clip: float = 100.0
+    """Gradient norm clip per update."""
+    hp: A3CParams = field(default_factory=A3CParams)
+    """γ, τ, loss weights and SAVN's and ForeSI's settings."""
+    val_every: int = 500
+    """Validate every N training episodes (0: never)."""
+    val_episodes: int = 20
+    """Val episodes per room type (the first of the fixed lists)."""
+    val_scenes: tuple[int, ...] | None = None
+    """Val scenes (None: all 5)."""
+    log_every: int = 50
+    """Progress row every N episodes."""
+    checkpoint_every: int = 500
+    """Write checkpoints/latest.pt every N episodes."""
+
+    def __post_init__(self) -> None:
+        check_method(self.method)
+        parse_budget(self.budget)
+        self.rooms = parse_rooms(self.rooms)
+        for name in ("workers", "val_every", "val_episodes", "log_every", "checkpoint_every"):
+            if int(getattr(self, name)) < 0:
+                raise ValueError(f"{name.replace('_', ' ')} must not be negative")
+        if self.log_every == 0 or self.checkpoint_every == 0:
+            raise ValueError("log every and checkpoint every must be positive")
+        if not self.lr > 0:
+            raise ValueError(f"learning rate must be positive, got {self.lr}")
+        if isinstance(self.hp, dict):
+            self.hp = A3CParams(**self.hp)
+
+    def env_options(self, split: str = "train") -> dict[str, Any]:
+        scenes = self.scenes if split == "train" else self.val_scenes
+        return {"split": split, "rooms": tuple(self.rooms), "setup": self.setup, "cached": True,
+                "cache_dir": self.cache_dir, "scenes": scenes, "targets": self.targets,
+                "resolution": self.resolution}
+
+    def prior_path(self) -> str | None:
+        if not needs_prior(self.method):
+            return None
+        return self.prior or str(cache_root() / "prior.npz")
+
+
+def config_from_dict(d: dict[str, Any]) -> NavTrainConfig:
+    """The config of a run.json (unknown keys ignored, lists back to tuples)."""
+    known = NavTrainConfig.__dataclass_fields__
+    d = {k: v for k, v in d.items() if k in known}
+    for k in ("rooms", "scenes", "val_scenes", "targets"):
+        if d.get(k) is not None:
+            d[k] = tuple(d[k])
+    return NavTrainConfig(**d)
+
+
+@dataclass
+class NavEvalConfig:
+    """An evaluation of a nav training run."""
+
+    split: str = "test"
+    """Which fixed list: val | test."""
+    episodes: int = 250
+    """Episodes per room type (the first N of each fixed list)."""
+    checkpoint: str = "best"
+    """Which checkpoint: best (by val SR; latest if the run has none) | latest."""
+    seed: int | None = None
+    """Seed of the action sampling (None: the training run's seed)."""
+    greedy: bool = False
+    """Act with the most probable action instead of sampling."""
+    scenes: tuple[int, ...] | None = None
+    """Scenes of the split (None: all five)."""
