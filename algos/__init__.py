@@ -1,8 +1,16 @@
-"""Learning algorithms: the A3C family (navigation) and the PPO family (driving).
+"""Learning: a world-free core here, one subpackage per world.
 
-The env-independent PPO-family core is re-exported here, lazily: ``import algos.x`` for
-a module that needs no torch (e.g. a rollout with a scripted policy) must not pay for
-importing torch.
+- ``algos.nav``: the A3C family for object-goal navigation (its docstring tells one update).
+- ``algos.drive``: the PPO family for multi-agent driving (likewise).
+- The core, which knows no env: ``ppo`` (config, clipped losses, the update),
+  ``gae`` (GAE over a flat multi-agent batch), ``policy`` (the squashed-Gaussian
+  actor-critic), ``copo`` (LCF distribution, coordinated advantage, meta-gradient),
+  ``mine`` (the MINE estimator), ``nepo`` (cross-empowerment on MINE),
+  ``checkpoint`` (atomic checkpoints, RNG states).
+
+The core's public names are re-exported here, lazily: ``import algos.x`` for a module
+that needs no torch (e.g. a rollout with a scripted policy) must not pay for importing
+torch.
 """
 
 from __future__ import annotations
