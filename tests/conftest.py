@@ -1,4 +1,5 @@
-"""Shared test set-up: a session-wide cache, the `slow` marker, and the two ways to run `oih`.
+"""Shared test set-up: a session-wide cache, the `slow` marker (learning regressions and
+sweeps over every scene: CI runs them, ``-m 'not slow'`` skips them while iterating), and the two ways to run `oih`.
 
 - ``oih(*args, timeout=600, **kw)`` runs the real entry point in a subprocess
   (``python -m cli.main``) and returns the ``subprocess.CompletedProcess``: use it where
@@ -22,8 +23,8 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 def pytest_configure(config):
     config.addinivalue_line(
-        "markers", "slow: a learning regression test (minutes); CI runs it, "
-                   "`-m 'not slow'` skips it while iterating")
+        "markers", "slow: a learning regression test or a sweep over every scene (minutes); CI "
+                   "runs it, `-m 'not slow'` skips it while iterating")
 
 
 def _run_oih(*args, timeout: float = 600, **kw) -> subprocess.CompletedProcess:

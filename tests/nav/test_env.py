@@ -132,6 +132,7 @@ def test_every_target_of_every_episode_is_reachable(split):
             assert all(len(sets[t]) for t in TARGETS[room]), generate_scene(room, index).name
 
 
+@pytest.mark.slow
 def test_every_target_of_every_training_scene_is_reachable():
     """About 90 s on a fresh cache; it once found a box hidden on top of a fridge."""
     for room in ROOM_TYPES:
