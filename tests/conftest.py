@@ -1,5 +1,6 @@
 """Shared test set-up: a session-wide cache, the `slow` marker (learning regressions and
-sweeps over every scene: CI runs them, ``-m 'not slow'`` skips them while iterating), and the two ways to run `oih`.
+sweeps over every scene: CI runs them, ``-m 'not slow'`` skips them while iterating), and
+the two ways to run `oih`.
 
 - ``oih(*args, timeout=600, **kw)`` runs the real entry point in a subprocess
   (``python -m cli.main``) and returns the ``subprocess.CompletedProcess``: use it where
