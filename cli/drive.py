@@ -1,4 +1,12 @@
-"""`oih drive rollout | plot`: reference-policy rollouts and trajectory maps."""
+"""`oih drive`: the driving world's commands.
+
+- ``rollout``: a reference policy (random, SUMO's drivers) into a run directory, with
+  ``--video`` GIFs of the first episodes;
+- ``plot``: the network with one episode's trajectories and crash points;
+- ``train``: IPPO, CoPO, NePO or IPPO with reward shaping into a run directory;
+- ``eval``: a training run's checkpoint, records for ``oih report drive``;
+- ``curves``: training curves of several runs, mean ± std over seeds per method.
+"""
 
 from __future__ import annotations
 
@@ -29,6 +37,9 @@ def rollout(
     irrational: float = typer.Option(0.3, help="fraction of irrational agents"),
     background: int = typer.Option(0, help="SUMO-driven background vehicles"),
     out: Path = typer.Option(Path("runs/drive-rollout"), help="run directory to write"),
+    video: bool = typer.Option(False, help="write GIFs of the first episode(s) into "
+                                           "OUT/videos"),
+    video_episodes: int = typer.Option(1, help="how many episodes --video records"),
     force: bool = typer.Option(False, help="overwrite a complete run directory"),
 ) -> None:
     """Run a reference policy and write a run directory (run.json, episodes.csv, ...)."""
@@ -42,6 +53,7 @@ def rollout(
     choice(policy, POLICIES, "policy")
     choice(emotion, EMOTION_MODES, "emotion mode")
     positive(episodes, "--episodes")
+    positive(video_episodes, "--video-episodes")
     non_negative(seed, "--seed")
     positive(horizon, "--horizon")
     non_negative(background, "--background")
@@ -51,7 +63,8 @@ def rollout(
                "background_vehicles": background}
     if agents is not None:
         options["num_agents"] = agents
-    cfg = RolloutConfig(scenario=scenario, policy=policy, episodes=episodes, seed=seed)
+    cfg = RolloutConfig(scenario=scenario, policy=policy, episodes=episodes, seed=seed,
+                        video=min(video_episodes, episodes) if video else 0)
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("episodes  {task.fields[decision]}"), transient=True) as bar:
         task = bar.add_task(f"{scenario} / {policy}", total=episodes, decision="")
@@ -65,6 +78,8 @@ def rollout(
     m = run_metrics(run.read_table("episodes.csv"), horizon)
     typer.echo(f"wrote {out}: {episodes} episode(s) of {scenario} with the {policy} policy, "
                f"emotion {emotion}")
+    if cfg.video:
+        typer.echo(f"  {cfg.video} video(s) in {out / 'videos'}")
     typer.echo(f"  success {m['success_rate']:.2f}  crash {m['crash_rate']:.2f}  "
                f"off-route {m['off_route_rate']:.2f}  safety {m['safety']:.2f}  "
                f"CV {m['cv']:.2f}  return {m['episode_return']:.1f}  "

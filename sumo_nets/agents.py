@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,29 +16,53 @@ class AgentRecord:
     """Book-keeping for one agent over its life."""
 
     aid: str
+    """Agent id (``possible_agents``)."""
     entry: str
+    """Entry edge of its movement."""
     exit: str
+    """Exit edge of its movement."""
     route: tuple[str, ...]
+    """Edge ids from entry to exit."""
     route_length: float
+    """Length of the route (m)."""
     dest_xy: tuple[float, float]
+    """Destination point: the end of the exit edge's centre."""
     spawn_step: int
+    """Decision at which it was added."""
     irrational: bool
+    """Whether emotion-driven noise applies to it."""
     mood: Mood
+    """Its SA and emotion."""
     odometer0: float = float("nan")
+    """SUMO odometer at departure (NaN until SUMO has inserted the vehicle)."""
     odometer: float = 0.0
+    """SUMO odometer at the last decision (m)."""
     last_action: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    last_obs: np.ndarray | None = None
+    """The action applied at the last decision, after noise and clipping."""
+    last_view: np.ndarray | None = None
+    """Its last observation with the nbr_sa features behind it, for when it is gone."""
     on_route: bool = True
+    """Whether its current lane leads on along the route."""
     ret: float = 0.0
+    """Return so far."""
     speed_sum: float = 0.0
+    """Sum of its speeds over the decisions it drove (m/s)."""
     decisions: int = 0
+    """Decisions it drove."""
     emotion_sum: float = 0.0
+    """Sum of its emotion over the decisions it drove."""
     emotion_max: float = 0.0
+    """Highest emotion so far."""
     xy: tuple[float, float] = (0.0, 0.0)
+    """Vehicle centre at the last decision (m)."""
     neighbours: list[str] = field(default_factory=list)
+    """Agents within the neighbour radius at the last decision it was seen."""
     outcome: str | None = None
+    """None while driving; success | crash | off_route | timeout."""
     crash_with: str | None = None
+    """Id of the other vehicle of a crash."""
     crash_kind: str | None = None
+    """SUMO's collision type of a crash (collision, junction, ...)."""
 
     def step_reward(self, speed: float, odometer: float, cfg: DriveConfig) -> float:
         """Eq. 6.7 for one decision; also advances SA and emotion of a driving agent."""
@@ -59,6 +84,7 @@ class AgentRecord:
         return cfg.speed_coef * r_speed + cfg.distance_coef * progress * on
 
     def info(self, noise: dict) -> dict:
+        """The per-agent part of ``infos[aid]`` (the env adds the fields it computes)."""
         return {"outcome": self.outcome, "crash_with": self.crash_with, "sa": self.mood.sa,
                 "emotion": self.mood.emotion, "irrational": self.irrational, "noise": noise,
                 "x": self.xy[0], "y": self.xy[1], "neighbours": list(self.neighbours),
@@ -67,7 +93,7 @@ class AgentRecord:
     def record(self, end_step: int) -> dict:
         """The agent's episodes.csv row (without the env-episode index)."""
         n = max(self.decisions, 1)
-        driven = self.odometer - self.odometer0 if self.odometer0 == self.odometer0 else 0.0
+        driven = 0.0 if math.isnan(self.odometer0) else self.odometer - self.odometer0
         return {"agent": self.aid, "spawn_step": self.spawn_step, "end_step": end_step,
                 "outcome": self.outcome, "return": round(self.ret, 6),
                 "distance_m": round(driven, 3),

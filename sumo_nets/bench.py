@@ -35,18 +35,31 @@ def _cruise_accel(speed: np.ndarray) -> np.ndarray:
 @dataclass
 class BenchRow:
     agents: int
+    """Agents kept on the road."""
     decisions: int
+    """Decisions per run."""
     env_ms: float
+    """Env step time per decision, SUMO drivers (ms, fastest repeat)."""
     raw_ms: float
+    """Raw libsumo loop time per decision (ms, fastest repeat)."""
     env_over_raw: float
+    """env_ms / raw_ms."""
     ratio_min: float
+    """Lowest per-repeat env / raw ratio."""
     ratio_max: float
+    """Highest per-repeat env / raw ratio."""
     learning_ms: float
+    """Env step time per decision with learning drivers and crashes (ms)."""
     env_vehicles: float
+    """Mean vehicles in the env run's simulation."""
     raw_vehicles: float
+    """Mean vehicles in the raw run's simulation."""
     agent_steps_per_s: float
+    """Agent-steps per second of the env run."""
     us_per_agent_step: float
-    peak_rss_mb: float  # the process' peak resident memory once this count has run
+    """Microseconds per agent-step of the env run."""
+    peak_rss_mb: float
+    """The process' peak resident memory once this count has run (MB)."""
 
 
 def _env_run(env: DrivingEnv, seed: int, decisions: int) -> tuple[float, float, float]:

@@ -6,6 +6,7 @@ from dataclasses import asdict, dataclass, fields
 
 EMOTION_MODES = ("off", "obs", "act", "both")
 DRIVERS = ("learning", "sumo")
+CENTRAL_FEATURES = ("none", "nbr_sa", "nbr_mean")
 
 
 @dataclass
@@ -54,8 +55,10 @@ class DriveConfig:
     """K nearest vehicles in the observation."""
     neighbour_radius: float = 40.0
     """Neighbourhood radius (m) for observation and infos['neighbours'] (CoPO: 40 m)."""
-    share_sa: bool = False
-    """Append the K neighbours' SA to the observation (centralised training only)."""
+    central: str = "none"
+    """Critic-only features in ``infos[agent]["central"]`` (centralised training): none |
+    nbr_sa (the K nearest vehicles' SA) | nbr_mean (the mean observation of the neighbour
+    agents and their count); see `sumo_nets.env.DrivingEnv`."""
     success_reward: float = 10.0
     """Reward on reaching the destination (eq. 6.7)."""
     speed_coef: float = 0.1
@@ -88,6 +91,9 @@ class DriveConfig:
         if self.emotion not in EMOTION_MODES:
             raise ValueError(f"unknown emotion mode {self.emotion!r}; valid choices: "
                              f"{', '.join(EMOTION_MODES)}")
+        if self.central not in CENTRAL_FEATURES:
+            raise ValueError(f"unknown central features {self.central!r}; valid choices: "
+                             f"{', '.join(CENTRAL_FEATURES)}")
         if self.driver not in DRIVERS:
             raise ValueError(f"unknown driver {self.driver!r}; valid choices: {', '.join(DRIVERS)}")
         if self.driver == "sumo" and self.emotion in ("act", "both"):

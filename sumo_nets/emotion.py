@@ -24,10 +24,15 @@ class Mood:
     """Per-agent SA and emotion state."""
 
     window: int
+    """Decisions over which SA must rise to count as improving."""
     sa: float = 0.0
+    """Self-awareness in [0, 1]."""
     reference: float = 0.0
+    """SA level the drop is measured from (follows SA while it improves)."""
     emotion: float = 0.0
+    """Emotion in [0, 1]."""
     history: deque = field(default_factory=deque)
+    """The last window + 1 SA values."""
 
     def update(self, r_speed: float, gamma: float, gain: float) -> None:
         self.sa = gamma * self.sa + (1.0 - gamma) * float(r_speed)

@@ -18,8 +18,7 @@ Observation of each agent (float32, all entries in [-1, 1]), in this order:
 | next 5K          | 5K   | K (4) nearest vehicles within the radius, nearest first:      |
 |                  |      | dx, dy / radius, dvx, dvy / (2 max_speed) in the ego frame,   |
 |                  |      | present flag (all zero when the slot is empty)                |
-| next 1           | 1    | own self-awareness SA in [0, 1]                               |
-| next K (option)  | K    | the K neighbours' SA (share_sa=True, centralised training)    |
+| last             | 1    | own self-awareness SA in [0, 1]                               |
 
 Action: Box([-1, 1]^2): longitudinal (x max_accel forward, x max_decel braking) and lateral
 (x max_lat_speed, SUMO's sublane model, positive = left). Learning vehicles run with speed
@@ -29,53 +28,112 @@ detection (junctions included) decides crashes.
 Each agent leaves on success (end of its route: +success_reward), crash, off-route (at the
 end of a lane that does not lead on along its route) or timeout (the episode is cut at
 end_factor x horizon decisions: truncation). New agents take free spawn slots until the
-horizon; agent ids are never reused within an episode. ``infos[agent]`` carries outcome,
-SA, emotion, irrational flag, the noise applied, position and neighbours' agent ids.
+horizon; agent ids are never reused within an episode. `DrivingEnv` documents the
+infos, the critic-only features and rendering.
 """
 
 from __future__ import annotations
 
+from collections.abc import Collection
+
 import libsumo
 import numpy as np
-from gymnasium import spaces
+from gymnasium import logger, spaces
 from pettingzoo import ParallelEnv
 
 from sumo_nets import observe, sim
 from sumo_nets.agents import AgentRecord
 from sumo_nets.config import DriveConfig
 from sumo_nets.emotion import Mood, noisy_action, noisy_observation
+from sumo_nets.render import AGENT, BACKGROUND, IRRATIONAL, TopDown
 from sumo_nets.scenarios import get_spec, load_geometry
 
 _FREE_RADIUS = 8.0  # a spawn slot is free when no vehicle centre is this close (m)
 _LANE_END_MARGIN = 1.0  # at the end of a dead-end lane within this margin -> off route (m)
 
 
-class DrivingEnv(ParallelEnv):
-    metadata = {"name": "oih_drive_v0", "render_modes": []}
+def resolve_config(scenario: str, **options) -> DriveConfig:
+    """The validated `DriveConfig` of ``make_env(scenario, **options)``, with the scenario's
+    defaults filled in (what a run directory records as used)."""
+    spec = get_spec(scenario)
+    cfg = DriveConfig.from_options(**options)
+    if cfg.num_agents is None:
+        cfg.num_agents = spec.num_agents
+    if cfg.spawn_length is None:
+        cfg.spawn_length = spec.spawn_length
+    cfg.max_spawns = cfg.max_spawns or 20 * cfg.num_agents
+    return cfg
 
-    def __init__(self, scenario: str, **options):
+
+class DrivingEnv(ParallelEnv):
+    """PettingZoo ParallelEnv of one scenario; `options` are `DriveConfig` fields.
+
+    Observations and actions are described in the module docstring. ``cfg`` is the
+    resolved `DriveConfig`. Dicts returned by ``reset`` and ``step`` are keyed by the
+    agents that acted in (or, for ``reset``, start) the step, plus agents spawned in it.
+
+    ``infos[agent]`` (from ``reset`` and every ``step``):
+
+    - ``outcome``: None while driving; on the step the agent ends "success", "crash",
+      "off_route" (all three terminated) or "timeout" (truncated at the episode cut).
+    - ``crash_with``: id of the other vehicle of a crash, else None.
+    - ``sa``, ``emotion``: self-awareness and emotion in [0, 1] after the step.
+    - ``irrational``: whether emotion-driven noise applies to the agent.
+    - ``noise``: the noise applied in the step, empty for a rational agent: ``obs_std``,
+      ``dropped_beams``, ``dropped_neighbours`` (emotion obs/both), ``act_std``,
+      ``act_noise`` (emotion act/both).
+    - ``x``, ``y``: the vehicle's centre (m); ``entry``, ``exit``: its movement (edge ids).
+    - ``neighbours``: ids of the agents whose centre is within ``neighbour_radius`` m,
+      agents ending in this step included (CoPO's and NePO's neighbourhood).
+    - ``neighbour_reward``: mean reward of this step over the ``neighbours`` that acted in
+      it, 0.0 without any (and from ``reset``): CoPO's neighbourhood reward.
+    - ``central`` (only with ``central`` other than "none"): critic-only features for
+      centralised training, float32; an agent gone from SUMO keeps its last ones.
+      ``nbr_sa``: the SA of the K nearest vehicles of the observation's neighbour slots
+      (0 for an empty slot or a background vehicle); the emotion noise of the observation
+      covers them too (a dropped neighbour's SA reads 0). ``nbr_mean``: the mean of the
+      ``neighbours``' observations of this step and their count / 10 (observation size
+      + 1). Sizes: `sumo_nets.observe.central_size`.
+    - ``record`` (only on the step the agent ends): its episodes.csv row, the keys of
+      `sumo_nets.agents.AgentRecord.record`: agent, spawn_step, end_step, outcome, return,
+      distance_m, mean_speed_kmh, irrational, mean_emotion, max_emotion, entry, exit,
+      end_x, end_y, crash_with, crash_kind. Collected in infos order, step by step, they
+      give an env episode's rows in the order agents end.
+
+    ``state()`` is not provided: the critic-only features are per agent (``central``).
+
+    ``render_mode="rgb_array"``: ``render()`` returns a top-down frame (H x W x 3 uint8) of
+    the network and every vehicle (`sumo_nets.render`); it reads the simulation only, so
+    rendering leaves every record unchanged.
+    """
+
+    metadata = {"name": "oih_drive_v0", "render_modes": ["rgb_array"]}
+
+    def __init__(self, scenario: str, render_mode: str | None = None, **options):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"unknown render_mode {render_mode!r}; valid choices: "
+                             f"{', '.join(self.metadata['render_modes'])}")
+        self.render_mode = render_mode
         self.spec_ = get_spec(scenario)
         self.scenario = scenario
-        self.cfg = DriveConfig.from_options(**options)
-        # resolve the defaults, so run.json records what was actually used
-        if self.cfg.num_agents is None:
-            self.cfg.num_agents = self.spec_.num_agents
-        if self.cfg.spawn_length is None:
-            self.cfg.spawn_length = self.spec_.spawn_length
-        self.cfg.max_spawns = pool = self.cfg.max_spawns or 20 * self.cfg.num_agents
+        self.cfg = resolve_config(scenario, **options)
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.decision_dt}
         self.geo = load_geometry(scenario, self.cfg.spawn_length)
         if self.cfg.num_agents > len(self.geo.slots):
             raise ValueError(f"{scenario} has {len(self.geo.slots)} spawn slots; num_agents "
                              f"must not exceed it (or raise spawn_length)")
-        self.possible_agents = [f"agent{i}" for i in range(pool)]
+        self.possible_agents = [f"agent{i}" for i in range(self.cfg.max_spawns)]
         k, beams = self.cfg.num_neighbours, self.cfg.lidar_beams
-        self._obs_dim = observe.obs_size(beams, k, self.cfg.share_sa)
+        self._obs_dim = observe.obs_size(beams, k)
+        # the nbr_sa features ride behind the observation through the emotion noise
+        self._view_dim = self._obs_dim + (k if self.cfg.central == "nbr_sa" else 0)
         self._obs_space = spaces.Box(-1.0, 1.0, (self._obs_dim,), np.float32)
         self._act_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         n_ego = len(observe.EGO_FEATURES)
         self._lidar = slice(n_ego, n_ego + beams)
         self._nbrs = slice(n_ego + beams, n_ego + beams + k * len(observe.NEIGHBOUR_FEATURES))
-        self._nbr_sa = slice(self._obs_dim - k, self._obs_dim) if self.cfg.share_sa else None
+        self._nbr_sa = slice(self._obs_dim, self._view_dim) if self._view_dim > self._obs_dim \
+            else None
         self._routes = {key: f"r_{key[0]}_{key[1]}" for key in self.geo.routes}
         self._slot_xy = np.array([slot.xy for slot in self.geo.slots])
         self._lane_length = {lid: float(self.geo.lane_length[i])
@@ -83,9 +141,11 @@ class DrivingEnv(ParallelEnv):
         self._rng = np.random.default_rng()
         self._open = False
         self._manual: list[str] = []  # agents placed by hand, inserted with the next step
+        self._renderer: TopDown | None = None
+        self._recs: dict[str, AgentRecord] = {}
+        self._state = sim.empty_state()
         self.agents: list[str] = []
-        self.finished: list[dict] = []
-        self.t = 0
+        self._t = 0
 
     # ---- PettingZoo API ---------------------------------------------------------------
     def observation_space(self, agent):
@@ -106,13 +166,12 @@ class DrivingEnv(ParallelEnv):
         self._open = True
         for (entry, ex), rid in self._routes.items():
             libsumo.route.add(rid, list(self.geo.routes[(entry, ex)]))
-        self.t = 0
+        self._t = 0
         self._manual.clear()
         self._next_id = 0
         self._next_bg = 0
-        self._recs: dict[str, AgentRecord] = {}
+        self._recs = {}
         self._background: set[str] = set()
-        self.finished = []
         # not read_state(): libsumo may still hold the last simulation's subscription results
         self._state = sim.empty_state()
         self._taken: set[int] = set()
@@ -122,77 +181,48 @@ class DrivingEnv(ParallelEnv):
         self._advance(1)
         new = self._confirm_departures(new)
         self.agents = new
-        obs, noise = self._observe(self.agents)
-        infos = {a: self._recs[a].info(noise.get(a, {})) for a in self.agents}
-        return obs, infos
+        obs, noise, central = self._observe(self.agents)
+        return obs, self._infos(self.agents, noise, central, {}, {})
 
     def step(self, actions):
+        """One decision: apply actions, respawn, advance SUMO, settle outcomes, observe."""
         if not self._open:
             raise RuntimeError("call reset() before step()")
-        self.t += 1
+        self._t += 1
         acting = list(self.agents)
         noise = self._apply_actions(acting, actions)
-        self._taken = set()
-        spawned = list(self._manual)
-        self._manual.clear()
-        if self.cfg.respawn and self.t < self.cfg.horizon:
-            spawned += self._spawn(self.cfg.num_agents - len(acting) - len(spawned))
-        self._refill_background()
+        spawned = self._respawn(len(acting))
         self._advance(self.cfg.decision_repeat)
         spawned = self._confirm_departures(spawned)
-        state = self._state
-        rewards, terms, truncs = {}, {}, {}
-        cut = self.t >= self.cfg.end_factor * self.cfg.horizon
-        alive = []
-        # plain lists: indexing them per agent is much cheaper than numpy scalars
-        speeds, odos = state.speed.tolist(), state.odometer.tolist()
-        lane_pos, lane_len = state.lane_pos.tolist(), self._lane_length
-        learning = self.cfg.driver == "learning"
-        for aid in acting:
-            rec = self._recs[aid]
-            row = state.index.get(aid)
-            if rec.outcome is None and row is None:
-                rec.outcome = "crash"  # removed by SUMO without a recorded reason
-            if rec.outcome is None:
-                self._update_kinematics(rec, row)
-                lane = state.lane[row]
-                if learning and not rec.on_route and not lane.startswith(":") and \
-                        lane_len.get(lane, 0.0) - lane_pos[row] <= _LANE_END_MARGIN:
-                    rec.outcome = "off_route"
-                r = rec.step_reward(speeds[row], odos[row], self.cfg)
-            else:
-                r = rec.step_reward(0.0, 0.0, self.cfg)
-            rec.ret += r
-            rewards[aid] = r
-            terms[aid] = rec.outcome in ("success", "crash", "off_route")
-            truncs[aid] = cut and not terms[aid]
-            if truncs[aid]:
-                rec.outcome = "timeout"
-            if rec.outcome is None:
-                alive.append(aid)
-            else:
-                self._finish(rec, row)
-        for aid in spawned:
-            rec = self._recs[aid]
-            if rec.outcome is not None:  # crashed within the decision it departed in
-                rewards[aid] = rec.ret = rec.step_reward(0.0, 0.0, self.cfg)
-                terms[aid], truncs[aid] = True, False
-                self._finish(rec, state.index.get(aid))
-                continue
-            rewards[aid], terms[aid], truncs[aid] = 0.0, False, cut
-            if cut:
-                self._recs[aid].outcome = "timeout"
-                self._finish(self._recs[aid], state.index.get(aid))
-            else:
-                alive.append(aid)
-        obs, obs_noise = self._observe(acting + spawned)
+        cut = self._t >= self.cfg.end_factor * self.cfg.horizon
+        rewards, terms, truncs, alive, ended = self._settle(acting, spawned, cut)
+        obs, obs_noise, central = self._observe(acting + spawned)
         for aid, extra in obs_noise.items():
             noise.setdefault(aid, {}).update(extra)
-        infos = {a: self._recs[a].info(noise.get(a, {})) for a in obs}
+        infos = self._infos(acting + spawned, noise, central, rewards, ended, set(acting))
         self.agents = [] if cut else alive
         if not self.agents:
             self._remove_leftovers()
         return obs, rewards, terms, truncs, infos
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            logger.warn("render() was called without a render_mode; make the env with "
+                        "render_mode='rgb_array'")
+            return None
+        if self._renderer is None:
+            self._renderer = TopDown(self.geo.lane_shapes, self.geo.junction_shapes)
+        st = self._state
+        show, colours = [], []
+        for row, vid in enumerate(st.ids):
+            rec = self._recs.get(vid)
+            if rec is not None and rec.outcome is not None:
+                continue  # ended in this step: already out of SUMO
+            show.append(row)
+            colours.append(BACKGROUND if rec is None else IRRATIONAL if rec.irrational
+                           else AGENT)
+        label = f"{self.scenario}  decision {self._t}  agents {len(self.agents)}"
+        return self._renderer.frame(st.centre[show], st.direction[show], colours, label)
 
     def close(self):
         if self._open:
@@ -216,116 +246,7 @@ class DrivingEnv(ParallelEnv):
         self._manual.append(aid)
         return aid
 
-    # ---- internals ----------------------------------------------------------------------
-    def _new_agent(self, entry, exit_, lane, pos, speed, irrational=None) -> str:
-        if self._next_id >= len(self.possible_agents):
-            raise ValueError("agent-id pool used up (raise max_spawns)")
-        aid = self.possible_agents[self._next_id]
-        self._next_id += 1
-        libsumo.vehicle.add(aid, self._routes[(entry, exit_)], typeID=sim.AGENT_TYPE,
-                            departLane=str(lane), departPos=f"{pos:.2f}",
-                            departSpeed=f"{speed:.2f}", arrivalPos="max")
-        if self.cfg.driver == "learning":
-            libsumo.vehicle.setSpeedMode(aid, 0)
-            libsumo.vehicle.setLaneChangeMode(aid, 0)
-            # the sublane model's lateral acceleration limit (1 m/s^2) would keep short
-            # per-decision moves far below max_lat_speed: the action sets the lateral speed
-            libsumo.vehicle.setParameter(aid, "laneChangeModel.lcAccelLat", "100")
-        else:
-            libsumo.vehicle.setSpeedMode(aid, sim.SUMO_SPEED_MODE)
-            libsumo.vehicle.setLaneChangeMode(aid, sim.SUMO_LANE_CHANGE_MODE)
-        if irrational is None:
-            irrational = bool(self._rng.random() < self.cfg.irrational_fraction)
-        self._recs[aid] = AgentRecord(
-            aid, entry, exit_, self.geo.routes[(entry, exit_)],
-            self.geo.route_length[(entry, exit_)], self.geo.destination_xy[exit_], self.t,
-            irrational and self.cfg.emotion != "off", Mood(self.cfg.emotion_window))
-        return aid
-
-    def _free_slots(self) -> list[int]:
-        centres = self._state.centre
-        if len(centres):
-            gap = np.linalg.norm(self._slot_xy[:, None, :] - centres[None, :, :], axis=-1)
-            ok = gap.min(axis=1) >= _FREE_RADIUS
-        else:
-            ok = np.ones(len(self._slot_xy), dtype=bool)
-        return [i for i in np.flatnonzero(ok).tolist() if i not in self._taken]
-
-    def _spawn(self, count: int) -> list[str]:
-        new: list[str] = []
-        if count <= 0:
-            return new
-        free = self._free_slots()
-        room = len(self.possible_agents) - self._next_id
-        for i in self._rng.permutation(free)[:min(count, room)]:
-            slot = self.geo.slots[int(i)]
-            exits = self.spec_.movements[slot.entry]
-            ex = exits[int(self._rng.integers(len(exits)))]
-            new.append(self._new_agent(slot.entry, ex, slot.lane, slot.pos, 0.0))
-            self._taken.add(int(i))
-        return new
-
-    def _refill_background(self) -> None:
-        """Keep `background_vehicles` SUMO-driven cars on the road until the horizon.
-
-        They use SUMO's own insertion at the start of a random entry (it waits for a safe
-        gap), not the agents' spawn slots, so they never take a slot from an agent.
-        """
-        missing = self.cfg.background_vehicles - len(self._background)
-        if missing <= 0 or self.t >= self.cfg.horizon:
-            return
-        movements = list(self._routes)
-        for _ in range(missing):
-            entry, ex = movements[int(self._rng.integers(len(movements)))]
-            vid = f"bg{self._next_bg}"
-            self._next_bg += 1
-            libsumo.vehicle.add(vid, self._routes[(entry, ex)], typeID=sim.BACKGROUND_TYPE,
-                                departLane="best", departPos="base", departSpeed="max",
-                                arrivalPos="max")
-            self._background.add(vid)
-
-    def _advance(self, steps: int) -> None:
-        """Run SUMO steps, recording arrivals (success) and collisions (crash) of agents."""
-        for _ in range(steps):
-            departed, arrived, collisions = sim.step_and_collect()
-            sim.subscribe(departed)
-            # collisions first: SUMO also lists vehicles it removed after a crash as arrived
-            for collider, victim, kind in collisions:
-                for vid, other in ((collider, victim), (victim, collider)):
-                    rec = self._recs.get(vid)
-                    if rec is not None and rec.outcome is None:
-                        rec.outcome = "crash"
-                        rec.crash_with = other
-                        rec.crash_kind = kind
-                    self._background.discard(vid)
-            for vid in arrived:
-                rec = self._recs.get(vid)
-                if rec is not None and rec.outcome is None:
-                    rec.outcome = "success"
-                self._background.discard(vid)
-        self._state = sim.read_state()
-
-    def _confirm_departures(self, new: list[str]) -> list[str]:
-        """Drop agents SUMO could not insert (blocked slot): their ids were never exposed."""
-        ok = []
-        for aid in new:
-            row = self._state.index.get(aid)
-            if row is None and self._recs[aid].outcome is None:
-                sim.remove(aid)
-                del self._recs[aid]
-                continue
-            rec = self._recs[aid]
-            if row is not None:
-                rec.odometer0 = rec.odometer = float(self._state.odometer[row])
-                self._update_kinematics(rec, row)
-            ok.append(aid)
-        return ok
-
-    def _update_kinematics(self, rec: AgentRecord, row: int) -> None:
-        st = self._state
-        rec.xy = (float(st.centre[row, 0]), float(st.centre[row, 1]))
-        rec.on_route = self.geo.leads_on(st.lane[row], rec.route, int(st.route_index[row]))
-
+    # ---- the steps of a decision --------------------------------------------------------
     def _apply_actions(self, acting: list[str], actions: dict) -> dict[str, dict]:
         """Send every agent's action to SUMO; returns the action noise applied per agent."""
         noise: dict[str, dict] = {a: {} for a in acting}
@@ -365,21 +286,100 @@ class DrivingEnv(ParallelEnv):
                 libsumo.vehicle.changeSublane(aid, d)
         return noise
 
-    def _finish(self, rec: AgentRecord, row: int | None) -> None:
-        if row is not None and rec.outcome in ("off_route", "timeout"):
-            sim.remove(rec.aid)
-        self.finished.append(rec.record(self.t))
+    def _respawn(self, n_acting: int) -> list[str]:
+        """Agents placed by hand and respawns into free slots (until the horizon), and the
+        background refill. They go in before SUMO advances: they depart within this
+        decision's SUMO steps."""
+        self._taken = set()
+        spawned = list(self._manual)
+        self._manual.clear()
+        if self.cfg.respawn and self._t < self.cfg.horizon:
+            spawned += self._spawn(self.cfg.num_agents - n_acting - len(spawned))
+        self._refill_background()
+        return spawned
 
-    def _remove_leftovers(self) -> None:
-        for vid in list(self._background):
-            sim.remove(vid)
-        self._background.clear()
+    def _advance(self, steps: int) -> None:
+        """Run SUMO steps, recording arrivals (success) and collisions (crash) of agents."""
+        for _ in range(steps):
+            departed, arrived, collisions = sim.step_and_collect()
+            sim.subscribe(departed)
+            # collisions first: SUMO also lists vehicles it removed after a crash as arrived
+            for collider, victim, kind in collisions:
+                for vid, other in ((collider, victim), (victim, collider)):
+                    rec = self._recs.get(vid)
+                    if rec is not None and rec.outcome is None:
+                        rec.outcome = "crash"
+                        rec.crash_with = other
+                        rec.crash_kind = kind
+                    self._background.discard(vid)
+            for vid in arrived:
+                rec = self._recs.get(vid)
+                if rec is not None and rec.outcome is None:
+                    rec.outcome = "success"
+                self._background.discard(vid)
+        self._state = sim.read_state()
 
-    def _observe(self, aids: list[str]):
-        """Observations (and obs-noise infos) for `aids`; finished agents get their last view."""
+    def _settle(self, acting: list[str], spawned: list[str], cut: bool
+                ) -> tuple[dict[str, float], dict[str, bool], dict[str, bool], list[str],
+                           dict[str, dict]]:
+        """Outcomes and rewards of the decision: (rewards, terminations, truncations, agents
+        still driving, {agent: episodes.csv row} of the agents that ended)."""
+        state = self._state
+        rewards: dict[str, float] = {}
+        terms: dict[str, bool] = {}
+        truncs: dict[str, bool] = {}
+        alive: list[str] = []
+        ended: dict[str, dict] = {}
+        # plain lists: indexing them per agent is much cheaper than numpy scalars
+        speeds, odos = state.speed.tolist(), state.odometer.tolist()
+        lane_pos, lane_len = state.lane_pos.tolist(), self._lane_length
+        learning = self.cfg.driver == "learning"
+        for aid in acting:
+            rec = self._recs[aid]
+            row = state.index.get(aid)
+            if rec.outcome is None and row is None:
+                rec.outcome = "crash"  # removed by SUMO without a recorded reason
+            if rec.outcome is None:
+                self._update_kinematics(rec, row)
+                lane = state.lane[row]
+                if learning and not rec.on_route and not lane.startswith(":") and \
+                        lane_len.get(lane, 0.0) - lane_pos[row] <= _LANE_END_MARGIN:
+                    rec.outcome = "off_route"
+                r = rec.step_reward(speeds[row], odos[row], self.cfg)
+            else:
+                r = rec.step_reward(0.0, 0.0, self.cfg)
+            rec.ret += r
+            rewards[aid] = r
+            terms[aid] = rec.outcome in ("success", "crash", "off_route")
+            truncs[aid] = cut and not terms[aid]
+            if truncs[aid]:
+                rec.outcome = "timeout"
+            if rec.outcome is None:
+                alive.append(aid)
+            else:
+                ended[aid] = self._finish(rec, row)
+        for aid in spawned:
+            rec = self._recs[aid]
+            if rec.outcome is not None:  # crashed within the decision it departed in
+                rewards[aid] = rec.ret = rec.step_reward(0.0, 0.0, self.cfg)
+                terms[aid], truncs[aid] = True, False
+                ended[aid] = self._finish(rec, state.index.get(aid))
+                continue
+            rewards[aid], terms[aid], truncs[aid] = 0.0, False, cut
+            if cut:
+                rec.outcome = "timeout"
+                ended[aid] = self._finish(rec, state.index.get(aid))
+            else:
+                alive.append(aid)
+        return rewards, terms, truncs, alive, ended
+
+    def _observe(self, aids: list[str]
+                 ) -> tuple[dict[str, np.ndarray], dict[str, dict], dict[str, np.ndarray]]:
+        """Observations, obs-noise infos and central features of `aids`; agents gone from
+        SUMO get their last ones."""
         st = self._state
         present = [a for a in aids if a in st.index]
-        obs: dict[str, np.ndarray] = {}
+        views: dict[str, np.ndarray] = {}
         noise: dict[str, dict] = {}
         if present:
             rows = np.array([st.index[a] for a in present])
@@ -392,24 +392,24 @@ class DrivingEnv(ParallelEnv):
                      observe.neighbour_block(st, rows, nrows, nmask, cfg.neighbour_radius,
                                              cfg.max_speed).reshape(len(rows), -1),
                      np.array([[r.mood.sa] for r in recs])]
-            if cfg.share_sa:
+            if self._nbr_sa is not None:
                 ids = st.ids
                 parts.append(np.array([[self._recs[ids[j]].mood.sa if ok and ids[j] in
                                         self._recs else 0.0 for j, ok in zip(rr, mm,
                                                                              strict=True)]
                                        for rr, mm in zip(nrows, nmask, strict=True)]))
             full = np.concatenate(parts, axis=1).astype(np.float32)
-            obs = dict(zip(present, full, strict=True))
+            views = dict(zip(present, full, strict=True))
             if cfg.emotion in ("obs", "both"):
                 for aid, rec in zip(present, recs, strict=True):
                     if rec.irrational:
                         o, noise[aid] = noisy_observation(
-                            obs[aid], rec.mood.emotion, self._rng, lidar=self._lidar,
+                            views[aid], rec.mood.emotion, self._rng, lidar=self._lidar,
                             neighbours=self._nbrs,
                             neighbour_width=len(observe.NEIGHBOUR_FEATURES),
                             std=cfg.obs_noise_std, drop_prob=cfg.obs_drop_prob,
                             neighbour_sa=self._nbr_sa)
-                        obs[aid] = o.astype(np.float32)
+                        views[aid] = o.astype(np.float32)
             # agent neighbours within the radius, for infos (CoPO, NePO): one nonzero for all
             is_agent = np.fromiter((v in self._recs for v in st.ids), bool, len(st.ids))
             pi, pj = np.nonzero((dist <= cfg.neighbour_radius) & is_agent)
@@ -419,9 +419,134 @@ class DrivingEnv(ParallelEnv):
                 rec.neighbours = names[cuts[i]:cuts[i + 1]]
         for aid in aids:
             rec = self._recs[aid]
-            if aid in obs:
-                rec.last_obs = obs[aid]
+            if aid in views:
+                rec.last_view = views[aid]
             else:  # gone from SUMO this step: its last view
-                obs[aid] = rec.last_obs if rec.last_obs is not None else \
-                    np.zeros(self._obs_dim, np.float32)
-        return obs, noise
+                views[aid] = rec.last_view if rec.last_view is not None else \
+                    np.zeros(self._view_dim, np.float32)
+        d = self._obs_dim
+        obs = {aid: v[:d] for aid, v in views.items()} if self._nbr_sa is not None else views
+        central: dict[str, np.ndarray] = {}
+        if self.cfg.central == "nbr_sa":
+            central = {aid: v[d:] for aid, v in views.items()}
+        elif self.cfg.central == "nbr_mean":
+            central = {aid: observe.neighbour_mean(obs, self._recs[aid].neighbours, d)
+                       for aid in aids}
+        return obs, noise, central
+
+    def _infos(self, aids: list[str], noise: dict[str, dict], central: dict[str, np.ndarray],
+               rewards: dict[str, float], ended: dict[str, dict],
+               acted: Collection[str] = ()) -> dict[str, dict]:
+        """``infos`` of `aids` (see the class docstring)."""
+        infos = {}
+        for aid in aids:
+            rec = self._recs[aid]
+            info = rec.info(noise.get(aid, {}))
+            nb = [rewards[j] for j in rec.neighbours if j in acted]
+            info["neighbour_reward"] = sum(nb) / len(nb) if nb else 0.0
+            if aid in central:
+                info["central"] = central[aid]
+            if aid in ended:
+                info["record"] = ended[aid]
+            infos[aid] = info
+        return infos
+
+    # ---- internals ----------------------------------------------------------------------
+    def _new_agent(self, entry, exit_, lane, pos, speed, irrational=None) -> str:
+        if self._next_id >= len(self.possible_agents):
+            raise ValueError("agent-id pool used up (raise max_spawns)")
+        aid = self.possible_agents[self._next_id]
+        self._next_id += 1
+        libsumo.vehicle.add(aid, self._routes[(entry, exit_)], typeID=sim.AGENT_TYPE,
+                            departLane=str(lane), departPos=f"{pos:.2f}",
+                            departSpeed=f"{speed:.2f}", arrivalPos="max")
+        if self.cfg.driver == "learning":
+            libsumo.vehicle.setSpeedMode(aid, 0)
+            libsumo.vehicle.setLaneChangeMode(aid, 0)
+            # the sublane model's lateral acceleration limit (1 m/s^2) would keep short
+            # per-decision moves far below max_lat_speed: the action sets the lateral speed
+            libsumo.vehicle.setParameter(aid, "laneChangeModel.lcAccelLat", "100")
+        else:
+            libsumo.vehicle.setSpeedMode(aid, sim.SUMO_SPEED_MODE)
+            libsumo.vehicle.setLaneChangeMode(aid, sim.SUMO_LANE_CHANGE_MODE)
+        if irrational is None:
+            irrational = bool(self._rng.random() < self.cfg.irrational_fraction)
+        self._recs[aid] = AgentRecord(
+            aid, entry, exit_, self.geo.routes[(entry, exit_)],
+            self.geo.route_length[(entry, exit_)], self.geo.destination_xy[exit_], self._t,
+            irrational and self.cfg.emotion != "off", Mood(self.cfg.emotion_window))
+        return aid
+
+    def _free_slots(self) -> list[int]:
+        centres = self._state.centre
+        if len(centres):
+            gap = np.linalg.norm(self._slot_xy[:, None, :] - centres[None, :, :], axis=-1)
+            ok = gap.min(axis=1) >= _FREE_RADIUS
+        else:
+            ok = np.ones(len(self._slot_xy), dtype=bool)
+        return [i for i in np.flatnonzero(ok).tolist() if i not in self._taken]
+
+    def _spawn(self, count: int) -> list[str]:
+        new: list[str] = []
+        if count <= 0:
+            return new
+        free = self._free_slots()
+        room = len(self.possible_agents) - self._next_id
+        for i in self._rng.permutation(free)[:min(count, room)]:
+            slot = self.geo.slots[int(i)]
+            exits = self.spec_.movements[slot.entry]
+            ex = exits[int(self._rng.integers(len(exits)))]
+            new.append(self._new_agent(slot.entry, ex, slot.lane, slot.pos, 0.0))
+            self._taken.add(int(i))
+        return new
+
+    def _refill_background(self) -> None:
+        """Keep `background_vehicles` SUMO-driven cars on the road until the horizon.
+
+        They use SUMO's own insertion at the start of a random entry (it waits for a safe
+        gap), not the agents' spawn slots, so they never take a slot from an agent.
+        """
+        missing = self.cfg.background_vehicles - len(self._background)
+        if missing <= 0 or self._t >= self.cfg.horizon:
+            return
+        movements = list(self._routes)
+        for _ in range(missing):
+            entry, ex = movements[int(self._rng.integers(len(movements)))]
+            vid = f"bg{self._next_bg}"
+            self._next_bg += 1
+            libsumo.vehicle.add(vid, self._routes[(entry, ex)], typeID=sim.BACKGROUND_TYPE,
+                                departLane="best", departPos="base", departSpeed="max",
+                                arrivalPos="max")
+            self._background.add(vid)
+
+    def _confirm_departures(self, new: list[str]) -> list[str]:
+        """Drop agents SUMO could not insert (blocked slot): their ids were never exposed."""
+        ok = []
+        for aid in new:
+            row = self._state.index.get(aid)
+            if row is None and self._recs[aid].outcome is None:
+                sim.remove(aid)
+                del self._recs[aid]
+                continue
+            rec = self._recs[aid]
+            if row is not None:
+                rec.odometer0 = rec.odometer = float(self._state.odometer[row])
+                self._update_kinematics(rec, row)
+            ok.append(aid)
+        return ok
+
+    def _update_kinematics(self, rec: AgentRecord, row: int) -> None:
+        st = self._state
+        rec.xy = (float(st.centre[row, 0]), float(st.centre[row, 1]))
+        rec.on_route = self.geo.leads_on(st.lane[row], rec.route, int(st.route_index[row]))
+
+    def _finish(self, rec: AgentRecord, row: int | None) -> dict:
+        """Take an ended agent out of SUMO if it is still there; returns its record."""
+        if row is not None and rec.outcome in ("off_route", "timeout"):
+            sim.remove(rec.aid)
+        return rec.record(self._t)
+
+    def _remove_leftovers(self) -> None:
+        for vid in list(self._background):
+            sim.remove(vid)
+        self._background.clear()

@@ -29,10 +29,30 @@ EGO_FEATURES = (
 NEIGHBOUR_FEATURES = ("dx / radius", "dy / radius", "dvx / (2 max_speed)",
                       "dvy / (2 max_speed)", "present")
 _CIRCLES = 3  # each vehicle body is three discs along its length for the lidar
+NEIGHBOUR_COUNT_SCALE = 10.0
+"""nbr_mean central features: the neighbour count is divided by this."""
 
 
-def obs_size(beams: int, k: int, share_sa: bool) -> int:
-    return len(EGO_FEATURES) + beams + k * len(NEIGHBOUR_FEATURES) + 1 + (k if share_sa else 0)
+def obs_size(beams: int, k: int) -> int:
+    """Length of an agent's observation with `beams` lidar beams and `k` neighbour slots."""
+    return len(EGO_FEATURES) + beams + k * len(NEIGHBOUR_FEATURES) + 1
+
+
+def central_size(kind: str, beams: int, k: int) -> int:
+    """Length of ``infos[agent]["central"]`` for central features `kind` (0: none)."""
+    return {"none": 0, "nbr_sa": k, "nbr_mean": obs_size(beams, k) + 1}[kind]
+
+
+def neighbour_mean(obs: dict[str, np.ndarray], neighbours: list[str], width: int
+                   ) -> np.ndarray:
+    """nbr_mean features: the mean of the neighbours' observations (those in `obs`) and
+    their count / NEIGHBOUR_COUNT_SCALE; zeros without neighbours."""
+    out = np.zeros(width + 1, np.float32)
+    nb = [obs[j] for j in neighbours if j in obs]
+    if nb:
+        out[:width] = np.mean(nb, axis=0)
+        out[width] = len(nb) / NEIGHBOUR_COUNT_SCALE
+    return out
 
 
 def _rotate(vec: np.ndarray, direction: np.ndarray) -> np.ndarray:

@@ -21,12 +21,19 @@ class ScenarioSpec:
     """A driving scenario: network, default population and entry -> exit movements."""
 
     name: str
+    """Scenario name (``SCENARIOS`` key)."""
     network: str
+    """Network built by `sumo_nets.build`."""
     num_agents: int
-    movements: dict[str, tuple[str, ...]]  # entry edge -> exit edges reachable from it
-    spawn_length: float = 40.0  # spawn slots cover this many metres at the start of an entry
-    slot_length: float = 8.0  # MetaDrive: 8 m x lane width per spawn slot
+    """Default number of agents on the road."""
+    movements: dict[str, tuple[str, ...]]
+    """Entry edge -> exit edges reachable from it."""
+    spawn_length: float = 40.0
+    """Spawn slots cover this many metres at the start of an entry."""
+    slot_length: float = 8.0
+    """Length of one spawn slot (MetaDrive: 8 m x lane width)."""
     description: str = ""
+    """One line for listings."""
 
 
 SCENARIOS: dict[str, ScenarioSpec] = {
@@ -59,9 +66,13 @@ def get_spec(name: str) -> ScenarioSpec:
 @dataclass(frozen=True)
 class SpawnSlot:
     entry: str
+    """Entry edge."""
     lane: int
-    pos: float  # front-bumper lane position at departure (m)
+    """Lane index on the entry (0: rightmost)."""
+    pos: float
+    """Front-bumper lane position at departure (m)."""
     xy: tuple[float, float]
+    """Vehicle centre at departure (m)."""
 
 
 @dataclass
@@ -69,21 +80,34 @@ class Geometry:
     """Everything the env needs about the network, precomputed once per process."""
 
     net_file: Path
+    """The built .net.xml."""
     slots: list[SpawnSlot]
-    routes: dict[tuple[str, str], tuple[str, ...]]  # (entry, exit) -> edge ids
+    """Spawn slots of every entry."""
+    routes: dict[tuple[str, str], tuple[str, ...]]
+    """(entry, exit) -> edge ids."""
     route_length: dict[tuple[str, str], float]
-    destination_xy: dict[str, tuple[float, float]]  # exit edge -> end point of its centre
-    lane_index: dict[str, int]  # lane id -> row in the lane arrays below
+    """(entry, exit) -> route length (m)."""
+    destination_xy: dict[str, tuple[float, float]]
+    """Exit edge -> end point of its centre."""
+    lane_index: dict[str, int]
+    """Lane id -> row in the lane arrays below (internal lanes included)."""
     lane_width: np.ndarray
-    lane_right_offset: np.ndarray  # distance of the lane's centre from the edge's right side
-    edge_width: np.ndarray  # width of the lane's edge
+    """Lane width (m)."""
+    lane_right_offset: np.ndarray
+    """Distance of the lane's centre from its edge's right side (m)."""
+    edge_width: np.ndarray
+    """Width of the lane's edge (m)."""
     lane_length: np.ndarray
+    """Lane length (m)."""
     lane_next_edges: dict[str, frozenset[str]] = field(default_factory=dict)
-    # (shape, width) of every non-internal lane, for drawing
+    """Lane id -> edges its connections lead to."""
     lane_shapes: list[tuple[list[tuple[float, float]], float]] = field(default_factory=list)
+    """(shape, width) of every non-internal lane, for drawing."""
     junction_shapes: list[list[tuple[float, float]]] = field(default_factory=list)
-    # lane id -> (cumulative lengths along the shape, direction of each segment in radians)
+    """Junction polygons, for drawing."""
     lane_polyline: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    """Lane id -> (cumulative lengths along the shape, direction of each segment in
+    radians)."""
 
     def lane_angles(self, lane_rows: np.ndarray, pos: np.ndarray) -> np.ndarray:
         """Direction (radians) of lanes given by row in the lane arrays, at lane positions."""

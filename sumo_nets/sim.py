@@ -89,17 +89,29 @@ class State:
     """Subscribed state of every vehicle in the simulation, as arrays in one order."""
 
     ids: list[str]
+    """Vehicle ids, the row order of every array."""
     index: dict[str, int]
-    front: np.ndarray  # (m, 2) front-bumper position
-    centre: np.ndarray  # (m, 2)
-    heading: np.ndarray  # (m,) radians, math convention (0 = east, counter-clockwise)
-    speed: np.ndarray  # (m,)
+    """Vehicle id -> row."""
+    front: np.ndarray
+    """(m, 2) front-bumper position (m)."""
+    centre: np.ndarray
+    """(m, 2) body centre (m)."""
+    heading: np.ndarray
+    """(m,) radians, math convention (0 = east, counter-clockwise)."""
+    speed: np.ndarray
+    """(m,) m/s."""
     lane: list[str]
+    """Lane id of each vehicle."""
     lane_pos: np.ndarray
+    """(m,) front-bumper position along the lane (m)."""
     lat_pos: np.ndarray
+    """(m,) lateral offset from the lane centre (m, positive: left)."""
     odometer: np.ndarray
+    """(m,) distance driven (m)."""
     route_index: np.ndarray
-    direction: np.ndarray | None = None  # (m, 2) unit heading vectors
+    """(m,) index of the current edge in the vehicle's route."""
+    direction: np.ndarray | None = None
+    """(m, 2) unit heading vectors (computed from heading when not given)."""
 
     def __post_init__(self):
         if self.direction is None:

@@ -22,6 +22,9 @@ from algos.gae import compute_gae, contiguous_order
 from algos.ppo import PPOBatch
 
 REWARD_COLUMN = {"ego": 0, "neighbour": 1, "global": 2}
+WORKER_KEY_STRIDE = 10**13
+"""Keys of worker w are offset by w x this, above any worker's own keys (episode x
+`algos.drive.workers.EPISODE_KEY_STRIDE` + agent), so segments never merge across workers."""
 
 
 @dataclass
@@ -29,6 +32,7 @@ class TrainBatch:
     """A PPO batch plus what CoPO's meta-update and the logs need."""
 
     ppo: PPOBatch
+    """What ``ppo_update`` reads: rows in segment order, the method's advantage."""
     adv: dict[str, torch.Tensor]
     """Un-normalised GAE advantages per critic head."""
     phi: torch.Tensor
@@ -40,7 +44,8 @@ class TrainBatch:
 def merge(frags: Sequence[Fragment]) -> dict[str, np.ndarray]:
     """Concatenate fragments (keys made unique across workers) and reorder rows so every
     trajectory segment is contiguous and in time order."""
-    keys = np.concatenate([f.keys + np.int64(w) * 10**13 for w, f in enumerate(frags)])
+    keys = np.concatenate([f.keys + np.int64(w) * WORKER_KEY_STRIDE
+                           for w, f in enumerate(frags)])
     order = contiguous_order(keys)
     out: dict[str, np.ndarray] = {"keys": keys[order]}
     for name in ("obs", "raw", "eps", "log_prob", "values", "next_values", "rewards", "phi",

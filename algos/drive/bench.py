@@ -24,7 +24,8 @@ def bench_train(cfg: TrainConfig, updates: int = 6) -> dict[str, Any]:
     """Figures for ``oih bench train --world drive``; ``cfg.steps`` is overridden."""
     if updates < 2:
         raise ValueError(f"updates must be at least 2 (the first is warm-up), got {updates}")
-    cfg = dataclasses.replace(cfg, steps=updates * cfg.batch_size, checkpoint_every=10**6)
+    # no checkpoint but the final one: writing them is not what is timed
+    cfg = dataclasses.replace(cfg, steps=updates * cfg.batch_size, checkpoint_every=updates + 1)
     env_options = env_options_for(cfg)
     spec = policy_spec(cfg, env_options)
     n = max(cfg.workers, 1)

@@ -3,7 +3,7 @@
 The eval run's run.json carries the keys ``oih report drive`` groups by (scenario,
 method, emotion, horizon), so ``oih report drive TRAIN/eval/*`` gives one row per
 (scenario, method, emotion). The policy acts on its own observation only: the eval env
-never shares neighbours' SA (NePO's execution is decentralised), and irrational agents
+computes no critic-only features (NePO's execution is decentralised), and irrational agents
 get emotion-driven noise per ``emotion``. Episode k is reset with seed + k.
 """
 
@@ -67,8 +67,9 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
     payload = load_checkpoint(source.path / "checkpoints" / f"{cfg.checkpoint}.pt")
     spec = PolicySpec(**{**payload["spec"], "hidden": tuple(payload["spec"]["hidden"])})
     train_cfg = payload["config"]
-    env_options: dict[str, Any] = {**payload["env_options"], "share_sa": False,
-                                   "emotion": cfg.emotion}
+    # share_sa: the option of runs trained before the critic features moved to infos
+    trained = {k: v for k, v in payload["env_options"].items() if k != "share_sa"}
+    env_options: dict[str, Any] = {**trained, "central": "none", "emotion": cfg.emotion}
     if cfg.irrational_fraction is not None:
         env_options["irrational_fraction"] = cfg.irrational_fraction
     env_cfg = DriveConfig.from_options(**env_options)

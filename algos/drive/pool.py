@@ -96,15 +96,10 @@ class WorkerPool:
             raise WorkerError(f"rollout worker failed:\n{errors[0]}")
         return out
 
-    def collect(self, params: dict[str, np.ndarray], lcf: tuple[float, float],
-                steps_each: int) -> list[Fragment]:
-        """One fragment per worker, collected in parallel with ``params``."""
-        self.request(params, lcf, steps_each)
-        return self.receive()
-
     def request(self, params: dict[str, np.ndarray], lcf: tuple[float, float],
                 steps_each: int) -> None:
-        """Start collecting (processes run while the caller learns); ``receive`` waits."""
+        """Start collecting one fragment per worker with ``params`` (processes run while
+        the caller learns); ``receive`` waits for them."""
         if self.local is not None:
             self.local.load(params, lcf)
             self._pending = [self.local.collect(steps_each)]

@@ -10,12 +10,15 @@ Methods (issue 5):
 
 - ``ippo``: PPO with shared parameters; ``central_critic`` adds the neighbourhood's mean
   observation to the critic input (thesis 6.5).
-- ``ippo-shaped``: IPPO with distance_coef β = 10 (the reward-shaping ablation).
+- ``ippo-shaped``: the name of IPPO with the ``shaped`` reward setting (distance_coef
+  β = 10, the reward-shaping ablation); its records keep the name.
 - ``copo``: critics for the ego, neighbourhood (mean neighbours' reward, 40 m) and global
   (mean reward, γ = 1) returns; φ per agent per episode from the learned LCF
   distribution; surrogate on cos(φπ/2)·A_ego + sin(φπ/2)·A_nei; LCF meta-update.
-- ``nepo``: IPPO plus the cross-empowerment term of ``algos.nepo``; neighbours' SA is
-  in the training env's observation tail, read by the critic (centralised) only.
+- ``nepo``: IPPO plus the cross-empowerment term of ``algos.nepo``; neighbours' SA comes
+  from the training env's ``central`` infos, read by the critic (centralised) only.
+
+The reward is a setting of the run (``reward``, `REWARDS`), not of the method.
 """
 
 from __future__ import annotations
@@ -40,8 +43,16 @@ from algos.nepo import CrossEmpowerment, NePOConfig
 from algos.ppo import PPOConfig, adam, normalize, ppo_update
 from reports.records import RunDir, RunDirError
 
-METHODS = ("ippo", "copo", "nepo", "ippo-shaped")
 SHAPED_DISTANCE_COEF = 10.0
+REWARDS: dict[str, dict[str, float]] = {
+    "default": {},
+    "shaped": {"distance_coef": SHAPED_DISTANCE_COEF},
+}
+"""Reward settings: env options laid over the run's (default: eq. 6.7 as configured)."""
+METHOD_ALIASES: dict[str, tuple[str, str]] = {"ippo-shaped": ("ippo", "shaped")}
+"""Method names that stand for (algorithm, reward setting); records keep the name, so
+reports group them apart."""
+METHODS = ("ippo", "copo", "nepo", *METHOD_ALIASES)
 PROGRESS_COLUMNS = ("update", "steps", "env_steps", "wall_s", "fps", "episodes",
                     "episode_return", "agent_return", "success_rate", "crash_rate", "safety",
                     "cv", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction",
@@ -56,7 +67,10 @@ class TrainConfig:
     scenario: str = "bottleneck"
     """Scenario name."""
     method: str = "ippo"
-    """ippo | copo | nepo | ippo-shaped."""
+    """ippo | copo | nepo | ippo-shaped (ippo with the shaped reward)."""
+    reward: str | None = None
+    """Reward setting (`REWARDS`): default | shaped; None: the method's (ippo-shaped:
+    shaped, the others: default)."""
     seed: int = 0
     """Seed of the run: policy init, minibatches, env episodes, action noise."""
     steps: int = 200_000
@@ -100,6 +114,22 @@ class TrainConfig:
     env: dict[str, Any] = field(default_factory=dict)
     """Extra env options (sumo_nets.config.DriveConfig fields)."""
 
+    def __post_init__(self) -> None:
+        if self.reward is None:
+            self.reward = METHOD_ALIASES.get(self.method, (self.method, "default"))[1]
+
+    @property
+    def algorithm(self) -> str:
+        """The learning algorithm: the method, or what its alias stands for."""
+        return METHOD_ALIASES.get(self.method, (self.method,))[0]
+
+
+def central_features(cfg: TrainConfig) -> str:
+    """The env's critic-only features the method's critic reads (``DriveConfig.central``)."""
+    if cfg.algorithm == "nepo":
+        return "nbr_sa"
+    return "nbr_mean" if cfg.central_critic else "none"
+
 
 def env_options_for(cfg: TrainConfig) -> dict[str, Any]:
     """Resolved, validated env options of the training env."""
@@ -109,26 +139,22 @@ def env_options_for(cfg: TrainConfig) -> dict[str, Any]:
                             "emotion": cfg.emotion, **cfg.env}
     if cfg.num_agents is not None:
         opts["num_agents"] = cfg.num_agents
-    if cfg.method == "ippo-shaped":
-        opts["distance_coef"] = SHAPED_DISTANCE_COEF
-    opts["share_sa"] = cfg.method == "nepo"
+    opts.update(REWARDS[cfg.reward])
+    opts["central"] = central_features(cfg)
     DriveConfig.from_options(**opts)
     return opts
 
 
 def policy_spec(cfg: TrainConfig, env_options: dict[str, Any]) -> PolicySpec:
+    """The shared actor-critic of `cfg`; its critic reads the env's ``central`` features."""
     from sumo_nets.config import DriveConfig
-    from sumo_nets.observe import obs_size
+    from sumo_nets.observe import central_size, obs_size
 
     dc = DriveConfig.from_options(**env_options)
-    obs_dim = obs_size(dc.lidar_beams, dc.num_neighbours, False)
-    heads = ("ego", "neighbour", "global") if cfg.method == "copo" else ("ego",)
-    central, central_dim = "none", 0
-    if cfg.method == "nepo":
-        central, central_dim = "nbr_sa", dc.num_neighbours
-    elif cfg.central_critic:
-        central, central_dim = "nbr_mean", obs_dim + 1
-    return PolicySpec(obs_dim, 2, tuple(cfg.hidden), heads, central, central_dim,
+    obs_dim = obs_size(dc.lidar_beams, dc.num_neighbours)
+    heads = ("ego", "neighbour", "global") if cfg.algorithm == "copo" else ("ego",)
+    central_dim = central_size(dc.central, dc.lidar_beams, dc.num_neighbours)
+    return PolicySpec(obs_dim, 2, tuple(cfg.hidden), heads, dc.central, central_dim,
                       cfg.init_log_std)
 
 
@@ -137,6 +163,13 @@ def validate(cfg: TrainConfig) -> None:
 
     if cfg.method not in METHODS:
         raise ValueError(f"unknown method {cfg.method!r}; valid choices: {', '.join(METHODS)}")
+    if cfg.reward not in REWARDS:
+        raise ValueError(f"unknown reward setting {cfg.reward!r}; valid choices: "
+                         f"{', '.join(REWARDS)}")
+    if cfg.method in METHOD_ALIASES and cfg.reward != METHOD_ALIASES[cfg.method][1]:
+        algorithm, reward = METHOD_ALIASES[cfg.method]
+        raise ValueError(f"{cfg.method} is {algorithm} with the {reward} reward; use method "
+                         f"{algorithm} for reward {cfg.reward!r}")
     if cfg.scenario not in SCENARIOS:
         raise ValueError(f"unknown scenario {cfg.scenario!r}; valid choices: "
                          f"{', '.join(SCENARIOS)}")
@@ -145,7 +178,7 @@ def validate(cfg: TrainConfig) -> None:
             raise ValueError(f"{name} must be a positive number, got {getattr(cfg, name)}")
     if cfg.workers < 0:
         raise ValueError(f"workers must be zero or positive, got {cfg.workers}")
-    if cfg.central_critic and cfg.method not in ("ippo", "ippo-shaped"):
+    if cfg.central_critic and cfg.algorithm != "ippo":
         raise ValueError("--central-critic applies to ippo and ippo-shaped only")
 
 
@@ -181,11 +214,11 @@ class Trainer:
         self.gen = torch.Generator().manual_seed(cfg.seed)
         self.policy = build_policy(self.spec)
         self.optimizer = adam(self.policy.parameters(), lr=cfg.ppo.lr, eps=1e-5)
-        self.lcf = LCFDistribution(0.0, cfg.lcf_init_std) if cfg.method == "copo" else None
+        self.lcf = LCFDistribution(0.0, cfg.lcf_init_std) if cfg.algorithm == "copo" else None
         self.lcf_opt = (torch.optim.Adam(self.lcf.parameters(), lr=cfg.lcf_lr)
                         if self.lcf is not None else None)
         self.ce = (CrossEmpowerment(self.spec.obs_dim, self.spec.act_dim, cfg.nepo, self.gen)
-                   if cfg.method == "nepo" else None)
+                   if cfg.algorithm == "nepo" else None)
         self.counters: dict[str, Any] = {"update": 0, "steps": 0, "env_steps": 0,
                                          "episodes": 0, "wall_s": 0.0, "best": -math.inf,
                                          "worker_episodes": [0] * max(cfg.workers, 1)}
@@ -221,7 +254,7 @@ class Trainer:
     # ---- one update ----------------------------------------------------------------
     def learn(self, frags: list[Fragment]) -> dict[str, float]:
         cfg = self.cfg
-        batch: TrainBatch = build_batch(frags, self.spec.value_heads, cfg.method,
+        batch: TrainBatch = build_batch(frags, self.spec.value_heads, cfg.algorithm,
                                         cfg.ppo.gamma, cfg.ppo.gae_lambda)
         stats: dict[str, float] = {"mi": float("nan"), "mine_bound": float("nan"),
                                    "extra_loss": float("nan")}

@@ -11,6 +11,10 @@ V(final observation) at a truncation (the bootstrap), 0 at a termination.
 For NePO the worker also records joint pairs (o_i(t), a_i(t), SA_j(t+H)) for neighbours
 j of i at time t, resolved H decisions later (SA is read from ``infos``).
 
+The worker reads the env through the PettingZoo API only: ``reset``, ``step``, ``agents``
+and the info fields `sumo_nets.env.DrivingEnv` documents (an agent's episode record,
+neighbours, the neighbourhood reward, the critic-only ``central`` features, SA).
+
 ``algos.drive.pool`` runs collectors in separate processes.
 """
 
@@ -23,7 +27,16 @@ import torch
 
 from algos.policy import ActorCritic
 
-CENTRAL_KINDS = ("none", "nbr_sa", "nbr_mean")
+# Salts of a worker's seed streams (SeedSequence entropy beside the episode index), far
+# above any episode count so no stream meets an env episode's reset seed.
+ACTION_NOISE_SALT = 10**6
+"""Torch generator of the rollout's action noise."""
+LCF_SALT = 2 * 10**6
+"""Numpy generator of CoPO's per-agent LCF draws, NePO's neighbour picks and the
+benchmark's random actions."""
+EPISODE_KEY_STRIDE = 10**6
+"""Trajectory keys: agent index within the env episode + stride x the worker's episode
+(more agent ids than this in one env episode would collide)."""
 
 
 @dataclass
@@ -39,8 +52,9 @@ class PolicySpec:
     value_heads: tuple[str, ...] = ("ego",)
     """Critic heads (CoPO: ego, neighbour, global)."""
     central: str = "none"
-    """Critic-only features: none | nbr_sa (neighbours' SA, NePO) | nbr_mean (mean
-    neighbour observation and neighbour count: IPPO's centralised value option)."""
+    """Critic-only features, the env's ``infos[agent]["central"]``: none | nbr_sa
+    (neighbours' SA, NePO) | nbr_mean (mean neighbour observation and neighbour count:
+    IPPO's centralised value option); the env runs with the same ``central`` option."""
     central_dim: int = 0
     """Size of the critic-only features."""
     init_log_std: float = 0.0
@@ -62,24 +76,37 @@ class Fragment:
     """One worker's rollout fragment (time-major rows, one per agent-step)."""
 
     obs: np.ndarray
+    """(n, obs_dim) observations the actor saw."""
     raw: np.ndarray
+    """(n, act_dim) pre-tanh actions (the env got tanh(raw))."""
     eps: np.ndarray
     """Standard-normal noise of the action: raw = mean + std·eps (reparameterisation)."""
     log_prob: np.ndarray
+    """(n,) log-probability of raw under the acting policy."""
     values: np.ndarray
+    """(n, heads) V(o_t) per critic head."""
     next_values: np.ndarray
+    """(n, heads) V(o_{t+1}): next row's value, the bootstrap at a truncation, 0 at a
+    termination."""
     rewards: np.ndarray
     """(n, 3): own reward, mean neighbours' reward (0 without neighbours), mean reward."""
     phi: np.ndarray
+    """(n,) CoPO's LCF φ of the row's agent (0 for the other methods)."""
     keys: np.ndarray
+    """(n,) trajectory key: one per agent life within the worker."""
     terminated: np.ndarray
+    """(n,) the agent's episode ended (success, crash, off-route)."""
     truncated: np.ndarray
+    """(n,) the segment was cut (episode cut or fragment end) and is bootstrapped."""
     central: np.ndarray | None
+    """(n, central_dim) critic-only features, None without."""
     env_steps: int
+    """Env steps taken for the fragment."""
     finished_returns: list[float] = field(default_factory=list)
     """Returns of agent-episodes that ended during the fragment."""
     episodes: list[list[dict]] = field(default_factory=list)
-    """Agent rows (env.finished) of each env episode completed during the fragment."""
+    """Agent records (``infos[agent]["record"]``) of each env episode completed during the
+    fragment, in the order the agents ended."""
     pairs: dict[str, np.ndarray] = field(default_factory=dict)
     """NePO joint pairs: obs (m, obs_dim), raw, eps (m, act_dim), sa (m,)."""
     worker_episode: int = 0
@@ -99,36 +126,41 @@ class Collector:
         self.spec = spec
         self.policy = build_policy(spec)
         self.seed, self.worker, self.episode = seed, worker, episode0
-        self.gen = torch.Generator().manual_seed(episode_seed(seed, worker, 10**6 + episode0))
-        self.rng = np.random.default_rng(episode_seed(seed, worker, 2 * 10**6 + episode0))
+        self.gen = torch.Generator().manual_seed(
+            episode_seed(seed, worker, ACTION_NOISE_SALT + episode0))
+        self.rng = np.random.default_rng(episode_seed(seed, worker, LCF_SALT + episode0))
         self.mi_horizon, self.mi_pairs = mi_horizon, mi_pairs_per_step
         self.lcf = (0.0, 0.0)
         self.obs: dict = {}
         self.infos: dict = {}
+        self.t = 0
+        """Decisions of the running env episode."""
+        self.records: list[dict] = []
+        """Records of the agents that ended so far in the running env episode."""
 
     # ---- helpers ------------------------------------------------------------------
     def _reset(self) -> None:
         self.obs, self.infos = self.env.reset(seed=episode_seed(self.seed, self.worker,
                                                                 self.episode))
+        self.t = 0
+        self.records = []
         self.phi: dict[str, float] = {}
         self.key_of: dict[str, int] = {}
         self.pending: dict[int, list] = {}
         self.ret_of: dict[str, float] = {}
 
-    def _central(self, agents: list[str], full: np.ndarray, obs: dict, infos: dict
-                 ) -> np.ndarray | None:
-        kind, d = self.spec.central, self.spec.obs_dim
-        if kind == "none":
-            return None
-        if kind == "nbr_sa":
-            return full[:, d:]
-        out = np.zeros((len(agents), d + 1), np.float32)
-        for i, a in enumerate(agents):
-            nb = [obs[j][:d] for j in infos[a]["neighbours"] if j in obs]
-            if nb:
-                out[i, :d] = np.mean(nb, axis=0)
-                out[i, d] = len(nb) / 10.0
+    def _step(self, actions: dict) -> tuple[dict, dict, dict, dict, dict]:
+        """``env.step`` plus the episode book-keeping the env's infos carry."""
+        out = self.env.step(actions)
+        self.t += 1
+        self.records += [i["record"] for i in out[4].values() if "record" in i]
         return out
+
+    def _central(self, agents: list[str], infos: dict) -> np.ndarray | None:
+        """The env's critic-only features of `agents`, stacked (None without)."""
+        if self.spec.central == "none":
+            return None
+        return np.stack([infos[a]["central"] for a in agents])
 
     def _values(self, x: np.ndarray, central: np.ndarray | None) -> np.ndarray:
         with torch.no_grad():
@@ -144,7 +176,6 @@ class Collector:
         """Run the env until ``agent_steps`` agent-steps are recorded (whole env steps)."""
         if not self.obs:
             self._reset()
-        d = self.spec.obs_dim
         cols: dict[str, list] = {k: [] for k in ("obs", "raw", "eps", "log_prob", "values",
                                                 "rewards", "phi", "keys", "term", "trunc",
                                                 "central")}
@@ -159,8 +190,8 @@ class Collector:
                 self._reset()
             agents = list(self.env.agents)
             full = np.stack([self.obs[a] for a in agents]).astype(np.float32)
-            central = self._central(agents, full, self.obs, self.infos)
-            x = torch.as_tensor(full[:, :d])
+            central = self._central(agents, self.infos)
+            x = torch.as_tensor(full)
             with torch.no_grad():  # the one batched forward of this env step
                 dist = self.policy.distribution(x)
                 eps = torch.randn(dist.mean.shape, generator=self.gen)
@@ -176,22 +207,18 @@ class Collector:
                     mu, sigma = self.lcf
                     self.phi[a] = float(np.clip(mu + sigma * self.rng.standard_normal(), -1, 1))
                     self.key_of[a] = len(self.key_of)
-            t0 = self.env.t
             if self.mi_horizon > 0:
-                self._queue_pairs(agents, full[:, :d], raw_np, eps_np, t0)
-            obs2, rew, term, trunc, infos2 = self.env.step(
+                self._queue_pairs(agents, full, raw_np, eps_np, self.t)
+            obs2, rew, term, trunc, infos2 = self._step(
                 dict(zip(agents, np.tanh(raw_np), strict=True)))
             frag.env_steps += 1
             r = [float(rew[a]) for a in agents]
             r_mean = sum(r) / len(r)
-            acting = set(agents)
             zero = np.zeros(values.shape[1], np.float32)  # replaced, never mutated
             boot: list[tuple[int, str]] = []
             for i, a in enumerate(agents):
-                nb = [rew[j] for j in infos2[a]["neighbours"] if j in acting]
-                r_nei = sum(nb) / len(nb) if nb else 0.0
                 row = rows + i
-                cols["rewards"].append((r[i], r_nei, r_mean))
+                cols["rewards"].append((r[i], infos2[a]["neighbour_reward"], r_mean))
                 cols["term"].append(bool(term[a]))
                 cols["trunc"].append(bool(trunc[a]) and not term[a])
                 next_v.append(zero)
@@ -209,7 +236,8 @@ class Collector:
             cols["log_prob"].append(logp)
             cols["values"].append(values)
             cols["phi"].append([self.phi[a] for a in agents])
-            cols["keys"].append([self.key_of[a] + 10**6 * self.episode for a in agents])
+            cols["keys"].append([self.key_of[a] + EPISODE_KEY_STRIDE * self.episode
+                                 for a in agents])
             if central is not None:
                 cols["central"].append(central)
             rows += len(agents)
@@ -219,7 +247,7 @@ class Collector:
                 self._resolve_pairs(infos2, pairs)
             self.obs, self.infos = obs2, infos2
             if not self.env.agents:
-                frag.episodes.append([dict(r) for r in self.env.finished])
+                frag.episodes.append(self.records)
         # fragment end: every live agent's segment is cut here and bootstrapped
         cut = list(last_row.items())
         trunc_col = np.array(cols["trunc"], dtype=bool)
@@ -227,7 +255,7 @@ class Collector:
             trunc_col[row] = True
         if cut:
             self._bootstrap([(row, a) for a, row in cut], self.obs, self.infos, next_v)
-        frag.obs = np.concatenate(cols["obs"])[:, :d]
+        frag.obs = np.concatenate(cols["obs"])
         frag.raw = np.concatenate(cols["raw"])
         frag.eps = np.concatenate(cols["eps"])
         frag.log_prob = np.concatenate(cols["log_prob"])
@@ -248,8 +276,8 @@ class Collector:
                    next_v: list[np.ndarray]) -> None:
         """V(final observation) of truncated segments: one batched critic forward."""
         aids = [a for _, a in items]
-        full = np.stack([obs[a] for a in aids]).astype(np.float32)
-        v = self._values(full[:, :self.spec.obs_dim], self._central(aids, full, obs, infos))
+        x = np.stack([obs[a] for a in aids]).astype(np.float32)
+        v = self._values(x, self._central(aids, infos))
         for (row, _), value in zip(items, v, strict=True):
             next_v[row] = value
 
@@ -266,7 +294,7 @@ class Collector:
                 queue.append((x[i], raw[i], eps[i], nbrs[int(k)]))
 
     def _resolve_pairs(self, infos: dict, pairs: dict[str, list]) -> None:
-        for x, raw, eps, j in self.pending.pop(self.env.t, []):
+        for x, raw, eps, j in self.pending.pop(self.t, []):
             if j in infos:
                 pairs["obs"].append(x)
                 pairs["raw"].append(raw)
@@ -288,8 +316,8 @@ class Collector:
                 self._reset()
             agents = list(self.env.agents)
             acts = self.rng.uniform(-1.0, 1.0, (len(agents), 2)).astype(np.float32)
-            self.obs, _r, _te, _tr, self.infos = self.env.step(dict(zip(agents, acts,
-                                                                        strict=True)))
+            self.obs, _r, _te, _tr, self.infos = self._step(dict(zip(agents, acts,
+                                                                     strict=True)))
             done += len(agents)
         return done, time.perf_counter() - t0
 
@@ -297,21 +325,25 @@ class Collector:
     def run_episode(self, seed: int, deterministic: bool = True,
                     trajectory_every: int = 0) -> tuple[list[dict], list[dict]]:
         """One whole env episode with the actor alone; (agent rows, trajectory rows)."""
-        obs, _infos = self.env.reset(seed=seed)
-        d = self.spec.obs_dim
+        obs, infos = self.env.reset(seed=seed)
+        self.obs = {}  # a later collect() starts a fresh episode
+        records: list[dict] = []
         traj: list[dict] = []
+        t = 0
         while self.env.agents:
             agents = list(self.env.agents)
-            if trajectory_every and self.env.t % trajectory_every == 0:
-                traj += [{"agent": a, "step": self.env.t, "x": round(_infos[a]["x"], 2),
-                          "y": round(_infos[a]["y"], 2)} for a in agents]
-            x = torch.as_tensor(np.stack([obs[a][:d] for a in agents]).astype(np.float32))
+            if trajectory_every and t % trajectory_every == 0:
+                traj += [{"agent": a, "step": t, "x": round(infos[a]["x"], 2),
+                          "y": round(infos[a]["y"], 2)} for a in agents]
+            x = torch.as_tensor(np.stack([obs[a] for a in agents]).astype(np.float32))
             with torch.no_grad():
                 dist = self.policy.distribution(x)
                 act = dist.mode if deterministic else dist.sample(self.gen)[0]
-            obs, _r, _te, _tr, _infos = self.env.step(dict(zip(agents, act.numpy(),
+            obs, _r, _te, _tr, infos = self.env.step(dict(zip(agents, act.numpy(),
                                                                strict=True)))
-        return [dict(r) for r in self.env.finished], traj
+            t += 1
+            records += [i["record"] for i in infos.values() if "record" in i]
+        return records, traj
 
     def close(self) -> None:
         self.env.close()

@@ -20,6 +20,11 @@ def staged(env_factory, scenario, **kw):
     return env
 
 
+def ended(infos):
+    """The episode records of the agents that ended in a step, in infos order."""
+    return [i["record"] for i in infos.values() if "record" in i]
+
+
 @pytest.fixture
 def env_factory():
     made = []
@@ -53,8 +58,8 @@ def test_observation_table_matches_layout(env_factory):
     env = env_factory("t-intersection", num_agents=3, horizon=20)
     obs, _ = env.reset(seed=0)
     k, beams = env.cfg.num_neighbours, env.cfg.lidar_beams
-    assert env.observation_space("agent0").shape == (obs_size(beams, k, False),)
-    assert len(EGO_FEATURES) == 14 and obs_size(72, 4, False) == 14 + 72 + 20 + 1
+    assert env.observation_space("agent0").shape == (obs_size(beams, k),)
+    assert len(EGO_FEATURES) == 14 and obs_size(72, 4) == 14 + 72 + 20 + 1
     for o in obs.values():
         assert o.dtype == np.float32 and env.observation_space("agent0").contains(o)
     # the docstring table documents every ego feature row and the default sizes
@@ -64,20 +69,95 @@ def test_observation_table_matches_layout(env_factory):
     assert sum(int(r.split("|")[2]) for r in table_rows[:9]) == len(EGO_FEATURES)
 
 
-def test_share_sa_appends_neighbour_sa():
-    env = make_env("bottleneck", num_agents=4, horizon=20, share_sa=True)
-    try:
-        obs, _ = env.reset(seed=1)
-        assert next(iter(obs.values())).shape == (obs_size(72, 4, True),)
-    finally:
-        env.close()
+def _drive(env, steps, seed=1):
+    """Reset, then `steps` decisions of gentle forward driving; yields (agents that acted,
+    obs, rewards, terminations, truncations, infos) of each step."""
+    env.reset(seed=seed)
+    for _ in range(steps):
+        if not env.agents:
+            return
+        acted = list(env.agents)
+        out = env.step({a: np.array([0.4, 0.0]) for a in acted})
+        yield (acted, *out)
+
+
+def test_central_nbr_sa_is_the_neighbour_slots_sa(env_factory):
+    """The K neighbour slots' SA comes in infos (critic only), not in the observation."""
+    plain = env_factory("bottleneck", num_agents=8, horizon=40)
+    plain_obs = [obs for _, obs, *_ in _drive(plain, 30)]
+    plain.close()
+    env = env_factory("bottleneck", num_agents=8, horizon=40, central="nbr_sa")
+    n_ego, beams = len(EGO_FEATURES), env.cfg.lidar_beams
+    present = [n_ego + beams + 5 * k + 4 for k in range(4)]
+    nonzero = 0
+    for t, (_, obs, _, _, _, info) in enumerate(_drive(env, 30)):
+        sa = {np.float32(i["sa"]) for i in info.values()}
+        for a, o in obs.items():
+            np.testing.assert_array_equal(o, plain_obs[t][a])  # the observation is unchanged
+            c = info[a]["central"]
+            assert c.dtype == np.float32 and c.shape == (4,)
+            assert (c[o[present] == 0] == 0).all()  # an empty slot reads 0
+            assert set(c[c != 0].tolist()) <= sa  # the others are agents' SA
+            nonzero += int((c != 0).sum())
+    assert nonzero > 0
+
+
+def test_central_nbr_mean_is_the_neighbourhood_mean(env_factory):
+    env = env_factory("t-intersection", num_agents=10, horizon=40, central="nbr_mean")
+    d = env.observation_space("agent0").shape[0]
+    counts = []
+    for _, obs, _, _, _, info in _drive(env, 25):
+        for a in obs:
+            nb = [obs[j] for j in info[a]["neighbours"] if j in obs]
+            want = np.zeros(d + 1, np.float32)
+            if nb:
+                want[:d] = np.mean(nb, axis=0)
+                want[d] = len(nb) / 10.0
+            np.testing.assert_array_equal(info[a]["central"], want)
+            counts.append(len(nb))
+    assert max(counts) >= 2
+
+
+def test_neighbour_reward_is_the_mean_over_neighbours_that_acted(env_factory):
+    env = env_factory("t-intersection", num_agents=10, horizon=40)
+    with_nbrs = 0
+    for acted, _, rew, _, _, info in _drive(env, 25):
+        for a in info:
+            nb = [rew[j] for j in info[a]["neighbours"] if j in acted]
+            assert info[a]["neighbour_reward"] == pytest.approx(
+                sum(nb) / len(nb) if nb else 0.0, abs=0)
+            with_nbrs += bool(nb)
+    assert with_nbrs > 0
+
+
+def test_record_comes_in_infos_on_the_step_an_agent_ends(env_factory):
+    env = env_factory("t-intersection", num_agents=8, horizon=30, end_factor=2,
+                      emotion="both", irrational_fraction=0.5)
+    returns, seen, records = {}, set(), []
+    for _acted, _, rew, term, trunc, info in _drive(env, 10_000):
+        seen |= set(info)
+        for a, i in info.items():
+            returns[a] = returns.get(a, 0.0) + rew[a]
+            if term[a] or trunc[a]:
+                r = i["record"]
+                assert r["agent"] == a and r["outcome"] == i["outcome"]
+                assert r["outcome"] in (("timeout",) if trunc[a] else
+                                        ("success", "crash", "off_route"))
+                assert r["return"] == pytest.approx(returns[a], abs=1e-5)
+                assert r["irrational"] == int(i["irrational"])
+                records.append(r)
+            else:
+                assert "record" not in i and i["outcome"] is None
+    assert env.agents == []
+    assert sorted(r["agent"] for r in records) == sorted(seen)  # every agent, once
+    assert {"success", "timeout"} & {r["outcome"] for r in records}
 
 
 def _random_run(seed, steps=300, **kw):
     env = make_env("t-intersection", num_agents=8, horizon=200, emotion="both",
                    irrational_fraction=0.5, background_vehicles=2, **kw)
     act_rng = np.random.default_rng(123)
-    trace = []
+    trace, records, t = [], [], 0
     try:
         obs, _ = env.reset(seed=seed)
         trace.append(sorted((a, o.tobytes()) for a, o in obs.items()))
@@ -87,10 +167,12 @@ def _random_run(seed, steps=300, **kw):
             actions = {a: act_rng.uniform(-1, 1, 2) * [1.0, 0.3] + [0.4, 0.0]
                        for a in sorted(env.agents)}
             obs, rew, term, trunc, info = env.step(actions)
+            t += 1
+            records += ended(info)
             trace.append((sorted((a, o.tobytes()) for a, o in obs.items()),
                           sorted(rew.items()), sorted(term.items()),
                           sorted((a, i["outcome"]) for a, i in info.items())))
-        return trace, list(env.finished), env.t
+        return trace, records, t
     finally:
         env.close()
 
@@ -120,7 +202,7 @@ def test_staged_rear_end_crash_both_vehicles(env_factory):
     assert info[front]["outcome"] == info[rear]["outcome"] == "crash"
     assert info[front]["crash_with"] == rear and info[rear]["crash_with"] == front
     assert rew[front] == rew[rear] == -env.cfg.crash_penalty
-    kinds = {r["agent"]: r["crash_kind"] for r in env.finished}
+    kinds = {r["agent"]: r["crash_kind"] for r in ended(info)}
     assert kinds == {front: "collision", rear: "collision"}
     assert env.agents == []
 
@@ -130,9 +212,10 @@ def test_staged_junction_crash_both_vehicles(env_factory):
     main = env.add_agent("w_in", "e_out", lane=0, pos=100.0, speed=10.0)
     minor = env.add_agent("s_in", "w_out", lane=1, pos=96.0, speed=10.0)
     env.step({})
+    records = []
     while env.agents:
-        env.step({a: np.zeros(2) for a in env.agents})
-    rec = {r["agent"]: r for r in env.finished}
+        records += ended(env.step({a: np.zeros(2) for a in env.agents})[4])
+    rec = {r["agent"]: r for r in records}
     assert rec[main]["outcome"] == rec[minor]["outcome"] == "crash"
     assert rec[main]["crash_kind"] == rec[minor]["crash_kind"] == "junction"
     assert {rec[main]["crash_with"], rec[minor]["crash_with"]} == {main, minor}
@@ -144,11 +227,13 @@ def test_same_movement_without_conflict_succeeds(env_factory):
     minor = env.add_agent("s_in", "w_out", lane=1, pos=120.0, speed=10.0)
     env.step({})
     total = {main: 0.0, minor: 0.0}
+    records = []
     while env.agents:
-        _, rew, *_ = env.step({a: np.zeros(2) for a in env.agents})
+        _, rew, _, _, info = env.step({a: np.zeros(2) for a in env.agents})
+        records += ended(info)
         for a, r in rew.items():
             total[a] += r
-    rec = {r["agent"]: r for r in env.finished}
+    rec = {r["agent"]: r for r in records}
     assert rec[main]["outcome"] == rec[minor]["outcome"] == "success"
     # eq. 6.7: +10 on success, about one reward unit per metre on route, plus the speed term
     assert rec[main]["return"] == pytest.approx(total[main])
@@ -172,16 +257,16 @@ def test_wrong_lane_at_lane_end_is_off_route(env_factory):
 def test_agents_respawn_with_fresh_ids_until_horizon(env_factory):
     env = env_factory("bottleneck", num_agents=6, horizon=400, driver="sumo")
     env.reset(seed=3)
-    seen, max_alive = set(env.agents), len(env.agents)
+    seen, max_alive, records = set(env.agents), len(env.agents), []
     while env.agents:
-        env.step({})
-        assert not (set(env.agents) - seen) & {r["agent"] for r in env.finished}
+        records += ended(env.step({})[4])
+        assert not (set(env.agents) - seen) & {r["agent"] for r in records}
         seen |= set(env.agents)
         max_alive = max(max_alive, len(env.agents))
-    ids = [r["agent"] for r in env.finished]
+    ids = [r["agent"] for r in records]
     assert len(ids) == len(set(ids)) == len(seen) > 6  # respawned, never reused
     assert max_alive <= 6
-    assert max(r["spawn_step"] for r in env.finished) < 400
+    assert max(r["spawn_step"] for r in records) < 400
 
 
 def test_waiting_irrational_agent_gets_angry_and_noisy(env_factory):
@@ -267,9 +352,10 @@ def test_background_vehicles_are_seen_but_are_not_agents(env_factory):
 
     env = env_factory("t-intersection", num_agents=4, background_vehicles=6, horizon=100)
     env.reset(seed=2)
-    seen_bg = False
+    seen_bg, records = False, []
     for _ in range(60):
         _, _, _, _, info = env.step({a: np.array([0.2, 0.0]) for a in env.agents})
+        records += ended(info)
         vehicles = set(libsumo.vehicle.getIDList())
         background = {v for v in vehicles if v.startswith("bg")}
         assert background and not background & set(env.agents)
@@ -279,7 +365,7 @@ def test_background_vehicles_are_seen_but_are_not_agents(env_factory):
         assert background <= set(env._state.ids)
         seen_bg |= any(libsumo.vehicle.getTypeID(v) == "oih_background" for v in background)
     assert seen_bg
-    assert all(r["agent"].startswith("agent") for r in env.finished)
+    assert all(r["agent"].startswith("agent") for r in records)
 
 
 def test_lateral_action_moves_at_max_lateral_speed(env_factory):
@@ -334,3 +420,57 @@ def test_background_vehicles_do_not_need_spawn_slots():
         assert len(env.agents) == 30
     finally:
         env.close()
+
+
+def _colour_pixels(frame, hex_colour):
+    rgb = np.array([int(hex_colour[k:k + 2], 16) for k in (1, 3, 5)])
+    return int((np.abs(frame.astype(int) - rgb).sum(axis=-1) <= 6).sum())
+
+
+def test_rgb_array_frames_show_the_vehicles(env_factory):
+    from sumo_nets import render
+
+    env = env_factory("bottleneck", respawn=False, render_mode="rgb_array")
+    env.reset(seed=0, options={"initial_agents": 0})
+    empty = env.render()
+    assert empty.dtype == np.uint8 and empty.ndim == 3 and empty.shape[2] == 3
+    assert max(empty.shape[:2]) == render.MAX_PIXELS
+    assert _colour_pixels(empty, render.AGENT) == 0
+    aid = env.add_agent("we_in", "we_out", lane=0, pos=20.0, speed=8.0, irrational=False)
+    env.step({})
+    one = env.render()
+    assert one.shape == empty.shape
+    # a 4.5 x 1.8 m body at about 2.5 px/m: tens of pixels of the agent colour
+    assert _colour_pixels(one, render.AGENT) > 10
+    for _ in range(10):
+        env.step({aid: np.array([1.0, 0.0])})
+    moved = env.render()
+    changed = np.abs(moved.astype(int) - one.astype(int)).sum(axis=-1) > 0
+    assert changed.sum() > 20  # the vehicle moved (and the decision label changed)
+
+
+def test_rendering_changes_no_record(env_factory):
+    def run(render_mode):
+        env = env_factory("t-intersection", num_agents=6, horizon=30, emotion="both",
+                          irrational_fraction=0.5, render_mode=render_mode)
+        out = []
+        for _, obs, rew, _, _, info in _drive(env, 40, seed=4):
+            if render_mode:
+                env.render()
+            out.append((sorted((a, o.tobytes()) for a, o in obs.items()), sorted(rew.items()),
+                        ended(info)))
+        env.close()
+        return out
+
+    assert run(None) == run("rgb_array")
+
+
+def test_render_modes(env_factory):
+    env = env_factory("bottleneck", num_agents=2, horizon=5)
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert env.render() is None
+    assert env.metadata["render_modes"] == ["rgb_array"]
+    assert env.metadata["render_fps"] == pytest.approx(1 / env.decision_dt)
+    with pytest.raises(ValueError, match="valid choices: rgb_array"):
+        make_env("bottleneck", render_mode="human")

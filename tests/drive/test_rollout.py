@@ -65,6 +65,25 @@ def test_same_seed_same_records(tmp_path):
     pd.testing.assert_frame_equal(a, b)
 
 
+def test_video_gifs_of_the_first_episodes_and_the_same_records(tmp_path):
+    from PIL import Image
+
+    opts = {"horizon": 30, "num_agents": 6, "end_factor": 2}
+    plain = run_drive_rollout(RolloutConfig("t-intersection", "random", episodes=2, seed=3),
+                              tmp_path / "plain", opts)
+    filmed = run_drive_rollout(RolloutConfig("t-intersection", "random", episodes=2, seed=3,
+                                             video=1), tmp_path / "filmed", opts)
+    gifs = sorted((filmed.path / "videos").iterdir())
+    assert [g.name for g in gifs] == ["episode_0000.gif"]
+    with Image.open(gifs[0]) as gif:
+        assert gif.n_frames > 5  # a frame every 5 of the 30-60 decisions, and the end
+        first = np.asarray(gif.convert("RGB"))
+        gif.seek(gif.n_frames // 2)
+        assert (np.asarray(gif.convert("RGB")) != first).any()  # the vehicles moved
+    for name in ("episodes.csv", "trajectories.csv"):
+        pd.testing.assert_frame_equal(plain.read_table(name), filmed.read_table(name))
+
+
 def test_cli_rollout_report_and_plot(oih, tmp_path):
     out = tmp_path / "run"
     res = oih("drive", "rollout", "--scenario", "bottleneck", "--agents", "6", "--horizon",
@@ -72,6 +91,13 @@ def test_cli_rollout_report_and_plot(oih, tmp_path):
     assert res.returncode == 0, res.stderr
     assert "success" in res.stdout and (out / "episodes.csv").is_file()
     assert json.loads((out / "run.json").read_text())["status"] == "complete"
+    assert not (out / "videos").exists()
+    filmed = tmp_path / "filmed"
+    res = oih("drive", "rollout", "--scenario", "bottleneck", "--agents", "4", "--horizon",
+              "20", "--episodes", "3", "--video", "--video-episodes", "2", "--out", str(filmed))
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.name for p in (filmed / "videos").iterdir()) == [
+        "episode_0000.gif", "episode_0001.gif"]
     rep = oih("report", "drive", str(out))
     assert rep.returncode == 0 and "bottleneck" in rep.stdout and "Success Rate" in rep.stdout
     png = tmp_path / "traj.png"
@@ -90,6 +116,7 @@ def test_cli_rollout_report_and_plot(oih, tmp_path):
     (["--policy", "greedy"], "valid choices: random, sumo"),
     (["--emotion", "angry"], "valid choices: off, obs, act, both"),
     (["--episodes", "0"], "--episodes must be a positive"),
+    (["--video-episodes", "0"], "--video-episodes must be a positive"),
     (["--agents", "-4"], "--agents must be a positive"),
     (["--horizon", "0"], "--horizon must be a positive"),
     (["--seed", "-1"], "--seed must be zero or positive"),

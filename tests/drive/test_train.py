@@ -11,7 +11,15 @@ import torch
 
 from algos.checkpoint import load_checkpoint
 from algos.drive.eval import EvalConfig, evaluate
-from algos.drive.train import TrainConfig, Trainer, policy_spec, train
+from algos.drive.train import (
+    REWARDS,
+    TrainConfig,
+    Trainer,
+    env_options_for,
+    policy_spec,
+    train,
+    validate,
+)
 from algos.drive.workers import Collector, PolicySpec, build_policy
 from algos.nepo import CrossEmpowerment, NePOConfig
 from reports.tables import drive_table
@@ -37,7 +45,7 @@ def _finite(frame, cols):
 
 
 def test_fragment_segments_and_bootstrap():
-    spec = PolicySpec(obs_size(72, 4, False))
+    spec = PolicySpec(obs_size(72, 4))
     col = Collector("bottleneck", {"num_agents": 4, "horizon": 20, "end_factor": 2}, spec,
                     seed=3, worker=0)
     try:
@@ -121,9 +129,9 @@ def test_nepo_end_to_end_and_decentralised_eval(tmp_path):
     _finite(prog, LOSSES + ("extra_loss", "mine_bound"))
     assert np.isfinite(prog["mi"].iloc[-1])  # estimated once MINE has been trained
     payload = load_checkpoint(out / "checkpoints" / "latest.pt")
-    assert payload["env_options"]["share_sa"] is True
+    assert payload["env_options"]["central"] == "nbr_sa"
     spec = payload["spec"]
-    assert spec["obs_dim"] == obs_size(72, 4, False)  # the actor never reads shared SA
+    assert spec["obs_dim"] == obs_size(72, 4)  # the actor never reads shared SA
     assert spec["central"] == "nbr_sa" and spec["central_dim"] == 4
     replay = payload["nepo"]["replay"]
     assert replay and replay["obs"].shape[1] == spec["obs_dim"]
@@ -132,15 +140,15 @@ def test_nepo_end_to_end_and_decentralised_eval(tmp_path):
     torch.testing.assert_close(resumed.ce.replay["sa"], replay["sa"])
     ev = evaluate(out, EvalConfig(episodes=1, emotion="both", workers=0,
                                   irrational_fraction=1.0), force=True)
-    assert ev.config["env_options"]["share_sa"] is False
+    assert ev.config["env_options"]["central"] == "none"
     assert ev.config["method"] == "nepo" and ev.config["emotion"] == "both"
     assert len(ev.read_table("episodes.csv"))
 
 
 def test_nepo_mi_term_gradient():
     torch.manual_seed(0)
-    spec = policy_spec(TrainConfig(method="nepo", **SMALL),
-                       {"num_agents": 4, "horizon": 30, "share_sa": True})
+    cfg = TrainConfig(method="nepo", **SMALL)
+    spec = policy_spec(cfg, env_options_for(cfg))
     policy = build_policy(spec)
     ce = CrossEmpowerment(spec.obs_dim, 2, NePOConfig(), torch.Generator().manual_seed(0))
     n = 256
@@ -173,8 +181,8 @@ def test_nepo_mi_term_equals_the_plain_formula():
     from algos.mine import shuffled
 
     torch.manual_seed(1)
-    spec = policy_spec(TrainConfig(method="nepo", **SMALL),
-                       {"num_agents": 4, "horizon": 30, "share_sa": True})
+    cfg = TrainConfig(method="nepo", **SMALL)
+    spec = policy_spec(cfg, env_options_for(cfg))
     policy = build_policy(spec)
     n = 700
     obs, eps, sa = torch.rand(n, spec.obs_dim), torch.randn(n, 2), torch.rand(n)
@@ -213,8 +221,10 @@ def test_nepo_mi_term_equals_the_plain_formula():
 def test_eval_records_for_report(tmp_path):
     out = tmp_path / "ippo"
     train(TrainConfig(method="ippo-shaped", steps=512, workers=0, seed=4, **SMALL), out)
-    assert load_checkpoint(out / "checkpoints" / "latest.pt")["env_options"][
-        "distance_coef"] == 10.0
+    payload = load_checkpoint(out / "checkpoints" / "latest.pt")
+    assert payload["env_options"]["distance_coef"] == 10.0
+    assert payload["config"]["method"] == "ippo-shaped"
+    assert payload["config"]["reward"] == "shaped"
     runs = []
     for emotion in ("off", "act"):
         ev = evaluate(out, EvalConfig(episodes=2, emotion=emotion, workers=0,
@@ -228,6 +238,23 @@ def test_eval_records_for_report(tmp_path):
     table = drive_table(runs)
     assert list(table["Method"]) == ["ippo-shaped", "ippo-shaped"]
     assert list(table["Emotion"]) == ["off", "act"]
+
+
+def test_ippo_shaped_is_ippo_with_the_shaped_reward():
+    shaped = TrainConfig(method="ippo-shaped", **SMALL)
+    assert shaped.algorithm == "ippo" and shaped.reward == "shaped"
+    ippo = TrainConfig(method="ippo", **SMALL)
+    assert ippo.reward == "default"
+    by_setting = TrainConfig(method="ippo", reward="shaped", **SMALL)
+    assert env_options_for(by_setting) == env_options_for(shaped)
+    assert env_options_for(shaped)["distance_coef"] == REWARDS["shaped"]["distance_coef"]
+    assert "distance_coef" not in env_options_for(ippo)
+    assert policy_spec(shaped, env_options_for(shaped)) == policy_spec(ippo,
+                                                                         env_options_for(ippo))
+    with pytest.raises(ValueError, match="ippo-shaped is ippo with the shaped reward"):
+        validate(TrainConfig(method="ippo-shaped", reward="default", **SMALL))
+    with pytest.raises(ValueError, match="unknown reward setting 'sparse'"):
+        validate(TrainConfig(method="copo", reward="sparse", **SMALL))
 
 
 @pytest.mark.parametrize("args, message", [
