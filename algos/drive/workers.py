@@ -30,7 +30,7 @@ from algos.policy import ActorCritic
 # Salts of a worker's seed streams (SeedSequence entropy beside the episode index), far
 # above any episode count so no stream meets an env episode's reset seed.
 ACTION_NOISE_SALT = 10**6
-"""Torch generator of the rollout's action noise."""
+"""Torch generator of the action noise (rollouts, stochastic evaluation)."""
 LCF_SALT = 2 * 10**6
 """Numpy generator of CoPO's per-agent LCF draws, NePO's neighbour picks and the
 benchmark's random actions."""
