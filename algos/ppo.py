@@ -14,7 +14,7 @@ from torch import Tensor
 
 @dataclass
 class PPOConfig:
-    """PPO hyper-parameters; defaults are CoPO's IPPO settings (issue 5)."""
+    """PPO hyper-parameters; defaults are CoPO's IPPO settings."""
 
     clip: float = 0.2
     """Clip range ε of the probability ratio in the surrogate objective."""

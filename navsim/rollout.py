@@ -1,6 +1,6 @@
 """Reference policies (random, oracle) and the episode loop that turns episodes into rows.
 
-Rows follow DESIGN's nav `episodes.csv`: episode, room_type, scene, target, success, steps,
+Rows are the nav `episodes.csv` columns: episode, room_type, scene, target, success, steps,
 shortest_path, spl, return (plus split, setup, policy, start_state).
 """
 

@@ -5,7 +5,7 @@
 - training: ``train`` for a few updates into a temporary run directory; agent-steps/s
   over the updates after the first (warm-up), rollout + learning, wall time.
 
-``train_over_env`` = training / env-only (goal ≥ 0.5, issue 5).
+``train_over_env`` = training / env-only (goal ≥ 0.5).
 """
 
 from __future__ import annotations

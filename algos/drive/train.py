@@ -6,7 +6,7 @@ and send fragments of ``batch_size / W`` agent-steps; the learner builds one PPO
 method's update and writes progress.csv, TensorBoard scalars, episodes.csv (training
 episodes) and atomic checkpoints into the run directory.
 
-Methods (issue 5):
+Methods:
 
 - ``ippo``: PPO with shared parameters; ``central_critic`` adds the neighbourhood's mean
   observation to the critic input (thesis 6.5).

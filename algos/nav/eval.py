@@ -38,7 +38,7 @@ def _episodes(env_options: dict[str, Any], n: int):
 def evaluate_model(model: NavNet | None, env_options: dict[str, Any], episodes: int, *,
                    seed: int, hp: A3CParams, greedy: bool = False, values: bool = False,
                    on_episode: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
-    """One row per episode (DESIGN's nav columns); `values` adds per-step V and rewards."""
+    """One row per episode (the nav episodes.csv columns); `values` adds per-step V and rewards."""
     torch.set_num_threads(1)  # batch-1 steps: more threads only contend (measured 100x slower)
     env, eps = _env_and_episodes(env_options, episodes)
     try:

@@ -1,4 +1,4 @@
-# The small-budget navigation sweep behind docs/results/nav.md (issue 4), as an `oih sweep`
+# The small-budget navigation sweep behind docs/results/nav.md, as an `oih sweep`
 # preset: bathroom and kitchen (their 40 training scenes, 10 val, 10 test), setup 1,
 # 4 minutes of training per run on one A3C worker process (random: 300 episodes, it learns
 # nothing), best.pt by val SR on 20 val episodes per room every 1000 episodes, evaluated on

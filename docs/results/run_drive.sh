@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Small-preset driving sweep behind docs/results/drive.md (issue 5 "Results").
+# Small-preset driving sweep behind docs/results/drive.md.
 # Preset: horizon 100 decisions, episodes cut at 200 decisions (--end-factor 2), the
 # scenarios' default populations (20 / 30 / 40 agents), 200k agent-steps per run,
 # 1 rollout process with --overlap, batch 2048. Each run is evaluated on 20 episodes

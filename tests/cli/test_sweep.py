@@ -45,7 +45,7 @@ def test_every_thesis_preset_is_shipped_at_both_scales():
     full = load_preset("table-6-1", "full")
     assert {t.values["method"] for t in plan(full, "/r")} == {"ippo", "copo", "nepo"}
     assert {t.values["seed"] for t in plan(full, "/r")} == {0, 1, 2, 3, 4}
-    # the nav presets are written against issue 4's commands
+    # the nav presets are written against the nav train / eval / value-error commands
     random, _, trial = plan(load_preset("table-4-1", "mini"), "/r")[:3]
     assert [s.kind for s in trial.steps] == ["train", "eval", "value-error"]
     assert [s.kind for s in random.steps] == ["train", "eval"]  # no value function

@@ -89,7 +89,7 @@ def test_mi_term_sends_gradient_to_policy_through_reparameterised_action():
     assert all(gr is not None and gr.abs().sum() > 0 for gr in grads)
 
 
-# ---- the fast paths equal the plain definitions (issue 5's speed work) ----------------
+# ---- the fast paths equal the plain definitions ----------------
 
 def _plain_forward(mine: MINE, x, z):
     """T(x, z) as first written: one linear layer on the concatenation [x, z]."""

@@ -1,4 +1,4 @@
-"""The navigation agents (issue 4): every method end to end on a tiny cached world, the
+"""The navigation agents: every method end to end on a tiny cached world, the
 parts that make each method what it is, resume, determinism and CLI errors."""
 
 import json
