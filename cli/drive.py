@@ -76,8 +76,8 @@ def plot(run_dir: Path = typer.Argument(..., help="a drive run directory"),
          out: Path = typer.Option(Path("traj.png"), help="output image (.png, .pdf, .svg)"),
          episode: int = typer.Option(None, help="episode to draw (default: the first)")) -> None:
     """Draw the network with agent trajectories and crash points (thesis figure 2.2)."""
-    from reports.figures import plot_trajectories
-    from reports.tables import load_drive_run
+    from reports.drive_tables import load_drive_run
+    from reports.maps import plot_trajectories
     from sumo_nets import load_geometry
 
     run = load_drive_run(run_dir)
@@ -206,7 +206,7 @@ def curves(run_dirs: list[Path] = typer.Argument(..., help="drive training run d
            metric: str = typer.Option("episode_return", help="a progress.csv column"),
            ) -> None:
     """Training curves: one panel per scenario, mean ± std over seeds per method."""
-    from reports.training_curves import plot_curves
+    from reports.curves import plot_curves
 
     plot_curves(run_dirs, out, metric)
     typer.echo(f"wrote {out}")

@@ -37,7 +37,7 @@ def build(names: list[str] = typer.Argument(None, help="networks (default: all)"
 def show(name: str = typer.Argument(..., help="network name"),
          out: Path = typer.Option(Path("net.png"), help="output image (.png, .pdf, .svg)")) -> None:
     """Draw a network from its shapes, with spawn points and destinations marked."""
-    from reports.figures import draw_network
+    from reports.maps import draw_network
     from sumo_nets import list_networks, load_geometry
 
     choice(name, list_networks(), "network")

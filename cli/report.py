@@ -47,14 +47,14 @@ def drive(run_dirs: list[Path] = typer.Argument(..., help="drive run directories
           out: Path | None = typer.Option(None, help="also write the table (.md or .csv)"),
           ) -> None:
     """Driving table: one row per (scenario, method, emotion), mean ± std over runs."""
-    from reports.records import atomic_write_text
-    from reports.tables import (
+    from reports.drive_tables import (
         drive_summary,
         format_summary,
         load_drive_run,
         summary_to_csv,
         to_markdown,
     )
+    from reports.records import atomic_write_text
 
     _check_table_out(out)
     runs = [load_drive_run(p) for p in run_dirs]
@@ -73,7 +73,7 @@ def nav(run_dirs: list[Path] = typer.Argument(..., help="nav run directories"),
         out: Path | None = typer.Option(None, help="also write both tables (.md or .csv)"),
         ) -> None:
     """Nav tables: SPL, SR, SPL>5, SR>5 (mean ± std over runs) and per-room SPL / SR."""
-    from reports.nav_report import nav_tables
+    from reports.nav_tables import nav_tables
     from reports.records import RunDir, atomic_write_text
 
     _check_table_out(out)

@@ -30,7 +30,7 @@ def _out_file(out: Path | None, suffixes, what: str) -> None:
 
 def result_tables(found, thesis: str | None) -> list[tuple[str, object]]:
     """(world, ResultTable) for each world with evaluation runs, thesis columns added."""
-    from reports.sweep_tables import add_thesis, drive_result_table, nav_result_table
+    from reports.result_table import add_thesis, drive_result_table, nav_result_table
 
     thesis = found.thesis if thesis is None else (None if thesis == "none" else thesis)
     tables = []
@@ -40,7 +40,7 @@ def result_tables(found, thesis: str | None) -> list[tuple[str, object]]:
             continue
         table = build(runs)
         if thesis:
-            from reports.sweep_tables import thesis_numbers
+            from reports.result_table import thesis_numbers
 
             data = thesis_numbers()
             if thesis not in data:
@@ -59,8 +59,8 @@ def table(paths: list[Path] = typer.Argument(..., help="sweep roots or run direc
     """Tables of evaluation runs: mean ± std over seeds, best per column in bold, the
     thesis' numbers beside ours."""
     from reports.records import atomic_write_text
-    from reports.sweep_runs import find_runs
-    from reports.sweep_tables import TABLE_FORMATS
+    from reports.result_table import TABLE_FORMATS
+    from reports.runs import find_runs
 
     _out_file(out, TABLE_FORMATS, "table")
     tables = result_tables(find_runs(paths), thesis)
@@ -83,7 +83,7 @@ def curves(paths: list[Path] = typer.Argument(..., help="sweep roots or training
                                                  "episode_return, nav sr)")) -> None:
     """Training curves, mean ± std over seeds (thesis figure 6.2); drive and nav runs
     each give one figure (nav: OUT with a -nav suffix when both are present)."""
-    from reports.sweep_runs import find_runs
+    from reports.runs import find_runs
 
     _out_file(out, FIGURES, "figure")
     for written in training_figures(find_runs(paths), out, metric):
@@ -91,8 +91,8 @@ def curves(paths: list[Path] = typer.Argument(..., help="sweep roots or training
 
 
 def training_figures(found, out: Path, metric: str | None = None) -> list[Path]:
+    from reports.curves import plot_curves
     from reports.sweep_figures import nav_curves
-    from reports.training_curves import plot_curves
 
     written = []
     if found.train["drive"]:
@@ -122,8 +122,8 @@ def value_error(paths: list[Path] = typer.Argument(..., help="sweep roots, run d
 
 def drive_map(run_dir: Path, out: Path) -> Path:
     """Trajectory and crash map of a drive run's first episode (thesis figure 2.2)."""
-    from reports.figures import plot_trajectories
-    from reports.tables import load_drive_run
+    from reports.drive_tables import load_drive_run
+    from reports.maps import plot_trajectories
     from sumo_nets import load_geometry
 
     run = load_drive_run(run_dir)
@@ -168,7 +168,7 @@ def maps(paths: list[Path] = typer.Argument(..., help="sweep roots or evaluation
          out: Path = typer.Option(..., help="folder for the images")) -> None:
     """Trajectory and crash maps (drive, thesis figure 2.2) and top-down episode maps (nav),
     one per method and emotion."""
-    from reports.sweep_runs import find_runs
+    from reports.runs import find_runs
 
     if not out.is_dir():
         raise UserError(f"--out {out}: folder does not exist")
@@ -182,7 +182,7 @@ def _trials_html(root: Path) -> str:
     """The sweep's trials with status and wall time, from ROOT/sweep.json."""
     import pandas as pd
 
-    from reports.sweep_runs import sweep_manifest
+    from reports.runs import sweep_manifest
 
     manifest = sweep_manifest(root)
     rows = [{"trial": t.get("name"), "status": t.get("status"), "wall s": t.get("wall_s", ""),
@@ -200,8 +200,8 @@ def html_page(root: Path = typer.Argument(..., help="a sweep root (or a folder o
               out: Path = typer.Option(..., help="folder for index.html and its images"),
               thesis: str = typer.Option(None, help=THESIS_HELP)) -> None:
     """One static page with every table and figure of a sweep."""
-    from reports.html_report import Section, write_page
-    from reports.sweep_runs import find_runs
+    from reports.page import Section, write_page
+    from reports.runs import find_runs
 
     found = find_runs([root])
     try:

@@ -1,8 +1,8 @@
 """Sweep figures the other modules do not draw: nav training curves, value-estimation
 error per time step (thesis figure 4.3) and nav top-down episode maps.
 
-Drive training curves (figure 6.2) are `reports.training_curves.plot_curves`; drive
-trajectory and crash maps (figure 2.2) are `reports.figures.plot_trajectories`.
+Drive training curves (figure 6.2) are `reports.curves.plot_curves`; drive
+trajectory and crash maps (figure 2.2) are `reports.maps.plot_trajectories`.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from reports.curves import plot_bands
 from reports.records import RunDir, RunDirError
-from reports.training_curves import plot_bands
 
 
 def nav_curves(run_dirs: Iterable[str | Path], out: str | Path, metric: str = "sr") -> Path:
@@ -83,7 +83,7 @@ def nav_topdown(run_dir: str | Path, out: str | Path, scene_of, episodes: int = 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from reports.nav_report import draw_topdown
+    from reports.nav_tables import draw_topdown
 
     run = RunDir.open(run_dir)
     df = run.read_table("episodes.csv").head(episodes)

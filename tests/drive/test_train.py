@@ -14,7 +14,7 @@ from algos.drive.eval import EvalConfig, evaluate
 from algos.drive.train import TrainConfig, Trainer, policy_spec, train
 from algos.drive.workers import Collector, PolicySpec, build_policy
 from algos.nepo import CrossEmpowerment, NePOConfig
-from reports.tables import drive_table
+from reports.drive_tables import drive_table
 from sumo_nets.observe import obs_size
 
 SMALL = {"scenario": "bottleneck", "num_agents": 4, "horizon": 30, "end_factor": 2,
@@ -260,8 +260,8 @@ def test_bench_train_smoke():
 
 
 def test_training_curves_figure(tmp_path):
+    from reports.curves import load_curves, plot_curves
     from reports.records import RunDir
-    from reports.training_curves import load_curves, plot_curves
 
     dirs = []
     for method, seed in (("ippo", 0), ("ippo", 1), ("nepo", 0)):

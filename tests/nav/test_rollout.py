@@ -9,7 +9,7 @@ import pytest
 
 from navsim.env import NavConfig
 from navsim.rollout import RolloutConfig, run_episodes, spl
-from reports.nav_report import nav_metrics, nav_tables
+from reports.nav_tables import nav_metrics, nav_tables
 
 COLUMNS = ["episode", "room_type", "scene", "target", "success", "steps", "shortest_path",
            "spl", "return"]
@@ -105,7 +105,7 @@ def test_episode_records_do_not_depend_on_which_other_rooms_run():
 
 
 def test_report_keeps_different_splits_apart(tmp_path):
-    from reports.nav_report import nav_tables
+    from reports.nav_tables import nav_tables
 
     runs = []
     for split in ("val", "test"):

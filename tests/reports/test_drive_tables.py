@@ -9,9 +9,15 @@ import math
 import pandas as pd
 import pytest
 
+from reports.drive_tables import (
+    drive_runs_frame,
+    drive_summary,
+    drive_table,
+    summary_to_csv,
+    to_markdown,
+)
 from reports.metrics import episode_metrics, run_metrics
 from reports.records import RunDir, RunDirError
-from reports.tables import drive_runs_frame, drive_summary, drive_table, summary_to_csv, to_markdown
 
 HORIZON = 100
 

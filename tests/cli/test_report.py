@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from reports.records import RunDir
-from reports.sweep_runs import find_runs
-from reports.sweep_tables import add_thesis, drive_result_table, nav_result_table
+from reports.result_table import add_thesis, drive_result_table, nav_result_table
+from reports.runs import find_runs
 
 CHROMIUM = "/usr/bin/chromium"
 # success count out of 4 agents per method: nepo best, ippo worst

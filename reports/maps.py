@@ -219,8 +219,8 @@ def plot_trajectories(run_dir, lanes: Sequence[Lane], out: str | Path, *,
     crash points (end_x, end_y of crash rows) as red dots and off-route ends as orange
     crosses. Title: scenario, method, emotion and the episode's success rate.
     """
+    from reports.drive_tables import DriveRun, load_drive_run
     from reports.records import RunDirError
-    from reports.tables import DriveRun, load_drive_run
 
     run = run_dir if isinstance(run_dir, DriveRun) else load_drive_run(run_dir)
     episodes = run.episodes

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from reports.tables import _cell  # the same "mean ± std" cell as `oih report drive`
+from reports.drive_tables import _cell  # the same "mean ± std" cell as `oih report drive`
 
 TABLE_FORMATS = (".md", ".csv", ".tex", ".html")
 
@@ -37,8 +37,8 @@ class Metric:
 
 
 def _drive_metrics() -> list[Metric]:
+    from reports.drive_tables import COLUMNS
     from reports.metrics import METRICS
-    from reports.tables import COLUMNS
 
     lower = {"cv", "safety", "crash_rate", "off_route_rate"}
     return [Metric(k, *COLUMNS[k], k not in lower) for k in METRICS]
@@ -162,7 +162,7 @@ def _tex(value: str) -> str:
 
 # ---- building tables --------------------------------------------------------------------
 def drive_result_table(run_dirs) -> ResultTable:
-    from reports.tables import TABLE_NOTE, drive_summary
+    from reports.drive_tables import TABLE_NOTE, drive_summary
 
     summary = drive_summary(run_dirs)
     labels = summary.attrs.get("key_labels") or list(summary.index.names)
@@ -177,7 +177,7 @@ def drive_result_table(run_dirs) -> ResultTable:
 
 
 def nav_result_table(run_dirs) -> ResultTable:
-    from reports.nav_report import load_runs, nav_metrics
+    from reports.nav_tables import load_runs, nav_metrics
 
     groups: dict[tuple, list[dict]] = {}
     for key, _path, df in load_runs(run_dirs):

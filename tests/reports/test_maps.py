@@ -6,7 +6,7 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from reports.figures import FigureError, draw_network, plot_trajectories
+from reports.maps import FigureError, draw_network, plot_trajectories
 from reports.records import RunDir
 
 # A small plus-shaped crossing: two lanes each way on both roads, a square junction.
@@ -98,7 +98,7 @@ def test_plot_trajectories_png(drive_run, tmp_path):
 
 
 def test_plot_trajectories_splits_reused_ids(drive_run, tmp_path, monkeypatch):
-    import reports.figures as figs
+    import reports.maps as figs
 
     seen = []
     real = figs._segments_by_life
