@@ -76,8 +76,8 @@ def plot(run_dir: Path = typer.Argument(..., help="a drive run directory"),
          out: Path = typer.Option(Path("traj.png"), help="output image (.png, .pdf, .svg)"),
          episode: int = typer.Option(None, help="episode to draw (default: the first)")) -> None:
     """Draw the network with agent trajectories and crash points (thesis figure 2.2)."""
-    from reports.drive_tables import load_drive_run
     from reports.maps import plot_trajectories
+    from reports.runs import load_drive_run
     from sumo_nets import load_geometry
 
     run = load_drive_run(run_dir)

@@ -1,8 +1,15 @@
-"""User-caused errors: one clear line and a non-zero exit, never a traceback."""
+"""User-caused errors: one clear line and a non-zero exit, never a traceback.
+
+- `UserError`: bad input a user can fix; `cli.main` prints it as one `error:` line.
+- `choice`, `positive`, `non_negative`, `int_list`: checks of option values.
+- `out_file`, `probe_folder`: checks of an output file or folder, before any work is done.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import tempfile
+from collections.abc import Iterable, Sequence
+from pathlib import Path
 
 
 class UserError(ValueError):
@@ -39,3 +46,25 @@ def int_list(text: str, what: str) -> list[int]:
     for v in values:
         positive(v, what)
     return values
+
+
+def probe_folder(folder: Path, what: str) -> None:
+    """Refuse a folder that cannot be written, before any work (and without leaving files)."""
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise UserError(f"{what}: cannot write to {folder}: {exc.strerror}") from None
+
+
+def out_file(out: Path | None, suffixes: Sequence[str], what: str) -> None:
+    """Refuse an --out whose suffix is not one of `suffixes` (`what`: table, figure, ...)
+    or whose folder is missing or not writable; None (no --out) passes."""
+    if out is None:
+        return
+    if out.suffix.lower() not in suffixes:
+        raise UserError(f"--out {out}: unknown {what} format {out.suffix or '(no suffix)'!r}; "
+                        f"use {', '.join(suffixes)}")
+    if not out.parent.is_dir():
+        raise UserError(f"--out {out}: folder {out.parent} does not exist")
+    probe_folder(out.parent, f"--out {out}")

@@ -1,4 +1,9 @@
-"""Entry point of `oih`: mounts the sub-command groups and turns user errors into one line."""
+"""Entry point of `oih`: mounts the command groups and turns user errors into one line.
+
+Each group lives in one module of cli/ named like it: `oih nets` in cli/nets.py, `drive`
+in cli/drive.py, `report` in cli/report.py, `bench` in cli/bench.py, `nav` in cli/nav.py,
+and the single command `oih sweep` in cli/sweep.py (its runner in cli/sweeps/).
+"""
 
 from __future__ import annotations
 
@@ -8,7 +13,7 @@ import sys
 import typer
 from typer.exceptions import TyperException
 
-from cli import bench, bench_all, drive, nav, nets, report, report_sweep, sweep
+from cli import bench, drive, nav, nets, report, sweep
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="oih: optimistic, imaginative and harmonious RL on PyBullet houses "
@@ -19,8 +24,6 @@ app.add_typer(report.app, name="report")
 app.add_typer(bench.app, name="bench")
 app.add_typer(nav.app, name="nav")
 app.command("sweep")(sweep.sweep)
-# these imports add `report table | curves | value-error | maps | html` and `bench all`
-assert report_sweep.app is report.app and bench_all.app is bench.app
 
 # Errors a user can cause. Anything else is a bug and keeps its traceback.
 _USER_ERRORS = (ValueError, FileNotFoundError, FileExistsError, NotADirectoryError,

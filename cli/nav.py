@@ -16,7 +16,7 @@ app.add_typer(scenes_app, name="scenes")
 
 def _writable(path: Path) -> Path:
     """Refuse an output that cannot be written, before any work and without creating it."""
-    from cli.report import probe_folder
+    from cli.errors import probe_folder
 
     path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
@@ -67,7 +67,7 @@ def scenes_show(
     from navsim.catalog import TARGETS, check_index, check_room
     from navsim.generator import generate_scene
     from navsim.world import World
-    from reports.nav_tables import save_scene_figure
+    from reports.maps import save_scene_figure
 
     check_room(room)
     check_index(index)
@@ -181,7 +181,7 @@ def _write_video(path: Path, row: dict, frames: list) -> None:
     from PIL import Image
 
     from navsim.generator import generate_scene
-    from reports.nav_tables import episode_frames
+    from reports.maps import episode_frames
 
     if frames[0][1] is None:
         return

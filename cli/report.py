@@ -1,45 +1,42 @@
-"""`oih report ...`: tables from run directories."""
+"""`oih report drive | nav | table | curves | value-error | maps | html`: tables and figures
+from run directories.
+
+`drive` and `nav` take run directories; the others take sweep roots (`oih sweep --out ROOT`)
+or run directories, searched recursively. Each command checks its options and calls
+reports/ (drive_tables, nav_tables, page, curves, maps), which does the work.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
-from cli.errors import UserError
+from cli.errors import UserError, out_file, probe_folder
 
-app = typer.Typer(no_args_is_help=True, help="Tables from run directories.")
+if TYPE_CHECKING:  # reports/ imports pandas; the commands import it when they run
+    from reports.runs import EpisodeRun
 
-TABLE_SUFFIXES = (".md", ".csv")
+app = typer.Typer(no_args_is_help=True, help="Tables and figures from run directories.")
 
-
-def _check_table_out(out: Path | None) -> None:
-    """Refuse an --out whose suffix names no table format, before any work is done."""
-    if out is not None and out.suffix.lower() not in TABLE_SUFFIXES:
-        raise UserError(f"--out {out}: unknown table format {out.suffix or '(no suffix)'!r}; "
-                        f"use {' or '.join(TABLE_SUFFIXES)}")
-    if out is not None and not out.parent.is_dir():
-        raise UserError(f"--out {out}: folder {out.parent} does not exist")
-    if out is not None:
-        probe_folder(out.parent, f"--out {out}")
+TABLE_SUFFIXES = (".md", ".csv")  # of `report drive` and `report nav`
+THESIS_HELP = "thesis table beside ours (table-4-1, ..., fig-6-2), 'none', or from ROOT/sweep.json"
 
 
-def probe_folder(folder: Path, what: str) -> None:
-    """Refuse a folder that cannot be written, before any work (and without leaving files)."""
-    import tempfile
-
-    try:
-        with tempfile.TemporaryFile(dir=folder):
-            pass
-    except OSError as exc:
-        raise UserError(f"{what}: cannot write to {folder}: {exc.strerror}") from None
-
-
-def _warn_unfinished(runs) -> None:
+def _warn_unfinished(runs: Iterable[EpisodeRun]) -> None:
     for run in runs:
-        if run.run.status != "complete":
-            typer.echo(f"warning: {run.path} is {run.run.status}; its episodes so far are "
+        if run.status != "complete":
+            typer.echo(f"warning: {run.path} is {run.status}; its episodes so far are "
                        "included", err=True)
+
+
+def _write(out: Path, text: str) -> None:
+    from reports.records import atomic_write_text
+
+    atomic_write_text(out, text)
+    typer.echo(f"wrote {out}", err=True)
 
 
 @app.command("drive")
@@ -47,25 +44,17 @@ def drive(run_dirs: list[Path] = typer.Argument(..., help="drive run directories
           out: Path | None = typer.Option(None, help="also write the table (.md or .csv)"),
           ) -> None:
     """Driving table: one row per (scenario, method, emotion), mean ± std over runs."""
-    from reports.drive_tables import (
-        drive_summary,
-        format_summary,
-        load_drive_run,
-        summary_to_csv,
-        to_markdown,
-    )
-    from reports.records import atomic_write_text
+    from reports.drive_tables import drive_summary, format_summary, summary_to_csv, to_markdown
+    from reports.runs import load_drive_run
 
-    _check_table_out(out)
+    out_file(out, TABLE_SUFFIXES, "table")
     runs = [load_drive_run(p) for p in run_dirs]
     _warn_unfinished(runs)
     summary = drive_summary(runs)
     markdown = to_markdown(format_summary(summary))
     typer.echo(markdown, nl=False)
     if out is not None:
-        text = summary_to_csv(summary) if out.suffix.lower() == ".csv" else markdown
-        atomic_write_text(out, text)
-        typer.echo(f"wrote {out}", err=True)
+        _write(out, summary_to_csv(summary) if out.suffix.lower() == ".csv" else markdown)
 
 
 @app.command("nav")
@@ -73,21 +62,119 @@ def nav(run_dirs: list[Path] = typer.Argument(..., help="nav run directories"),
         out: Path | None = typer.Option(None, help="also write both tables (.md or .csv)"),
         ) -> None:
     """Nav tables: SPL, SR, SPL>5, SR>5 (mean ± std over runs) and per-room SPL / SR."""
-    from reports.nav_tables import nav_tables
-    from reports.records import RunDir, atomic_write_text
+    from reports.nav_tables import nav_csv, nav_markdown, nav_tables
+    from reports.runs import load_nav_run
 
-    _check_table_out(out)
-    for p in run_dirs:
-        run = RunDir.open(p)
-        if run.status != "complete":
-            typer.echo(f"warning: {p} is {run.status}; its episodes so far are included",
-                       err=True)
-    summary, rooms = nav_tables(run_dirs)
-    text = (summary.to_markdown(index=False) + "\n\nPer room type, SPL / SR (%):\n\n"
-            + rooms.to_markdown(index=False) + "\n")
-    typer.echo(text, nl=False)
+    out_file(out, TABLE_SUFFIXES, "table")
+    runs = [load_nav_run(p) for p in run_dirs]
+    _warn_unfinished(runs)
+    summary, rooms = nav_tables(runs)
+    markdown = nav_markdown(summary, rooms)
+    typer.echo(markdown, nl=False)
     if out is not None:
-        if out.suffix.lower() == ".csv":
-            text = summary.merge(rooms, on=["method", "split", "setup"]).to_csv(index=False)
-        atomic_write_text(out, text)
-        typer.echo(f"wrote {out}", err=True)
+        _write(out, nav_csv(summary, rooms) if out.suffix.lower() == ".csv" else markdown)
+
+
+@app.command("table")
+def table(paths: list[Path] = typer.Argument(..., help="sweep roots or run directories"),
+          out: Path = typer.Option(None, help="also write the table (.md, .csv, .tex, .html)"),
+          thesis: str = typer.Option(None, help=THESIS_HELP)) -> None:
+    """Tables of evaluation runs: mean ± std over seeds, best per column in bold, the
+    thesis' numbers beside ours."""
+    from reports.page import result_tables, tables_text
+    from reports.result_table import TABLE_FORMATS
+    from reports.runs import find_runs
+
+    out_file(out, TABLE_FORMATS, "table")
+    tables = result_tables(find_runs(paths), thesis)
+    if not tables:
+        raise UserError("no evaluation runs (drive eval / nav eval / rollouts) found")
+    typer.echo(tables_text(tables, ".md"), nl=False)
+    if out is not None:
+        _write(out, tables_text(tables, out.suffix))
+
+
+@app.command("curves")
+def curves(paths: list[Path] = typer.Argument(..., help="sweep roots or training runs"),
+           out: Path = typer.Option(Path("curves.png"), help="output image"),
+           metric: str = typer.Option(None, help="progress.csv column (default: drive "
+                                                 "episode_return, nav sr)")) -> None:
+    """Training curves, mean ± std over seeds (thesis figure 6.2); drive and nav runs
+    each give one figure (nav: OUT with a -nav suffix when both are present)."""
+    from reports.curves import training_figures
+    from reports.maps import FIGURE_SUFFIXES
+    from reports.runs import find_runs
+
+    out_file(out, FIGURE_SUFFIXES, "figure")
+    for written in training_figures(find_runs(paths), out, metric).values():
+        typer.echo(f"wrote {written}")
+
+
+@app.command("value-error")
+def value_error(paths: list[Path] = typer.Argument(..., help="sweep roots, run directories "
+                                                             "or value_error.csv files"),
+                out: Path = typer.Option(Path("value-error.png"), help="output image")) -> None:
+    """Value-estimation error per time step, one line per method (thesis figure 4.3)."""
+    from reports.curves import value_error_figure
+    from reports.maps import FIGURE_SUFFIXES
+    from reports.runs import value_error_files
+
+    out_file(out, FIGURE_SUFFIXES, "figure")
+    files = value_error_files(paths)
+    if not files:
+        raise UserError("no value_error.csv files found (written by oih nav value-error)")
+    typer.echo(f"wrote {value_error_figure(files, out)}")
+
+
+def _draw_map(world: str, run_dir: Path, out: Path) -> Path:
+    """A run's map, with the world it needs: SUMO geometry (drive, thesis figure 2.2: the
+    first episode's trajectories and crashes) or generated scenes (nav: first episodes)."""
+    if world == "drive":
+        from reports.maps import plot_trajectories
+        from reports.runs import load_drive_run
+        from sumo_nets import load_geometry
+
+        run = load_drive_run(run_dir)
+        geo = load_geometry(str(run.config.get("scenario")))
+        return plot_trajectories(run, geo.lane_shapes, out, junctions=geo.junction_shapes,
+                                 spawn_xy=[s.xy for s in geo.slots],
+                                 destinations=geo.destination_xy)
+    from navsim.generator import generate_scene
+    from reports.maps import nav_topdown
+
+    return nav_topdown(run_dir, out, generate_scene)
+
+
+@app.command("maps")
+def maps(paths: list[Path] = typer.Argument(..., help="sweep roots or evaluation runs"),
+         out: Path = typer.Option(..., help="folder for the images")) -> None:
+    """Trajectory and crash maps (drive, thesis figure 2.2) and top-down episode maps (nav),
+    one per method and emotion."""
+    from reports.maps import map_name, map_runs
+    from reports.runs import find_runs
+
+    if not out.is_dir():
+        raise UserError(f"--out {out}: folder does not exist")
+    for world, run_dir in map_runs(find_runs(paths)):
+        image = out / map_name(paths, run_dir)
+        _draw_map(world, run_dir, image)
+        typer.echo(f"wrote {image}")
+
+
+@app.command("html")
+def html_page(root: Path = typer.Argument(..., help="a sweep root (or a folder of runs)"),
+              out: Path = typer.Option(..., help="folder for index.html and its images"),
+              thesis: str = typer.Option(None, help=THESIS_HELP)) -> None:
+    """One static page with every table and figure of a sweep."""
+    from reports.page import sweep_page
+    from reports.runs import find_runs
+
+    found = find_runs([root])
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot create folder: {exc.strerror}") from None
+    probe_folder(out, f"--out {out}")
+    page, n_sections = sweep_page(root, found, out, thesis, _draw_map,
+                                  warn=lambda line: typer.echo(line, err=True))
+    typer.echo(f"wrote {page} ({n_sections} sections)")

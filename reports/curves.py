@@ -1,5 +1,11 @@
-"""Training curves from drive training runs' progress.csv: one panel per scenario, one
-line per method (mean over seeds, shaded ± std), x = agent-steps.
+"""Curves: training curves from progress.csv and the value-estimation error per time step.
+
+- `plot_curves` (`load_curves`): drive training runs, one panel per scenario, one line per
+  method (mean over seeds, shaded ± std), x = agent-steps (thesis figure 6.2).
+- `nav_curves`: nav training runs, one panel per success setup, x = training episodes.
+- `training_figures`: both for the training runs `reports.runs.find_runs` found.
+- `value_error_figure`: value_error.csv files (`oih nav value-error`), thesis figure 4.3.
+- `plot_bands`: the panels of mean ± std bands the training curves are drawn with.
 
 Runs of one group are put on a common grid of steps (each run's rows are interpolated
 onto the grid points its range covers), so seeds with different update sizes still
@@ -14,7 +20,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from reports.records import RunDir, RunDirError
+from reports.records import RunDirError
+from reports.runs import FoundRuns, read_progress
 
 
 def load_curves(run_dirs: Iterable[str | Path], metric: str = "episode_return"
@@ -22,12 +29,7 @@ def load_curves(run_dirs: Iterable[str | Path], metric: str = "episode_return"
     """Tidy frame: scenario, method, seed, steps, value (one row per progress row)."""
     frames = []
     for path in run_dirs:
-        run = RunDir.open(path)
-        if run.meta.get("command") != "drive train":
-            raise RunDirError(f"{path} is not a drive training run")
-        prog = run.read_table("progress.csv")
-        if metric not in prog.columns:
-            raise RunDirError(f"{path}/progress.csv has no column {metric!r}")
+        run, prog = read_progress(path, "drive", ("steps", metric))
         cfg = run.config
         frame = pd.DataFrame({"steps": prog["steps"], "value": prog[metric]}).dropna()
         frame["scenario"] = cfg.get("scenario")
@@ -76,6 +78,76 @@ def plot_bands(data: pd.DataFrame, out: str | Path, xlabel: str, ylabel: str,
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
         ax.legend(fontsize=8)
+    out = Path(out)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def nav_curves(run_dirs: Iterable[str | Path], out: str | Path, metric: str = "sr") -> Path:
+    """Training success rate (or another progress.csv column) against episodes; one panel
+    per success setup, mean ± std over seeds per method."""
+    frames = []
+    for path in run_dirs:
+        run, prog = read_progress(path, "nav", ("episodes", metric))
+        frame = pd.DataFrame({"x": prog["episodes"], "value": prog[metric]}).dropna()
+        cfg = run.config
+        setup = cfg.get("setup", (cfg.get("env") or {}).get("setup", "-"))
+        frame["panel"] = f"nav, setup {setup}"
+        frame["method"] = cfg.get("method")
+        frame["seed"] = run.meta.get("seed")
+        frames.append(frame)
+    if not frames:
+        raise RunDirError("no nav training runs given")
+    label = {"sr": "success rate (%)", "spl": "SPL (%)"}.get(metric, metric)
+    return plot_bands(pd.concat(frames, ignore_index=True), out, "training episodes", label)
+
+
+def training_figures(found: FoundRuns, out: Path, metric: str | None = None
+                     ) -> dict[str, Path]:
+    """World -> the training-curve figure of its training runs: drive into `out`, nav into
+    `out` too when there are no drive runs, else beside it with a -nav suffix. `metric`:
+    the progress.csv column (default: drive episode_return, nav sr)."""
+    written: dict[str, Path] = {}
+    if found.train["drive"]:
+        written["drive"] = plot_curves(found.train["drive"], out, metric or "episode_return")
+    if found.train["nav"]:
+        nav_out = out if not written else out.with_name(f"{out.stem}-nav{out.suffix}")
+        written["nav"] = nav_curves(found.train["nav"], nav_out, metric or "sr")
+    if not written:
+        raise RunDirError("no training runs found")
+    return written
+
+
+def value_error_figure(csv_files: Iterable[str | Path], out: str | Path) -> Path:
+    """Figure 4.3: mean L2 value error per time step, one line per method; the band is the
+    mean over seeds of each file's per-step std (the spread over trajectories)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    frames = []
+    for f in csv_files:
+        df = pd.read_csv(f)
+        missing = {"step", "mean_error", "std_error", "method"} - set(df.columns)
+        if missing:
+            raise RunDirError(f"{f} lacks column(s) {', '.join(sorted(missing))}")
+        frames.append(df)
+    if not frames:
+        raise RunDirError("no value_error.csv files given")
+    data = pd.concat(frames, ignore_index=True)
+    fig, ax = plt.subplots(figsize=(5.5, 3.6), constrained_layout=True)
+    for method, group in data.groupby("method", sort=False):
+        per_step = group.groupby("step").agg(mean=("mean_error", "mean"),
+                                             std=("std_error", "mean"))
+        line, = ax.plot(per_step.index, per_step["mean"], label=str(method))
+        ax.fill_between(per_step.index, per_step["mean"] - per_step["std"],
+                        per_step["mean"] + per_step["std"], color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("time step")
+    ax.set_ylabel("|V(s_t) - return| (L2)")
+    ax.set_title("value-estimation error on the test split")
+    ax.legend(fontsize=8)
     out = Path(out)
     fig.savefig(out, dpi=110)
     plt.close(fig)

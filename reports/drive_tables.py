@@ -1,5 +1,11 @@
 """Driving tables: runs grouped by (scenario, method, emotion), mean ± std over runs.
 
+- `drive_summary` (numbers), `format_summary` (display strings; `drive_table`: both),
+  `to_markdown`, `summary_to_csv`: the table of `oih report drive`.
+- `drive_runs_frame`: one row of metrics per run.
+- `drive_result_table`, `DRIVE_METRICS`: the drive table of `oih report table` (a
+  `reports.result_table.ResultTable`, with bold best and thesis columns).
+
 Each run directory gives one value per metric (`reports.metrics.run_metrics`: the mean
 over its env episodes). A group's cell is the mean over its runs ± their sample standard
 deviation (ddof=1). With a single run the standard deviation is undefined, so the cell
@@ -9,16 +15,16 @@ shows the mean alone and the "Runs" column says 1.
 from __future__ import annotations
 
 import io
-import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from reports.metrics import METRICS, MetricsError, check_episodes, run_metrics
-from reports.records import RunDir, RunDirError
+from reports.metrics import METRICS, run_metrics
+from reports.records import RunDirError
+from reports.result_table import Metric, ResultTable, mean_std
+from reports.runs import DriveRun, load_drive_run
 
 DEFAULT_GROUP_BY = ("scenario", "method", "emotion")
 
@@ -33,66 +39,13 @@ COLUMNS: dict[str, tuple[str, int]] = {
     "avg_velocity_kmh": ("Average Velocity (km/h)", 2),
     "efficiency": ("Efficiency", 3),
 }
+LOWER_IS_BETTER = ("cv", "safety", "crash_rate", "off_route_rate")
+DRIVE_METRICS = [Metric(k, *COLUMNS[k], k not in LOWER_IS_BETTER) for k in METRICS]
+# The labels the method key can get (`_key_label`); every other key is context for "best".
+METHOD_LABELS = ("Method", "Policy", "Method / Policy")
 TABLE_NOTE = ("mean ± sample std (ddof=1) over runs; a value without ± comes from a "
               "single run (std undefined). Safety, Crash Rate, Off-route Rate and CV: lower "
               "is better.")
-
-
-@dataclass
-class DriveRun:
-    """One drive run directory, read and checked."""
-
-    run: RunDir
-    episodes: pd.DataFrame
-
-    @property
-    def path(self) -> Path:
-        return self.run.path
-
-    @property
-    def config(self) -> dict[str, Any]:
-        return self.run.config
-
-    @property
-    def horizon(self) -> int:
-        return int(self.config["horizon"])
-
-    def key(self, name: str) -> str:
-        """The run's value of a grouping key; ``method`` falls back to ``policy``."""
-        cfg = self.config
-        if name == "method":
-            value = cfg.get("method", cfg.get("policy"))
-        else:
-            value = cfg.get(name)
-        return "-" if value is None else str(value)
-
-    def trajectories(self) -> pd.DataFrame:
-        return self.run.read_table("trajectories.csv")
-
-
-def load_drive_run(path: str | Path) -> DriveRun:
-    """Open a drive run directory; `RunDirError` (a ValueError) with one line if unusable."""
-    run = RunDir.open(path)
-    world = run.meta.get("world")
-    if world != "drive":
-        raise RunDirError(f"{run.path} is a {world!r} run, not a drive run")
-    cfg = run.config
-    if not isinstance(cfg, dict):
-        raise RunDirError(f"{run.path / 'run.json'} is corrupt: config is not a mapping")
-    try:
-        horizon = int(cfg["horizon"])
-    except (KeyError, TypeError, ValueError):
-        raise RunDirError(f"{run.path / 'run.json'} has no valid config.horizon") from None
-    if horizon <= 0:
-        raise RunDirError(f"{run.path / 'run.json'} has a non-positive horizon {horizon}")
-    episodes = run.read_table("episodes.csv")
-    if episodes.empty:
-        raise RunDirError(f"{run.path} has no episodes yet (episodes.csv holds only a header)")
-    try:
-        check_episodes(episodes)
-    except MetricsError as exc:
-        raise RunDirError(f"{run.path / 'episodes.csv'}: {exc}") from None
-    return DriveRun(run, episodes)
 
 
 def _load_all(run_dirs: Iterable[str | Path | DriveRun]) -> list[DriveRun]:
@@ -126,7 +79,7 @@ def drive_runs_frame(run_dirs: Iterable[str | Path | DriveRun],
     keys = tuple(group_by or DEFAULT_GROUP_BY)
     rows = []
     for run in _load_all(run_dirs):
-        row: dict[str, Any] = {"path": str(run.path), "status": run.run.status}
+        row: dict[str, Any] = {"path": str(run.path), "status": run.status}
         row.update({k: run.key(k) for k in keys})
         row.update(run_metrics(run.episodes, run.horizon))
         rows.append(row)
@@ -153,22 +106,19 @@ def drive_summary(run_dirs: Iterable[str | Path | DriveRun],
     return out
 
 
-def _cell(mean: float, std: float, decimals: int) -> str:
-    if mean is None or math.isnan(mean):
-        return "n/a"
-    if std is None or math.isnan(std):
-        return f"{mean:.{decimals}f}"
-    return f"{mean:.{decimals}f} ± {std:.{decimals}f}"
+def _key_frame(summary: pd.DataFrame) -> pd.DataFrame:
+    """The group keys of a `drive_summary` frame as columns headed by their labels."""
+    frame = summary.index.to_frame(index=False)
+    frame.columns = summary.attrs.get("key_labels") or list(summary.index.names)
+    return frame
 
 
 def format_summary(summary: pd.DataFrame) -> pd.DataFrame:
     """The display table of a `drive_summary` frame: "mean ± std" strings, plus "Runs"."""
-    labels = summary.attrs.get("key_labels") or list(summary.index.names)
-    table = summary.index.to_frame(index=False)
-    table.columns = labels
+    table = _key_frame(summary)
     for name in METRICS:
         header, decimals = COLUMNS[name]
-        table[header] = [_cell(m, s, decimals) for m, s in
+        table[header] = [mean_std(m, s, decimals) for m, s in
                          zip(summary[f"{name}_mean"], summary[f"{name}_std"], strict=True)]
     table["Runs"] = summary["runs"].to_numpy()
     return table
@@ -176,7 +126,8 @@ def format_summary(summary: pd.DataFrame) -> pd.DataFrame:
 
 def drive_table(run_dirs: Iterable[str | Path | DriveRun],
                 group_by: Sequence[str] | None = None) -> pd.DataFrame:
-    """The thesis-style table: one row per group, "mean ± std" cells over runs."""
+    """`drive_summary` and `format_summary` in one call: the thesis-style table, one row per
+    group, "mean ± std" cells over runs (what `oih report drive` prints, without the note)."""
     return format_summary(drive_summary(run_dirs, group_by))
 
 
@@ -188,9 +139,7 @@ def to_markdown(table: pd.DataFrame, note: str | None = TABLE_NOTE) -> str:
 
 def summary_to_csv(summary: pd.DataFrame) -> str:
     """A `drive_summary` frame as CSV with numbers (not strings): ``<Header> mean/std``."""
-    labels = summary.attrs.get("key_labels") or list(summary.index.names)
-    frame = summary.index.to_frame(index=False)
-    frame.columns = labels
+    frame = _key_frame(summary)
     for name in METRICS:
         header, _ = COLUMNS[name]
         frame[f"{header} mean"] = summary[f"{name}_mean"].to_numpy()
@@ -199,3 +148,14 @@ def summary_to_csv(summary: pd.DataFrame) -> str:
     buf = io.StringIO()
     frame.to_csv(buf, index=False)
     return buf.getvalue()
+
+
+def drive_result_table(run_dirs: Iterable[str | Path | DriveRun]) -> ResultTable:
+    """The drive table of `oih report table`: `drive_summary`'s groups and numbers."""
+    summary = drive_summary(run_dirs)
+    keys = _key_frame(summary)
+    means = pd.DataFrame({m.header: summary[f"{m.key}_mean"].to_numpy() for m in DRIVE_METRICS})
+    stds = pd.DataFrame({m.header: summary[f"{m.key}_std"].to_numpy() for m in DRIVE_METRICS})
+    context = [c for c in keys.columns if c not in METHOD_LABELS]
+    return ResultTable(keys, means, stds, summary["runs"].astype(int).tolist(), DRIVE_METRICS,
+                       context, note=TABLE_NOTE)

@@ -1,29 +1,50 @@
-"""Figures from plain data: road networks and driving trajectory maps (thesis fig. 2.2).
+"""Maps: road networks and trajectories (drive), top-down houses and episodes (nav).
 
-Callers pass shapes as plain lists (``sumo_nets.load_geometry`` provides them); nothing
-here imports SUMO. Lanes are drawn as filled strips of their real width, so the pictures
-are to scale.
+- `draw_network`, `plot_trajectories`: a road network to scale, and one drive episode's
+  trajectories, crashes and off-route ends on it (thesis figure 2.2).
+- `draw_topdown`, `nav_topdown`: a house scene from above, and the first episodes of a
+  nav run on their scenes.
+- `save_scene_figure`, `episode_frames`: a scene beside egocentric views, and the frames
+  of an episode video (`oih nav scenes show`, `oih nav rollout --video`).
+- `map_runs`, `map_name`, `MAX_MAPS`: which runs of a sweep get a map, and its file name.
+
+Callers pass the worlds' data in: road shapes as plain lists (``sumo_nets.load_geometry``
+provides them) and scenes as objects or a function that generates them; nothing here
+imports SUMO or PyBullet. Lanes are drawn as filled strips of their real width, so the
+pictures are to scale.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
 matplotlib.use("Agg")
 
+import matplotlib.patches as mpatches  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 from matplotlib.colors import LinearSegmentedColormap  # noqa: E402
 from matplotlib.path import Path as MplPath  # noqa: E402
 
+from reports.records import RunDirError  # noqa: E402
+from reports.runs import (  # noqa: E402
+    DriveRun,
+    FoundRuns,
+    first_per_group,
+    load_drive_run,
+    load_nav_run,
+)
+
 Point = tuple[float, float]
 Lane = tuple[Sequence[Point], float]
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+MAX_MAPS = 12  # trajectory maps on one page: the first run of each group, at most this many
 ROAD = "#8c8c8c"
 MARKING = "white"
 CENTRE = "#f5d142"
@@ -137,7 +158,7 @@ def _new_axes(lanes: Sequence[Lane], junctions: Iterable[Sequence[Point]]):
     return fig, ax
 
 
-# ---- public -----------------------------------------------------------------------------
+# ---- drive ------------------------------------------------------------------------------
 def draw_network(lanes: Sequence[Lane], out: str | Path | None = None, *, ax=None,
                  junctions: Iterable[Sequence[Point]] = (), spawn_xy: Iterable[Point] = (),
                  destinations: Mapping[str, Point] | None = None, title: str = "",
@@ -219,9 +240,6 @@ def plot_trajectories(run_dir, lanes: Sequence[Lane], out: str | Path, *,
     crash points (end_x, end_y of crash rows) as red dots and off-route ends as orange
     crosses. Title: scenario, method, emotion and the episode's success rate.
     """
-    from reports.drive_tables import DriveRun, load_drive_run
-    from reports.records import RunDirError
-
     run = run_dir if isinstance(run_dir, DriveRun) else load_drive_run(run_dir)
     episodes = run.episodes
     traj = run.trajectories()
@@ -275,3 +293,169 @@ def plot_trajectories(run_dir, lanes: Sequence[Lane], out: str | Path, *,
                  f" — episode {episode}: success rate {sr:.2f} ({n} agents)")
     ax.legend(**_LEGEND)
     return _save(fig, out)
+
+
+# ---- nav --------------------------------------------------------------------------------
+_SKIP = {"floor", "ceiling", "wall"}  # the room shell: drawn as floor and outline instead
+
+
+def _item_color(item) -> tuple[float, float, float]:
+    big = max(item.parts, key=lambda p: np.prod(p.dims))
+    return tuple(big.rgba[:3])
+
+
+def draw_topdown(ax, scene, targets=(), grid=None, path=None, pose=None, labels=True) -> None:
+    """Draw `scene` from above on `ax`: footprints coloured like the items, labels, grid."""
+    W, D = scene.width, scene.depth
+    ax.add_patch(mpatches.Rectangle((0, 0), W, D, color=_item_color(scene.items[0]), zorder=0))
+    order = sorted(
+        range(len(scene.items)), key=lambda k: scene.items[k].pos[2] + scene.items[k].size[2] * 0.01
+    )
+    for k in order:
+        it = scene.items[k]
+        if it.category in _SKIP:
+            continue
+        x0, y0, x1, y1 = it.footprint
+        is_target = it.category in targets
+        ax.add_patch(
+            mpatches.Rectangle(
+                (x0, y0),
+                x1 - x0,
+                y1 - y0,
+                facecolor=_item_color(it),
+                edgecolor="red" if is_target else "black",
+                lw=1.6 if is_target else 0.5,
+                zorder=2 + it.pos[2],
+            )
+        )
+        if labels and (it.parent < 0 or is_target):
+            ax.text(
+                (x0 + x1) / 2,
+                (y0 + y1) / 2,
+                it.category.replace("_", " "),
+                fontsize=6.5 if is_target else 6,
+                ha="center",
+                va="center",
+                zorder=20,
+                color="darkred" if is_target else "black",
+                fontweight="bold" if is_target else "normal",
+                bbox=dict(boxstyle="round,pad=0.1", fc="white", alpha=0.6, lw=0),
+            )
+    if grid is not None:
+        ax.scatter(grid.xy[:, 0], grid.xy[:, 1], s=2, c="grey", alpha=0.5, zorder=15)
+    if path is not None and len(path):
+        pts = np.asarray(path)
+        ax.plot(pts[:, 0], pts[:, 1], "-", color="royalblue", lw=2, zorder=21)
+        ax.plot(pts[0, 0], pts[0, 1], "o", color="green", zorder=22)
+    if pose is not None:
+        x, y, yaw = pose[:3]
+        ax.arrow(
+            x,
+            y,
+            0.3 * np.cos(np.radians(yaw)),
+            0.3 * np.sin(np.radians(yaw)),
+            width=0.05,
+            color="blue",
+            zorder=23,
+        )
+    ax.plot([0, W, W, 0, 0], [0, 0, D, D, 0], color="black", lw=3, zorder=19)
+    ax.set_xlim(-0.2, W + 0.2)
+    ax.set_ylim(-0.2, D + 0.2)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def save_scene_figure(scene, targets, grid, views, out: Path, title: str) -> None:
+    """A top-down labelled map beside egocentric views. `views`: [(pose, rgb, caption)]."""
+    n = len(views)
+    fig = plt.figure(figsize=(5 + 3.2 * n, 5.2))
+    ax = fig.add_axes([0.05, 0.08, 4.4 / (5 + 3.2 * n), 0.82])
+    draw_topdown(ax, scene, targets, grid, pose=views[0][0] if views else None)
+    ax.set_title(title)
+    for i, (_pose, rgb, caption) in enumerate(views):
+        left = (5 + 3.2 * i) / (5 + 3.2 * n)
+        a = fig.add_axes([left, 0.12, 3.0 / (5 + 3.2 * n), 0.75])
+        a.imshow(rgb)
+        a.set_title(caption, fontsize=9)
+        a.axis("off")
+    out = Path(out)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def episode_frames(scene, targets, poses, images, title: str) -> list[np.ndarray]:
+    """One RGB frame per step: egocentric view beside the top-down trajectory so far."""
+    frames = []
+    fig = plt.figure(figsize=(8, 4), dpi=80)
+    for t, (pose, rgb) in enumerate(zip(poses, images, strict=True)):
+        fig.clf()
+        ax = fig.add_axes([0.02, 0.05, 0.46, 0.85])
+        ax.imshow(rgb)
+        ax.axis("off")
+        ax.set_title(f"{title}  step {t}", fontsize=9)
+        m = fig.add_axes([0.55, 0.08, 0.42, 0.84])
+        draw_topdown(
+            m, scene, targets, path=[p[:2] for p in poses[: t + 1]], pose=pose, labels=False
+        )
+        m.set_xlabel("")
+        m.set_ylabel("")
+        fig.canvas.draw()
+        frames.append(np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy())
+    plt.close(fig)
+    return frames
+
+
+def nav_topdown(run_dir: str | Path, out: str | Path, scene_of: Callable[[str, int], Any],
+                episodes: int = 4) -> Path:
+    """Top-down maps of the first episodes of a nav run: the scene, the target instances
+    (red outline), the start pose and, where the run recorded one (trajectories.csv with
+    episode, x, y), the path; titled with target, outcome and L*. `scene_of(room, index)`
+    gives the scene (navsim.generator.generate_scene)."""
+    run = load_nav_run(run_dir)
+    df = run.episodes.head(episodes)
+    traj = None
+    if (run.path / "trajectories.csv").is_file():
+        traj = run.trajectories()
+    fig, axes = plt.subplots(1, len(df), figsize=(4.2 * len(df), 4.4), squeeze=False,
+                             constrained_layout=True)
+    for ax, (_, row) in zip(axes[0], df.iterrows(), strict=True):
+        scene = scene_of(str(row["room_type"]), int(row["scene"]))
+        grid = scene.grid()
+        path = None
+        if traj is not None and {"episode", "x", "y"} <= set(traj.columns):
+            sel = traj[traj["episode"] == row["episode"]]
+            path = sel[["x", "y"]].to_numpy(float) if len(sel) else None
+        pose = grid.pose(int(row["start_state"])) if "start_state" in row else None
+        draw_topdown(ax, scene, targets=(str(row["target"]),), path=path, pose=pose,
+                     labels=False)
+        outcome = "success" if int(row["success"]) else "failure"
+        ax.set_title(f"{scene.name}: {str(row['target']).replace('_', ' ')}\n{outcome}, "
+                     f"{int(row['steps'])} steps, L* {row['shortest_path']}", fontsize=9)
+    out = Path(out)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
+# ---- which runs get a map -----------------------------------------------------------------
+def map_runs(found: FoundRuns) -> list[tuple[str, Path]]:
+    """(world, run) of the runs that get a map: the first evaluation run of each (scenario,
+    method, emotion) or (nav method, setup), at most `MAX_MAPS`."""
+    drive = first_per_group(found.table["drive"], lambda r: (
+        r.config.get("scenario"), r.config.get("method", r.config.get("policy")),
+        r.config.get("emotion")))
+    nav = first_per_group(found.table["nav"], lambda r: (
+        r.config.get("method"), str((r.config.get("env") or {}).get("setup"))))
+    return ([("drive", p) for p in drive] + [("nav", p) for p in nav])[:MAX_MAPS]
+
+
+def map_name(roots: Iterable[str | Path], run_dir: Path) -> str:
+    """The image name of a run's map: map-<path below the first root holding it>.png."""
+    for root in roots:
+        try:
+            rel = run_dir.resolve().relative_to(Path(root).resolve())
+            return "map-" + ("-".join(rel.parts) or run_dir.name) + ".png"
+        except ValueError:
+            continue
+    return f"map-{run_dir.name}.png"

@@ -1,4 +1,4 @@
-"""Driving metrics (DESIGN "Metrics"), computed from a run's ``episodes.csv``.
+"""Driving metrics, computed from a run's ``episodes.csv``.
 
 One row of ``episodes.csv`` is one agent-episode: an agent spawned during env episode
 ``episode`` and ended with ``outcome`` in {success, crash, off_route, timeout}. For one

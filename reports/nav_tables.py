@@ -1,132 +1,39 @@
-"""The nav report: tables (SPL, SR, SPL>5, SR>5, per room) and pictures of the house world."""
+"""Nav tables: SPL, SR, SPL>5, SR>5 (percent, mean ± std over runs) and per-room SPL / SR.
+
+- `nav_metrics`, `per_room`, `nav_group`: one run's numbers and the group it averages in.
+- `nav_tables`, `nav_markdown`, `nav_csv`: the two tables of `oih report nav`.
+- `nav_result_table`, `NAV_METRICS`: the nav table of `oih report table` (a
+  `reports.result_table.ResultTable`, with bold best and thesis columns).
+
+A run's value is over its episodes; a group's cell is the mean over its runs ± their
+sample std (ddof=1), a run whose value is undefined (no episode with L* >= 5) left out.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.patches as mpatches  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from reports.result_table import MISSING, Metric, ResultTable, mean_and_std, mean_std
+from reports.runs import NavRun, load_nav_run
 
-_SKIP = {"floor", "ceiling", "wall"}
-
-
-def _item_color(item) -> tuple[float, float, float]:
-    big = max(item.parts, key=lambda p: np.prod(p.dims))
-    return tuple(big.rgba[:3])
-
-
-def draw_topdown(ax, scene, targets=(), grid=None, path=None, pose=None, labels=True) -> None:
-    """Draw `scene` from above on `ax`: footprints coloured like the items, labels, grid."""
-    W, D = scene.width, scene.depth
-    ax.add_patch(mpatches.Rectangle((0, 0), W, D, color=_item_color(scene.items[0]), zorder=0))
-    order = sorted(
-        range(len(scene.items)), key=lambda k: scene.items[k].pos[2] + scene.items[k].size[2] * 0.01
-    )
-    for k in order:
-        it = scene.items[k]
-        if it.category in _SKIP:
-            continue
-        x0, y0, x1, y1 = it.footprint
-        is_target = it.category in targets
-        ax.add_patch(
-            mpatches.Rectangle(
-                (x0, y0),
-                x1 - x0,
-                y1 - y0,
-                facecolor=_item_color(it),
-                edgecolor="red" if is_target else "black",
-                lw=1.6 if is_target else 0.5,
-                zorder=2 + it.pos[2],
-            )
-        )
-        if labels and (it.parent < 0 or is_target):
-            ax.text(
-                (x0 + x1) / 2,
-                (y0 + y1) / 2,
-                it.category.replace("_", " "),
-                fontsize=6.5 if is_target else 6,
-                ha="center",
-                va="center",
-                zorder=20,
-                color="darkred" if is_target else "black",
-                fontweight="bold" if is_target else "normal",
-                bbox=dict(boxstyle="round,pad=0.1", fc="white", alpha=0.6, lw=0),
-            )
-    if grid is not None:
-        ax.scatter(grid.xy[:, 0], grid.xy[:, 1], s=2, c="grey", alpha=0.5, zorder=15)
-    if path is not None and len(path):
-        pts = np.asarray(path)
-        ax.plot(pts[:, 0], pts[:, 1], "-", color="royalblue", lw=2, zorder=21)
-        ax.plot(pts[0, 0], pts[0, 1], "o", color="green", zorder=22)
-    if pose is not None:
-        x, y, yaw = pose[:3]
-        ax.arrow(
-            x,
-            y,
-            0.3 * np.cos(np.radians(yaw)),
-            0.3 * np.sin(np.radians(yaw)),
-            width=0.05,
-            color="blue",
-            zorder=23,
-        )
-    ax.plot([0, W, W, 0, 0], [0, 0, D, D, 0], color="black", lw=3, zorder=19)
-    ax.set_xlim(-0.2, W + 0.2)
-    ax.set_ylim(-0.2, D + 0.2)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-
-
-def save_scene_figure(scene, targets, grid, views, out: Path, title: str) -> None:
-    """A top-down labelled map beside egocentric views. `views`: [(pose, rgb, caption)]."""
-    n = len(views)
-    fig = plt.figure(figsize=(5 + 3.2 * n, 5.2))
-    ax = fig.add_axes([0.05, 0.08, 4.4 / (5 + 3.2 * n), 0.82])
-    draw_topdown(ax, scene, targets, grid, pose=views[0][0] if views else None)
-    ax.set_title(title)
-    for i, (_pose, rgb, caption) in enumerate(views):
-        left = (5 + 3.2 * i) / (5 + 3.2 * n)
-        a = fig.add_axes([left, 0.12, 3.0 / (5 + 3.2 * n), 0.75])
-        a.imshow(rgb)
-        a.set_title(caption, fontsize=9)
-        a.axis("off")
-    out = Path(out)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-
-
-def episode_frames(scene, targets, poses, images, title: str) -> list[np.ndarray]:
-    """One RGB frame per step: egocentric view beside the top-down trajectory so far."""
-    frames = []
-    fig = plt.figure(figsize=(8, 4), dpi=80)
-    for t, (pose, rgb) in enumerate(zip(poses, images, strict=True)):
-        fig.clf()
-        ax = fig.add_axes([0.02, 0.05, 0.46, 0.85])
-        ax.imshow(rgb)
-        ax.axis("off")
-        ax.set_title(f"{title}  step {t}", fontsize=9)
-        m = fig.add_axes([0.55, 0.08, 0.42, 0.84])
-        draw_topdown(
-            m, scene, targets, path=[p[:2] for p in poses[: t + 1]], pose=pose, labels=False
-        )
-        m.set_xlabel("")
-        m.set_ylabel("")
-        fig.canvas.draw()
-        frames.append(np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy())
-    plt.close(fig)
-    return frames
-
-
-# ---- tables --------------------------------------------------------------------------
 ROOM_ORDER = ("bathroom", "bedroom", "kitchen", "living_room")  # the thesis' table 4.4 order
 LONG = 5  # SR>5 and SPL>5 use episodes with L* >= LONG
+NAV_METRIC_KEYS = ("SPL", "SR", "SPL>5", "SR>5")
+NAV_METRICS = [Metric(k, k, 2, True) for k in NAV_METRIC_KEYS]
+# A group's key columns (`nav_group`) in the summary table; the per-room table has all but
+# "rooms", and `oih report table` heads them capitalised.
+GROUP_COLUMNS = ("method", "split", "setup", "rooms")
+ROOM_TABLE_KEYS = ["method", "split", "setup"]
+RESULT_KEYS = ["Method", "Split", "Setup", "Rooms"]
+RESULT_CONTEXT = ["Split", "Setup", "Rooms"]  # rows sharing these compete for "best"
+DECIMALS = 2
 
 
-def nav_metrics(df) -> dict[str, float]:
+def nav_metrics(df: pd.DataFrame) -> dict[str, float]:
     """SPL, SR, SPL>5, SR>5 (percent) of one run's episodes.csv rows."""
     long = df[df.shortest_path >= LONG]
     nan = float("nan")
@@ -139,7 +46,7 @@ def nav_metrics(df) -> dict[str, float]:
     }
 
 
-def per_room(df) -> dict[str, tuple[float, float]]:
+def per_room(df: pd.DataFrame) -> dict[str, tuple[float, float]]:
     """room type -> (SPL, SR) in percent."""
     out = {}
     for room in ROOM_ORDER:
@@ -149,26 +56,10 @@ def per_room(df) -> dict[str, tuple[float, float]]:
     return out
 
 
-def load_runs(paths) -> list[tuple[str, str, object]]:
-    """[(method, run path, episodes DataFrame)] for nav run directories."""
-    from reports.records import RunDir, RunDirError
-
-    runs = []
-    for p in paths:
-        run = RunDir.open(p)
-        if run.meta.get("world") != "nav":
-            raise RunDirError(f"{p} is not a nav run (world={run.meta.get('world')!r})")
-        df = run.read_table("episodes.csv")
-        missing = {"room_type", "success", "spl", "shortest_path"} - set(df.columns)
-        if missing:
-            raise RunDirError(f"{p}/episodes.csv lacks columns {', '.join(sorted(missing))}")
-        runs.append((_group_key(run.config), str(p), df))
-    return runs
-
-
-def _group_key(config: dict) -> tuple[str, str, str, str]:
-    """Runs are averaged together only when they measure the same thing: the same method on
-    the same split, success setup and room types."""
+def nav_group(config: dict) -> tuple[str, str, str, str]:
+    """(method, split, setup, rooms) of a run's config. Runs are averaged together only when
+    they measure the same thing: the same method on the same split, success setup and room
+    types."""
     env = config.get("env", {})
     rooms = env.get("rooms") or []
     return (str(config.get("method", "?")), str(env.get("split", "-")),
@@ -176,35 +67,59 @@ def _group_key(config: dict) -> tuple[str, str, str, str]:
             "all" if not rooms or len(rooms) == len(ROOM_ORDER) else "+".join(rooms))
 
 
-def _pm(values) -> str:
-    v = np.asarray([x for x in values if x == x], float)
-    if not len(v):
-        return "-"
-    if len(v) == 1:
-        return f"{v[0]:.2f}"
-    return f"{v.mean():.2f} ± {v.std(ddof=1):.2f}"
+def _groups(runs: Iterable[str | Path | NavRun]) -> dict[tuple, list[pd.DataFrame]]:
+    """Episodes of each run by `nav_group`, groups in the order of their first run."""
+    groups: dict[tuple, list[pd.DataFrame]] = {}
+    for item in runs:
+        run = item if isinstance(item, NavRun) else load_nav_run(item)
+        groups.setdefault(nav_group(run.config), []).append(run.episodes)
+    return groups
 
 
-def nav_tables(paths):
-    """The summary table (mean ± std over runs per method) and the per-room SPL/SR table."""
-    import pandas as pd
+def _cell(values: Iterable[float]) -> str:
+    return mean_std(*mean_and_std(values), DECIMALS)
 
-    runs = load_runs(paths)
-    methods: dict[tuple, list] = {}
-    for key, _, df in runs:
-        methods.setdefault(key, []).append(df)
+
+def nav_tables(runs: Iterable[str | Path | NavRun]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The summary table (mean ± std over runs per group) and the per-room SPL / SR table."""
     summary, rooms = [], []
-    for (method, split, setup, room_set), dfs in methods.items():
+    for key, dfs in _groups(runs).items():
         ms = [nav_metrics(df) for df in dfs]
-        summary.append({"method": method, "split": split, "setup": setup, "rooms": room_set,
-                        "runs": len(dfs),
-                        **{k: _pm([m[k] for m in ms]) for k in ("SPL", "SR", "SPL>5", "SR>5")},
+        group = dict(zip(GROUP_COLUMNS, key, strict=True))
+        summary.append({**group, "runs": len(dfs),
+                        **{k: _cell([m[k] for m in ms]) for k in NAV_METRIC_KEYS},
                         "episodes/run": int(np.mean([m["episodes"] for m in ms]))})
         prs = [per_room(df) for df in dfs]
-        row = {"method": method, "split": split, "setup": setup}
+        row = {c: group[c] for c in ROOM_TABLE_KEYS}
         for room in ROOM_ORDER:
             vals = [p[room] for p in prs if room in p]
             if vals:
-                row[room] = f"{_pm([v[0] for v in vals])} / {_pm([v[1] for v in vals])}"
+                row[room] = f"{_cell([v[0] for v in vals])} / {_cell([v[1] for v in vals])}"
         rooms.append(row)
-    return pd.DataFrame(summary), pd.DataFrame(rooms).fillna("-")
+    return pd.DataFrame(summary), pd.DataFrame(rooms).fillna(MISSING)
+
+
+def nav_markdown(summary: pd.DataFrame, rooms: pd.DataFrame) -> str:
+    """Both tables of `nav_tables` as Markdown, the per-room one under a caption."""
+    return (summary.to_markdown(index=False) + "\n\nPer room type, SPL / SR (%):\n\n"
+            + rooms.to_markdown(index=False) + "\n")
+
+
+def nav_csv(summary: pd.DataFrame, rooms: pd.DataFrame) -> str:
+    """Both tables of `nav_tables` as one CSV: a group's summary and per-room cells."""
+    return summary.merge(rooms, on=ROOM_TABLE_KEYS).to_csv(index=False)
+
+
+def nav_result_table(runs: Iterable[str | Path | NavRun]) -> ResultTable:
+    """The nav table of `oih report table`: `nav_tables`' groups, numbers kept."""
+    groups = {key: [nav_metrics(df) for df in dfs] for key, dfs in _groups(runs).items()}
+    keys = pd.DataFrame(list(groups), columns=RESULT_KEYS)
+    means, stds = {}, {}
+    for m in NAV_METRICS:
+        pairs = [mean_and_std([r[m.key] for r in group]) for group in groups.values()]
+        means[m.header] = [mean for mean, _ in pairs]
+        stds[m.header] = [std for _, std in pairs]
+    return ResultTable(keys, pd.DataFrame(means), pd.DataFrame(stds),
+                       [len(r) for r in groups.values()], NAV_METRICS, RESULT_CONTEXT,
+                       note="SPL, SR, SPL>5, SR>5 in percent: mean ± sample std (ddof=1) over "
+                            "runs; a value without ± comes from a single run.")

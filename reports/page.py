@@ -1,18 +1,36 @@
-"""One static HTML page for a sweep: its tables and figures (PNG files beside the page).
+"""Report pages: the result tables of found runs (`oih report table`) and one static HTML
+page with every table and figure of a sweep (`oih report html`).
+
+- `result_tables`, `tables_text`: the drive and nav result tables of the runs found, the
+  thesis' numbers beside ours, as one Markdown, CSV, LaTeX or HTML text.
+- `sweep_page`: the HTML page of a sweep root: tables, trials, training curves, value
+  error and maps (figure files beside the page).
+- `Section`, `write_page`, `trials_html`: the page's parts and the writing of index.html.
 
 The page carries a small script that, once the page has loaded, sets
 ``data-images-loaded`` on <body> to "yes" when every <img> decoded (naturalWidth > 0),
 "broken" when one did not, so a headless browser can check that the page renders with
-its pictures (tests/test_sweep_report.py does, in Chromium).
+its pictures (tests/cli/test_report.py does, in Chromium).
 """
 
 from __future__ import annotations
 
 import html
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from reports.curves import training_figures, value_error_figure
+from reports.drive_tables import drive_result_table
+from reports.maps import map_name, map_runs
+from reports.nav_tables import nav_result_table
 from reports.records import atomic_write_text
+from reports.result_table import ResultTable, add_thesis, thesis_numbers
+from reports.runs import FoundRuns, sweep_manifest
+
+# draw_map(world, run directory, image) -> image: the caller brings the worlds (SUMO
+# geometry, generated scenes), which reports never import.
+MapDrawer = Callable[[str, Path, Path], Path]
 
 _STYLE = """
 body { font-family: system-ui, sans-serif; margin: 2rem auto; max-width: 1200px;
@@ -46,10 +64,15 @@ class Section:
     """A heading with an HTML table, or a figure file (relative to the page), or a problem."""
 
     heading: str
+    """The section's <h2>."""
     table_html: str = ""
+    """An HTML table, inserted as it is."""
     image: str = ""
+    """A figure's file name, relative to the page."""
     caption: str = ""
+    """The figure's caption."""
     problem: str = ""
+    """Why the figure is missing (shown instead of it)."""
 
 
 def write_page(out_dir: str | Path, title: str, meta: str, sections: list[Section]) -> Path:
@@ -71,3 +94,99 @@ def write_page(out_dir: str | Path, title: str, meta: str, sections: list[Sectio
     out = Path(out_dir) / "index.html"
     atomic_write_text(out, page)
     return out
+
+
+# ---- tables -----------------------------------------------------------------------------
+def result_tables(found: FoundRuns, thesis: str | None) -> list[tuple[str, ResultTable]]:
+    """(world, ResultTable) for each world with evaluation runs. `thesis`: the thesis table
+    to put beside ours (None: the sweep's, from ROOT/sweep.json; "none": no thesis)."""
+    thesis = found.thesis if thesis is None else (None if thesis == "none" else thesis)
+    tables = []
+    for world, build in (("drive", drive_result_table), ("nav", nav_result_table)):
+        runs = found.table[world]
+        if not runs:
+            continue
+        table = build(runs)
+        if thesis:
+            data = thesis_numbers()
+            if thesis not in data:
+                raise ValueError(f"unknown thesis table {thesis!r}; valid: {', '.join(data)}, "
+                                 "none")
+            if data[thesis].get("world") == world:
+                add_thesis(table, thesis, data)
+        tables.append((world, table))
+    return tables
+
+
+def tables_text(tables: list[tuple[str, ResultTable]], suffix: str) -> str:
+    """The tables in the format of `suffix` (.md, .csv, .tex, .html), one after another."""
+    # CSV tables end with a newline already, and a blank line would end the CSV for readers
+    sep = "" if suffix.lower() == ".csv" else "\n"
+    return sep.join(t.render(suffix) for _, t in tables)
+
+
+# ---- the sweep's page -------------------------------------------------------------------
+def trials_html(root: Path) -> str:
+    """The sweep's trials with status and wall time, from ROOT/sweep.json ("" without)."""
+    import pandas as pd
+
+    manifest = sweep_manifest(root)
+    rows = [{"trial": t.get("name"), "status": t.get("status"), "wall s": t.get("wall_s", ""),
+             "error": t.get("error", "")} for t in manifest.get("trials", [])
+            if isinstance(t, dict)]
+    if not rows:
+        return ""
+    head = (f"<p class=\"meta\">preset {manifest.get('preset')} at scale "
+            f"{manifest.get('scale')}, backend {manifest.get('backend')}</p>")
+    return head + pd.DataFrame(rows).to_html(index=False, border=0, classes="results")
+
+
+def sweep_page(root: Path, found: FoundRuns, out: Path, thesis: str | None,
+               draw_map: MapDrawer, warn: Callable[[str], None]) -> tuple[Path, int]:
+    """Write OUT/index.html and its figures for the runs `found` in or under `root`
+    (`reports.runs.find_runs`; OUT must exist); returns the page and its number of sections.
+    A figure that cannot be drawn becomes a section that says why, and `warn` is told."""
+    sections = [Section(f"Table: {w} evaluation runs", table_html=t.to_html())
+                for w, t in result_tables(found, thesis)]
+    trials = trials_html(root)
+    if trials:
+        sections.append(Section("Trials", table_html=trials))
+
+    def figure(heading: str, name: str, draw: Callable[[Path], object], caption: str) -> None:
+        try:
+            draw(out / name)
+            sections.append(Section(heading, image=name, caption=caption))
+        except (ValueError, OSError) as exc:
+            sections.append(Section(heading, problem=f"not drawn: {exc}"))
+            warn(f"warning: {heading}: {exc}")
+
+    if any(found.train.values()):
+        curves: dict[str, Path] = {}
+        figure("Training curves", "curves.png",
+               lambda p: curves.update(training_figures(found, p)),
+               "mean ± std over seeds per method (thesis figure 6.2)")
+        if "drive" in curves and "nav" in curves:  # nav has its own file beside drive's
+            sections.append(Section("Training curves (nav)", image=curves["nav"].name,
+                                    caption="training success rate, mean ± std over seeds"))
+    if found.value_error:
+        figure("Value-estimation error per time step", "value-error.png",
+               lambda p: value_error_figure(found.value_error, p),
+               "mean L2 error per step ± spread over trajectories (thesis figure 4.3)")
+    for world, run_dir in map_runs(found):
+        name = map_name([root], run_dir)
+        if world == "drive":
+            figure(f"Trajectories and crashes: {run_dir.relative_to(root)}", name,
+                   lambda p, d=run_dir: draw_map("drive", d, p),
+                   "first episode; colour = decision step, red dots = crashes, orange "
+                   "crosses = off-route (thesis figure 2.2)")
+        else:
+            figure(f"Navigation episodes: {run_dir.relative_to(root)}", name,
+                   lambda p, d=run_dir: draw_map("nav", d, p),
+                   "top-down: target outlined in red, start pose arrow (and the path where the "
+                   "run records trajectories.csv)")
+    n_runs = sum(map(len, found.table.values())) + sum(map(len, found.train.values()))
+    meta = f"{n_runs} run directories under {root}"
+    if found.thesis:
+        meta += f"; preset maps to the thesis' {found.thesis}"
+    page = write_page(out, f"oih sweep report: {root.name}", meta, sections)
+    return page, len(sections)

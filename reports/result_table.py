@@ -1,13 +1,19 @@
-"""Result tables of sweeps: mean ± std over seeds, the best per column in bold, and the
-thesis' own numbers beside ours; written as Markdown, CSV, LaTeX or HTML.
+"""Result tables: mean ± std cells, the best per column in bold and the thesis' own numbers
+beside ours, written as Markdown, CSV, LaTeX or HTML (`oih report table`, `oih report html`).
 
-Rows are groups of evaluation runs (drive: scenario, method, emotion; nav: method,
-split, setup, rooms); a cell is the mean over the group's runs ± their sample std
-(ddof=1; a single run shows its value alone). "Best" is decided among rows that share
-everything but the method (the same scenario and emotion, or split and setup), so a
-table that mixes scenarios never compares across them. Thesis columns, headed
-"(thesis)", hold the thesis' text verbatim (reports/data/thesis_numbers.yaml) for rows
-that match one of its rows; their best is bolded among themselves.
+- `MISSING`, `mean_std`, `mean_and_std`: the one "mean ± std" cell of every table in
+  reports/ and its marker for an undefined value.
+- `Metric`, `ResultTable`, `TABLE_FORMATS`: a table of groups by metrics, in four formats.
+- `thesis_numbers`, `add_thesis`: the thesis' numbers (reports/data/thesis_numbers.yaml).
+
+The tables are built by `reports.drive_tables.drive_result_table` and
+`reports.nav_tables.nav_result_table`. Rows are groups of evaluation runs (drive: scenario,
+method, emotion; nav: method, split, setup, rooms); a cell is the mean over the group's
+runs ± their sample std (ddof=1; a single run shows its value alone). "Best" is decided
+among rows that share everything but the method (the same scenario and emotion, or split
+and setup), so a table that mixes scenarios never compares across them. Thesis columns,
+headed "(thesis)", hold the thesis' text verbatim for rows that match one of its rows;
+their best is bolded among themselves.
 """
 
 from __future__ import annotations
@@ -16,35 +22,50 @@ import html
 import io
 import math
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from importlib import resources
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from reports.drive_tables import _cell  # the same "mean ± std" cell as `oih report drive`
-
 TABLE_FORMATS = (".md", ".csv", ".tex", ".html")
+MISSING = "n/a"  # the cell of a value that is undefined (no run, no episode of the kind)
+
+
+def mean_std(mean: float | None, std: float | None, decimals: int) -> str:
+    """The cell "mean ± std" with `decimals` decimals; the mean alone when the std is
+    undefined (a single run), `MISSING` when the mean is."""
+    if mean is None or math.isnan(mean):
+        return MISSING
+    if std is None or math.isnan(std):
+        return f"{mean:.{decimals}f}"
+    return f"{mean:.{decimals}f} ± {std:.{decimals}f}"
+
+
+def mean_and_std(values: Iterable[float]) -> tuple[float, float]:
+    """Mean and sample std (ddof=1) of the defined (non-NaN) values; NaN where undefined
+    (no values, or a single one for the std)."""
+    defined = np.asarray([v for v in values if not math.isnan(v)], float)
+    if not len(defined):
+        return math.nan, math.nan
+    if len(defined) == 1:
+        return float(defined[0]), math.nan
+    return float(defined.mean()), float(defined.std(ddof=1))
 
 
 @dataclass(frozen=True)
 class Metric:
+    """One column of a result table."""
+
     key: str
+    """The metric's name in the per-run values (``success_rate``, ``SPL``, ...)."""
     header: str
+    """Column header."""
     decimals: int
+    """Decimals shown in a cell."""
     higher_is_better: bool
-
-
-def _drive_metrics() -> list[Metric]:
-    from reports.drive_tables import COLUMNS
-    from reports.metrics import METRICS
-
-    lower = {"cv", "safety", "crash_rate", "off_route_rate"}
-    return [Metric(k, *COLUMNS[k], k not in lower) for k in METRICS]
-
-
-NAV_METRICS = [Metric(k, k, 2, True) for k in ("SPL", "SR", "SPL>5", "SR>5")]
+    """Which end of the column is bolded as the best."""
 
 
 @dataclass
@@ -52,10 +73,15 @@ class ResultTable:
     """One table: key columns, per-metric mean/std, run counts, optional thesis columns."""
 
     keys: pd.DataFrame
+    """One row per group: the key columns (Scenario, Method, Emotion; Method, Split, ...)."""
     means: pd.DataFrame
+    """Metric header -> the mean over the group's runs."""
     stds: pd.DataFrame
+    """Metric header -> the sample std over the group's runs (NaN for a single run)."""
     runs: list[int]
+    """Runs per group."""
     metrics: list[Metric]
+    """The metric columns, in order."""
     context: list[str]
     """Key columns whose rows compete for "best" (all keys but the method)."""
     thesis: dict[str, list[str]] = field(default_factory=dict)
@@ -63,7 +89,9 @@ class ResultTable:
     thesis_after: dict[str, str] = field(default_factory=dict)
     """Header of a thesis column -> the metric header it stands beside."""
     thesis_better: dict[str, bool] = field(default_factory=dict)
+    """Header of a thesis column -> whether higher is better (its metric's)."""
     note: str = ""
+    """Printed below the table: what the cells are."""
 
     # ---- cells --------------------------------------------------------------------
     def _best(self, values: list[float], higher: bool) -> list[bool]:
@@ -88,7 +116,7 @@ class ResultTable:
         bold = pd.DataFrame(False, index=text.index, columns=text.columns)
         for m in self.metrics:
             means, stds = self.means[m.header].tolist(), self.stds[m.header].tolist()
-            text[m.header] = [_cell(a, b, m.decimals) for a, b in zip(means, stds, strict=True)]
+            text[m.header] = [mean_std(a, b, m.decimals) for a, b in zip(means, stds, strict=True)]
             bold[m.header] = self._best(means, m.higher_is_better)
             for head, beside in self.thesis_after.items():
                 if beside == m.header:
@@ -118,7 +146,9 @@ class ResultTable:
     def to_latex(self) -> str:
         text, bold = self.cells()
         shown = text.map(_tex).where(~bold, "\\textbf{" + text.map(_tex) + "}")
-        cols = "l" * len(self.keys.columns) + "r" * (len(text.columns) - len(self.keys.columns))
+        keys = list(self.keys.columns)
+        values = [c for c in text.columns if c not in keys]  # metrics, thesis columns, Runs
+        cols = "l" * len(keys) + "r" * len(values)
         lines = [f"\\begin{{tabular}}{{{cols}}}", "\\hline",
                  " & ".join(_tex(c) for c in text.columns) + " \\\\", "\\hline"]
         lines += [" & ".join(row) + " \\\\" for row in shown.itertuples(index=False)]
@@ -160,53 +190,13 @@ def _tex(value: str) -> str:
     return out.replace("±", r"$\pm$").replace(">", r"\textgreater{}")
 
 
-# ---- building tables --------------------------------------------------------------------
-def drive_result_table(run_dirs) -> ResultTable:
-    from reports.drive_tables import TABLE_NOTE, drive_summary
-
-    summary = drive_summary(run_dirs)
-    labels = summary.attrs.get("key_labels") or list(summary.index.names)
-    keys = summary.index.to_frame(index=False)
-    keys.columns = labels
-    metrics = _drive_metrics()
-    means = pd.DataFrame({m.header: summary[f"{m.key}_mean"].to_numpy() for m in metrics})
-    stds = pd.DataFrame({m.header: summary[f"{m.key}_std"].to_numpy() for m in metrics})
-    context = [c for c in labels if c not in ("Method", "Policy", "Method / Policy")]
-    return ResultTable(keys, means, stds, summary["runs"].astype(int).tolist(), metrics,
-                       context, note=TABLE_NOTE)
-
-
-def nav_result_table(run_dirs) -> ResultTable:
-    from reports.nav_tables import load_runs, nav_metrics
-
-    groups: dict[tuple, list[dict]] = {}
-    for key, _path, df in load_runs(run_dirs):
-        groups.setdefault(key, []).append(nav_metrics(df))
-    keys = pd.DataFrame(list(groups), columns=["Method", "Split", "Setup", "Rooms"])
-    means, stds = {}, {}
-    for m in NAV_METRICS:
-        vals = [np.array([r[m.key] for r in runs], float) for runs in groups.values()]
-        means[m.header] = [float(np.nanmean(v)) if np.isfinite(v).any() else math.nan
-                           for v in vals]
-        stds[m.header] = [float(np.nanstd(v, ddof=1)) if np.isfinite(v).sum() > 1 else math.nan
-                          for v in vals]
-    return ResultTable(keys, pd.DataFrame(means), pd.DataFrame(stds),
-                       [len(r) for r in groups.values()], NAV_METRICS,
-                       ["Split", "Setup", "Rooms"],
-                       note="SPL, SR, SPL>5, SR>5 in percent: mean ± sample std (ddof=1) over "
-                            "runs; a value without ± comes from a single run.")
-
-
 # ---- the thesis' numbers ----------------------------------------------------------------
 def thesis_numbers() -> dict:
+    """The shipped thesis numbers: id (table-6-1, ...) -> world, source, unit, columns, rows."""
     import yaml
 
     text = (resources.files("reports") / "data" / "thesis_numbers.yaml").read_text()
     return yaml.safe_load(text)
-
-
-def thesis_ids() -> list[str]:
-    return list(thesis_numbers())
 
 
 def add_thesis(table: ResultTable, thesis_id: str, data: dict | None = None) -> ResultTable:
@@ -246,8 +236,3 @@ def add_thesis(table: ResultTable, thesis_id: str, data: dict | None = None) -> 
     table.note = f"{table.note} {note}".strip()
     return table
 
-
-def check_table_out(out: Path) -> None:
-    if out.suffix.lower() not in TABLE_FORMATS:
-        raise ValueError(f"--out {out}: unknown table format {out.suffix or '(no suffix)'!r}; "
-                        f"use {', '.join(TABLE_FORMATS)}")

@@ -1,4 +1,12 @@
-"""Finding run directories under sweep roots, and which thesis table a sweep maps to.
+"""Reading run directories for reports: the one module of reports/ that opens them.
+
+- `find_runs` / `FoundRuns`: every run directory in or under sweep roots or run paths, by
+  world (drive, nav) and role (evaluation runs for tables, training runs for curves), and
+  the value_error.csv files among them.
+- `load_drive_run` / `DriveRun`, `load_nav_run` / `NavRun`: one run's episodes.csv, checked.
+- `read_progress`: one training run's progress.csv, checked for the columns a curve needs.
+- `first_per_group`, `value_error_files`, `sweep_manifest`: which runs to draw, which
+  value-error files to read, and ROOT/sweep.json.
 
 Everything comes from the files on disk: every folder with a run.json is a run; its
 `world` and `command` say what it is. ROOT/sweep.json (written by `oih sweep`) names the
@@ -8,18 +16,128 @@ preset's thesis table or figure, if any.
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable
+from collections.abc import Callable, Hashable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
+import pandas as pd
+
+from reports.metrics import MetricsError, check_episodes
 from reports.records import RunDir, RunDirError
 
 # Runs whose episodes make table rows (evaluations and reference-policy rollouts), and
 # training runs, whose progress.csv makes curves.
 TABLE_COMMANDS = {"drive": ("drive eval", "drive rollout"), "nav": ("nav eval", "nav rollout")}
 TRAIN_COMMANDS = {"drive": "drive train", "nav": "nav train"}
+# The episodes.csv columns the nav tables need (drive's are `reports.metrics.REQUIRED_COLUMNS`).
+NAV_EPISODE_COLUMNS = ("room_type", "success", "spl", "shortest_path")
 
 
+# ---- one run ----------------------------------------------------------------------------
+def open_run(path: str | Path, world: str | None = None) -> RunDir:
+    """`RunDir.open`, refusing a run of another world than `world` (when given)."""
+    run = RunDir.open(path)
+    found = run.meta.get("world")
+    if world is not None and found != world:
+        raise RunDirError(f"{run.path} is a {found!r} run, not a {world} run")
+    return run
+
+
+@dataclass
+class EpisodeRun:
+    """A run directory and its episodes.csv, read and checked."""
+
+    run: RunDir
+    """The run directory (run.json: world, command, config, status)."""
+    episodes: pd.DataFrame
+    """episodes.csv: one row per agent-episode (drive) or per episode (nav)."""
+
+    @property
+    def path(self) -> Path:
+        return self.run.path
+
+    @property
+    def config(self) -> dict[str, Any]:
+        return self.run.config
+
+    @property
+    def status(self) -> str:
+        return self.run.status
+
+    def trajectories(self) -> pd.DataFrame:
+        """trajectories.csv: sampled positions (drive: per agent; nav: where recorded)."""
+        return self.run.read_table("trajectories.csv")
+
+
+class DriveRun(EpisodeRun):
+    """A drive run directory: episodes checked for the metrics, a positive horizon."""
+
+    @property
+    def horizon(self) -> int:
+        return int(self.config["horizon"])
+
+    def key(self, name: str) -> str:
+        """The run's value of a grouping key; ``method`` falls back to ``policy``."""
+        cfg = self.config
+        if name == "method":
+            value = cfg.get("method", cfg.get("policy"))
+        else:
+            value = cfg.get(name)
+        return "-" if value is None else str(value)
+
+
+class NavRun(EpisodeRun):
+    """A nav run directory: episodes with the columns of `NAV_EPISODE_COLUMNS`."""
+
+
+def load_drive_run(path: str | Path) -> DriveRun:
+    """Open a drive run directory; `RunDirError` (a ValueError) with one line if unusable."""
+    run = open_run(path, "drive")
+    cfg = run.config
+    if not isinstance(cfg, dict):
+        raise RunDirError(f"{run.path / 'run.json'} is corrupt: config is not a mapping")
+    try:
+        horizon = int(cfg["horizon"])
+    except (KeyError, TypeError, ValueError):
+        raise RunDirError(f"{run.path / 'run.json'} has no valid config.horizon") from None
+    if horizon <= 0:
+        raise RunDirError(f"{run.path / 'run.json'} has a non-positive horizon {horizon}")
+    episodes = run.read_table("episodes.csv")
+    if episodes.empty:
+        raise RunDirError(f"{run.path} has no episodes yet (episodes.csv holds only a header)")
+    try:
+        check_episodes(episodes)
+    except MetricsError as exc:
+        raise RunDirError(f"{run.path / 'episodes.csv'}: {exc}") from None
+    return DriveRun(run, episodes)
+
+
+def load_nav_run(path: str | Path) -> NavRun:
+    """Open a nav run directory; `RunDirError` with one line if unusable."""
+    run = open_run(path, "nav")
+    episodes = run.read_table("episodes.csv")
+    missing = set(NAV_EPISODE_COLUMNS) - set(episodes.columns)
+    if missing:
+        raise RunDirError(f"{run.path}/episodes.csv lacks columns {', '.join(sorted(missing))}")
+    return NavRun(run, episodes)
+
+
+def read_progress(path: str | Path, world: str, columns: Sequence[str]
+                  ) -> tuple[RunDir, pd.DataFrame]:
+    """A training run of `world` and its progress.csv, which must hold `columns`."""
+    run = open_run(path)
+    if run.meta.get("command") != TRAIN_COMMANDS[world]:
+        raise RunDirError(f"{run.path} is not a {world} training run")
+    progress = run.read_table("progress.csv")
+    missing = [c for c in dict.fromkeys(columns) if c not in progress.columns]
+    if missing:
+        raise RunDirError(f"{run.path / 'progress.csv'} has no column "
+                          f"{', '.join(map(repr, missing))}")
+    return run, progress
+
+
+# ---- many runs --------------------------------------------------------------------------
 @dataclass
 class FoundRuns:
     """The run directories found, by world and role."""
@@ -67,6 +185,13 @@ def sweep_thesis(paths: Iterable[str | Path]) -> str | None:
     return None
 
 
+def value_error_files(paths: Iterable[str | Path]) -> list[Path]:
+    """value_error.csv files: the files given, then every one in or under the folders given."""
+    paths = [Path(p) for p in paths]
+    return ([p for p in paths if p.is_file()]
+            + sorted(f for p in paths if p.is_dir() for f in p.rglob("value_error.csv")))
+
+
 def find_runs(paths: Iterable[str | Path]) -> FoundRuns:
     """Every run directory in or under `paths` (sweep roots or run directories)."""
     paths = [Path(p) for p in paths]
@@ -81,7 +206,7 @@ def find_runs(paths: Iterable[str | Path]) -> FoundRuns:
                 continue
             seen.add(run_dir.resolve())
             try:
-                run = RunDir.open(run_dir)
+                run = open_run(run_dir)
             except RunDirError as exc:
                 errors.append(str(exc))
                 continue
@@ -91,9 +216,19 @@ def find_runs(paths: Iterable[str | Path]) -> FoundRuns:
                     table[world].append(run_dir)
             elif world in train and command == TRAIN_COMMANDS[world]:
                 train[world].append(run_dir)
-    value_error = sorted(f for p in paths for f in p.rglob("value_error.csv"))
-    found = FoundRuns(table, train, value_error, sweep_thesis(paths))
+    found = FoundRuns(table, train, value_error_files(paths), sweep_thesis(paths))
     if found.empty():
         extra = f" ({errors[0]})" if errors else ""
         raise RunDirError(f"no run directories under {', '.join(map(str, paths))}{extra}")
     return found
+
+
+def first_per_group(paths: Iterable[Path], key: Callable[[RunDir], Hashable]) -> list[Path]:
+    """One run per group (the first given), e.g. one trajectory map per method."""
+    seen, out = set(), []
+    for p in paths:
+        k = key(open_run(p))
+        if k not in seen:
+            seen.add(k)
+            out.append(p)
+    return out

@@ -4,7 +4,7 @@ A preset names a world and a grid; `scales` override parts of it per `--scale`::
 
     description: Table 6.1, T-intersection
     world: drive                  # drive | nav | drive-rollout
-    thesis: table-6-1             # thesis numbers shown beside ours (reports/thesis_numbers.yaml)
+    thesis: table-6-1             # the thesis numbers beside ours (reports/data/)
     grid:                         # one trial per combination; a list of grids is their union
       scenario: [t-intersection]
       method: [ippo, copo, nepo]

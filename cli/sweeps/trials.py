@@ -38,8 +38,11 @@ class Trial:
     """One combination of the grid: a run directory ROOT/<name> and the steps that fill it."""
 
     name: str
+    """The folder name under ROOT, made of the grid values that vary between trials."""
     values: dict[str, Any]
+    """Grid axis -> this trial's value."""
     steps: list[Step]
+    """The commands that fill the trial, in order (the first writes its run directory)."""
 
     @property
     def run_dir(self) -> str:

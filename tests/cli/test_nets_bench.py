@@ -1,6 +1,8 @@
-"""`oih nets ...` and `oih bench drive` end to end (figures printed, never asserted on speed)."""
+"""`oih nets ...`, `oih bench drive` and `oih bench all` end to end (figures printed, never
+asserted on speed)."""
 
 import json
+import os
 
 import pytest
 
@@ -34,3 +36,20 @@ def test_bench_drive_json_reports_the_ratio(oih):
         assert row["env_vehicles"] == row["raw_vehicles"]  # the same simulation
     bad = oih("bench", "drive", "--agents", "4,x")
     assert bad.returncode == 2 and "comma-separated" in bad.stderr
+
+
+def test_bench_all_table_describes_the_machine():
+    from cli.bench import machine, write_markdown
+
+    about = machine()
+    assert about["cores"] == str(os.cpu_count()) and "torch" in about["packages"]
+    rows = [{"benchmark": "drive", "setting": "roundabout, 40 agents", "figure": "env / raw",
+             "value": 1.6}]
+    text = write_markdown(rows, about, quick=False)
+    assert "| drive " in text and "- **cpu**:" in text and "quick" not in text
+
+
+def test_bench_all_refuses_a_bad_out_before_running_anything(oih_inprocess, tmp_path):
+    code, out, err = oih_inprocess("bench", "all", "--out", tmp_path / "bench.txt")
+    assert code == 2 and out == "" and err.startswith("error: ") and ".md" in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "bench.txt").exists()

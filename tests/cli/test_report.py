@@ -1,5 +1,6 @@
-"""Sweep reports: tables (bold best, thesis columns, four formats) on hand-made run
-directories, and the static HTML page of a real tiny sweep rendered in headless Chromium."""
+"""`oih report table | curves | value-error | html`: result tables (bold best, thesis
+columns, four formats) on hand-made run directories, figures, and the static HTML page of a
+real tiny sweep rendered in headless Chromium."""
 
 from __future__ import annotations
 
@@ -12,8 +13,10 @@ from pathlib import Path
 
 import pytest
 
+from reports.drive_tables import drive_result_table
+from reports.nav_tables import nav_result_table
 from reports.records import RunDir
-from reports.result_table import add_thesis, drive_result_table, nav_result_table
+from reports.result_table import add_thesis
 from reports.runs import find_runs
 
 CHROMIUM = "/usr/bin/chromium"
@@ -135,17 +138,6 @@ def test_html_page_renders_with_its_images_in_chromium(oih, tmp_path):
     shutil.rmtree(profile, ignore_errors=True)
 
 
-def test_bench_all_table_describes_the_machine():
-    from cli.bench_all import machine, write_markdown
-
-    about = machine()
-    assert about["cores"] == str(os.cpu_count()) and "torch" in about["packages"]
-    rows = [{"benchmark": "drive", "setting": "roundabout, 40 agents", "figure": "env / raw",
-             "value": 1.6}]
-    text = write_markdown(rows, about, quick=False)
-    assert "| drive " in text and "- **cpu**:" in text and "quick" not in text
-
-
 def test_value_error_and_nav_curve_figures(oih, tmp_path):
     for method, scale in (("savn", 1.0), ("savn-gve", 0.5)):
         for seed in (0, 1):
@@ -163,3 +155,33 @@ def test_value_error_and_nav_curve_figures(oih, tmp_path):
     res = oih("report", "curves", tmp_path, "--out", tmp_path / "curves.png")
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "curves.png").stat().st_size > 5_000
+
+
+def _commands(help_text: str) -> list[str]:
+    """The command names in the Commands box of a help page."""
+    box = help_text[help_text.index("Commands"):]
+    return [ln.split()[1] for ln in box.splitlines()[1:]
+            if ln.startswith("│ ") and not ln.startswith("│  ")]
+
+
+def test_help_lists_every_group_and_its_commands(oih_inprocess):
+    code, out, _ = oih_inprocess("--help")
+    assert code == 0
+    assert sorted(_commands(out)) == ["bench", "drive", "nav", "nets", "report", "sweep"]
+    code, out, _ = oih_inprocess("report", "--help")
+    assert code == 0 and _commands(out) == ["drive", "nav", "table", "curves", "value-error",
+                                            "maps", "html"]
+    code, out, _ = oih_inprocess("bench", "--help")
+    assert code == 0 and _commands(out) == ["drive", "nav", "train", "all"]
+
+
+def test_curves_name_a_missing_progress_column(oih_inprocess, tmp_path):
+    run = RunDir.create(tmp_path / "train", world="drive", command="drive train", seed=0,
+                        config={"scenario": "t-intersection", "method": "ippo"})
+    run.append_rows("progress.csv", [{"steps": 100, "episode_return": 1.0}])
+    run.set_status("complete")
+    code, out, err = oih_inprocess("report", "curves", tmp_path, "--metric", "cv",
+                                   "--out", tmp_path / "c.png")
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert err.startswith("error: ") and "progress.csv has no column 'cv'" in err
+    assert not (tmp_path / "c.png").exists()

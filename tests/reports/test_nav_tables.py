@@ -1,0 +1,92 @@
+"""Nav tables and `oih report nav` on hand-made run directories: mean ± std over runs, the
+undefined cells, the nav run loader's errors, and the same numbers in `oih report table`."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from reports.nav_tables import nav_result_table, nav_tables
+from reports.records import RunDir, RunDirError
+from reports.result_table import MISSING
+from reports.runs import load_nav_run
+
+
+def nav_run(path, episodes, *, method="gve", split="test", rooms=("bathroom",),
+            status="complete", world="nav"):
+    """`episodes`: (room_type, success, spl, shortest_path) per episode."""
+    run = RunDir.create(path, world=world, command="nav eval", seed=0,
+                        config={"method": method, "env": {"split": split, "setup": 1,
+                                                          "rooms": list(rooms)}})
+    run.append_rows("episodes.csv", [
+        {"episode": i, "room_type": room, "scene": 26, "target": "towel", "success": s,
+         "steps": 9, "shortest_path": length, "spl": spl}
+        for i, (room, s, spl, length) in enumerate(episodes)])
+    if status != "running":
+        run.set_status(status)
+    return path
+
+
+@pytest.fixture
+def runs(tmp_path):
+    # gve, two runs: SPL 25 and 75, SR 50 and 100 (percent); only the first has a long
+    # episode (L* >= 5)
+    a = nav_run(tmp_path / "a", [("bathroom", 1, 0.5, 6), ("kitchen", 0, 0.0, 2)],
+                rooms=("bathroom", "kitchen"))
+    b = nav_run(tmp_path / "b", [("bathroom", 1, 0.5, 2), ("bathroom", 1, 1.0, 3)],
+                rooms=("bathroom", "kitchen"))
+    # a3c, one run, short episodes only: SPL>5 and SR>5 are undefined
+    c = nav_run(tmp_path / "c", [("bathroom", 0, 0.0, 2)], method="a3c",
+                rooms=("bathroom", "kitchen"))
+    return [a, b, c]
+
+
+def test_summary_is_mean_and_sample_std_over_runs(runs):
+    summary, rooms = nav_tables(runs)
+    gve = summary[summary.method == "gve"].iloc[0]
+    assert gve["runs"] == 2 and gve["rooms"] == "bathroom+kitchen"
+    assert gve["SPL"] == "50.00 ± 35.36"  # 25 and 75: std(ddof=1) = 35.36
+    assert gve["SR"] == "75.00 ± 35.36"
+    assert gve["SPL>5"] == "50.00" and gve["SR>5"] == "100.00"  # run b has no long episode:
+    # left out, not counted as a zero
+    a3c = summary[summary.method == "a3c"].iloc[0]
+    assert a3c["SPL"] == "0.00" and a3c["SPL>5"] == MISSING and a3c["SR>5"] == MISSING
+    # per room: gve's bathroom over both runs; a3c ran no kitchen episode
+    assert list(rooms.columns) == ["method", "split", "setup", "bathroom", "kitchen"]
+    gve_rooms = rooms[rooms.method == "gve"].iloc[0]
+    assert gve_rooms["bathroom"] == "62.50 ± 17.68 / 100.00 ± 0.00"  # SPL 50, 75; SR 100
+    assert gve_rooms["kitchen"] == "0.00 / 0.00"
+    assert rooms[rooms.method == "a3c"].iloc[0]["kitchen"] == MISSING
+
+
+def test_result_table_has_the_same_cells(runs):
+    summary, _ = nav_tables(runs)
+    text, _ = nav_result_table(runs).cells()
+    for metric in ("SPL", "SR", "SPL>5", "SR>5"):
+        assert text[metric].tolist() == summary[metric].tolist()
+
+
+def test_loader_errors(tmp_path):
+    with pytest.raises(RunDirError, match="'drive' run, not a nav run"):
+        load_nav_run(nav_run(tmp_path / "d", [("bathroom", 1, 1.0, 3)], world="drive"))
+    bad = nav_run(tmp_path / "bad", [("bathroom", 1, 1.0, 3)])
+    pd.read_csv(bad / "episodes.csv").drop(columns=["spl"]).to_csv(bad / "episodes.csv",
+                                                                    index=False)
+    with pytest.raises(RunDirError, match="lacks columns spl"):
+        load_nav_run(bad)
+
+
+def test_cli_prints_warns_and_writes_csv(oih_inprocess, runs, tmp_path):
+    unfinished = nav_run(tmp_path / "u", [("bathroom", 1, 1.0, 3)], method="savn",
+                         status="interrupted")
+    out = tmp_path / "t.csv"
+    code, stdout, err = oih_inprocess("report", "nav", *runs, unfinished, "--out", out)
+    assert code == 0, err
+    assert "Per room type, SPL / SR (%)" in stdout and "50.00 ± 35.36" in stdout
+    assert "warning" in err and "interrupted" in err and str(unfinished) in err
+    table = pd.read_csv(out)
+    assert table["method"].tolist() == ["gve", "a3c", "savn"]
+    assert table["bathroom"].tolist()[0] == "62.50 ± 17.68 / 100.00 ± 0.00"
+    code, stdout, err = oih_inprocess("report", "nav", runs[0], "--out", tmp_path / "t.tex")
+    assert code == 2 and stdout == "" and err.startswith("error: ")
+    assert ".md" in err and ".csv" in err and not (tmp_path / "t.tex").exists()
