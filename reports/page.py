@@ -20,6 +20,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import pandas as pd
+
 from reports.curves import training_figures, value_error_figure
 from reports.drive_tables import drive_result_table
 from reports.maps import map_name, map_runs
@@ -120,7 +122,8 @@ def result_tables(found: FoundRuns, thesis: str | None) -> list[tuple[str, Resul
 
 def tables_text(tables: list[tuple[str, ResultTable]], suffix: str) -> str:
     """The tables in the format of `suffix` (.md, .csv, .tex, .html), one after another."""
-    # CSV tables end with a newline already, and a blank line would end the CSV for readers
+    # a blank line between tables, except in CSV: there the next table's header row follows
+    # the last data row, as the file has always been written
     sep = "" if suffix.lower() == ".csv" else "\n"
     return sep.join(t.render(suffix) for _, t in tables)
 
@@ -128,8 +131,6 @@ def tables_text(tables: list[tuple[str, ResultTable]], suffix: str) -> str:
 # ---- the sweep's page -------------------------------------------------------------------
 def trials_html(root: Path) -> str:
     """The sweep's trials with status and wall time, from ROOT/sweep.json ("" without)."""
-    import pandas as pd
-
     manifest = sweep_manifest(root)
     rows = [{"trial": t.get("name"), "status": t.get("status"), "wall s": t.get("wall_s", ""),
              "error": t.get("error", "")} for t in manifest.get("trials", [])

@@ -1,4 +1,4 @@
-"""Network and trajectory figures write real, non-blank images."""
+"""Road-network and trajectory maps write real, non-blank images."""
 
 from __future__ import annotations
 
