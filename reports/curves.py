@@ -1,0 +1,154 @@
+"""Curves: training curves from progress.csv and the value-estimation error per time step.
+
+- `plot_curves` (`load_curves`): drive training runs, one panel per scenario, one line per
+  method (mean over seeds, shaded ± std), x = agent-steps (thesis figure 6.2).
+- `nav_curves`: nav training runs, one panel per success setup, x = training episodes.
+- `training_figures`: both for the training runs `reports.runs.find_runs` found.
+- `value_error_figure`: value_error.csv files (`oih nav value-error`), thesis figure 4.3.
+- `plot_bands`: the panels of mean ± std bands the training curves are drawn with.
+
+Runs of one group are put on a common grid of steps (each run's rows are interpolated
+onto the grid points its range covers), so seeds with different update sizes still
+average. Rows whose metric is NaN (no episode ended in that update) are dropped first.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from reports.records import RunDirError
+from reports.runs import FoundRuns, read_progress
+
+
+def load_curves(run_dirs: Iterable[str | Path], metric: str = "episode_return"
+                ) -> pd.DataFrame:
+    """Tidy frame: scenario, method, seed, steps, value (one row per progress row)."""
+    frames = []
+    for path in run_dirs:
+        run, prog = read_progress(path, "drive", ("steps", metric))
+        cfg = run.config
+        frame = pd.DataFrame({"steps": prog["steps"], "value": prog[metric]}).dropna()
+        frame["scenario"] = cfg.get("scenario")
+        frame["method"] = cfg.get("method")
+        frame["seed"] = run.meta.get("seed")
+        frames.append(frame)
+    if not frames:
+        raise RunDirError("no run directories given")
+    return pd.concat(frames, ignore_index=True)
+
+
+def plot_curves(run_dirs: Iterable[str | Path], out: str | Path,
+                metric: str = "episode_return", smooth: int = 3, points: int = 60) -> Path:
+    """Write the figure; ``smooth`` is a centred rolling mean over updates per run."""
+    data = load_curves(run_dirs, metric).rename(columns={"scenario": "panel", "steps": "x"})
+    return plot_bands(data, out, "agent-steps", metric.replace("_", " "), smooth, points)
+
+
+def plot_bands(data: pd.DataFrame, out: str | Path, xlabel: str, ylabel: str,
+               smooth: int = 3, points: int = 60) -> Path:
+    """Panels of mean ± std bands over seeds: ``data`` has panel, method, seed, x, value."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = list(dict.fromkeys(data["panel"]))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4),
+                             squeeze=False, constrained_layout=True)
+    for ax, panel in zip(axes[0], panels, strict=True):
+        sub = data[data["panel"] == panel]
+        for method, group in sub.groupby("method", sort=False):
+            grid = np.linspace(group["x"].min(), group["x"].max(), points)
+            curves = []
+            for _seed, run in group.groupby("seed"):
+                v = run["value"].rolling(smooth, center=True, min_periods=1).mean()
+                y = np.interp(grid, run["x"], v, left=np.nan, right=np.nan)
+                curves.append(y)
+            arr = np.vstack(curves)
+            mean = np.nanmean(arr, axis=0)
+            std = np.nanstd(arr, axis=0) if len(curves) > 1 else np.zeros_like(mean)
+            label = f"{method} ({len(curves)} seed{'s' if len(curves) > 1 else ''})"
+            line, = ax.plot(grid, mean, label=label)
+            ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+        ax.set_title(str(panel))
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.legend(fontsize=8)
+    out = Path(out)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def nav_curves(run_dirs: Iterable[str | Path], out: str | Path, metric: str = "sr") -> Path:
+    """Training success rate (or another progress.csv column) against episodes; one panel
+    per success setup, mean ± std over seeds per method."""
+    frames = []
+    for path in run_dirs:
+        run, prog = read_progress(path, "nav", ("episodes", metric))
+        frame = pd.DataFrame({"x": prog["episodes"], "value": prog[metric]}).dropna()
+        cfg = run.config
+        setup = cfg.get("setup", (cfg.get("env") or {}).get("setup", "-"))
+        frame["panel"] = f"nav, setup {setup}"
+        frame["method"] = cfg.get("method")
+        frame["seed"] = run.meta.get("seed")
+        frames.append(frame)
+    if not frames:
+        raise RunDirError("no nav training runs given")
+    label = {"sr": "success rate (%)", "spl": "SPL (%)"}.get(metric, metric)
+    return plot_bands(pd.concat(frames, ignore_index=True), out, "training episodes", label)
+
+
+def training_figures(found: FoundRuns, out: Path, metric: str | None = None
+                     ) -> dict[str, Path]:
+    """World -> the training-curve figure of its training runs: drive into `out`, nav into
+    `out` too when there are no drive runs, else beside it with a -nav suffix. `metric`:
+    the progress.csv column (default: drive episode_return, nav sr)."""
+    written: dict[str, Path] = {}
+    if found.train["drive"]:
+        written["drive"] = plot_curves(found.train["drive"], out, metric or "episode_return")
+    if found.train["nav"]:
+        nav_out = out if not written else out.with_name(f"{out.stem}-nav{out.suffix}")
+        written["nav"] = nav_curves(found.train["nav"], nav_out, metric or "sr")
+    if not written:
+        raise RunDirError("no training runs found")
+    return written
+
+
+def value_error_figure(csv_files: Iterable[str | Path], out: str | Path) -> Path:
+    """Figure 4.3: mean L2 value error per time step, one line per method; the band is the
+    mean over seeds of each file's per-step std (the spread over trajectories)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    frames = []
+    for f in csv_files:
+        df = pd.read_csv(f)
+        missing = {"step", "mean_error", "std_error", "method"} - set(df.columns)
+        if missing:
+            raise RunDirError(f"{f} lacks column(s) {', '.join(sorted(missing))}")
+        frames.append(df)
+    if not frames:
+        raise RunDirError("no value_error.csv files given")
+    data = pd.concat(frames, ignore_index=True)
+    fig, ax = plt.subplots(figsize=(5.5, 3.6), constrained_layout=True)
+    for method, group in data.groupby("method", sort=False):
+        per_step = group.groupby("step").agg(mean=("mean_error", "mean"),
+                                             std=("std_error", "mean"))
+        line, = ax.plot(per_step.index, per_step["mean"], label=str(method))
+        ax.fill_between(per_step.index, per_step["mean"] - per_step["std"],
+                        per_step["mean"] + per_step["std"], color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("time step")
+    ax.set_ylabel("|V(s_t) - return| (L2)")
+    ax.set_title("value-estimation error on the test split")
+    ax.legend(fontsize=8)
+    out = Path(out)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

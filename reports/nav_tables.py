@@ -1,0 +1,125 @@
+"""Nav tables: SPL, SR, SPL>5, SR>5 (percent, mean ± std over runs) and per-room SPL / SR.
+
+- `nav_metrics`, `per_room`, `nav_group`: one run's numbers and the group it averages in.
+- `nav_tables`, `nav_markdown`, `nav_csv`: the two tables of `oih report nav`.
+- `nav_result_table`, `NAV_METRICS`: the nav table of `oih report table` (a
+  `reports.result_table.ResultTable`, with bold best and thesis columns).
+
+A run's value is over its episodes; a group's cell is the mean over its runs ± their
+sample std (ddof=1), a run whose value is undefined (no episode with L* >= 5) left out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from reports.result_table import MISSING, Metric, ResultTable, mean_and_std, mean_std
+from reports.runs import NavRun, load_nav_run
+
+ROOM_ORDER = ("bathroom", "bedroom", "kitchen", "living_room")  # the thesis' table 4.4 order
+LONG = 5  # SR>5 and SPL>5 use episodes with L* >= LONG
+NAV_METRIC_KEYS = ("SPL", "SR", "SPL>5", "SR>5")
+NAV_METRICS = [Metric(k, k, 2, True) for k in NAV_METRIC_KEYS]
+# A group's key columns (`nav_group`) in the summary table; the per-room table has all but
+# "rooms", and `oih report table` heads them capitalised.
+GROUP_COLUMNS = ("method", "split", "setup", "rooms")
+ROOM_TABLE_KEYS = ["method", "split", "setup"]
+RESULT_KEYS = ["Method", "Split", "Setup", "Rooms"]
+RESULT_CONTEXT = ["Split", "Setup", "Rooms"]  # rows sharing these compete for "best"
+DECIMALS = 2
+
+
+def nav_metrics(df: pd.DataFrame) -> dict[str, float]:
+    """SPL, SR, SPL>5, SR>5 (percent) of one run's episodes.csv rows."""
+    long = df[df.shortest_path >= LONG]
+    nan = float("nan")
+    return {
+        "SPL": 100 * df.spl.mean(),
+        "SR": 100 * df.success.mean(),
+        "SPL>5": 100 * long.spl.mean() if len(long) else nan,
+        "SR>5": 100 * long.success.mean() if len(long) else nan,
+        "episodes": float(len(df)),
+    }
+
+
+def per_room(df: pd.DataFrame) -> dict[str, tuple[float, float]]:
+    """room type -> (SPL, SR) in percent."""
+    out = {}
+    for room in ROOM_ORDER:
+        sub = df[df.room_type == room]
+        if len(sub):
+            out[room] = (100 * sub.spl.mean(), 100 * sub.success.mean())
+    return out
+
+
+def nav_group(config: dict) -> tuple[str, str, str, str]:
+    """(method, split, setup, rooms) of a run's config. Runs are averaged together only when
+    they measure the same thing: the same method on the same split, success setup and room
+    types."""
+    env = config.get("env", {})
+    rooms = env.get("rooms") or []
+    return (str(config.get("method", "?")), str(env.get("split", "-")),
+            str(env.get("setup", "-")),
+            "all" if not rooms or len(rooms) == len(ROOM_ORDER) else "+".join(rooms))
+
+
+def _groups(runs: Iterable[str | Path | NavRun]) -> dict[tuple, list[pd.DataFrame]]:
+    """Episodes of each run by `nav_group`, groups in the order of their first run."""
+    groups: dict[tuple, list[pd.DataFrame]] = {}
+    for item in runs:
+        run = item if isinstance(item, NavRun) else load_nav_run(item)
+        groups.setdefault(nav_group(run.config), []).append(run.episodes)
+    return groups
+
+
+def _cell(values: Iterable[float]) -> str:
+    return mean_std(*mean_and_std(values), DECIMALS)
+
+
+def nav_tables(runs: Iterable[str | Path | NavRun]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The summary table (mean ± std over runs per group) and the per-room SPL / SR table."""
+    summary, rooms = [], []
+    for key, dfs in _groups(runs).items():
+        ms = [nav_metrics(df) for df in dfs]
+        group = dict(zip(GROUP_COLUMNS, key, strict=True))
+        summary.append({**group, "runs": len(dfs),
+                        **{k: _cell([m[k] for m in ms]) for k in NAV_METRIC_KEYS},
+                        "episodes/run": int(np.mean([m["episodes"] for m in ms]))})
+        prs = [per_room(df) for df in dfs]
+        row = {c: group[c] for c in ROOM_TABLE_KEYS}
+        for room in ROOM_ORDER:
+            vals = [p[room] for p in prs if room in p]
+            if vals:
+                row[room] = f"{_cell([v[0] for v in vals])} / {_cell([v[1] for v in vals])}"
+        rooms.append(row)
+    return pd.DataFrame(summary), pd.DataFrame(rooms).fillna(MISSING)
+
+
+def nav_markdown(summary: pd.DataFrame, rooms: pd.DataFrame) -> str:
+    """Both tables of `nav_tables` as Markdown, the per-room one under a caption."""
+    return (summary.to_markdown(index=False) + "\n\nPer room type, SPL / SR (%):\n\n"
+            + rooms.to_markdown(index=False) + "\n")
+
+
+def nav_csv(summary: pd.DataFrame, rooms: pd.DataFrame) -> str:
+    """Both tables of `nav_tables` as one CSV: a group's summary and per-room cells."""
+    return summary.merge(rooms, on=ROOM_TABLE_KEYS).to_csv(index=False)
+
+
+def nav_result_table(runs: Iterable[str | Path | NavRun]) -> ResultTable:
+    """The nav table of `oih report table`: `nav_tables`' groups, numbers kept."""
+    groups = {key: [nav_metrics(df) for df in dfs] for key, dfs in _groups(runs).items()}
+    keys = pd.DataFrame(list(groups), columns=RESULT_KEYS)
+    means, stds = {}, {}
+    for m in NAV_METRICS:
+        pairs = [mean_and_std([r[m.key] for r in group]) for group in groups.values()]
+        means[m.header] = [mean for mean, _ in pairs]
+        stds[m.header] = [std for _, std in pairs]
+    return ResultTable(keys, pd.DataFrame(means), pd.DataFrame(stds),
+                       [len(r) for r in groups.values()], NAV_METRICS, RESULT_CONTEXT,
+                       note="SPL, SR, SPL>5, SR>5 in percent: mean ± sample std (ddof=1) over "
+                            "runs; a value without ± comes from a single run.")
