@@ -1,20 +1,24 @@
 """Atomic training checkpoints: ``checkpoints/latest.pt`` and ``checkpoints/best.pt``.
 
-A checkpoint holds the model, optimiser(s), counters, the config and every RNG state
-the learner owns; it is written to a temp file in the same folder and renamed, so a
+A checkpoint holds the model, optimiser(s), counters, the config, every RNG state the
+learner owns and the records' marks (``records``: what the run directory held, see
+`reports.records.RunDir.marks`); it is written with `reports.records.atomic_write`, so a
 reader (or a crash) never sees half a file.
+
+The module holds `save_checkpoint`, `load_checkpoint`, `rng_states` / `set_rng_states`
+and `CheckpointError`.
 """
 
 from __future__ import annotations
 
-import os
 import random
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+
+from reports.records import atomic_write
 
 
 class CheckpointError(ValueError):
@@ -38,17 +42,10 @@ def set_rng_states(state: dict[str, Any], generator: torch.Generator | None = No
 
 
 def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
-    """torch.save via a temp file + rename (atomic on POSIX)."""
+    """torch.save through `atomic_write`: a crash leaves the previous checkpoint whole."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(payload, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda tmp: torch.save(payload, tmp))
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:

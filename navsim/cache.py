@@ -16,11 +16,12 @@ hash differs from what is asked for is refused, never silently used.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -31,6 +32,7 @@ from navsim.generator import generate_scene
 from navsim.views import pixel_threshold, visible_categories
 from navsim.visibility import VisibilityConfig
 from navsim.world import EYE_HEIGHT, FOV, World
+from reports.records import atomic_write
 
 FORMAT = 1
 
@@ -124,11 +126,15 @@ def build_scene(room: str, index: int, settings: CacheSettings, folder: Path, im
             "n_states": n, "seconds": round(time.perf_counter() - t0, 2)}
 
 
-def _save(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        write(fh)
-    os.replace(tmp, path)
+def _save(path: Path, write: Callable[[BinaryIO], object]) -> None:
+    """`write(fh)` to a binary file that becomes `path` at once (`atomic_write`): a reader,
+    a crash or a second builder of the same scene never sees half a file."""
+
+    def to(tmp: Path) -> None:
+        with tmp.open("wb") as fh:
+            write(fh)
+
+    atomic_write(path, to)
 
 
 def _build_one(args) -> dict:

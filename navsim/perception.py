@@ -22,6 +22,7 @@ from navsim.generator import generate_scene
 from navsim.views import OBJECT_CATEGORY
 from navsim.visibility import VisibilityConfig, pixel_counts
 from navsim.world import World
+from reports.records import atomic_write
 
 INPUT = 64  # the encoder sees views resized to INPUT x INPUT
 OBJECTS = tuple(c for c in CATEGORIES if c not in STRUCTURE)
@@ -189,9 +190,8 @@ def train_encoder(cfg: PerceptionConfig, out: Path, progress=None) -> dict:
               "config": asdict(cfg), "input": INPUT, "labels": list(OBJECTS)}
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    torch.save({"state_dict": model.state_dict(), "meta": result}, tmp)
-    tmp.replace(out)
+    blob = {"state_dict": model.state_dict(), "meta": result}
+    atomic_write(out, lambda tmp: torch.save(blob, tmp))
     return result
 
 

@@ -18,6 +18,7 @@ from navsim.catalog import TARGETS
 from navsim.generator import Scene, generate_scene
 from navsim.visibility import VisibilityConfig, success_sets
 from navsim.world import World
+from reports.records import atomic_write
 
 SETUP_DISTANCE = {1: 1.0, 2: 1.5}
 
@@ -65,11 +66,14 @@ def scene_success(
         except (OSError, KeyError, ValueError):
             pass
     sets = success_sets(scene, scene.grid(), _shared_world(), TARGETS[room], distance, vis)
+
+    def write(tmp: Path) -> None:
+        with tmp.open("wb") as fh:
+            np.savez(fh, **sets)
+
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
-        np.savez(tmp, **sets)
-        os.replace(tmp, path)
+        atomic_write(path, write)  # parallel workers may compute the same scene
     except OSError:
         pass  # a read-only cache only costs time
     return sets

@@ -1,6 +1,6 @@
 """The run directory: the one contract between training, evaluation and reports.
 
-Layout (DESIGN "Run directory")::
+Layout::
 
     RUN_DIR/run.json         config, seed, world, versions, git commit, status, timestamps
     RUN_DIR/episodes.csv     one row per agent-episode (drive) or per episode (nav)
@@ -9,7 +9,14 @@ Layout (DESIGN "Run directory")::
     RUN_DIR/checkpoints/     latest.pt, best.pt (atomic writes)
     RUN_DIR/tb/              TensorBoard events
 
-Rows are appended as soon as an episode ends, so an interrupted run keeps what it did.
+Rows are appended as soon as an episode ends, so an interrupted run keeps what it did; a
+checkpoint stores `RunDir.marks` (what the records held), and a resume cuts the records
+back to them (`RunDir.cut_back`), so a crash after the checkpoint leaves no rows twice.
+
+The module holds `RunDir` and `RunDirError`, `atomic_write` / `atomic_write_text` (the one
+temp-file-and-rename write of the project, also used by checkpoints, caches and networks),
+`_now` (the timestamps of run.json and sweep manifests), `package_versions` and
+`git_commit`.
 """
 
 from __future__ import annotations
@@ -18,15 +25,17 @@ import csv
 import datetime as _dt
 import json
 import os
+import shutil
 import subprocess
 import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 STATUSES = ("running", "complete", "failed", "interrupted")
+TABLES = ("episodes.csv", "progress.csv", "trajectories.csv")
 _VERSIONED = ("oih", "torch", "libsumo", "eclipse-sumo", "sumolib", "pybullet", "gymnasium",
               "pettingzoo", "numpy", "pandas")
 
@@ -36,6 +45,7 @@ class RunDirError(ValueError):
 
 
 def _now() -> str:
+    """Now in UTC to the second (ISO 8601): the timestamps of run.json and sweep.json."""
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
@@ -59,17 +69,58 @@ def git_commit() -> str | None:
     return res.stdout.strip() or None
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write via a temp file and rename, so readers never see half a file."""
+def atomic_write(path: str | Path, write: Callable[[Path], object]) -> None:
+    """Make `path` the file that `write(tmp)` writes to `tmp`, all at once: readers and a
+    crash see the old file or the new one, never half a file.
+
+    `tmp` is ``.NAME.tmp`` in a fresh hidden folder beside `path` (same file system, so the
+    rename is atomic). The folder keeps concurrent writers of one path apart; the fixed
+    name keeps the bytes of writers that record their file's name (torch.save names its
+    archive after it) the same for the same content, e.g. the encoder whose sha1 is its
+    fingerprint. `write` must create `tmp` itself; numpy's savers append .npy/.npz to such
+    a name, so give them an open file. On any error the temp folder is removed and the old
+    `path` stays.
+    """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    folder = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
+        tmp = folder / f".{path.name}.tmp"
+        write(tmp)
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def atomic_write_text(path: str | Path, text: str, *, newline: str | None = None) -> None:
+    """`atomic_write` of a text; `newline` as for `open` ("" writes line ends unchanged)."""
+    atomic_write(path, lambda tmp: tmp.write_text(text, newline=newline))
+
+
+def _count_rows(file: Path) -> int:
+    """Data rows of a CSV (0 when it is missing); a torn last row counts as a row."""
+    if not file.is_file():
+        return 0
+    with file.open(newline="") as fh:
+        return max(sum(1 for _ in csv.reader(fh)) - 1, 0)
+
+
+def _head(file: Path, rows: int) -> str:
+    """The header and the first `rows` rows of a CSV, exactly as written (line ends and
+    quoting unchanged): csv.reader pulls one line at a time, so the lines it has pulled
+    after each record are that record's."""
+    taken: list[str] = []
+
+    def lines(fh):
+        for line in fh:
+            taken.append(line)
+            yield line
+
+    with file.open(newline="") as fh:
+        reader = csv.reader(lines(fh))
+        for _ in range(rows + 1):
+            if next(reader, None) is None:
+                break
+    return "".join(taken)
 
 
 class RunDir:
@@ -78,6 +129,7 @@ class RunDir:
     def __init__(self, path: Path, meta: dict[str, Any]):
         self.path = Path(path)
         self.meta = meta
+        self._rows: dict[str, int] = {}  # data rows per table, once counted (see `rows`)
 
     # ---- construction -------------------------------------------------------------
     @classmethod
@@ -106,7 +158,7 @@ class RunDir:
             probe.unlink()
         except OSError as exc:
             raise RunDirError(f"cannot write to output folder {path}: {exc.strerror}") from None
-        for name in ("episodes.csv", "progress.csv", "trajectories.csv"):
+        for name in TABLES:
             (path / name).unlink(missing_ok=True)
         meta = {
             "world": world,
@@ -179,6 +231,7 @@ class RunDir:
         if not rows:
             return 0
         file = self.path / name
+        before = self.rows(name)
         fields = list(rows[0].keys())
         new = not file.exists() or file.stat().st_size == 0
         if not new:
@@ -191,7 +244,77 @@ class RunDir:
             if new:
                 writer.writeheader()
             writer.writerows(rows)
+        self._rows[name] = before + len(rows)
         return len(rows)
+
+    def rows(self, name: str) -> int:
+        """Data rows of table `name` (0 when it is missing): counted on disk the first time,
+        then kept up to date by `append_rows`, so a checkpoint's `marks` cost nothing."""
+        if name not in self._rows:
+            self._rows[name] = _count_rows(self.path / name)
+        return self._rows[name]
+
+    # ---- crash-true records -------------------------------------------------------
+    def marks(self, tb_step: int) -> dict[str, Any]:
+        """What the records hold now: data rows per table and the last TensorBoard step.
+
+        A checkpoint stores them (its ``records``) so that a resume can cut the records
+        back to what the checkpoint saw (`cut_back`): rows a crashed run appended after it
+        would otherwise be written again by the resumed run.
+        """
+        return {"rows": {name: self.rows(name) for name in TABLES}, "tb_step": int(tb_step)}
+
+    def marks_by_column(self, limits: Mapping[str, tuple[str, float]],
+                        tb_step: int) -> dict[str, Any]:
+        """`marks` for a checkpoint written before checkpoints stored them, from its counters.
+
+        `limits` maps a table to (column, limit): the table keeps its leading rows whose
+        column is at most the limit (rows are appended in counter order, so those are the
+        rows the checkpoint saw; the first larger or unreadable value ends them). A table
+        without that column, or not in `limits`, keeps all its rows: records that cannot be
+        judged are not deleted.
+        """
+        rows = {}
+        for name, (column, limit) in limits.items():
+            file = self.path / name
+            if not file.is_file():
+                continue
+            with file.open(newline="") as fh:
+                reader = csv.DictReader(fh)
+                if column not in (reader.fieldnames or ()):
+                    continue
+                kept = 0
+                for row in reader:
+                    try:
+                        if not float(row[column]) <= limit:
+                            break
+                    except (TypeError, ValueError):
+                        break
+                    kept += 1
+            rows[name] = kept
+        return {"rows": rows, "tb_step": int(tb_step)}
+
+    def cut_back(self, marks: Mapping[str, Any]) -> int:
+        """Cut every table in `marks` back to the rows it had then; returns the TensorBoard
+        ``purge_step`` (the first step after the marks) to open the writer with, so that
+        TensorBoard also drops the events logged after them.
+
+        Each table is replaced atomically by its first rows (a table that had none is
+        removed), so a crash during the cut loses nothing the checkpoint saw, and cutting
+        again is a no-op: a resume that itself crashes is resumed the same way. A table
+        with fewer rows than `marks` is left as it is.
+        """
+        for name, keep in marks.get("rows", {}).items():
+            file, keep = self.path / name, int(keep)
+            if _count_rows(file) <= keep:
+                self._rows.pop(name, None)
+                continue
+            if keep == 0:
+                file.unlink()
+            else:
+                atomic_write_text(file, _head(file, keep), newline="")
+            self._rows[name] = keep
+        return int(marks.get("tb_step", 0)) + 1
 
     def read_table(self, name: str):
         import pandas as pd

@@ -11,9 +11,10 @@ import hashlib
 import os
 import shutil
 import subprocess
-import tempfile
 from functools import lru_cache
 from pathlib import Path
+
+from reports.records import atomic_write
 
 SOURCES = Path(__file__).resolve().parent / "sources"
 NETCONVERT_OPTIONS = (
@@ -111,13 +112,12 @@ def build_network(name: str, *, force: bool = False) -> Path:
         if (src / fname).is_file():
             args += [flag, str(src / fname)]
     # Build into a temp file and rename: parallel workers may build the same network.
-    fd, tmp = tempfile.mkstemp(dir=out_dir, suffix=".net.xml")
-    os.close(fd)
-    args += list(NETCONVERT_OPTIONS) + ["--output-file", tmp]
-    res = subprocess.run(args, capture_output=True, text=True, check=False)
-    if res.returncode != 0:
-        Path(tmp).unlink(missing_ok=True)
-        last = (res.stderr or res.stdout).strip().splitlines()[-1:] or ["no output"]
-        raise NetworkError(f"netconvert failed for {name}: {last[0]}")
-    os.replace(tmp, out)
+    def run_netconvert(tmp: Path) -> None:
+        res = subprocess.run([*args, *NETCONVERT_OPTIONS, "--output-file", str(tmp)],
+                             capture_output=True, text=True, check=False)
+        if res.returncode != 0:
+            last = (res.stderr or res.stdout).strip().splitlines()[-1:] or ["no output"]
+            raise NetworkError(f"netconvert failed for {name}: {last[0]}")
+
+    atomic_write(out, run_netconvert)
     return out

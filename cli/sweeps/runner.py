@@ -8,7 +8,6 @@ from writing one ROOT at the same time. A failing trial is recorded and the othe
 
 from __future__ import annotations
 
-import datetime as _dt
 import fcntl
 import json
 import os
@@ -25,13 +24,9 @@ from cli.errors import UserError
 from cli.sweeps.execute import run_trial
 from cli.sweeps.preset import Preset
 from cli.sweeps.trials import Trial, describe, trial_status
-from reports.records import atomic_write_text
+from reports.records import _now, atomic_write_text
 
 MANIFEST = "sweep.json"
-
-
-def _now() -> str:
-    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
 def workers_per_trial(preset: Preset) -> int:
