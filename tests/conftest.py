@@ -5,12 +5,19 @@
   the test is about exit codes, stderr lines or files written by a separate process.
 - ``oih_inprocess(*args)`` runs ``cli.main.main`` in this process and returns
   ``(exit_code, stdout, stderr)``: cheaper, for commands that need no process of their own.
+- ``oih_killed(*args, table=..., when=...)`` starts the same subprocess and kills it with
+  SIGKILL (nothing of its own runs after that) once a CSV it writes has a row count `when`
+  accepts: crash tests of the records.
 """
 
 import os
+import signal
 import subprocess
 import sys
 import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
 
 import pytest
 
@@ -35,6 +42,45 @@ def _run_oih(*args, timeout: float = 600, **kw) -> subprocess.CompletedProcess:
 def oih():
     """`oih ARGS...` in a subprocess; returns the CompletedProcess (text stdout/stderr)."""
     return _run_oih
+
+
+def _data_lines(table: Path) -> int:
+    try:
+        return max(table.read_bytes().count(b"\n") - 1, 0)
+    except OSError:
+        return 0
+
+
+def _run_killed(*args, table: Path, when: Callable[[int], bool], timeout: float = 120,
+                **kw) -> int:
+    with tempfile.TemporaryFile("w+") as err:  # a pipe nobody reads could block the run
+        proc = subprocess.Popen([sys.executable, "-m", "cli.main", *map(str, args)],
+                                stdout=subprocess.DEVNULL, stderr=err, text=True, **kw)
+        try:
+            deadline = time.monotonic() + timeout
+            while not when(rows := _data_lines(Path(table))):
+                if proc.poll() is not None:
+                    err.seek(0)
+                    raise AssertionError(f"oih ended ({proc.returncode}) before the kill at "
+                                         f"{rows} rows: {err.read()[-2000:]}")
+                if time.monotonic() > deadline:
+                    raise AssertionError(f"{table} still has {rows} rows after {timeout} s")
+                time.sleep(0.01)
+            os.kill(proc.pid, signal.SIGKILL)
+            assert proc.wait(timeout=30) == -signal.SIGKILL, proc.returncode
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    return rows
+
+
+@pytest.fixture(scope="session")
+def oih_killed():
+    """`oih ARGS...` in a subprocess, killed with SIGKILL as soon as `when(rows)` is true for
+    the complete lines of `table` (polled every 10 ms); returns that row count. Other
+    keywords go to subprocess.Popen."""
+    return _run_killed
 
 
 @pytest.fixture

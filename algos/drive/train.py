@@ -274,18 +274,41 @@ def _resume(cfg: TrainConfig, out: Path) -> tuple[TrainConfig, RunDir, dict[str,
     return new, run, payload
 
 
+def _save(trainer: Trainer, run: RunDir, name: str) -> None:
+    """checkpoints/NAME with the records' marks (TensorBoard steps are agent-steps), so that
+    a resume from it cuts the records back to what it saw."""
+    save_checkpoint(run.path / "checkpoints" / name,
+                    {**trainer.state(), "records": run.marks(trainer.counters["steps"])})
+
+
+def _records_of(payload: dict[str, Any], run: RunDir) -> dict[str, Any]:
+    """The records' marks of a checkpoint. One written before checkpoints stored them is
+    judged by its counters: progress rows up to its update, episode rows below its episode
+    count, TensorBoard up to its agent-steps (training writes no trajectories.csv)."""
+    if "records" in payload:
+        return payload["records"]
+    ctr = payload["counters"]
+    return run.marks_by_column({"progress.csv": ("update", ctr["update"]),
+                                "episodes.csv": ("episode", ctr["episodes"] - 1)},
+                               ctr["steps"])
+
+
 def train(cfg: TrainConfig, out: str | Path, *, resume: bool = False, force: bool = False,
           on_update: Callable[[dict[str, float]], None] | None = None) -> RunDir:
     """Train until ``cfg.steps`` agent-steps, writing the run directory ``out``.
     ``resume`` continues from ``out/checkpoints/latest.pt`` (counters, optimisers, RNG);
-    the env episodes that were running when it was written restart fresh."""
+    the env episodes that were running when it was written restart fresh, and the records
+    (CSVs, TensorBoard) are cut back to what it saw, so rows written after it by a run that
+    crashed are not there twice."""
     from torch.utils.tensorboard import SummaryWriter
 
     out = Path(out)
+    purge_step = None
     if resume:
         cfg, run, payload = _resume(cfg, out)
         trainer = Trainer(cfg)
         trainer.load(payload)
+        purge_step = run.cut_back(_records_of(payload, run))
         run.meta["config"] = {**asdict(cfg), "env_options": trainer.env_options}
         run.set_status("running")
     else:
@@ -311,7 +334,7 @@ def train(cfg: TrainConfig, out: str | Path, *, resume: bool = False, force: boo
     try:
         torch.set_num_threads(1)
         pool = WorkerPool(cfg.workers, kwargs_of)
-        writer = SummaryWriter(str(run.path / "tb"))
+        writer = SummaryWriter(str(run.path / "tb"), purge_step=purge_step)
         requested = False
         while ctr["steps"] < cfg.steps:
             row = _one_update(trainer, pool, steps_each, run, requested)
@@ -320,7 +343,7 @@ def train(cfg: TrainConfig, out: str | Path, *, resume: bool = False, force: boo
             if on_update is not None:
                 on_update(row)
             if ctr["update"] % cfg.checkpoint_every == 0:
-                save_checkpoint(run.path / "checkpoints" / "latest.pt", trainer.state())
+                _save(trainer, run, "latest.pt")
         status = "complete"
     except KeyboardInterrupt:
         status = "interrupted"
@@ -331,7 +354,7 @@ def train(cfg: TrainConfig, out: str | Path, *, resume: bool = False, force: boo
         if writer is not None:
             writer.close()
         if ctr["update"] > 0:
-            save_checkpoint(run.path / "checkpoints" / "latest.pt", trainer.state())
+            _save(trainer, run, "latest.pt")
         run.set_status(status, steps_done=ctr["steps"], updates=ctr["update"])
     return run
 
@@ -376,7 +399,7 @@ def _one_update(trainer: Trainer, pool: WorkerPool, steps_each: int, run: RunDir
     row["_requested"] = again
     if len(trainer.recent) and np.mean(trainer.recent) > ctr["best"]:
         ctr["best"] = float(np.mean(trainer.recent))
-        save_checkpoint(run.path / "checkpoints" / "best.pt", trainer.state())
+        _save(trainer, run, "best.pt")
     return row
 
 

@@ -165,15 +165,19 @@ def _resume(cfg: NavTrainConfig, out: Path) -> tuple[NavTrainConfig, RunDir, dic
 
 def train(cfg: NavTrainConfig, out: str | Path, *, resume: bool = False, force: bool = False,
           on_row: Callable[[dict[str, Any]], None] | None = None) -> RunDir:
-    """Train until the budget is spent, writing the run directory `out`."""
+    """Train until the budget is spent, writing the run directory `out`. On `resume` the
+    records (progress.csv, TensorBoard) are first cut back to what latest.pt saw, so rows
+    written after it by a run that crashed are not there twice."""
     from navsim.env import ObjectNavEnv
 
     out = Path(out)
     torch.set_num_threads(1)  # the learner validates with batch-1 steps, beside its workers
+    purge_step = None
     if resume:
         cfg, run, payload = _resume(cfg, out)
         learner = Learner(cfg)
         learner.load(payload)
+        purge_step = run.cut_back(_records_of(payload, run))
         run.set_status("running")
     else:
         learner = Learner(cfg)
@@ -185,21 +189,39 @@ def train(cfg: NavTrainConfig, out: str | Path, *, resume: bool = False, force: 
     value, unit = parse_budget(cfg.budget)
     with run.tracking():
         try:
-            _loop(learner, run, value, unit, on_row)
+            _loop(learner, run, value, unit, on_row, purge_step)
         finally:  # also on Ctrl-C: --resume then continues from here, not the last periodic one
             if learner.counters["episodes"]:
-                save_checkpoint(run.path / "checkpoints" / "latest.pt", learner.state())
+                _save(learner, run, "latest.pt")
     run.set_status("complete", episodes=learner.counters["episodes"],
                    frames=learner.counters["frames"])
     return run
 
 
-def _loop(learner: Learner, run: RunDir, value: float, unit: str, on_row) -> None:
+def _save(learner: Learner, run: RunDir, name: str) -> None:
+    """checkpoints/NAME with the records' marks (TensorBoard steps are frames), so that a
+    resume from it cuts the records back to what it saw."""
+    save_checkpoint(run.path / "checkpoints" / name,
+                    {**learner.state(), "records": run.marks(learner.counters["frames"])})
+
+
+def _records_of(payload: dict[str, Any], run: RunDir) -> dict[str, Any]:
+    """The records' marks of a checkpoint. One written before checkpoints stored them is
+    judged by its counters: progress rows up to its episodes, TensorBoard up to its frames
+    (training writes no other table)."""
+    if "records" in payload:
+        return payload["records"]
+    ctr = payload["counters"]
+    return run.marks_by_column({"progress.csv": ("episodes", ctr["episodes"])}, ctr["frames"])
+
+
+def _loop(learner: Learner, run: RunDir, value: float, unit: str, on_row,
+          purge_step: int | None = None) -> None:
     from torch.utils.tensorboard import SummaryWriter
 
     started = time.perf_counter()
     marks = {"t": started, "frames": learner.counters["frames"]}
-    writer = SummaryWriter(str(run.path / "tb"))
+    writer = SummaryWriter(str(run.path / "tb"), purge_step=purge_step)
     try:
         for stats in _stream(learner, value, unit, started):
             _account(learner, run, writer, stats, started, marks, on_row)
@@ -282,7 +304,7 @@ def _account(learner, run, writer, stats, started, marks, on_row) -> None:
         row["val_sr"], row["val_spl"] = validate(learner)
         if row["val_sr"] > ctr["best_sr"]:
             ctr["best_sr"] = row["val_sr"]
-            save_checkpoint(run.path / "checkpoints" / "best.pt", learner.state())
+            _save(learner, run, "best.pt")
     row = {k: row.get(k, math.nan) for k in PROGRESS_COLUMNS}
     run.append_rows("progress.csv", [row])
     for key in ("sr", "spl", "return", "steps", "fps", "val_sr", "val_spl", "sigma2"):
@@ -292,7 +314,7 @@ def _account(learner, run, writer, stats, started, marks, on_row) -> None:
         if row[key] == row[key]:
             writer.add_scalar(f"losses/{key}", row[key], ctr["frames"])
     if ctr["episodes"] % cfg.checkpoint_every == 0:
-        save_checkpoint(run.path / "checkpoints" / "latest.pt", learner.state())
+        _save(learner, run, "latest.pt")
     if on_row is not None:
         on_row(row)
 

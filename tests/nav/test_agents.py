@@ -14,28 +14,7 @@ from algos.nav.eval import load_run_model
 from algos.nav.model import METHODS, NavNet, load_prior
 from algos.nav.train import NavTrainConfig, parse_budget, train
 
-RES = 32
-
-
-@pytest.fixture(scope="module")
-def world(tmp_path_factory):
-    """A tiny encoder, a cache of one train, val and test bathroom and a small prior."""
-    from navsim.cache import CacheSettings, build
-    from navsim.perception import PerceptionConfig, encoder_fingerprint, train_encoder
-    from navsim.prior import PriorConfig, build_prior
-
-    root = tmp_path_factory.mktemp("navworld")
-    enc = root / "encoder.pt"
-    train_encoder(PerceptionConfig(views_per_scene=16, val_views_per_scene=4, epochs=1,
-                                   rooms=("bathroom",), train_scenes=(1,), val_scenes=(21,)),
-                  enc)
-    cache = root / "cache"
-    build(cache, CacheSettings(RES, encoder=encoder_fingerprint(str(enc))),
-          [("bathroom", 1), ("bathroom", 21), ("bathroom", 26)], images=False,
-          encoder_path=str(enc), workers=1)
-    prior = root / "prior.npz"
-    build_prior(PriorConfig(views_per_scene=6, train_scenes=(1,)), prior)
-    return {"cache": str(cache), "prior": str(prior)}
+RES = 32  # the resolution of the `world` cache (tests/nav/conftest.py)
 
 
 def tiny(world, method, **kw) -> NavTrainConfig:
