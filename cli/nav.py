@@ -320,11 +320,11 @@ def prior_build(
 
     from navsim.catalog import ROOM_TYPES, SPLITS
     from navsim.prior import PriorConfig, build_prior
-    from navsim.truth import cache_root
+    from navsim.truth import nav_cache_dir
 
     positive(views_per_scene, "views per scene")
     positive(min_count, "min count")
-    out = out or cache_root() / "prior.npz"
+    out = out or nav_cache_dir() / "prior.npz"
     if out.suffix != ".npz":
         raise UserError(f"--out {out}: the prior is saved as .npz")
     _writable_folder(out.parent)

@@ -78,7 +78,7 @@ class CacheSettings:
 
 
 def default_dir(resolution: int) -> Path:
-    return truth.cache_root() / f"views-r{resolution}"
+    return truth.nav_cache_dir() / f"views-r{resolution}"
 
 
 def _manifest(path: Path) -> dict | None:

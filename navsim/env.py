@@ -22,6 +22,7 @@ import numpy as np
 from gymnasium import spaces
 
 from navsim import truth
+from navsim.cache import CachedViews
 from navsim.catalog import (
     CATEGORIES,
     CATEGORY_INDEX,
@@ -132,8 +133,6 @@ class ObjectNavEnv(gym.Env):
             raise CatalogError("no room type has any of the requested targets")
         self._rooms = tuple(self._room_targets)
         if cfg.cached:
-            from navsim.cache import CachedViews
-
             self.views = CachedViews(cfg.resolution, cfg.cache_dir, cfg.encoder)
             self.views.require([(r, i) for r in self._rooms for i in cfg.scene_indices],
                                cfg.split)

@@ -20,6 +20,7 @@ from navsim.catalog import ROOM_TYPES, TARGETS, check_index, check_room
 from navsim.grid import rect_distance
 from navsim.scene import Item, Rect, Scene
 from navsim.shapes import BUILDERS, jitter
+from navsim.surfaces import surfaces
 from navsim.walls import WallPlanner
 
 # Keeps the layout stream of a (room, index, attempt) apart from other seeded draws.
@@ -186,8 +187,6 @@ class _Layout:
     # ---- small objects -------------------------------------------------------------
     def child(self, k: int, category: str) -> bool:
         """Place `category` on receptacle `k`; False if nothing fits."""
-        from navsim.surfaces import surfaces
-
         rng, par = self.rng, self.placed[k]
         host = par.item
         sw, sd, sh = R.OBJECT_SIZE[category]

@@ -19,6 +19,7 @@ from torch.nn import functional as F
 
 from navsim.catalog import CATEGORIES, ROOM_TYPES, SPLITS, STRUCTURE
 from navsim.generator import generate_scene
+from navsim.truth import nav_cache_dir
 from navsim.views import OBJECT_CATEGORY
 from navsim.visibility import VisibilityConfig, pixel_counts
 from navsim.world import World
@@ -207,9 +208,7 @@ def train_encoder(cfg: PerceptionConfig, out: Path, progress=None) -> dict:
 
 
 def default_encoder_path() -> Path:
-    from navsim.truth import cache_root
-
-    return cache_root() / "perception" / "encoder.pt"
+    return nav_cache_dir() / "perception" / "encoder.pt"
 
 
 def encoder_fingerprint(path: str | Path) -> str:

@@ -8,7 +8,6 @@ distance and the visibility settings: a changed generator or setting never reuse
 from __future__ import annotations
 
 import hashlib
-import os
 from functools import lru_cache
 from pathlib import Path
 
@@ -19,17 +18,14 @@ from navsim.generator import generate_scene
 from navsim.scene import Scene
 from navsim.visibility import VisibilityConfig, success_sets
 from navsim.world import World
-from reports.records import atomic_write
+from reports.records import atomic_write, cache_root
 
 SETUP_DISTANCE = {1: 1.0, 2: 1.5}
 
 
-def cache_root() -> Path:
-    root = (
-        os.environ.get("OIH_CACHE")
-        or Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "oih"
-    )
-    return Path(root) / "nav"
+def nav_cache_dir() -> Path:
+    """The house world's part of the oih cache (caches, encoder, prior, success sets)."""
+    return cache_root() / "nav"
 
 
 def setup_distance(setup: int) -> float:
@@ -59,7 +55,7 @@ def scene_success(
     """target -> success states of scene (room, index), from disk when already computed."""
     scene = generate_scene(room, index)
     key = f"{scene.name}-{scene_hash(scene)}-d{distance:g}-r{vis.resolution}-p{vis.min_pixels}"
-    path = cache_root() / "success" / f"{key}.npz"
+    path = nav_cache_dir() / "success" / f"{key}.npz"
     if path.is_file():
         try:
             with np.load(path) as data:

@@ -15,8 +15,8 @@ back to them (`RunDir.cut_back`), so a crash after the checkpoint leaves no rows
 
 The module holds `RunDir` and `RunDirError`, `atomic_write` / `atomic_write_text` (the one
 temp-file-and-rename write of the project, also used by checkpoints, caches and networks),
-`_now` (the timestamps of run.json and sweep manifests), `package_versions` and
-`git_commit`.
+`cache_root` (the one cache folder of both worlds), `_now` (the timestamps of run.json
+and sweep manifests), `package_versions` and `git_commit`.
 """
 
 from __future__ import annotations
@@ -42,6 +42,15 @@ _VERSIONED = ("oih", "torch", "libsumo", "eclipse-sumo", "sumolib", "pybullet", 
 
 class RunDirError(ValueError):
     """A path that is not a usable run directory (missing, corrupt, or complete)."""
+
+
+def cache_root() -> Path:
+    """Where oih keeps what it builds once and reuses: road networks (``nets/``), the house
+    world's caches, encoder and prior (``nav/``). ``$OIH_CACHE``, else
+    ``$XDG_CACHE_HOME/oih``, else ``~/.cache/oih``."""
+    root = os.environ.get("OIH_CACHE") or (
+        Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "oih")
+    return Path(root)
 
 
 def _now() -> str:

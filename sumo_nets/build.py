@@ -8,13 +8,12 @@ upgrading SUMO) builds a new network instead of silently reusing a stale one.
 from __future__ import annotations
 
 import hashlib
-import os
 import shutil
 import subprocess
 from functools import lru_cache
 from pathlib import Path
 
-from reports.records import atomic_write
+from reports.records import atomic_write, cache_root
 
 SOURCES = Path(__file__).resolve().parent / "sources"
 NETCONVERT_OPTIONS = (
@@ -34,12 +33,6 @@ class NetworkError(ValueError):
 
 def list_networks() -> list[str]:
     return sorted(p.name for p in SOURCES.iterdir() if (p / "net.edg.xml").is_file())
-
-
-def cache_root() -> Path:
-    root = os.environ.get("OIH_CACHE") or Path(os.environ.get("XDG_CACHE_HOME", Path.home() /
-                                                              ".cache")) / "oih"
-    return Path(root)
 
 
 def _source_dir(name: str) -> Path:

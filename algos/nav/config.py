@@ -14,7 +14,7 @@ from typing import Any
 
 from algos.nav.model import check_method, needs_prior
 from navsim.catalog import parse_rooms
-from navsim.truth import cache_root
+from navsim.truth import nav_cache_dir
 
 BUDGET_UNITS = ("episodes", "frames", "minutes")
 
@@ -122,7 +122,7 @@ class NavTrainConfig:
     def prior_path(self) -> str | None:
         if not needs_prior(self.method):
             return None
-        return self.prior or str(cache_root() / "prior.npz")
+        return self.prior or str(nav_cache_dir() / "prior.npz")
 
 
 def config_from_dict(d: dict[str, Any]) -> NavTrainConfig:

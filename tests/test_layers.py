@@ -1,0 +1,73 @@
+"""The package layering of docs/architecture.md, read from the source: imports run
+downward only, and no import circle exists, not even one hidden in a function-local
+import."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("reports", "sumo_nets", "navsim", "algos", "cli")
+# what each package may import of the project's own packages (reports.records is the base)
+ALLOWED = {
+    "sumo_nets": {"sumo_nets", "reports.records"},
+    "navsim": {"navsim", "reports.records"},
+    "algos": {"algos", "sumo_nets", "navsim", "reports.records"},
+    "reports": {"reports"},
+    "cli": set(PACKAGES),
+}
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            out[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    return out
+
+
+MODULES = _modules()
+
+
+def _imports(name: str, path: Path, top_only: bool) -> set[str]:
+    """Project modules `name` imports (module level only when `top_only`)."""
+    tree = ast.parse(path.read_text())
+    nodes = tree.body if top_only else list(ast.walk(tree))
+    found = set()
+    for node in nodes:
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            # `from pkg import sub` imports the submodule; `from mod import name`, the module
+            subs = {f"{node.module}.{a.name}" for a in node.names} & MODULES.keys()
+            found |= subs if len(subs) == len(node.names) else subs | {node.module}
+    return {m for m in found if m in MODULES and m != name}
+
+
+@pytest.mark.parametrize("name", sorted(MODULES))
+def test_imports_run_downward(name):
+    allowed = ALLOWED[name.split(".")[0]]
+    for target in _imports(name, MODULES[name], top_only=False):
+        assert any(target == a or target.startswith(a + ".") for a in allowed), \
+            f"{name} imports {target}"
+
+
+def test_no_import_circle_even_through_function_local_imports():
+    # function-local imports count: one that only dodges a circle is still a circle
+    graph = {m: _imports(m, p, top_only=False) for m, p in MODULES.items()}
+    state: dict[str, int] = {}
+
+    def visit(node, stack):
+        state[node] = 1
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                pytest.fail("import circle: " + " -> ".join(stack[stack.index(nxt):] + [nxt]))
+            elif nxt not in state:
+                visit(nxt, stack + [nxt])
+        state[node] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
