@@ -10,6 +10,7 @@ from algos.drive.rollout import RolloutConfig, run_drive_rollout
 from reports.metrics import run_metrics
 from reports.records import RunDir
 from sumo_nets.scenarios import SCENARIOS
+
 OPTS = {"horizon": 200}  # the cut stays at MetaDrive's 5 x horizon
 
 
