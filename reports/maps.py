@@ -10,7 +10,8 @@
 
 Callers pass the worlds' data in: road shapes as plain lists (``sumo_nets.load_geometry``
 provides them) and scenes as objects or a function that generates them; nothing here
-imports SUMO or PyBullet. Lanes are drawn as filled strips of their real width, so the
+imports SUMO or PyBullet. Lanes are drawn as filled strips of their real width
+(`sumo_nets.lanes`, the pure-numpy lane geometry the env's own frames use too), so the
 pictures are to scale.
 """
 
@@ -39,8 +40,8 @@ from reports.runs import (  # noqa: E402
     load_drive_run,
     load_nav_run,
 )
+from sumo_nets.lanes import Point, lane_polygon, offset_polyline  # noqa: E402
 
-Point = tuple[float, float]
 Lane = tuple[Sequence[Point], float]
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
@@ -65,35 +66,6 @@ class FigureError(ValueError):
 
 
 # ---- geometry helpers -------------------------------------------------------------------
-def _offset_polyline(points: np.ndarray, offset: float) -> np.ndarray:
-    """`points` shifted sideways by `offset` (positive: left of travel), mitred joins."""
-    d = np.diff(points, axis=0)
-    length = np.hypot(d[:, 0], d[:, 1])
-    keep = length > 1e-9
-    d, length = d[keep], length[keep]
-    pts = np.vstack([points[:1], points[1:][keep]])
-    if len(d) == 0:
-        return pts
-    normals = np.column_stack([-d[:, 1], d[:, 0]]) / length[:, None]  # left normals
-    vert = np.empty_like(pts)
-    vert[0], vert[-1] = normals[0], normals[-1]
-    if len(normals) > 1:
-        mid = normals[:-1] + normals[1:]
-        mid /= np.maximum(np.hypot(mid[:, 0], mid[:, 1]), 1e-9)[:, None]
-        cos_half = np.maximum(np.einsum("ij,ij->i", mid, normals[1:]), 0.3)  # miter limit
-        vert[1:-1] = mid / cos_half[:, None]
-    return pts + offset * vert
-
-
-def _lane_polygon(shape: Sequence[Point], width: float) -> np.ndarray | None:
-    pts = np.asarray(shape, dtype=float)
-    if pts.ndim != 2 or len(pts) < 2:
-        return None
-    left = _offset_polyline(pts, width / 2)
-    right = _offset_polyline(pts, -width / 2)
-    return np.vstack([left, right[::-1]])
-
-
 def _direction_near(points: np.ndarray, probe: np.ndarray) -> np.ndarray:
     """Unit direction of the segment of `points` nearest to `probe`."""
     a, b = points[:-1], points[1:]
@@ -115,8 +87,8 @@ def _lane_markings(lanes: Sequence[Lane], polygons: list[np.ndarray | None]):
         if polygons[i] is None:
             continue
         pts = np.asarray(shape, dtype=float)
-        boundary = _offset_polyline(pts, width / 2)
-        beyond = _offset_polyline(pts, width / 2 + 0.5)
+        boundary = offset_polyline(pts, width / 2)
+        beyond = offset_polyline(pts, width / 2 + 0.5)
         k = max(len(beyond) // 2, 1)
         probe = (beyond[k - 1] + beyond[k]) / 2
         own = _direction_near(pts, probe)
@@ -176,7 +148,7 @@ def draw_network(lanes: Sequence[Lane], out: str | Path | None = None, *, ax=Non
     if ax is None:
         fig, ax = _new_axes(lanes, junctions)
     ax.set_facecolor(GROUND)
-    polygons = [_lane_polygon(s, w) for s, w in lanes]
+    polygons = [lane_polygon(s, w) for s, w in lanes]
     road = [p for p in polygons if p is not None] + [np.asarray(j, float) for j in junctions]
     ax.add_collection(PolyCollection(road, facecolors=ROAD, edgecolors=ROAD, linewidths=0.3,
                                      zorder=1, label="road"))

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sumo_nets.lanes import Point, lane_polygon
 from sumo_nets.sim import VEHICLE_LENGTH, VEHICLE_WIDTH
 
 GROUND = "#eef2e6"
@@ -26,37 +27,6 @@ MAX_PIXELS = 800
 """Frame size along the network's longer side (px)."""
 _MARGIN = 5.0  # metres of grass around the network
 _DPI = 100
-
-Point = tuple[float, float]
-
-
-def _offset(points: np.ndarray, offset: float) -> np.ndarray:
-    """A polyline shifted sideways by `offset` (positive: left of travel), mitred joins."""
-    d = np.diff(points, axis=0)
-    length = np.hypot(d[:, 0], d[:, 1])
-    keep = length > 1e-9
-    d, length = d[keep], length[keep]
-    pts = np.vstack([points[:1], points[1:][keep]])
-    if len(d) == 0:
-        return pts
-    normals = np.column_stack([-d[:, 1], d[:, 0]]) / length[:, None]
-    vert = np.empty_like(pts)
-    vert[0], vert[-1] = normals[0], normals[-1]
-    if len(normals) > 1:
-        mid = normals[:-1] + normals[1:]
-        mid /= np.maximum(np.hypot(mid[:, 0], mid[:, 1]), 1e-9)[:, None]
-        # a sharp bend would throw the mitre far out: cap its length
-        cos_half = np.maximum(np.einsum("ij,ij->i", mid, normals[1:]), 0.3)
-        vert[1:-1] = mid / cos_half[:, None]
-    return pts + offset * vert
-
-
-def lane_polygon(shape: Sequence[Point], width: float) -> np.ndarray | None:
-    """The strip `width` m wide around a lane's centre line (None for a degenerate shape)."""
-    pts = np.asarray(shape, dtype=float)
-    if pts.ndim != 2 or len(pts) < 2:
-        return None
-    return np.vstack([_offset(pts, width / 2), _offset(pts, -width / 2)[::-1]])
 
 
 def vehicle_boxes(centre: np.ndarray, direction: np.ndarray) -> np.ndarray:

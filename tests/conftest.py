@@ -85,6 +85,34 @@ def oih_killed():
     return _run_killed
 
 
+class TensorBoardEvents:
+    """What a run's TensorBoard folder holds, read back for tests of training records."""
+
+    @staticmethod
+    def scalars(folder, tag) -> list[tuple[int, float]]:
+        """(step, value) of `tag` as TensorBoard shows them (purged events left out)."""
+        from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+        acc = EventAccumulator(str(folder))
+        acc.Reload()
+        return [(e.step, e.value) for e in acc.Scalars(tag)]
+
+    @staticmethod
+    def steps_on_disk(folder, tag) -> list[int]:
+        """Every step of `tag` in the event files, purged or not."""
+        from tensorboard.backend.event_processing.event_file_loader import EventFileLoader
+
+        return [e.step for f in sorted(Path(folder).iterdir())
+                for e in EventFileLoader(str(f)).Load()
+                if e.HasField("summary") and any(v.tag == tag for v in e.summary.value)]
+
+
+@pytest.fixture(scope="session")
+def tb_events() -> TensorBoardEvents:
+    """Readers of TensorBoard event folders: ``scalars`` and ``steps_on_disk``."""
+    return TensorBoardEvents()
+
+
 @pytest.fixture
 def oih_inprocess(monkeypatch, capsys):
     """`oih ARGS...` through cli.main.main in this process; returns (code, out, err)."""

@@ -14,7 +14,7 @@ ALLOWED = {
     "sumo_nets": {"sumo_nets", "reports.records"},
     "navsim": {"navsim", "reports.records"},
     "algos": {"algos", "sumo_nets", "navsim", "reports.records"},
-    "reports": {"reports"},
+    "reports": {"reports", "sumo_nets.lanes"},  # pure lane geometry: maps and frames agree
     "cli": set(PACKAGES),
 }
 

@@ -38,24 +38,8 @@ def one_thread():
     torch.set_num_threads(before)
 
 
-def _tb_scalars(folder, tag):
-    """(step, value) of `tag` as TensorBoard shows them (purged events left out)."""
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    acc = EventAccumulator(str(folder))
-    acc.Reload()
-    return [(e.step, e.value) for e in acc.Scalars(tag)]
-
-
-def _tb_steps_on_disk(folder, tag):
-    """Every step of `tag` in the event files, purged or not."""
-    from tensorboard.backend.event_processing.event_file_loader import EventFileLoader
-
-    return [e.step for f in sorted(folder.iterdir()) for e in EventFileLoader(str(f)).Load()
-            if e.HasField("summary") and any(v.tag == tag for v in e.summary.value)]
-
-
-def test_sigkill_then_resume_leaves_every_record_once(oih, oih_killed, tmp_path, one_thread):
+def test_sigkill_then_resume_leaves_every_record_once(oih, oih_killed, tb_events, tmp_path,
+                                                      one_thread):
     out = tmp_path / "killed"
     # kill two updates after a checkpoint (one every 3 updates, about 0.5 s each): the first
     # of them is in TensorBoard too (its events are written before the next progress row)
@@ -68,7 +52,7 @@ def test_sigkill_then_resume_leaves_every_record_once(oih, oih_killed, tmp_path,
     episodes_at_kill = len(pd.read_csv(out / "episodes.csv"))
     assert episodes_at_kill > marks["episodes.csv"], "the kill left rows to cut"
     tag = "losses/policy_loss"
-    assert max(_tb_steps_on_disk(out / "tb", tag)) > ckpt["counters"]["steps"], \
+    assert max(tb_events.steps_on_disk(out / "tb", tag)) > ckpt["counters"]["steps"], \
         "the kill left TensorBoard events to purge"
     assert RunDir.open(out).status == "running", "nothing ran after SIGKILL"
     # a checkpoint from before checkpoints held marks is cut the same, by its counters
@@ -85,7 +69,7 @@ def test_sigkill_then_resume_leaves_every_record_once(oih, oih_killed, tmp_path,
     assert not eps.duplicated(["episode", "agent"]).any()
     assert eps["episode"].is_monotonic_increasing
     # TensorBoard: one event per update, the resumed run's (the crashed run's are purged)
-    tb = _tb_scalars(out / "tb", tag)
+    tb = tb_events.scalars(out / "tb", tag)
     assert [s for s, _ in tb] == list(prog["steps"])
     assert [v for _, v in tb] == list(prog["policy_loss"].astype("float32"))
 

@@ -28,24 +28,8 @@ def _args(world, out, budget):
             "--cache-dir", world["cache"], "--prior", world["prior"], "--out", out)
 
 
-def _tb_scalars(folder, tag):
-    """(step, value) of `tag` as TensorBoard shows them (purged events left out)."""
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    acc = EventAccumulator(str(folder))
-    acc.Reload()
-    return [(e.step, e.value) for e in acc.Scalars(tag)]
-
-
-def _tb_steps_on_disk(folder, tag):
-    """Every step of `tag` in the event files, purged or not."""
-    from tensorboard.backend.event_processing.event_file_loader import EventFileLoader
-
-    return [e.step for f in sorted(folder.iterdir()) for e in EventFileLoader(str(f)).Load()
-            if e.HasField("summary") and any(v.tag == tag for v in e.summary.value)]
-
-
-def test_sigkill_then_resume_leaves_every_record_once(oih, oih_killed, world, tmp_path):
+def test_sigkill_then_resume_leaves_every_record_once(oih, oih_killed, tb_events, world,
+                                                      tmp_path):
     out = tmp_path / "killed"
     # kill two rows after a checkpoint: the first of them is in TensorBoard too (a row's
     # events are written before the next row)
@@ -56,7 +40,7 @@ def test_sigkill_then_resume_leaves_every_record_once(oih, oih_killed, world, tm
     done, frames = ckpt["counters"]["episodes"], ckpt["counters"]["frames"]
     assert done % VAL == 0 and seen > done // LOG == ckpt["records"]["rows"]["progress.csv"]
     tag = "charts/return"  # logged on every row (losses only after a gradient step)
-    assert max(_tb_steps_on_disk(out / "tb", tag)) > frames, "the kill left events to purge"
+    assert max(tb_events.steps_on_disk(out / "tb", tag)) > frames, "the kill left events to purge"
     assert RunDir.open(out).status == "running", "nothing ran after SIGKILL"
     # a checkpoint from before checkpoints held marks is cut the same, by its counters
     assert _records_of({"counters": ckpt["counters"]}, RunDir.open(out)) == \
@@ -68,7 +52,7 @@ def test_sigkill_then_resume_leaves_every_record_once(oih, oih_killed, world, tm
     prog = pd.read_csv(out / "progress.csv")
     assert list(prog["episodes"]) == list(range(LOG, total + 1, LOG))
     assert prog["frames"].is_monotonic_increasing and prog["frames"].is_unique
-    tb = _tb_scalars(out / "tb", tag)
+    tb = tb_events.scalars(out / "tb", tag)
     assert [s for s, _ in tb] == list(prog["frames"])
     assert [v for _, v in tb] == list(prog["return"].astype("float32"))
 
