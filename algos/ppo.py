@@ -87,9 +87,13 @@ class PPOLoss:
     """The total loss to backpropagate and its detached parts for logging."""
 
     total: Tensor
+    """The loss to backpropagate (policy + weighted value − weighted entropy)."""
     policy: float
+    """Clipped surrogate loss."""
     value: float
+    """Value loss."""
     entropy: float
+    """Mean policy entropy."""
     approx_kl: float
     """Mean of (ρ − 1) − log ρ, a low-variance, non-negative KL(old‖new) estimate."""
     clip_fraction: float

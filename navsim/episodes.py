@@ -25,6 +25,7 @@ class Episode:
     """One navigation task."""
 
     room_type: str
+    """Room type."""
     scene: int
     """Scene index 1..30."""
     target: str

@@ -38,7 +38,9 @@ class NavGrid:
     """Free lattice points of a room and the state graph over them."""
 
     width: float
+    """Room extent along x (m)."""
     depth: float
+    """Room extent along y (m)."""
     cells: np.ndarray
     """(n, 2) int lattice indices (i, j) of states' points."""
     xy: np.ndarray

@@ -27,6 +27,7 @@ class Part:
     offset: tuple[float, float, float]
     """Centre in the item frame (m)."""
     rgba: RGBA
+    """Colour (red, green, blue, alpha in [0, 1])."""
     rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Orientation in the item frame (rad)."""
 

@@ -29,18 +29,31 @@ class Episode:
     """What one episode produced; `loss` only when run for training."""
 
     success: bool
+    """Whether it ended with a successful Stop."""
     steps: int
+    """Actions taken, the final Stop included."""
     reward: float
+    """Undiscounted return."""
     shortest: int
+    """L*: the fewest actions to success from the start, Stop included (for SPL)."""
     room_type: str
+    """Room type of its scene."""
     scene: int
+    """Scene index."""
     target: str
+    """Target category."""
     rewards: list[float] = field(default_factory=list)
-    values: np.ndarray | None = None  # V(s_t) per step (after the episode, no adaptation)
+    """Reward per step."""
+    values: np.ndarray | None = None
+    """V(s_t) per step (after the episode, no adaptation)."""
     loss: torch.Tensor | None = None
+    """The episode's training loss (only when run for training)."""
     logs: dict[str, float] = field(default_factory=dict)
-    subgoal: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None  # (s0, g, ŝ)
+    """Loss parts and method statistics for progress.csv."""
+    subgoal: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None
+    """ForeSI: (first state s0, target g, the imagined sub-goal ŝ) for the buffer."""
     inner_steps: int = 0
+    """SAVN's inner adaptations taken in the episode."""
 
 
 def _feat(obs: dict) -> torch.Tensor:
@@ -103,8 +116,10 @@ def replay_loss(model: NavNet, records: list[_Record], hp: A3CParams, *,
 class _Record:
     episode: Episode
     target: torch.Tensor
-    feats: list = field(default_factory=list)  # features of every state, the last included
-    prev: list = field(default_factory=list)  # previous action of every state
+    feats: list = field(default_factory=list)
+    """Features of every state, the last included."""
+    prev: list = field(default_factory=list)
+    """Previous action of every state."""
     actions: list = field(default_factory=list)
     terminated: bool = False
     subgoal: torch.Tensor | None = None

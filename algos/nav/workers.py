@@ -56,16 +56,27 @@ class WorkerSpec:
     """Everything a worker process needs (picklable)."""
 
     method: str
+    """The method (`algos.nav.model.METHODS`)."""
     prior: str | None
-    env: dict[str, Any]  # NavConfig options of the training env
+    """Prior graph file of the methods that read one."""
+    env: dict[str, Any]
+    """NavConfig options of the training env."""
     seed: int
+    """The run's seed."""
     rank: int
-    episode0: int  # episodes done before this worker started (resume): new seeds
+    """This worker's index (its seed stream)."""
+    episode0: int
+    """Episodes done before this worker started (resume): new seeds."""
     hp: A3CParams
+    """Hyper-parameters of the A3C family."""
     grad_clip: float = 100.0
-    rollout: int = 50  # frames per update at least: whole episodes until this many
-    buffer_size: int = 32  # ForeSI sub-goal buffer per worker
-    generator_epochs: int = 5  # ForeSI: passes over a full buffer
+    """Gradient norm clip per update."""
+    rollout: int = 50
+    """Frames per update at least: whole episodes until this many."""
+    buffer_size: int = 32
+    """ForeSI sub-goal buffer per worker."""
+    generator_epochs: int = 5
+    """ForeSI: passes over a full buffer."""
 
 
 def make_env(options: dict[str, Any]):
