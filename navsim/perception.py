@@ -198,7 +198,7 @@ def train_encoder(cfg: PerceptionConfig, out: Path, progress=None) -> dict:
         scores = torch.cat([model(_prep(xva[i:i + 256])) for i in range(0, len(xva), 256)])
     ap = average_precision(scores.numpy(), yva)
     result = {"val_map": float(np.nanmean(ap)), "train_views": len(xt), "val_views": len(xva),
-              "ap": {OBJECTS[j]: float(v) for j, v in enumerate(ap) if v == v},
+              "ap": {OBJECTS[j]: float(v) for j, v in enumerate(ap) if not np.isnan(v)},
               "config": asdict(cfg), "input": INPUT, "labels": list(OBJECTS)}
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
