@@ -76,17 +76,45 @@ def test_train_mine_default_is_five_epochs_of_512_pairs():
     assert len(bounds) == 5 * 2
 
 
+def central_difference(f, p: torch.Tensor, idx: tuple, h: float) -> float:
+    """(f(p + h·e_idx) − f(p − h·e_idx)) / 2h: d f / d p[idx], p perturbed in place and
+    restored."""
+    old = p[idx].clone()
+    values = []
+    for step in (h, -h):
+        with torch.no_grad():
+            p[idx] = old + step
+        values.append(f())
+    with torch.no_grad():
+        p[idx] = old
+    return (values[0] - values[1]) / (2 * h)
+
+
 def test_mi_term_sends_gradient_to_policy_through_reparameterised_action():
+    """d bound / d (actor, log_std) equals the central difference of the bound through the
+    action sampling with its noise held fixed (float64, h = 1e-5: errors ≈ 1e-11). The
+    derivatives are ≥ 6e-6, so an action detached from the policy (gradient 0) fails."""
     torch.manual_seed(0)
-    policy = ActorCritic(obs_dim=3, act_dim=2, hidden=(8,))
-    mine = MINE(x_dim=3 + 1, z_dim=2, hidden=16)
-    obs = torch.randn(64, 3)
-    neighbour_sa = torch.rand(64, 1)
-    action, _, _ = policy.rsample(obs, generator=torch.Generator().manual_seed(0))
+    policy = ActorCritic(obs_dim=3, act_dim=2, hidden=(8,)).double()
+    mine = MINE(x_dim=3 + 1, z_dim=2, hidden=16).double()
+    obs = torch.randn(64, 3, dtype=torch.float64)
+    neighbour_sa = torch.rand(64, 1, dtype=torch.float64)
     x = torch.cat([obs, neighbour_sa], dim=-1)
-    mi_lower_bound(mine, x, action, generator=torch.Generator().manual_seed(1)).backward()
-    grads = [p.grad for p in policy.actor.parameters()] + [policy.log_std.grad]
-    assert all(gr is not None and gr.abs().sum() > 0 for gr in grads)
+
+    def bound():  # the same noise ε and the same shuffle on every call
+        action, _, _ = policy.rsample(obs, generator=torch.Generator().manual_seed(0))
+        return mi_lower_bound(mine, x, action, generator=torch.Generator().manual_seed(1))
+
+    bound().backward()
+    params = dict(policy.named_parameters())
+    for name, idx in [("actor.0.weight", (2, 1)), ("actor.0.bias", (5,)),
+                      ("actor.2.weight", (1, 3)), ("actor.2.bias", (0,)),
+                      ("log_std", (0,)), ("log_std", (1,))]:
+        fd = central_difference(lambda: bound().item(), params[name], idx, 1e-5)
+        assert abs(fd) > 1e-6, (name, idx)  # well above the tolerance: not 0 == 0
+        grad = params[name].grad
+        assert (0.0 if grad is None else grad[idx].item()) == pytest.approx(
+            fd, rel=1e-6, abs=1e-9), (name, idx)  # no gradient counts as 0
 
 
 # ---- the fast paths equal the plain definitions ----------------
@@ -156,12 +184,17 @@ def test_shared_x_half_equals_the_concatenated_forward():
     torch.testing.assert_close(za.grad, zb.grad)
     for a, b in zip(new, [p.grad for p in mine.parameters()], strict=True):
         torch.testing.assert_close(a, b)
-    # detach=True: the same scores, a gradient to z only
+    # detach=True: the same scores and the same gradient to z, none to T's parameters
     mine.zero_grad()
     zc = z.clone().requires_grad_(True)
     hx = mine.x_part(x).detach()
-    mine.from_x_part(hx, zc, detach=True).sum().backward()
-    assert all(p.grad is None for p in mine.parameters()) and zc.grad.abs().sum() > 0
+    scores = mine.from_x_part(hx, zc, detach=True)
+    scores.sum().backward()
+    assert all(p.grad is None for p in mine.parameters())
+    zd = z.clone().requires_grad_(True)
+    plain = _plain_forward(mine, x, zd)
+    torch.testing.assert_close(scores, plain)
+    torch.testing.assert_close(zc.grad, torch.autograd.grad(plain.sum(), zd)[0])
 
 
 def test_training_grads_equal_autograd_of_training_loss():

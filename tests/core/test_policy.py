@@ -1,6 +1,7 @@
 """The shared actor-critic: tanh-Gaussian log-probability, reparameterised gradients,
 and a centralised critic the actor never reads."""
 
+import copy
 import math
 
 import pytest
@@ -71,13 +72,47 @@ def test_act_outputs_and_evaluate_agree():
     torch.testing.assert_close(det.action, torch.tanh(net.actor(obs)))
 
 
+def central_difference(f, p: torch.Tensor, idx: tuple, h: float) -> float:
+    """(f(p + h·e_idx) − f(p − h·e_idx)) / 2h: d f / d p[idx], p perturbed in place and
+    restored."""
+    old = p[idx].clone()
+    values = []
+    for step in (h, -h):
+        with torch.no_grad():
+            p[idx] = old + step
+        values.append(f())
+    with torch.no_grad():
+        p[idx] = old
+    return (values[0] - values[1]) / (2 * h)
+
+
 def test_reparameterised_action_passes_gradient_to_policy_parameters():
-    net = ActorCritic(obs_dim=4, act_dim=2, hidden=(8,))
-    action, _, _ = net.rsample(torch.randn(32, 4), generator=torch.Generator().manual_seed(0))
-    (action**2).sum().backward()
-    for name, p in net.actor.named_parameters():
-        assert p.grad is not None and p.grad.abs().sum() > 0, name
-    assert net.log_std.grad is not None and net.log_std.grad.abs().sum() > 0
+    """The gradient of Σ a² through a = tanh(μ(o) + σ·ε), ε fixed: for log σ_j the closed
+    form Σ_b 2 a (1 − a²) σ_j ε_bj; for the actor's parameters the central difference
+    (float64, h = 1e-5: errors ≤ 3e-10 on derivatives ≥ 1e-3)."""
+    net = ActorCritic(obs_dim=4, act_dim=2, hidden=(8,)).double()
+    obs = torch.randn(32, 4, dtype=torch.float64)
+
+    def objective():
+        action, _, _ = net.rsample(obs, generator=torch.Generator().manual_seed(0))
+        return (action**2).sum()
+
+    objective().backward()
+    with torch.no_grad():
+        eps = torch.randn(32, 2, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+        std = net.log_std.exp()
+        a = torch.tanh(net.actor(obs) + std * eps)
+        by_hand = (2 * a * (1 - a**2) * std * eps).sum(0)
+    torch.testing.assert_close(net.log_std.grad, by_hand, rtol=1e-10, atol=0)
+    assert by_hand.abs().min() > 1.0  # so a cut path (gradient 0) fails
+    params = dict(net.actor.named_parameters())
+    for name, idx in [("0.weight", (2, 1)), ("0.bias", (5,)), ("2.weight", (1, 3)),
+                      ("2.bias", (0,))]:
+        fd = central_difference(lambda: objective().item(), params[name], idx, 1e-5)
+        assert abs(fd) > 1e-4, (name, idx)  # well above the tolerance: not 0 == 0
+        grad = params[name].grad
+        assert (0.0 if grad is None else grad[idx].item()) == pytest.approx(
+            fd, rel=1e-6, abs=1e-8), (name, idx)  # no gradient counts as 0
     # The critic is not on the action's path.
     assert all(p.grad is None for p in net.critic.parameters())
 
@@ -85,7 +120,7 @@ def test_reparameterised_action_passes_gradient_to_policy_parameters():
 def test_centralised_critic_reads_neighbourhood_but_actor_does_not():
     net = ActorCritic(obs_dim=4, act_dim=2, hidden=(8,), central_dim=3)
     obs = torch.randn(6, 4)
-    central = torch.randn(6, 3, requires_grad=True)
+    central = torch.randn(6, 3)
     a1 = net.act(obs, central, deterministic=True)
     a2 = net.act(obs, central * 10.0, deterministic=True)
     torch.testing.assert_close(a1.action, a2.action)
@@ -93,7 +128,11 @@ def test_centralised_critic_reads_neighbourhood_but_actor_does_not():
     # Gradient check: the action path has no edge to the central features.
     action, _, _ = net.rsample(obs)
     assert action.grad_fn is not None
-    net.values(obs, central).sum().backward()
-    assert central.grad is not None and central.grad.abs().sum() > 0
+    # The critic's Jacobian in the central features is the central difference's (on a
+    # float64 copy; each row has entries of 0.2–0.9, far above atol: a cut path fails).
+    net64 = copy.deepcopy(net).double()
+    central64 = central.double().requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda c: net64.values(obs.double(), c), (central64,),
+                                    eps=1e-6, atol=1e-8, rtol=1e-6)
     with pytest.raises(ValueError, match="central"):
         net.values(obs)

@@ -145,7 +145,28 @@ def test_nepo_end_to_end_and_decentralised_eval(tmp_path):
     assert len(ev.read_table("episodes.csv"))
 
 
+def central_difference(f, p: torch.Tensor, idx: tuple, h: float) -> float:
+    """(f(p + h·e_idx) − f(p − h·e_idx)) / 2h: d f / d p[idx], p perturbed in place and
+    restored."""
+    old = p[idx].clone()
+    values = []
+    for step in (h, -h):
+        with torch.no_grad():
+            p[idx] = old + step
+        values.append(f())
+    with torch.no_grad():
+        p[idx] = old
+    return (values[0] - values[1]) / (2 * h)
+
+
 def test_nepo_mi_term_gradient():
+    """The MI term's gradient to the actor and log σ is the central difference of the same
+    loss through a = tanh(μ(o) + σ·ε), the rollout noise ε fixed; the critic gets none.
+
+    In float64 with h = 1e-4 the differences are within 6e-13 of the gradient; the entries
+    checked are 1e-8 (first layer: the output gain is 0.01) to 6e-5, so rel 1e-4 with
+    abs 1e-12 leaves ≥ 7× margin and a cut path (gradient 0) fails. A larger h moves the
+    actions across T's LeakyReLU kinks."""
     torch.manual_seed(0)
     cfg = TrainConfig(method="nepo", **SMALL)
     spec = policy_spec(cfg, env_options_for(cfg))
@@ -160,19 +181,37 @@ def test_nepo_mi_term_gradient():
     sa = torch.sigmoid(3 * torch.tanh(raw[:, 0]))  # neighbour SA depends on the action
     ce.add([{"obs": obs.numpy(), "raw": raw.numpy(), "eps": eps.numpy(), "sa": sa.numpy()}])
     ce.train()
-    loss = ce.extra_loss(policy)(torch.arange(n))
+    # float64 copies of the policy, T and the fresh pairs, for the finite differences
+    policy.double()
+    ce.mine.double()
+    ce.fresh = {k: v.double() for k, v in ce.fresh.items()}
+
+    def mi_loss():
+        ce.gen.manual_seed(7)  # the same minibatch and marginal shuffle on every call
+        return ce.extra_loss(policy)(torch.arange(n))
+
     policy.zero_grad()
-    loss.backward()
-    actor_grad = sum(p.grad.abs().sum().item() for p in policy.actor.parameters())
-    assert actor_grad > 0 and policy.log_std.grad.abs().sum() > 0
+    mi_loss().backward()
+    params = dict(policy.named_parameters())
+    for name, idx in [("actor.0.weight", (2, 1)), ("actor.0.bias", (5,)),
+                      ("actor.2.weight", (3, 7)), ("actor.4.weight", (1, 3)),
+                      ("actor.4.bias", (0,)), ("log_std", (0,)), ("log_std", (1,))]:
+        fd = central_difference(lambda: mi_loss().item(), params[name], idx, 1e-4)
+        assert abs(fd) > 1e-9, (name, idx)  # far above the tolerance: not 0 == 0
+        grad = params[name].grad
+        assert (0.0 if grad is None else grad[idx].item()) == pytest.approx(
+            fd, rel=1e-4, abs=1e-12), (name, idx)  # no gradient counts as 0
     assert all(p.grad is None for p in policy.critic.parameters())
     # at evaluation the actor reads o_i only: the shared-SA tail of a training observation
-    # gets no gradient and does not change the action
-    full = torch.cat([obs[:4], torch.rand(4, spec.central_dim)], 1).requires_grad_(True)
+    # gets no gradient and does not change the action; o_i's Jacobian is the central
+    # difference's (each row's largest entry ≈ 2.5e-3, far above atol: a cut fails)
+    full = torch.cat([obs[:4], torch.rand(4, spec.central_dim)], 1).double()
+    full.requires_grad_(True)
     action = policy.distribution(full[:, : spec.obs_dim]).mode
     action.sum().backward()
     assert full.grad[:, spec.obs_dim:].abs().sum() == 0
-    assert full.grad[:, : spec.obs_dim].abs().sum() > 0
+    assert torch.autograd.gradcheck(lambda o: policy.distribution(o[:, : spec.obs_dim]).mode,
+                                    (full,), eps=1e-6, atol=1e-10, rtol=1e-6)
 
 
 def test_nepo_mi_term_equals_the_plain_formula():

@@ -1,6 +1,7 @@
 """The navigation agents: every method end to end on a tiny cached world, the
 parts that make each method what it is, resume, determinism and CLI errors."""
 
+import contextlib
 import json
 
 import numpy as np
@@ -137,31 +138,76 @@ def _scripted(model, actions):
     return model
 
 
-def test_savn_adapts_its_acting_parameters_and_the_meta_gradient_reaches_everything():
-    model = NavNet("savn")
-    hp = A3CParams()
-    env = FakeEnv(length=20)
-    obs, info = env.reset()
-    _scripted(model, [0] * 20 + [5])
-    ep = run_episode(model, env, obs, info, torch.Generator().manual_seed(0), hp, train=True)
-    assert ep.success and ep.steps == 21 and ep.inner_steps == 3  # after steps 6, 12, 18
-    ep.loss.backward()
-    grads = {n: p.grad for n, p in model.named_parameters()}
-    # the learned loss only acts through the inner steps: its gradient is the meta-gradient
-    assert any(g is not None and g.abs().sum() > 0 for n, g in grads.items()
-               if n.startswith("learned_loss"))
-    assert grads["lstm.weight_hh_l0"].abs().sum() > 0 and grads["critic.weight"].abs().sum() > 0
-    # at test time the adaptation changes the parameters used for acting
-    from algos.nav.savn import inner_step
+def central_difference(f, p: torch.Tensor, idx: tuple, h: float) -> float:
+    """(f(p + h·e_idx) − f(p − h·e_idx)) / 2h: d f / d p[idx], p perturbed in place and
+    restored."""
+    old = p[idx].clone()
+    values = []
+    for step in (h, -h):
+        with torch.no_grad():
+            p[idx] = old + step
+        values.append(f())
+    with torch.no_grad():
+        p[idx] = old
+    return (values[0] - values[1]) / (2 * h)
 
-    model.__dict__.pop("_act")
-    params = dict(model.named_parameters())
-    adapted = [n for n in params if not n.startswith(("critic", "learned_loss"))]
-    hs = torch.randn(6, 512)
-    ps = torch.softmax(torch.func.functional_call(model, params, (hs,), {"part": "act"}), 1)
-    new = inner_step(model.learned_loss(hs, ps), params, adapted, 1e-1, create_graph=False)
-    assert not torch.equal(new["actor.weight"], params["actor.weight"])
-    assert new["critic.weight"] is params["critic.weight"]
+
+@contextlib.contextmanager
+def default_dtype(dtype):
+    old = torch.get_default_dtype()
+    torch.set_default_dtype(dtype)
+    try:
+        yield
+    finally:
+        torch.set_default_dtype(old)
+
+
+def test_savn_adapts_its_acting_parameters_and_the_meta_gradient_reaches_everything(
+        monkeypatch):
+    """The episode's A3C loss after three second-order inner steps: its gradient to the
+    learned loss (the meta-gradient), the LSTM and the critic equals the central difference
+    of the same scripted episode's loss. float64 (the corridor's 0/1 features are exact in
+    it), h = 1e-4: errors ≤ 1e-10 on derivatives of 4e-5 to 0.8, so rel 1e-5 with abs 1e-9
+    has ≥ 10× margin; a first-order (cut) inner step gives the learned loss no gradient."""
+    from algos.nav import episode
+
+    monkeypatch.setattr(episode, "_feat", lambda obs: torch.from_numpy(
+        np.asarray(obs["features"], np.float64)).unsqueeze(0))
+    with default_dtype(torch.float64):
+        torch.manual_seed(0)
+        model = NavNet("savn")
+        hp = A3CParams()
+
+        def play():  # the same 21 scripted actions whatever the parameters
+            model.__dict__.pop("_act", None)
+            _scripted(model, [0] * 20 + [5])
+            env = FakeEnv(length=20)
+            obs, info = env.reset()
+            return run_episode(model, env, obs, info, torch.Generator().manual_seed(0), hp,
+                               train=True)
+
+        ep = play()
+        assert ep.success and ep.steps == 21 and ep.inner_steps == 3  # after steps 6, 12, 18
+        ep.loss.backward()
+        params = dict(model.named_parameters())
+        for name, idx in [("learned_loss.convs.0.weight", (3, 5, 1)),
+                          ("learned_loss.convs.1.bias", (0,)),
+                          ("lstm.weight_hh_l0", (7, 11)), ("critic.weight", (0, 9))]:
+            fd = central_difference(lambda: play().loss.item(), params[name], idx, 1e-4)
+            assert abs(fd) > 1e-5, (name, idx)  # far above the tolerance: not 0 == 0
+            grad = params[name].grad
+            assert (0.0 if grad is None else grad[idx].item()) == pytest.approx(
+                fd, rel=1e-5, abs=1e-9), (name, idx)  # no gradient counts as 0
+        # at test time the adaptation changes the parameters used for acting
+        from algos.nav.savn import inner_step
+
+        model.__dict__.pop("_act")
+        adapted = [n for n in params if not n.startswith(("critic", "learned_loss"))]
+        hs = torch.randn(6, 512)
+        ps = torch.softmax(torch.func.functional_call(model, params, (hs,), {"part": "act"}), 1)
+        new = inner_step(model.learned_loss(hs, ps), params, adapted, 1e-1, create_graph=False)
+        assert not torch.equal(new["actor.weight"], params["actor.weight"])
+        assert new["critic.weight"] is params["critic.weight"]
 
 
 def test_foresi_fills_its_buffer_on_success_only_and_its_noise_follows_eq_5_7():

@@ -35,6 +35,32 @@ def random_prior(n: int = 7, rooms: int = 4, seed: int = 0) -> np.ndarray:
     return A
 
 
+def central_difference(f, p: torch.Tensor, idx: tuple, h: float) -> float:
+    """(f(p + h·e_idx) − f(p − h·e_idx)) / 2h: d f / d p[idx], p perturbed in place and
+    restored."""
+    old = p[idx].clone()
+    values = []
+    for step in (h, -h):
+        with torch.no_grad():
+            p[idx] = old + step
+        values.append(f())
+    with torch.no_grad():
+        p[idx] = old
+    return (values[0] - values[1]) / (2 * h)
+
+
+def assert_gradient_matches_central_differences(f, tensors: dict, entries, h=1e-5):
+    """The .grad of each ``tensors[name][idx]`` (none counts as 0), left by ``f().backward()``,
+    equals the central difference of ``f`` (float64; h = 1e-5 keeps the error near 1e-11),
+    and that difference is well away from 0, so a cut path fails."""
+    for name, idx in entries:
+        p = tensors[name]
+        fd = central_difference(lambda: f().item(), p, idx, h)
+        assert abs(fd) > 1e-6, (name, idx)  # far above the tolerance: not 0 == 0
+        grad = 0.0 if p.grad is None else p.grad[idx].item()
+        assert grad == pytest.approx(fd, rel=1e-6, abs=1e-9), (name, idx)
+
+
 # ---------------------------------------------------------------- graphs (eqs 4.2–4.4)
 
 def test_channel_weights_are_softmax_and_adjacency_is_product():
@@ -81,15 +107,23 @@ def test_broadcast_split_equals_explicit_concatenation():
 
 
 def test_gve_shapes_finite_and_gradients_reach_channels_and_words():
+    """d ‖Q‖² / d (channel logits, words) equals the central difference (float64), and the
+    logits' gradient sums to 0 over the channels (softmax is invariant to a shift)."""
     torch.manual_seed(2)
     head = GVEHead(random_prior(n=9), feat_dim=16, word_dim=12, node_dim=8, out_dim=10)
-    f = torch.randn(4, 16)
-    words = torch.randn(9, 12, requires_grad=True)
+    head.double()
+    f = torch.randn(4, 16, dtype=torch.float64)
+    words = torch.randn(9, 12, dtype=torch.float64, requires_grad=True)
     Q = head(f, words)
     assert Q.shape == (4, 10) and torch.isfinite(Q).all()
     Q.pow(2).sum().backward()
-    assert head.channel_logits.grad is not None and head.channel_logits.grad.abs().sum() > 0
-    assert words.grad.abs().sum() > 0
+    assert_gradient_matches_central_differences(
+        lambda: head(f, words).pow(2).sum(),
+        {"channel_logits": head.channel_logits, "words": words},
+        [("channel_logits", (0, 1)), ("channel_logits", (1, 4)), ("words", (0, 0)),
+         ("words", (5, 7))])
+    torch.testing.assert_close(head.channel_logits.grad.sum(1),
+                               torch.zeros(2, dtype=torch.float64), rtol=0, atol=1e-12)
     # Batched: each row depends only on its own features.
     torch.testing.assert_close(head(f[1:2], words)[0], Q[1].detach())
 
@@ -101,13 +135,23 @@ def test_prior_gcn_shapes_graph_and_gradients():
     assert torch.equal(G, G.T) and torch.equal(G.diagonal(), torch.ones(9))
     expected = torch.as_tensor(A[:, :, :4].any(2) | np.eye(9, dtype=bool), dtype=torch.float32)
     assert torch.equal(G, expected)
-    gcn = PriorGCN(A, feat_dim=16, word_dim=12, hidden=8, node_out=4, out_dim=6)
+    gcn = PriorGCN(A, feat_dim=16, word_dim=12, hidden=8, node_out=4, out_dim=6).double()
     assert not any(b.requires_grad for b in gcn.buffers())
-    words = torch.randn(9, 12, requires_grad=True)
-    out = gcn(torch.randn(5, 16), words)
+    words = torch.randn(9, 12, dtype=torch.float64, requires_grad=True)
+    features = torch.randn(5, 16, dtype=torch.float64)
+
+    def objective():
+        out = gcn(features, words)
+        return out.sum() + 0.1 * out.pow(2).sum()
+
+    out = gcn(features, words)
     assert out.shape == (5, 6) and torch.isfinite(out).all() and (out >= 0).all()
-    (out.sum() + 0.1 * out.pow(2).sum()).backward()
-    assert words.grad.abs().sum() > 0 and gcn.score.weight.grad.abs().sum() > 0
+    objective().backward()
+    # the gradient to the words and the detection scores is the central difference's
+    assert_gradient_matches_central_differences(
+        objective, {"words": words, "score.weight": gcn.score.weight},
+        [("words", (0, 0)), ("words", (4, 9)), ("score.weight", (2, 3)),
+         ("score.weight", (8, 15))])
 
 
 # ---------------------------------------------------------------- ForeSI (eqs 5.3–5.7)
@@ -248,11 +292,11 @@ class Tiny(nn.Module):
 
 def test_inner_step_adapts_and_meta_gradient_reaches_theta_and_phi():
     torch.manual_seed(10)
-    model, ll = Tiny(), LearnedLoss(hidden=4, n_actions=6)
+    model, ll = Tiny().double(), LearnedLoss(hidden=4, n_actions=6).double()
     names = adapted_names(model, ("critic",))
     assert names == ["body.weight", "body.bias", "actor.weight", "actor.bias"]
     params = dict(model.named_parameters())
-    x = torch.randn(5, 3)
+    x = torch.randn(5, 3, dtype=torch.float64)
     h, probs, _ = functional_call(model, params, (x,))
     new = inner_step(ll(h, probs), params, names, lr=0.1, create_graph=True)
     for n in names:
@@ -262,8 +306,21 @@ def test_inner_step_adapts_and_meta_gradient_reaches_theta_and_phi():
     _, probs2, value2 = functional_call(model, new, (x,))
     outer = -(probs2[:, 2].log().mean()) + value2.pow(2).mean()
     outer.backward()
-    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in ll.parameters())
-    assert all(p.grad.abs().sum() > 0 for p in model.parameters())
+
+    def outer_loss():  # the same, as a function of the (perturbed) parameters
+        h, probs, _ = functional_call(model, params, (x,))
+        new = inner_step(ll(h, probs), params, names, lr=0.1, create_graph=True)
+        _, probs2, value2 = functional_call(model, new, (x,))
+        return -(probs2[:, 2].log().mean()) + value2.pow(2).mean()
+
+    # φ's gradient (φ acts only through the inner step) and θ's equal the central
+    # differences (body.weight: test_meta_gradient_matches_finite_differences)
+    assert_gradient_matches_central_differences(
+        outer_loss, {**{f"ll.{n}": p for n, p in ll.named_parameters()}, **params},
+        [("ll.convs.0.weight", (0, 2, 1)), ("ll.convs.0.bias", (4,)),
+         ("ll.convs.1.weight", (0, 2, 1)), ("ll.convs.1.bias", (0,)),
+         ("body.bias", (3,)), ("actor.weight", (2, 1)), ("actor.bias", (4,)),
+         ("critic.weight", (0, 3)), ("critic.bias", (0,))])
 
 
 def test_inner_step_unused_parameter_passes_through():
