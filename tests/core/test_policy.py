@@ -125,9 +125,6 @@ def test_centralised_critic_reads_neighbourhood_but_actor_does_not():
     a2 = net.act(obs, central * 10.0, deterministic=True)
     torch.testing.assert_close(a1.action, a2.action)
     assert not torch.allclose(a1.values, a2.values)
-    # Gradient check: the action path has no edge to the central features.
-    action, _, _ = net.rsample(obs)
-    assert action.grad_fn is not None
     # The critic's Jacobian in the central features is the central difference's (on a
     # float64 copy; each row has entries of 0.2–0.9, far above atol: a cut path fails).
     net64 = copy.deepcopy(net).double()

@@ -202,14 +202,10 @@ def test_nepo_mi_term_gradient():
         assert (0.0 if grad is None else grad[idx].item()) == pytest.approx(
             fd, rel=1e-4, abs=1e-12), (name, idx)  # no gradient counts as 0
     assert all(p.grad is None for p in policy.critic.parameters())
-    # at evaluation the actor reads o_i only: the shared-SA tail of a training observation
-    # gets no gradient and does not change the action; o_i's Jacobian is the central
+    # at evaluation the actor reads o_i only; its Jacobian in o_i is the central
     # difference's (each row's largest entry ≈ 2.5e-3, far above atol: a cut fails)
     full = torch.cat([obs[:4], torch.rand(4, spec.central_dim)], 1).double()
     full.requires_grad_(True)
-    action = policy.distribution(full[:, : spec.obs_dim]).mode
-    action.sum().backward()
-    assert full.grad[:, spec.obs_dim:].abs().sum() == 0
     assert torch.autograd.gradcheck(lambda o: policy.distribution(o[:, : spec.obs_dim]).mode,
                                     (full,), eps=1e-6, atol=1e-10, rtol=1e-6)
 

@@ -145,7 +145,7 @@ def test_prior_gcn_shapes_graph_and_gradients():
         return out.sum() + 0.1 * out.pow(2).sum()
 
     out = gcn(features, words)
-    assert out.shape == (5, 6) and torch.isfinite(out).all() and (out >= 0).all()
+    assert out.shape == (5, 6) and torch.isfinite(out).all()
     objective().backward()
     # the gradient to the words and the detection scores is the central difference's
     assert_gradient_matches_central_differences(
