@@ -84,11 +84,13 @@ class MINE(nn.Module):
 
     @torch.no_grad()
     def training_grads(self, x: Tensor, z: Tensor, z_marginal: Tensor) -> list[Tensor]:
-        """The gradients ``training_loss(x, z, z_marginal).backward()`` gives, in the
-        order of ``parameters()``, written out for this two-layer net (and the same EMA
-        update): about 20 tensor ops instead of some 60 plus autograd's bookkeeping, the
-        larger part of a 512-pair step's cost. The joint and marginal pairs are stacked
-        and share the x half of the first layer."""
+        """The gradients of the bias-corrected loss −(mean T(x, z) − mean exp T(x, z̃) / ema),
+        after updating the moving average ``ema`` of mean exp T(x, z̃) (detached), in the
+        order of ``parameters()``, written out for this two-layer net: about 20 tensor ops
+        instead of some 60 plus autograd's bookkeeping, the larger part of a 512-pair
+        step's cost. The joint and marginal pairs are stacked and share the x half of the
+        first layer. (``tests/core/test_mine.py`` checks them against autograd on the plain
+        loss.)"""
         first, act, last = self.net
         w_z, w_out = first.weight[:, self.x_dim :], last.weight[0]
         zs = torch.stack([z, z_marginal])  # (2, B, z_dim)

@@ -102,6 +102,9 @@ class DrivingEnv(ParallelEnv):
 
     ``state()`` is not provided: the critic-only features are per agent (``central``).
 
+    ``add_agent(entry, exit_, lane, pos)`` places an agent by hand (it departs with the next
+    step), for scripted situations such as a queue at the bottleneck's neck.
+
     ``render_mode="rgb_array"``: ``render()`` returns a top-down frame (H x W x 3 uint8) of
     the network and every vehicle (`sumo_nets.render`); it reads the simulation only, so
     rendering leaves every record unchanged.
