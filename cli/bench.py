@@ -10,7 +10,6 @@ quoting), and writes them into one Markdown table with the machine described (`m
 
 from __future__ import annotations
 
-import datetime as _dt
 import json
 import os
 import platform
@@ -139,7 +138,7 @@ def _print(res: dict, as_json: bool) -> None:
 # ---- bench all --------------------------------------------------------------------------
 def machine() -> dict[str, str]:
     """What the figures were measured on."""
-    from reports.records import git_commit, package_versions
+    from reports.records import git_commit, package_versions, utc_now
 
     cpu = platform.processor() or platform.machine()
     try:
@@ -157,7 +156,7 @@ def machine() -> dict[str, str]:
         pass
     load = " / ".join(f"{x:.2f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else ""
     versions = package_versions()
-    return {"date (UTC)": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+    return {"date (UTC)": utc_now(),
             "system": f"{platform.system()} {platform.release()}", "cpu": cpu,
             "cores": str(os.cpu_count()), "memory": mem, "load average (1/5/15 min)": load,
             "python": platform.python_version(),

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import typer
@@ -104,7 +105,7 @@ def plot(run_dir: Path = typer.Argument(..., help="a drive run directory"),
     typer.echo(f"wrote {out}")
 
 
-# ---- training and evaluation (issue 5) --------------------------------------------------
+# ---- training and evaluation --------------------------------------------------
 @app.command()
 def train(
     scenario: str = typer.Option("bottleneck", help="bottleneck | t-intersection | roundabout"),
@@ -163,7 +164,7 @@ def train(
             line = (f"fps {row['fps']:.0f}  agent return {row['agent_return']:.1f}  "
                     f"episode return {row['episode_return']:.1f}  "
                     f"success {row['success_rate']:.2f}  crash {row['crash_rate']:.2f}")
-            if method == "nepo":
+            if not math.isnan(row.get("mi", math.nan)):
                 line += f"  mi {row['mi']:.3f}"
             bar.update(task, completed=min(row["steps"], steps), line=line)
             if row["update"] % 10 == 0:

@@ -2,7 +2,8 @@
 
 - `UserError`: bad input a user can fix; `cli.main` prints it as one `error:` line.
 - `choice`, `positive`, `non_negative`, `int_list`: checks of option values.
-- `out_file`, `probe_folder`: checks of an output file or folder, before any work is done.
+- `out_file`, `probe_folder`, `writable_folder`: checks of an output file or folder,
+  before any work is done.
 """
 
 from __future__ import annotations
@@ -10,6 +11,8 @@ from __future__ import annotations
 import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
+
+from reports.records import check_suffix
 
 
 class UserError(ValueError):
@@ -57,14 +60,30 @@ def probe_folder(folder: Path, what: str) -> None:
         raise UserError(f"{what}: cannot write to {folder}: {exc.strerror}") from None
 
 
-def out_file(out: Path | None, suffixes: Sequence[str], what: str) -> None:
-    """Refuse an --out whose suffix is not one of `suffixes` (`what`: table, figure, ...)
-    or whose folder is missing or not writable; None (no --out) passes."""
+def out_file(out: Path | None, suffixes: Sequence[str] | None, what: str) -> Path | None:
+    """Refuse an --out whose suffix is not one of `suffixes` (`what`: table, figure, ...;
+    None: any), that is a folder, or whose folder is missing or not writable; None (no
+    --out) passes. Returns `out`."""
     if out is None:
-        return
-    if out.suffix.lower() not in suffixes:
-        raise UserError(f"--out {out}: unknown {what} format {out.suffix or '(no suffix)'!r}; "
-                        f"use {', '.join(suffixes)}")
-    if not out.parent.is_dir():
-        raise UserError(f"--out {out}: folder {out.parent} does not exist")
-    probe_folder(out.parent, f"--out {out}")
+        return None
+    out = Path(out)
+    if suffixes is not None:
+        check_suffix(out, suffixes, what, label=f"--out {out}", error=UserError)
+    if out.is_dir():
+        raise UserError(f"cannot write --out {out}: it is a folder")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise UserError(f"cannot write --out {out}: folder {parent} does not exist")
+    probe_folder(parent, f"--out {out}")
+    return out
+
+
+def writable_folder(folder: Path) -> Path:
+    """Create `folder` if needed and refuse it when it cannot be written (one line)."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot write to {folder}: {exc.strerror}") from None
+    probe_folder(folder, f"cannot write to {folder}")
+    return folder

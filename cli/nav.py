@@ -7,25 +7,20 @@ from pathlib import Path
 
 import typer
 
-from cli.errors import UserError, positive
+from cli.errors import (
+    UserError,
+    choice,
+    int_list,
+    non_negative,
+    out_file,
+    positive,
+    writable_folder,
+)
+from reports.records import check_suffix
 
 app = typer.Typer(no_args_is_help=True, help="The house world: scenes, rollouts, cache, prior.")
 scenes_app = typer.Typer(no_args_is_help=True, help="The procedural rooms: list and draw.")
 app.add_typer(scenes_app, name="scenes")
-
-
-def _writable(path: Path) -> Path:
-    """Refuse an output that cannot be written, before any work and without creating it."""
-    from cli.errors import probe_folder
-
-    path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise UserError(f"cannot write {path}: folder {parent} does not exist")
-    if path.is_dir():
-        raise UserError(f"cannot write {path}: it is a folder")
-    probe_folder(parent, f"cannot write {path}")
-    return path
 
 
 def _rooms(rooms: str | None) -> tuple[str, ...]:
@@ -67,13 +62,13 @@ def scenes_show(
     from navsim.catalog import TARGETS, check_index, check_room
     from navsim.generator import generate_scene
     from navsim.world import World
-    from reports.maps import save_scene_figure
+    from reports.maps import FIGURE_SUFFIXES, save_scene_figure
 
     check_room(room)
     check_index(index)
     if not 16 <= resolution <= 512:
         raise UserError(f"resolution must be within 16..512, got {resolution}")
-    out = _writable(out)
+    out = out_file(out, FIGURE_SUFFIXES, "figure")
     scene = generate_scene(room, index)
     grid = scene.grid()
     world = World()
@@ -125,7 +120,6 @@ def rollout(
     """Run a reference policy and write a run directory (run.json, episodes.csv)."""
     from rich.progress import Progress
 
-    from cli.errors import choice
     from navsim.env import NavConfig
     from navsim.rollout import POLICIES, RolloutConfig, episode_list, run_episodes
     from reports.records import RunDir
@@ -205,7 +199,6 @@ app.add_typer(prior_app, name="prior")
 
 
 def _scene_list(split: str, rooms: str, scenes: str | None) -> list[tuple[str, int]]:
-    from cli.errors import int_list
     from navsim.catalog import SPLITS, check_index, check_split
 
     check_split(split)
@@ -290,7 +283,7 @@ def perception_train(
     if not 16 <= render_resolution <= 300:
         raise UserError(f"render resolution must be within 16..300, got {render_resolution}")
     out = out or default_encoder_path()
-    _writable_folder(out.parent)
+    writable_folder(out.parent)
     cfg = PerceptionConfig(views_per_scene=views_per_scene, val_views_per_scene=val_views_per_scene,
                            epochs=epochs, seed=seed, threads=threads,
                            render_resolution=render_resolution)
@@ -325,9 +318,8 @@ def prior_build(
     positive(views_per_scene, "views per scene")
     positive(min_count, "min count")
     out = out or nav_cache_dir() / "prior.npz"
-    if out.suffix != ".npz":
-        raise UserError(f"--out {out}: the prior is saved as .npz")
-    _writable_folder(out.parent)
+    check_suffix(out, (".npz",), "prior", label=f"--out {out}", error=UserError)
+    writable_folder(out.parent)
     cfg = PriorConfig(views_per_scene=views_per_scene, min_count=min_count, seed=seed)
     with Progress() as bar:
         task = bar.add_task("render training views", total=len(ROOM_TYPES) * len(SPLITS["train"]))
@@ -337,19 +329,8 @@ def prior_build(
                f"(picture {result['picture']})")
 
 
-def _writable_folder(folder: Path) -> None:
-    try:
-        Path(folder).mkdir(parents=True, exist_ok=True)
-        probe = Path(folder) / ".oih-write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise UserError(f"cannot write to {folder}: {exc.strerror}") from None
-
-
-# ---- learning agents (issue 4) -----------------------------------------------------------
+# ---- learning agents ---------------------------------------------------------------------
 def _scene_ints(text: str | None, what: str) -> tuple[int, ...] | None:
-    from cli.errors import int_list
 
     return tuple(int_list(text, what)) if text else None
 
@@ -387,7 +368,6 @@ def train(
     from algos.nav.config import NavTrainConfig, parse_budget
     from algos.nav.model import METHODS
     from algos.nav.train import train as run_train
-    from cli.errors import choice, non_negative
 
     choice(method, METHODS, "method")
     if seed < 0:
@@ -438,7 +418,6 @@ def evaluate(
 
     from algos.nav.config import NavEvalConfig
     from algos.nav.eval import evaluate as run_eval
-    from cli.errors import choice
 
     choice(split, ("val", "test"), "split")
     positive(episodes, "episodes")
@@ -472,7 +451,7 @@ def value_error(
 
     positive(episodes, "episodes")
     positive(min_trajectories, "min trajectories")
-    out = _writable(out or Path(run_dir) / "value_error.csv")
+    out = out_file(out or Path(run_dir) / "value_error.csv", None, "table")
     with Progress(transient=True) as bar:
         task = bar.add_task("test trajectories", total=None)
         table, n = measure(run_dir, episodes, checkpoint, seed, lambda i: bar.advance(task),

@@ -18,6 +18,8 @@ from navsim.generator import generate_scene
 from navsim.grid import N_YAW, NavGrid, rect_distance
 
 EVAL_EPISODES_PER_ROOM = 250
+# Keeps the stream of the fixed val/test lists apart from other seeded draws.
+FIXED_LIST_SALT = 3
 
 
 @dataclass(frozen=True)
@@ -84,7 +86,8 @@ def fixed_episodes(split: str, room: str, distance: float) -> tuple[Episode, ...
     check_room(room)
     if split == "train":
         raise ValueError("fixed episode lists exist for val and test only")
-    seed = [ROOM_TYPES.index(room), list(SPLITS).index(split), int(round(distance * 100)), 3]
+    seed = [ROOM_TYPES.index(room), list(SPLITS).index(split), int(round(distance * 100)),
+            FIXED_LIST_SALT]
     rng = np.random.default_rng(seed)
     scenes = tuple(SPLITS[split])
     out = []

@@ -27,6 +27,8 @@ from reports.records import atomic_write
 
 INPUT = 64  # the encoder sees views resized to INPUT x INPUT
 OBJECTS = tuple(c for c in CATEGORIES if c not in STRUCTURE)
+# The held-out views are drawn with the seed + this, apart from the training views.
+VAL_VIEWS_OFFSET = 1
 OBJECT_IDS = np.flatnonzero(OBJECT_CATEGORY)
 
 
@@ -169,7 +171,7 @@ def train_encoder(cfg: PerceptionConfig, out: Path, progress=None) -> dict:
                                progress=lambda n: progress and progress("render train", n,
                                                                         len(train)),
                                rgb_resolution=cfg.render_resolution)
-    xva, yva, _ = sample_views(val, cfg.val_views_per_scene, cfg.seed + 1,
+    xva, yva, _ = sample_views(val, cfg.val_views_per_scene, cfg.seed + VAL_VIEWS_OFFSET,
                                progress=lambda n: progress and progress("render val", n, len(val)),
                                rgb_resolution=cfg.render_resolution)
     model = Encoder()

@@ -14,6 +14,9 @@ import numpy as np
 
 from navsim.catalog import ROOM_TYPES, SPLITS
 
+# The prior's views are drawn with the seed + this, apart from the encoder's.
+PRIOR_VIEWS_OFFSET = 101
+
 
 @dataclass
 class PriorConfig:
@@ -58,7 +61,7 @@ def build_prior(cfg: PriorConfig, out: Path, progress=None) -> dict:
     if leaked:
         raise ValueError(f"the prior may only use training scenes; {leaked[0]} is not one")
     scenes = [(r, i) for r in ROOM_TYPES for i in cfg.train_scenes]
-    _, labels, rooms = sample_views(scenes, cfg.views_per_scene, cfg.seed + 101,
+    _, labels, rooms = sample_views(scenes, cfg.views_per_scene, cfg.seed + PRIOR_VIEWS_OFFSET,
                                     progress=progress)
     counts = cooccurrence(labels, rooms)
     A = adjacency(counts, cfg.min_count)

@@ -32,7 +32,7 @@ from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 from matplotlib.colors import LinearSegmentedColormap  # noqa: E402
 from matplotlib.path import Path as MplPath  # noqa: E402
 
-from reports.records import RunDirError  # noqa: E402
+from reports.records import RunDirError, check_suffix  # noqa: E402
 from reports.runs import (  # noqa: E402
     DriveRun,
     FoundRuns,
@@ -105,8 +105,7 @@ def _save(fig, out: str | Path) -> Path:
     out = Path(out)
     if out.suffix.lower() not in FIGURE_SUFFIXES:
         plt.close(fig)
-        raise FigureError(f"{out}: unknown figure format {out.suffix or '(no suffix)'!r}; "
-                          f"use {', '.join(FIGURE_SUFFIXES)}")
+        check_suffix(out, FIGURE_SUFFIXES, "figure", error=FigureError)
     if not out.parent.is_dir():
         plt.close(fig)
         raise FigureError(f"{out}: folder {out.parent} does not exist")

@@ -15,7 +15,8 @@ back to them (`RunDir.cut_back`), so a crash after the checkpoint leaves no rows
 
 The module holds `RunDir` and `RunDirError`, `atomic_write` / `atomic_write_text` (the one
 temp-file-and-rename write of the project, also used by checkpoints, caches and networks),
-`cache_root` (the one cache folder of both worlds), `_now` (the timestamps of run.json
+`cache_root` (the one cache folder of both worlds), `check_suffix` (the one check of an
+output's format), `utc_now` (the timestamps of run.json
 and sweep manifests), `package_versions` and `git_commit`.
 """
 
@@ -28,7 +29,7 @@ import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
@@ -53,7 +54,17 @@ def cache_root() -> Path:
     return Path(root)
 
 
-def _now() -> str:
+def check_suffix(path: Path, suffixes: Sequence[str], what: str, *, label: str | None = None,
+                 error: type[ValueError] = ValueError) -> None:
+    """Refuse a file name whose suffix is not one of `suffixes` (`what`: table, figure, ...):
+    the one check of an output's format, for the CLI before any work and for the writers.
+    `label` names the file in the message (default: the path)."""
+    if path.suffix.lower() not in suffixes:
+        raise error(f"{label or path}: unknown {what} format {path.suffix or '(no suffix)'!r}; "
+                    f"use {', '.join(suffixes)}")
+
+
+def utc_now() -> str:
     """Now in UTC to the second (ISO 8601): the timestamps of run.json and sweep.json."""
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
@@ -177,8 +188,8 @@ class RunDir:
             "versions": package_versions(),
             "git_commit": git_commit(),
             "status": "running",
-            "created": _now(),
-            "updated": _now(),
+            "created": utc_now(),
+            "updated": utc_now(),
         }
         run = cls(path, meta)
         run._save_meta()
@@ -213,7 +224,7 @@ class RunDir:
         if status not in STATUSES:
             raise ValueError(f"unknown status {status!r}; valid: {', '.join(STATUSES)}")
         self.meta["status"] = status
-        self.meta["updated"] = _now()
+        self.meta["updated"] = utc_now()
         self.meta.update(extra)
         self._save_meta()
 

@@ -358,7 +358,7 @@ def train(cfg: TrainConfig, out: str | Path, *, resume: bool = False, force: boo
     def kwargs_of(w: int) -> dict[str, Any]:
         return {"scenario": cfg.scenario, "env_options": trainer.env_options,
                 "spec": trainer.spec, "seed": cfg.seed, "worker": w, "episode0": start_ep[w],
-                "mi_horizon": cfg.nepo.mi_horizon if cfg.method == "nepo" else 0,
+                "mi_horizon": cfg.nepo.mi_horizon if cfg.algorithm == "nepo" else 0,
                 "mi_pairs_per_step": cfg.nepo.pairs_per_step}
 
     writer = None

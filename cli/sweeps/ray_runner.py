@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from cli.errors import UserError
-from cli.sweeps.runner import Manifest, Report, _now, finish, interruptible
+from cli.sweeps.runner import Manifest, Report, finish, interruptible, utc_now
 from cli.sweeps.trials import Trial, describe
 
 # A local Ray instance started for a sweep keeps its object store small: trials exchange
@@ -59,7 +59,7 @@ def run_ray(todo: list[Trial], root: Path, max_parallel: int, cpus: int, manifes
         while queue or running:
             while queue and len(running) < max_parallel:
                 trial = queue.pop(0)
-                manifest.update(trial.name, status="running", started=_now())
+                manifest.update(trial.name, status="running", started=utc_now())
                 report("start", {"name": trial.name})
                 running[task.remote(describe(trial), logs)] = trial
             done, _ = ray.wait(list(running), num_returns=1, timeout=1.0)
@@ -80,6 +80,6 @@ def run_ray(todo: list[Trial], root: Path, max_parallel: int, cpus: int, manifes
             ray.cancel(ref)
         ray.wait(list(running), num_returns=len(running), timeout=60)
         for trial in running.values():
-            manifest.update(trial.name, status="interrupted", ended=_now())
+            manifest.update(trial.name, status="interrupted", ended=utc_now())
         raise
     return results

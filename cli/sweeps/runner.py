@@ -24,7 +24,7 @@ from cli.errors import UserError
 from cli.sweeps.execute import run_trial
 from cli.sweeps.preset import Preset
 from cli.sweeps.trials import Trial, describe, trial_status
-from reports.records import _now, atomic_write_text
+from reports.records import atomic_write_text, utc_now
 
 MANIFEST = "sweep.json"
 
@@ -79,7 +79,7 @@ class Manifest:
         self.data = {"preset": preset.name, "source": preset.source, "scale": preset.scale,
                      "world": preset.world, "thesis": preset.thesis,
                      "description": preset.description, "backend": backend,
-                     "created": old.get("created", _now()), "updated": _now(),
+                     "created": old.get("created", utc_now()), "updated": utc_now(),
                      "resolved": asdict(preset), "trials": []}
         for t in trials:
             entry = {**describe(t), "status": trial_status(t),
@@ -95,7 +95,7 @@ class Manifest:
             for entry in self.data["trials"]:
                 if entry["name"] == name:
                     entry.update(fields)
-            self.data["updated"] = _now()
+            self.data["updated"] = utc_now()
             atomic_write_text(self.path, json.dumps(self.data, indent=2, default=str))
 
     def save(self) -> None:
@@ -141,7 +141,7 @@ def run_local(todo: list[Trial], root: Path, max_parallel: int, manifest: Manife
     logs = str(root / "logs")
 
     def one(trial: Trial) -> dict[str, Any]:
-        manifest.update(trial.name, status="running", started=_now())
+        manifest.update(trial.name, status="running", started=utc_now())
         report("start", {"name": trial.name})
         res = run_trial(describe(trial), logs, stop.is_set, procs.add)
         finish(manifest, res, report)  # here, so a trial's end is told before the next start
@@ -172,7 +172,7 @@ def run_local(todo: list[Trial], root: Path, max_parallel: int, manifest: Manife
 def finish(manifest: Manifest, res: dict[str, Any], report: Report) -> None:
     from cli.sweeps.execute import last_error
 
-    fields = {"status": res["status"], "returncode": res["returncode"], "ended": _now(),
+    fields = {"status": res["status"], "returncode": res["returncode"], "ended": utc_now(),
               "wall_s": res.get("wall_s")}
     if res["status"] == "failed":
         res["error"] = fields["error"] = last_error(res["log"])

@@ -1,8 +1,9 @@
-# The thesis' own numbers (../shared/thesis.txt), transcribed verbatim: cells are the
-# thesis' text ("mean ± std" where it gives one). `oih report table` shows them beside
-# ours, headed "(thesis)", for rows whose `match` keys equal a row of ours (the thesis'
-# navigation numbers are test-split ones, so only our test-split rows match). Rows with
-# `match: null` have no counterpart in oih and are listed under the table.
+# The thesis' own numbers ("Towards Optimistic, Imaginative, and Harmonious Reinforcement
+# Learning"), transcribed verbatim: cells are the thesis' text ("mean ± std" where it
+# gives one). `oih report table` shows them beside ours, headed "(thesis)", for rows
+# whose `match` keys equal a row of ours (the thesis' navigation numbers are test-split
+# ones, so only our test-split rows match). Rows with `match: null` have no counterpart
+# in oih and are listed under the table.
 # `columns` maps the thesis' column names to our metric keys; `unit: percent` marks
 # tables whose numbers are percentages where ours are fractions.
 

@@ -77,7 +77,7 @@ def test_cli_rollout_writes_run_dir_and_report(oih, tmp_path):
     (["report", "nav", "/nonexistent-run"], "not a run directory"),
     (["nav", "perception", "train", "--epochs", "0"], "epochs must be a positive"),
     (["nav", "perception", "train", "--out", "/proc/nope/e.pt"], "cannot write"),
-    (["nav", "prior", "build", "--out", "prior.txt"], "saved as .npz"),
+    (["nav", "prior", "build", "--out", "prior.txt"], "unknown prior format"),
     (["nav", "cache", "build", "--split", "val", "--encoder", "/nope.pt"], "does not exist"),
     (["nav", "cache", "build", "--split", "val", "--encoder", "none", "--images",
       "--cache-dir", "/proc/nope"], "cannot write"),

@@ -177,4 +177,4 @@ def test_one_clock():
     from cli.sweeps import runner
     from reports import records
 
-    assert runner._now is records._now
+    assert runner.utc_now is records.utc_now
