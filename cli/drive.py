@@ -17,7 +17,9 @@ import typer
 
 from cli.errors import choice, non_negative, positive
 
-app = typer.Typer(no_args_is_help=True, help="The driving world: rollouts and trajectory maps.")
+app = typer.Typer(no_args_is_help=True,
+                  help="The driving world: reference-policy rollouts, trajectory maps, "
+                       "training, evaluation and training curves.")
 
 
 def scenario_names() -> list[str]:
@@ -92,6 +94,12 @@ def plot(run_dir: Path = typer.Argument(..., help="a drive run directory"),
          out: Path = typer.Option(Path("traj.png"), help="output image (.png, .pdf, .svg)"),
          episode: int = typer.Option(None, help="episode to draw (default: the first)")) -> None:
     """Draw the network with agent trajectories and crash points (thesis figure 2.2)."""
+    draw_drive_map(run_dir, out, episode)
+    typer.echo(f"wrote {out}")
+
+
+def draw_drive_map(run_dir: Path, out: Path, episode: int | None = None) -> Path:
+    """A drive run's trajectory map on its scenario's network (also `oih report maps`)."""
     from reports.maps import plot_trajectories
     from reports.runs import load_drive_run
     from sumo_nets import load_geometry
@@ -99,10 +107,9 @@ def plot(run_dir: Path = typer.Argument(..., help="a drive run directory"),
     run = load_drive_run(run_dir)
     scenario = choice(str(run.config.get("scenario")), scenario_names(), "scenario")
     geo = load_geometry(scenario)
-    plot_trajectories(run_dir, geo.lane_shapes, out, junctions=geo.junction_shapes,
-                      episode=episode, spawn_xy=[s.xy for s in geo.slots],
-                      destinations=geo.destination_xy)
-    typer.echo(f"wrote {out}")
+    return plot_trajectories(run, geo.lane_shapes, out, junctions=geo.junction_shapes,
+                             episode=episode, spawn_xy=[s.xy for s in geo.slots],
+                             destinations=geo.destination_xy)
 
 
 # ---- training and evaluation --------------------------------------------------

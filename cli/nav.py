@@ -1,4 +1,11 @@
-"""`oih nav ...`: the house world (scenes, rollouts, offline cache, perception, prior)."""
+"""`oih nav ...`: the house world and its agents.
+
+- `scenes list | show`: the procedural rooms;
+- `rollout`: reference policies (random, oracle) into a run directory, `--video` GIFs;
+- `cache build`, `perception train`, `prior build`: the offline cache, the encoder, the
+  co-location prior;
+- `train`, `eval`, `value-error`: the learning agents (`algos.nav`).
+"""
 
 from __future__ import annotations
 
@@ -18,7 +25,9 @@ from cli.errors import (
 )
 from reports.records import check_suffix
 
-app = typer.Typer(no_args_is_help=True, help="The house world: scenes, rollouts, cache, prior.")
+app = typer.Typer(no_args_is_help=True,
+                  help="The house world: scenes, rollouts, cache, encoder, prior; "
+                       "training, evaluation, value error.")
 scenes_app = typer.Typer(no_args_is_help=True, help="The procedural rooms: list and draw.")
 app.add_typer(scenes_app, name="scenes")
 

@@ -130,15 +130,9 @@ def _draw_map(world: str, run_dir: Path, out: Path) -> Path:
     """A run's map, with the world it needs: SUMO geometry (drive, thesis figure 2.2: the
     first episode's trajectories and crashes) or generated scenes (nav: first episodes)."""
     if world == "drive":
-        from reports.maps import plot_trajectories
-        from reports.runs import load_drive_run
-        from sumo_nets import load_geometry
+        from cli.drive import draw_drive_map
 
-        run = load_drive_run(run_dir)
-        geo = load_geometry(str(run.config.get("scenario")))
-        return plot_trajectories(run, geo.lane_shapes, out, junctions=geo.junction_shapes,
-                                 spawn_xy=[s.xy for s in geo.slots],
-                                 destinations=geo.destination_xy)
+        return draw_drive_map(run_dir, out)
     from navsim.generator import generate_scene
     from reports.maps import nav_topdown
 

@@ -47,8 +47,6 @@ class NavGrid:
     """(n, 2) float positions of the points (m)."""
     transitions: np.ndarray
     """(n * 16, 6) int32: next state per action."""
-    free_mask: np.ndarray
-    """(nx, ny) bool: every free lattice point (any component)."""
 
     @classmethod
     def build(
@@ -67,7 +65,7 @@ class NavGrid:
         index[cells[:, 0], cells[:, 1]] = np.arange(len(cells))
         trans = _transitions(cells, index, comp)
         xy = (cells + 1) * STEP
-        return cls(width, depth, cells, xy.astype(float), trans, free)
+        return cls(width, depth, cells, xy.astype(float), trans)
 
     @property
     def n_states(self) -> int:

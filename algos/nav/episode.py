@@ -78,7 +78,7 @@ def run_episode(model: NavNet, env, obs: dict, info: dict, rng: torch.Generator,
     return rec.episode
 
 
-def replay_loss(model: NavNet, records: list[_Record], hp: A3CParams, *,
+def replay_loss(model: NavNet, records: list[EpisodeRecord], hp: A3CParams, *,
                 values_only: bool = False):
     """The summed A3C loss of a rollout's episodes, replayed as one padded batch: a single
     LSTM call computes every step's hidden state and, in backward, every weight gradient
@@ -113,18 +113,28 @@ def replay_loss(model: NavNet, records: list[_Record], hp: A3CParams, *,
 
 
 @dataclass
-class _Record:
+class EpisodeRecord:
+    """What acting recorded of one episode for `replay_loss` (SAVN's episodes carry their
+    loss already and record the episode only)."""
+
     episode: Episode
+    """The episode's outcome (its loss, for SAVN)."""
     target: torch.Tensor
+    """Target category index, shape (1,)."""
     feats: list = field(default_factory=list)
     """Features of every state, the last included."""
     prev: list = field(default_factory=list)
     """Previous action of every state."""
     actions: list = field(default_factory=list)
+    """Action taken in every state."""
     terminated: bool = False
+    """Ended by Stop (no bootstrap) rather than by the step limit."""
     subgoal: torch.Tensor | None = None
+    """ForeSI: the imagined sub-goal the actor saw."""
     s0: torch.Tensor | None = None
+    """ForeSI: the first state's features (the generator's input)."""
     g: torch.Tensor | None = None
+    """ForeSI: the target's embedding (the generator's input)."""
 
 
 def _sample(logits: torch.Tensor, rng: torch.Generator, greedy: bool):
@@ -138,9 +148,10 @@ def _sample(logits: torch.Tensor, rng: torch.Generator, greedy: bool):
     return a, logp_all, p
 
 
-def act_episode(model, env, obs, info, rng, sigma2: float = 0.0, greedy: bool = False) -> _Record:
+def act_episode(model, env, obs, info, rng, sigma2: float = 0.0,
+                greedy: bool = False) -> EpisodeRecord:
     """Play an episode without autograd, recording what the replay needs."""
-    rec = _Record(None, torch.tensor([int(obs["target"])]))
+    rec = EpisodeRecord(None, torch.tensor([int(obs["target"])]))
     h, c = model.initial_state()
     prev, rewards = N_ACTIONS, []
     goal = model.goal_input(rec.target)
@@ -244,7 +255,7 @@ def _play_savn(model, env, obs, info, rng, hp, train, sigma2, greedy) -> Episode
         ep.loss, ep.logs = a3c_loss(torch.stack(logps), torch.stack(ents), values, rewards,
                                     terminated, hp)
         if subgoal is not None and ep.success:
-            rec = _Record(ep, target, s0=s0, g=g)
+            rec = EpisodeRecord(ep, target, s0=s0, g=g)
             ep.subgoal = _subgoal(model, H.detach(), ep.steps, rec)
     return ep
 

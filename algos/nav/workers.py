@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from algos.nav.config import A3CParams
-from algos.nav.episode import _Record, act_episode, random_episode, replay_loss, run_episode
+from algos.nav.episode import EpisodeRecord, act_episode, random_episode, replay_loss, run_episode
 from algos.nav.foresi import SubgoalBuffer, SuccessTracker, generator_loss, noise_variance
 from algos.nav.model import NavNet, build_model
 from navsim.env import NavConfig, ObjectNavEnv
@@ -139,7 +139,7 @@ def _train_step(local, shared, optimizer, env, obs, info, rng, spec, pending, rh
         ep = run_episode(local, env, obs, info, rng, spec.hp, train=True, sigma2=sigma2)
         ep.loss.backward()
         ep.loss = None
-        pending.append(_Record(ep, None))
+        pending.append(EpisodeRecord(ep, None))
     else:
         with torch.no_grad():
             rec = act_episode(local, env, obs, info, rng, sigma2)
