@@ -3,20 +3,42 @@ downward only, and no import circle exists, not even one hidden in a function-lo
 import."""
 
 import ast
+from fnmatch import fnmatch
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("reports", "sumo_nets", "navsim", "algos", "cli")
-# what each package may import of the project's own packages (reports.records is the base)
+# What each package may import of the project's own modules (fnmatch patterns):
+# reports.records is the base; algos sees of the worlds their public API only.
+WORLD_API = {"sumo_nets", "sumo_nets.config", "sumo_nets.observe", "sumo_nets.render",
+             "navsim", "navsim.catalog", "navsim.env", "navsim.grid", "navsim.rollout",
+             "navsim.truth"}
 ALLOWED = {
-    "sumo_nets": {"sumo_nets", "reports.records"},
-    "navsim": {"navsim", "reports.records"},
-    "algos": {"algos", "sumo_nets", "navsim", "reports.records"},
-    "reports": {"reports", "sumo_nets.lanes"},  # pure lane geometry: maps and frames agree
-    "cli": set(PACKAGES),
+    "sumo_nets": {"sumo_nets", "sumo_nets.*", "reports.records"},
+    "navsim": {"navsim", "navsim.*", "reports.records"},
+    "algos": {"algos", "algos.*", "reports.records", *WORLD_API},
+    "reports": {"reports", "reports.*", "sumo_nets.lanes"},  # lane geometry: maps = frames
+    "cli": {"*"},
 }
+CORE = {"algos", "algos.ppo", "algos.gae", "algos.policy", "algos.copo", "algos.mine",
+        "algos.nepo", "algos.checkpoint"}
+# the families stand on the core and their own world, never on each other
+FAMILY = {"algos.drive": {"algos.drive", "algos.drive.*", "sumo_nets", "sumo_nets.*"},
+          "algos.nav": {"algos.nav", "algos.nav.*", "navsim", "navsim.*"}}
+
+
+def _allowed(name: str) -> set[str]:
+    top = name.split(".")[0]
+    if top != "algos":
+        return ALLOWED[top]
+    family = next((f for f in FAMILY if name == f or name.startswith(f + ".")), None)
+    if family is None:  # the world-free core
+        return CORE | {"reports.records"}
+    own = FAMILY[family]
+    return CORE | {"reports.records"} | {a for a in WORLD_API if any(fnmatch(a, o) for o in own)} \
+        | {o for o in own if o.startswith("algos")}
 
 
 def _modules() -> dict[str, Path]:
@@ -48,10 +70,9 @@ def _imports(name: str, path: Path, top_only: bool) -> set[str]:
 
 @pytest.mark.parametrize("name", sorted(MODULES))
 def test_imports_run_downward(name):
-    allowed = ALLOWED[name.split(".")[0]]
+    allowed = _allowed(name)
     for target in _imports(name, MODULES[name], top_only=False):
-        assert any(target == a or target.startswith(a + ".") for a in allowed), \
-            f"{name} imports {target}"
+        assert any(fnmatch(target, a) for a in allowed), f"{name} imports {target}"
 
 
 def test_no_import_circle_even_through_function_local_imports():
