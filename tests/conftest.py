@@ -10,6 +10,11 @@ the two ways to run `oih`.
 - ``oih_killed(*args, table=..., when=...)`` starts the same subprocess and kills it with
   SIGKILL (nothing of its own runs after that) once a CSV it writes has a row count `when`
   accepts: crash tests of the records.
+
+Also for torch tests: ``one_thread`` (torch on one thread for the test, the previous count
+restored after; modules use it with ``pytestmark = pytest.mark.usefixtures("one_thread")``),
+``central_difference(f, p, idx, h)``, the finite difference gradient tests compare with, and
+``assert_gradient_matches_central_differences``, which compares .grad entries with it.
 """
 
 import os
@@ -20,8 +25,12 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
+
+if TYPE_CHECKING:
+    import torch
 
 # Keep built networks and caches of the test session out of the user's home cache, but
 # share them across tests so netconvert runs once per network.
@@ -83,6 +92,65 @@ def oih_killed():
     the complete lines of `table` (polled every 10 ms); returns that row count. Other
     keywords go to subprocess.Popen."""
     return _run_killed
+
+
+@pytest.fixture
+def one_thread():
+    """torch on one thread for the test (reproducible reductions, no contention for the
+    shared cores); the previous thread count is restored afterwards."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def _central_difference(f: Callable[[], float], p: "torch.Tensor", idx: tuple,
+                        h: float) -> float:
+    """(f(p + h·e_idx) − f(p − h·e_idx)) / 2h: d f / d p[idx], p perturbed in place and
+    restored."""
+    import torch
+
+    old = p[idx].clone()
+    values = []
+    for step in (h, -h):
+        with torch.no_grad():
+            p[idx] = old + step
+        values.append(f())
+    with torch.no_grad():
+        p[idx] = old
+    return (values[0] - values[1]) / (2 * h)
+
+
+@pytest.fixture(scope="session")
+def central_difference() -> Callable[..., float]:
+    """``central_difference(f, p, idx, h)``: (f(p + h·e_idx) − f(p − h·e_idx)) / 2h, the
+    derivative of the float ``f()`` by the tensor entry ``p[idx]``, which is perturbed in
+    place and restored."""
+    return _central_difference
+
+
+@pytest.fixture(scope="session")
+def assert_gradient_matches_central_differences(central_difference):
+    """``check(f, tensors, entries, h=1e-5, *, floor=1e-6, rel=1e-6, abs_tol=1e-9)``: for
+    each ``(name, idx)`` of `entries`, the .grad of ``tensors[name][idx]`` left by the
+    caller's ``f().backward()`` (no gradient counts as 0) equals, within ``pytest.approx(rel,
+    abs_tol)``, the central difference of the scalar tensor ``f()``, and that difference is
+    above `floor` in size (far above the tolerance: not 0 == 0), so a cut path fails.
+
+    The defaults suit float64 with h = 1e-5 (the error near 1e-11); each test states its
+    own where its derivatives or step differ."""
+    def check(f, tensors: dict, entries, h: float = 1e-5, *, floor: float = 1e-6,
+              rel: float = 1e-6, abs_tol: float = 1e-9) -> None:
+        for name, idx in entries:
+            p = tensors[name]
+            fd = central_difference(lambda: f().item(), p, idx, h)
+            assert abs(fd) > floor, (name, idx)
+            grad = 0.0 if p.grad is None else p.grad[idx].item()
+            assert grad == pytest.approx(fd, rel=rel, abs=abs_tol), (name, idx)
+
+    return check
 
 
 class TensorBoardEvents:

@@ -16,10 +16,11 @@ from algos.copo import (
 )
 from algos.policy import ActorCritic
 
+pytestmark = pytest.mark.usefixtures("one_thread")
+
 
 @pytest.fixture(autouse=True)
-def _one_thread():
-    torch.set_num_threads(1)
+def _seed():
     torch.manual_seed(0)
 
 

@@ -20,9 +20,7 @@ TOL_1D, TOL_2D, TOL_INDEP = 0.05, 0.12, 0.02
 N_PAIRS, EPOCHS, LR = 8192, 30, 3e-3
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def _pairs(n: int, rho: float, dim: int, g: torch.Generator):
@@ -76,21 +74,8 @@ def test_train_mine_default_is_five_epochs_of_512_pairs():
     assert len(bounds) == 5 * 2
 
 
-def central_difference(f, p: torch.Tensor, idx: tuple, h: float) -> float:
-    """(f(p + h·e_idx) − f(p − h·e_idx)) / 2h: d f / d p[idx], p perturbed in place and
-    restored."""
-    old = p[idx].clone()
-    values = []
-    for step in (h, -h):
-        with torch.no_grad():
-            p[idx] = old + step
-        values.append(f())
-    with torch.no_grad():
-        p[idx] = old
-    return (values[0] - values[1]) / (2 * h)
-
-
-def test_mi_term_sends_gradient_to_policy_through_reparameterised_action():
+def test_mi_term_sends_gradient_to_policy_through_reparameterised_action(
+        assert_gradient_matches_central_differences):
     """d bound / d (actor, log_std) equals the central difference of the bound through the
     action sampling with its noise held fixed (float64, h = 1e-5: errors ≈ 1e-11). The
     derivatives are ≥ 6e-6, so an action detached from the policy (gradient 0) fails."""
@@ -106,15 +91,11 @@ def test_mi_term_sends_gradient_to_policy_through_reparameterised_action():
         return mi_lower_bound(mine, x, action, generator=torch.Generator().manual_seed(1))
 
     bound().backward()
-    params = dict(policy.named_parameters())
-    for name, idx in [("actor.0.weight", (2, 1)), ("actor.0.bias", (5,)),
-                      ("actor.2.weight", (1, 3)), ("actor.2.bias", (0,)),
-                      ("log_std", (0,)), ("log_std", (1,))]:
-        fd = central_difference(lambda: bound().item(), params[name], idx, 1e-5)
-        assert abs(fd) > 1e-6, (name, idx)  # well above the tolerance: not 0 == 0
-        grad = params[name].grad
-        assert (0.0 if grad is None else grad[idx].item()) == pytest.approx(
-            fd, rel=1e-6, abs=1e-9), (name, idx)  # no gradient counts as 0
+    assert_gradient_matches_central_differences(
+        bound, dict(policy.named_parameters()),
+        [("actor.0.weight", (2, 1)), ("actor.0.bias", (5,)), ("actor.2.weight", (1, 3)),
+         ("actor.2.bias", (0,)), ("log_std", (0,)), ("log_std", (1,))],
+        1e-5, floor=1e-6, rel=1e-6, abs_tol=1e-9)
 
 
 # ---- the fast paths equal the plain definitions ----------------

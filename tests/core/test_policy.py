@@ -10,10 +10,11 @@ from torch.distributions import Normal, TanhTransform, TransformedDistribution
 
 from algos.policy import ActorCritic, SquashedGaussian
 
+pytestmark = pytest.mark.usefixtures("one_thread")
+
 
 @pytest.fixture(autouse=True)
-def _one_thread():
-    torch.set_num_threads(1)
+def _seed():
     torch.manual_seed(0)
 
 
@@ -72,21 +73,8 @@ def test_act_outputs_and_evaluate_agree():
     torch.testing.assert_close(det.action, torch.tanh(net.actor(obs)))
 
 
-def central_difference(f, p: torch.Tensor, idx: tuple, h: float) -> float:
-    """(f(p + h·e_idx) − f(p − h·e_idx)) / 2h: d f / d p[idx], p perturbed in place and
-    restored."""
-    old = p[idx].clone()
-    values = []
-    for step in (h, -h):
-        with torch.no_grad():
-            p[idx] = old + step
-        values.append(f())
-    with torch.no_grad():
-        p[idx] = old
-    return (values[0] - values[1]) / (2 * h)
-
-
-def test_reparameterised_action_passes_gradient_to_policy_parameters():
+def test_reparameterised_action_passes_gradient_to_policy_parameters(
+        assert_gradient_matches_central_differences):
     """The gradient of Σ a² through a = tanh(μ(o) + σ·ε), ε fixed: for log σ_j the closed
     form Σ_b 2 a (1 − a²) σ_j ε_bj; for the actor's parameters the central difference
     (float64, h = 1e-5: errors ≤ 3e-10 on derivatives ≥ 1e-3)."""
@@ -105,14 +93,10 @@ def test_reparameterised_action_passes_gradient_to_policy_parameters():
         by_hand = (2 * a * (1 - a**2) * std * eps).sum(0)
     torch.testing.assert_close(net.log_std.grad, by_hand, rtol=1e-10, atol=0)
     assert by_hand.abs().min() > 1.0  # so a cut path (gradient 0) fails
-    params = dict(net.actor.named_parameters())
-    for name, idx in [("0.weight", (2, 1)), ("0.bias", (5,)), ("2.weight", (1, 3)),
-                      ("2.bias", (0,))]:
-        fd = central_difference(lambda: objective().item(), params[name], idx, 1e-5)
-        assert abs(fd) > 1e-4, (name, idx)  # well above the tolerance: not 0 == 0
-        grad = params[name].grad
-        assert (0.0 if grad is None else grad[idx].item()) == pytest.approx(
-            fd, rel=1e-6, abs=1e-8), (name, idx)  # no gradient counts as 0
+    assert_gradient_matches_central_differences(
+        objective, dict(net.actor.named_parameters()),
+        [("0.weight", (2, 1)), ("0.bias", (5,)), ("2.weight", (1, 3)), ("2.bias", (0,))],
+        1e-5, floor=1e-4, rel=1e-6, abs_tol=1e-8)
     # The critic is not on the action's path.
     assert all(p.grad is None for p in net.critic.parameters())
 

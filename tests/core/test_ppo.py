@@ -13,10 +13,7 @@ from algos.ppo import (
     ppo_loss,
 )
 
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 # Ratios inside and outside [0.8, 1.2], with positive and negative advantages.

@@ -16,9 +16,7 @@ from algos.ppo import PPOBatch, PPOConfig, ppo_update
 ITERS, N = 15, 1024
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def _target(obs: torch.Tensor) -> torch.Tensor:

@@ -15,8 +15,6 @@ import dataclasses
 import os
 
 import pandas as pd
-import pytest
-import torch
 
 from algos.checkpoint import load_checkpoint
 from algos.drive.train import _records_of, config_from_dict, train
@@ -28,14 +26,6 @@ ARGS = ("drive", "train", "--scenario", "bottleneck", "--agents", "4", "--horizo
         "--seed", "3")
 TIMING = ["wall_s", "fps", "rollout_s", "learn_s"]
 ONE_THREAD = {**os.environ, "OMP_NUM_THREADS": "1"}
-
-
-@pytest.fixture
-def one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
 
 
 def test_sigkill_then_resume_leaves_every_record_once(oih, oih_killed, tb_events, tmp_path,

@@ -30,9 +30,7 @@ SMALL = {"scenario": "bottleneck", "num_agents": 4, "horizon": 30, "end_factor":
 LOSSES = ("policy_loss", "value_loss", "entropy", "approx_kl")
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    torch.set_num_threads(1)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def _progress(path):
@@ -145,21 +143,7 @@ def test_nepo_end_to_end_and_decentralised_eval(tmp_path):
     assert len(ev.read_table("episodes.csv"))
 
 
-def central_difference(f, p: torch.Tensor, idx: tuple, h: float) -> float:
-    """(f(p + h·e_idx) − f(p − h·e_idx)) / 2h: d f / d p[idx], p perturbed in place and
-    restored."""
-    old = p[idx].clone()
-    values = []
-    for step in (h, -h):
-        with torch.no_grad():
-            p[idx] = old + step
-        values.append(f())
-    with torch.no_grad():
-        p[idx] = old
-    return (values[0] - values[1]) / (2 * h)
-
-
-def test_nepo_mi_term_gradient():
+def test_nepo_mi_term_gradient(assert_gradient_matches_central_differences):
     """The MI term's gradient to the actor and log σ is the central difference of the same
     loss through a = tanh(μ(o) + σ·ε), the rollout noise ε fixed; the critic gets none.
 
@@ -192,15 +176,12 @@ def test_nepo_mi_term_gradient():
 
     policy.zero_grad()
     mi_loss().backward()
-    params = dict(policy.named_parameters())
-    for name, idx in [("actor.0.weight", (2, 1)), ("actor.0.bias", (5,)),
-                      ("actor.2.weight", (3, 7)), ("actor.4.weight", (1, 3)),
-                      ("actor.4.bias", (0,)), ("log_std", (0,)), ("log_std", (1,))]:
-        fd = central_difference(lambda: mi_loss().item(), params[name], idx, 1e-4)
-        assert abs(fd) > 1e-9, (name, idx)  # far above the tolerance: not 0 == 0
-        grad = params[name].grad
-        assert (0.0 if grad is None else grad[idx].item()) == pytest.approx(
-            fd, rel=1e-4, abs=1e-12), (name, idx)  # no gradient counts as 0
+    assert_gradient_matches_central_differences(
+        mi_loss, dict(policy.named_parameters()),
+        [("actor.0.weight", (2, 1)), ("actor.0.bias", (5,)), ("actor.2.weight", (3, 7)),
+         ("actor.4.weight", (1, 3)), ("actor.4.bias", (0,)), ("log_std", (0,)),
+         ("log_std", (1,))],
+        1e-4, floor=1e-9, rel=1e-4, abs_tol=1e-12)
     assert all(p.grad is None for p in policy.critic.parameters())
     # at evaluation the actor reads o_i only; its Jacobian in o_i is the central
     # difference's (each row's largest entry ≈ 2.5e-3, far above atol: a cut fails)

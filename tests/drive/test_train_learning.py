@@ -11,7 +11,6 @@ for a gain of at least 600 (below the smallest measured gain, 860).
 import numpy as np
 import pandas as pd
 import pytest
-import torch
 
 from algos.drive.train import TrainConfig, train
 
@@ -19,8 +18,7 @@ MIN_GAIN = 600.0
 
 
 @pytest.mark.slow
-def test_ippo_learns_on_the_bottleneck(tmp_path):
-    torch.set_num_threads(1)
+def test_ippo_learns_on_the_bottleneck(tmp_path, one_thread):
     cfg = TrainConfig(scenario="bottleneck", method="ippo", seed=0, steps=15 * 2048,
                       workers=1, batch_size=2048, num_agents=6, horizon=100, end_factor=2,
                       checkpoint_every=100)

@@ -117,20 +117,6 @@ def _scripted(model, actions):
     return model
 
 
-def central_difference(f, p: torch.Tensor, idx: tuple, h: float) -> float:
-    """(f(p + h·e_idx) − f(p − h·e_idx)) / 2h: d f / d p[idx], p perturbed in place and
-    restored."""
-    old = p[idx].clone()
-    values = []
-    for step in (h, -h):
-        with torch.no_grad():
-            p[idx] = old + step
-        values.append(f())
-    with torch.no_grad():
-        p[idx] = old
-    return (values[0] - values[1]) / (2 * h)
-
-
 @contextlib.contextmanager
 def default_dtype(dtype):
     old = torch.get_default_dtype()
@@ -142,7 +128,7 @@ def default_dtype(dtype):
 
 
 def test_savn_adapts_its_acting_parameters_and_the_meta_gradient_reaches_everything(
-        monkeypatch):
+        monkeypatch, assert_gradient_matches_central_differences):
     """The episode's A3C loss after three second-order inner steps: its gradient to the
     learned loss (the meta-gradient), the LSTM and the critic equals the central difference
     of the same scripted episode's loss. float64 (the corridor's 0/1 features are exact in
@@ -169,14 +155,11 @@ def test_savn_adapts_its_acting_parameters_and_the_meta_gradient_reaches_everyth
         assert ep.success and ep.steps == 21 and ep.inner_steps == 3  # after steps 6, 12, 18
         ep.loss.backward()
         params = dict(model.named_parameters())
-        for name, idx in [("learned_loss.convs.0.weight", (3, 5, 1)),
-                          ("learned_loss.convs.1.bias", (0,)),
-                          ("lstm.weight_hh_l0", (7, 11)), ("critic.weight", (0, 9))]:
-            fd = central_difference(lambda: play().loss.item(), params[name], idx, 1e-4)
-            assert abs(fd) > 1e-5, (name, idx)  # far above the tolerance: not 0 == 0
-            grad = params[name].grad
-            assert (0.0 if grad is None else grad[idx].item()) == pytest.approx(
-                fd, rel=1e-5, abs=1e-9), (name, idx)  # no gradient counts as 0
+        assert_gradient_matches_central_differences(
+            lambda: play().loss, params,
+            [("learned_loss.convs.0.weight", (3, 5, 1)), ("learned_loss.convs.1.bias", (0,)),
+             ("lstm.weight_hh_l0", (7, 11)), ("critic.weight", (0, 9))],
+            1e-4, floor=1e-5, rel=1e-5, abs_tol=1e-9)
         # at test time the adaptation changes the parameters used for acting
         from algos.nav.savn import inner_step
 

@@ -35,32 +35,6 @@ def random_prior(n: int = 7, rooms: int = 4, seed: int = 0) -> np.ndarray:
     return A
 
 
-def central_difference(f, p: torch.Tensor, idx: tuple, h: float) -> float:
-    """(f(p + h·e_idx) − f(p − h·e_idx)) / 2h: d f / d p[idx], p perturbed in place and
-    restored."""
-    old = p[idx].clone()
-    values = []
-    for step in (h, -h):
-        with torch.no_grad():
-            p[idx] = old + step
-        values.append(f())
-    with torch.no_grad():
-        p[idx] = old
-    return (values[0] - values[1]) / (2 * h)
-
-
-def assert_gradient_matches_central_differences(f, tensors: dict, entries, h=1e-5):
-    """The .grad of each ``tensors[name][idx]`` (none counts as 0), left by ``f().backward()``,
-    equals the central difference of ``f`` (float64; h = 1e-5 keeps the error near 1e-11),
-    and that difference is well away from 0, so a cut path fails."""
-    for name, idx in entries:
-        p = tensors[name]
-        fd = central_difference(lambda: f().item(), p, idx, h)
-        assert abs(fd) > 1e-6, (name, idx)  # far above the tolerance: not 0 == 0
-        grad = 0.0 if p.grad is None else p.grad[idx].item()
-        assert grad == pytest.approx(fd, rel=1e-6, abs=1e-9), (name, idx)
-
-
 # ---------------------------------------------------------------- graphs (eqs 4.2–4.4)
 
 def test_channel_weights_are_softmax_and_adjacency_is_product():
@@ -106,7 +80,8 @@ def test_broadcast_split_equals_explicit_concatenation():
     assert (fast > 0).any()  # not all clipped by the ReLU: the comparison is not trivial
 
 
-def test_gve_shapes_finite_and_gradients_reach_channels_and_words():
+def test_gve_shapes_finite_and_gradients_reach_channels_and_words(
+        assert_gradient_matches_central_differences):
     """d ‖Q‖² / d (channel logits, words) equals the central difference (float64), and the
     logits' gradient sums to 0 over the channels (softmax is invariant to a shift)."""
     torch.manual_seed(2)
@@ -128,7 +103,8 @@ def test_gve_shapes_finite_and_gradients_reach_channels_and_words():
     torch.testing.assert_close(head(f[1:2], words)[0], Q[1].detach())
 
 
-def test_prior_gcn_shapes_graph_and_gradients():
+def test_prior_gcn_shapes_graph_and_gradients(
+        assert_gradient_matches_central_differences):
     torch.manual_seed(3)
     A = random_prior(n=9)
     G = binary_graph(A)
@@ -195,8 +171,11 @@ def test_positions_make_the_critic_order_dependent():
     v1, s1, _ = critic(h)
     v2, s2, _ = critic(swapped)
     assert not torch.allclose(s1, s2, atol=1e-4)
+    assert not torch.allclose(v1, v2, atol=1e-4)  # the value V(s*) too, not only s*
     critic.positions.zero_()  # without positions, attention is permutation invariant
-    torch.testing.assert_close(critic(h)[1], critic(swapped)[1])
+    (v1, s1, _), (v2, s2, _) = critic(h), critic(swapped)
+    torch.testing.assert_close(s1, s2)
+    torch.testing.assert_close(v1, v2)
 
 
 def test_generator_output_range_and_training_reduces_loss():
@@ -290,7 +269,8 @@ class Tiny(nn.Module):
         return h, torch.softmax(self.actor(h), -1), self.critic(h)
 
 
-def test_inner_step_adapts_and_meta_gradient_reaches_theta_and_phi():
+def test_inner_step_adapts_and_meta_gradient_reaches_theta_and_phi(
+        assert_gradient_matches_central_differences):
     torch.manual_seed(10)
     model, ll = Tiny().double(), LearnedLoss(hidden=4, n_actions=6).double()
     names = adapted_names(model, ("critic",))
