@@ -6,16 +6,17 @@ import os
 
 import pytest
 
+from sumo_nets import list_networks
+
 
 def test_nets_list_build_show(oih, tmp_path):
     res = oih("nets", "list")
     assert res.returncode == 0
-    assert [ln.split()[0] for ln in res.stdout.splitlines()] == ["bottleneck", "roundabout",
-                                                                 "t-intersection"]
+    assert [ln.split()[0] for ln in res.stdout.splitlines()] == list_networks()
     res = oih("nets", "build")
     assert res.returncode == 0
     paths = [ln.split(": ", 1)[1] for ln in res.stdout.splitlines()]
-    assert len(paths) == 3 and all(p.endswith(".net.xml") for p in paths)
+    assert len(paths) == len(list_networks()) and all(p.endswith(".net.xml") for p in paths)
     png = tmp_path / "net.png"
     res = oih("nets", "show", "roundabout", "--out", str(png))
     assert res.returncode == 0 and png.stat().st_size > 10_000

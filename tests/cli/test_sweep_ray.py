@@ -15,14 +15,13 @@ from cli.sweeps.trials import plan, trial_status
 pytest.importorskip("ray")
 
 
-def test_ray_sweep_runs_every_trial_in_a_worker(tmp_path):
+def test_ray_sweep_runs_every_trial_in_a_worker(oih, tmp_path):
     preset = tmp_path / "ray.yaml"
     preset.write_text("world: drive-rollout\ngrid: {scenario: [t-intersection], "
                       "policy: [random], seed: [0, 1]}\ntrain: {agents: 4, horizon: 10}\n")
     root = tmp_path / "root"
-    res = subprocess.run([sys.executable, "-m", "cli.main", "sweep", str(preset), "--out",
-                          str(root), "--backend", "ray", "--max-parallel", "2"],
-                         capture_output=True, text=True, timeout=240)
+    res = oih("sweep", preset, "--out", root, "--backend", "ray", "--max-parallel", "2",
+              timeout=240)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "2 trial(s) completed" in res.stdout
     trials = plan(load_preset(str(preset)), root)
@@ -36,9 +35,7 @@ def test_ray_sweep_runs_every_trial_in_a_worker(tmp_path):
     assert manifest["backend"] == "ray"
     assert [t["status"] for t in manifest["trials"]] == ["complete", "complete"]
     # the same sweep again, still on Ray: nothing left to run
-    again = subprocess.run([sys.executable, "-m", "cli.main", "sweep", str(preset), "--out",
-                            str(root), "--backend", "ray"], capture_output=True, text=True,
-                           timeout=120)
+    again = oih("sweep", preset, "--out", root, "--backend", "ray", timeout=120)
     assert again.returncode == 0 and "2 already complete, 0 to run" in again.stdout
 
 
@@ -51,7 +48,7 @@ sys.stdin.read()  # the instance lives until the test closes stdin
 """
 
 
-def test_ray_sweep_joins_an_existing_instance_through_address(tmp_path):
+def test_ray_sweep_joins_an_existing_instance_through_address(oih, tmp_path):
     head = subprocess.Popen([sys.executable, "-c", HEAD], stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
@@ -61,9 +58,8 @@ def test_ray_sweep_joins_an_existing_instance_through_address(tmp_path):
         preset.write_text("world: drive-rollout\ngrid: {scenario: [t-intersection], "
                           "policy: [random], seed: [3]}\ntrain: {agents: 4, horizon: 10}\n")
         root = tmp_path / "root"
-        res = subprocess.run([sys.executable, "-m", "cli.main", "sweep", str(preset), "--out",
-                              str(root), "--backend", "ray", "--address", address],
-                             capture_output=True, text=True, timeout=180)
+        res = oih("sweep", preset, "--out", root, "--backend", "ray", "--address", address,
+                  timeout=180)
         assert res.returncode == 0, res.stdout + res.stderr
         assert json.loads((root / "t-intersection-random-s3" / "run.json").read_text())[
             "status"] == "complete"

@@ -11,6 +11,7 @@ import sumo_nets
 import sumo_nets.env as env_module
 from sumo_nets import make_env
 from sumo_nets.observe import EGO_FEATURES, obs_size
+from sumo_nets.scenarios import SCENARIOS
 
 
 def staged(env_factory, scenario, **kw):
@@ -39,7 +40,7 @@ def env_factory():
         env.close()
 
 
-@pytest.mark.parametrize("scenario", ["bottleneck", "t-intersection", "roundabout"])
+@pytest.mark.parametrize("scenario", SCENARIOS)
 @pytest.mark.parametrize("emotion", ["off", "both"])
 def test_parallel_api(env_factory, scenario, emotion):
     env = env_factory(scenario, horizon=40, num_agents=6, emotion=emotion,
@@ -183,7 +184,7 @@ def test_same_seed_same_trajectory_over_300_steps():
     assert t_a == t_b >= 300
     assert a == b
     assert fin_a == fin_b and len(fin_a) > 5
-    c, fin_c, _ = _random_run(seed=8)
+    c, _, _ = _random_run(seed=8)
     assert c != a
 
 
@@ -328,7 +329,7 @@ def test_bad_options_fail_clearly(bad, match):
 
 
 def test_unknown_scenario_names_choices():
-    with pytest.raises(ValueError, match="valid choices: bottleneck, t-intersection, roundabout"):
+    with pytest.raises(ValueError, match=re.escape(f"valid choices: {', '.join(SCENARIOS)}")):
         sumo_nets.make_env("highway")
 
 

@@ -15,8 +15,8 @@ def read(name):
 
 
 def test_all_scenarios_have_networks():
-    assert set(SCENARIOS) == set(list_networks()) == {"bottleneck", "t-intersection",
-                                                      "roundabout"}
+    assert set(SCENARIOS) == set(list_networks())
+    assert {"bottleneck", "t-intersection", "roundabout"} <= set(SCENARIOS)  # these ship
 
 
 def test_bottleneck_four_lanes_narrow_to_one_each_way():

@@ -112,7 +112,7 @@ def test_cli_rollout_report_and_plot(oih, tmp_path):
 
 
 @pytest.mark.parametrize("args, needle", [
-    (["--scenario", "highway"], "valid choices: bottleneck, t-intersection, roundabout"),
+    (["--scenario", "highway"], f"valid choices: {', '.join(SCENARIOS)}"),
     (["--policy", "greedy"], "valid choices: random, sumo"),
     (["--emotion", "angry"], "valid choices: off, obs, act, both"),
     (["--episodes", "0"], "--episodes must be a positive"),

@@ -1,12 +1,11 @@
 """Reference policies, the nav run directory and `oih report nav`, through the CLI."""
 
 import json
-import subprocess
-import sys
 
 import pandas as pd
 import pytest
 
+from navsim.catalog import ROOM_TYPES
 from navsim.env import NavConfig
 from navsim.rollout import RolloutConfig, run_episodes, spl
 from reports.nav_tables import nav_metrics, nav_tables
@@ -24,13 +23,13 @@ def test_oracle_is_perfect_and_random_is_far_below():
     env = NavConfig(split="val", resolution=32)
     oracle = pd.DataFrame(run_episodes(env, RolloutConfig("oracle", episodes=25)))
     m = nav_metrics(oracle)
-    assert len(oracle) == 100 and m["SR"] == 100.0 and m["SPL"] == 100.0
+    assert len(oracle) == 25 * len(ROOM_TYPES) and m["SR"] == 100.0 and m["SPL"] == 100.0
     assert (oracle.steps == oracle.shortest_path).all()
     assert (oracle["return"] == (5.0 - 0.01 * (oracle.steps - 1)).round(4)).all()
     rand = pd.DataFrame(run_episodes(env, RolloutConfig("random", episodes=60, seed=1)))
     r = nav_metrics(rand)
     assert r["SR"] < 15.0 and r["SPL"] < 10.0
-    assert set(rand.room_type) == {"kitchen", "living_room", "bedroom", "bathroom"}
+    assert set(rand.room_type) == set(ROOM_TYPES)
     # every method gets the same evaluation episodes
     key = ["room_type", "scene", "target", "start_state"]
     for room, sub in rand.groupby("room_type"):
@@ -50,7 +49,7 @@ def test_cli_rollout_writes_run_dir_and_report(oih, tmp_path):
         assert meta["status"] == "complete" and meta["world"] == "nav"
         assert meta["config"]["method"] == policy and meta["seed"] == seed
         df = pd.read_csv(out / "episodes.csv")
-        assert list(df.columns[:9]) == COLUMNS and len(df) == 32
+        assert list(df.columns[:9]) == COLUMNS and len(df) == 8 * len(ROOM_TYPES)
         runs.append(out)
     assert list((tmp_path / "oracle0" / "videos").glob("*.gif"))
     summary, rooms = nav_tables(runs)
@@ -104,16 +103,14 @@ def test_episode_records_do_not_depend_on_which_other_rooms_run():
     assert alone[cols].equals(sub[cols])
 
 
-def test_report_keeps_different_splits_apart(tmp_path):
+def test_report_keeps_different_splits_apart(oih, tmp_path):
     from reports.nav_tables import nav_tables
 
     runs = []
     for split in ("val", "test"):
         out = tmp_path / split
-        res = subprocess.run([sys.executable, "-m", "cli.main", "nav", "rollout", "--policy",
-                              "oracle", "--split", split, "--rooms", "bathroom", "--episodes",
-                              "2", "--out", str(out)], capture_output=True, text=True,
-                             timeout=300)
+        res = oih("nav", "rollout", "--policy", "oracle", "--split", split, "--rooms",
+                  "bathroom", "--episodes", "2", "--out", out, timeout=300)
         assert res.returncode == 0, res.stderr
         runs.append(out)
     summary, _ = nav_tables(runs)
@@ -121,8 +118,7 @@ def test_report_keeps_different_splits_apart(tmp_path):
     assert set(summary.rooms) == {"bathroom"}
 
 
-def test_failed_outputs_leave_no_files(tmp_path):
+def test_failed_outputs_leave_no_files(oih, tmp_path):
     bad = tmp_path / "x.jpgz"
-    res = subprocess.run([sys.executable, "-m", "cli.main", "nav", "scenes", "show", "kitchen",
-                          "3", "--out", str(bad)], capture_output=True, text=True, timeout=300)
+    res = oih("nav", "scenes", "show", "kitchen", "3", "--out", bad, timeout=300)
     assert res.returncode == 2 and not bad.exists()
