@@ -2,12 +2,19 @@
 
 The statistics network T(x, z) gives the Donsker–Varadhan lower bound
 
-    I(X; Z) ≥ mean T(x, z) − log mean exp T(x, z̃),    z̃ = z shuffled across the batch,
+    I ≥ mean T(x, z) − log mean exp T(x, z̃),
 
-joint pairs in the first term, product-of-marginals pairs in the second. For NePO, x is
-(o_i, SA_j(t+H)) and z the action a_i, so shuffling the actions gives the marginal
-pairs; with o_i inside x the bound targets the conditional I(a_i; SA_j | o_i) only
-approximately (a shuffled action comes from another observation), as in the thesis.
+joint pairs in the first term, reference pairs (x, z̃) in the second. Which reference
+fixes which information is measured:
+
+- z̃ = z shuffled across the batch (the default): samples of p(x)·p(z), the bound targets
+  I(X; Z).
+- z̃ drawn afresh from each pair's own conditional p(z | c), where x = (c, y) (a
+  ``MarginalSampler``): samples of p(c)·p(y | c)·p(z | c), the bound targets the
+  conditional I(Z; Y | C). NePO uses this: x = (o_i, SA_j(t+H)), z = a_i, c = o_i and
+  z̃ = a′ ~ π(·|o_i), so it measures I(a_i; SA_j | o_i) of eq. 6.4. A shuffled action
+  would come from another observation, and the bound would be I(a_i; o_i, SA_j) =
+  I(a_i; o_i) + I(a_i; SA_j | o_i): mostly how well o_i predicts the action.
 
 Training uses the bias-corrected gradient: the minibatch estimate of the denominator
 E[exp T] is replaced by an exponential moving average, because the gradient of
@@ -17,10 +24,16 @@ log(minibatch mean) is biased for small batches.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
+
+MarginalSampler = Callable[[Tensor, "torch.Generator | None"], Tensor]
+"""``sample(rows, generator)``: reference z̃ for the buffer's pairs at index ``rows``, one
+fresh draw from each pair's own conditional p(z | c) per call (new noise from
+``generator``), so the DV bound measures the conditional MI given c."""
 
 
 def shuffled(z: Tensor, generator: torch.Generator | None = None) -> Tensor:
@@ -126,10 +139,13 @@ def train_mine(
     minibatch_size: int = 512,
     generator: torch.Generator | None = None,
     log_epochs: int | None = None,
+    sample_marginal: MarginalSampler | None = None,
 ) -> list[float]:
     """Fit T on a buffer of joint pairs (x[k], z[k]): ``epochs`` passes of minibatches
-    of ``minibatch_size`` joint pairs, each against the same minibatch with z shuffled
-    (the marginal pairs). Returns the DV bound of every minibatch (after its step), for
+    of ``minibatch_size`` joint pairs, each against the same minibatch's x with reference
+    z̃: ``sample_marginal`` of the minibatch's rows (fresh conditional draws every
+    minibatch, so T never sees the same reference twice), or z shuffled within the
+    minibatch without it. Returns the DV bound of every minibatch (after its step), for
     logging; with ``log_epochs`` only those of the last ``log_epochs`` epochs (the
     others are not computed: the training itself is the same)."""
     n = x.shape[0]
@@ -146,7 +162,10 @@ def train_mine(
             xb, zb = xp[start : start + minibatch_size], zp[start : start + minibatch_size]
             if xb.shape[0] < 2:
                 continue  # a single pair has no other z to shuffle with
-            zm = shuffled(zb, generator)
+            if sample_marginal is None:
+                zm = shuffled(zb, generator)
+            else:
+                zm = sample_marginal(perm[start : start + minibatch_size], generator)
             # = training_loss(xb, zb, zm).backward(), without autograd (see training_grads)
             for p, grad in zip(mine.parameters(), mine.training_grads(xb, zb, zm),
                                strict=True):
@@ -164,15 +183,24 @@ def estimate_mi(
     x: Tensor,
     z: Tensor,
     generator: torch.Generator | None = None,
-    n_shuffles: int = 4,
+    n_marginal: int = 4,
+    sample_marginal: MarginalSampler | None = None,
 ) -> float:
-    """DV estimate of I(X; Z) in nats over a whole set of pairs, pooling
-    ``n_shuffles`` permutations for the marginal term to lower its variance. Use pairs
-    T was not trained on, or the estimate is biased upwards by over-fitting."""
-    hx = mine.x_part(x)  # shared by the joint and all the shuffled pairs
+    """DV estimate in nats over a whole set of pairs, pooling ``n_marginal`` reference
+    sets for the second term to lower its variance: shuffles of z (I(X; Z)), or
+    ``sample_marginal`` draws for all rows (the conditional MI, see the module
+    docstring). Use pairs T was not trained on, or the estimate is biased upwards by
+    over-fitting."""
+    hx = mine.x_part(x)  # shared by the joint and all the reference pairs
+    rows = torch.arange(x.shape[0])
+
+    def reference() -> Tensor:
+        if sample_marginal is None:
+            return shuffled(z, generator)
+        return sample_marginal(rows, generator)
+
     t_joint = mine.from_x_part(hx, z).mean()
-    t_marg = torch.cat([mine.from_x_part(hx, shuffled(z, generator))
-                        for _ in range(n_shuffles)])
+    t_marg = torch.cat([mine.from_x_part(hx, reference()) for _ in range(n_marginal)])
     log_mean_exp = torch.logsumexp(t_marg, 0) - math.log(t_marg.shape[0])
     return (t_joint - log_mean_exp).item()
 

@@ -1,17 +1,45 @@
 """NePO's cross-empowerment term (thesis eqs. 6.2–6.6, section 6.2.3).
 
 Joint pairs (o_i(t), a_i(t), SA_j(t+H)) come from the rollout workers (j a neighbour of
-i within 40 m at time t, SA_j read H decisions later; SA is shared within the
-neighbourhood during training only). MINE's statistics network T(x, z) with
-x = [o_i, SA_j(t+H)] and z = a_i estimates I(a_i; SA_j(t+H) | o_i); it is trained on a
-FIFO replay of recent pairs, 5 epochs of minibatches of 512 per update, against
-shuffled-action marginals.
+i within 40 m at time t, SA_j read H decisions later, or at j's end if j crashes,
+succeeds or leaves its route before t+H; SA is shared within the neighbourhood during
+training only). Each pair also holds the acting policy's Gaussian at o_i (pre-tanh mean
+and std), so that the marginal of eq. 6.4 can be drawn afresh.
 
-The policy gets −mi_coef · DV bound on minibatches of the newest pairs, with the action
-re-expressed through the reparameterisation a = tanh(μ_θ(o) + σ_θ·ε), ε the rollout's
-noise: at the rollout parameters it is exactly the action taken, and its gradient flows
-to the actor's parameters. The actor reads only o_i: neighbours' SA enters MINE's x,
-never the policy input, so execution stays decentralised.
+How the code matches eq. 6.4's I(a_i; SA_j(t+H) | o_i): MINE's statistics network
+T(x, z) with x = [o_i, SA_j(t+H)] and z = a_i gives the Donsker–Varadhan bound
+
+    mean T(o_i, SA_j, a_i) − log mean exp T(o_i, SA_j, a′),   a′ ~ π(·|o_i) fresh,
+
+i.e. the joint p(o) π(a|o) p(SA|o, a) against the product of the conditionals
+p(o) p(SA|o) π(a|o): its optimum is the conditional MI. (Shuffling the actions across
+the batch instead, as before, pairs a_i with another pair's observation and measures
+I(a_i; o_i, SA_j) = I(a_i; o_i) + I(a_i; SA_j | o_i), which rewards actions that o_i
+predicts, not actions that move the neighbour's SA.) The thesis re-samples actions
+separately to simulate the marginal action distribution; here that sample is explicit.
+
+Where a′ comes from:
+
+- MINE training (``train``, a FIFO replay over several updates): a′ = tanh(μ + σ·ε′)
+  with the stored (μ, σ) of the policy that *acted*, ε′ new standard-normal noise from
+  the seeded generator in every minibatch. The joint action was drawn from that policy,
+  so this is exactly its conditional; resampling with the current policy would add
+  KL(π_acting ‖ π_current) to the bound on older pairs (policy drift across the
+  replay), and k pre-drawn samples would be reused every epoch, which T can over-fit.
+  It needs no policy forward in MINE's 5 epochs and 2·act_dim floats per pair.
+- The policy's term (``mi_bound``, fresh pairs only): both actions are reparameterised
+  through the current policy, a = tanh(μ_θ(o) + σ_θ·ε) with ε the rollout's noise (at
+  the rollout parameters exactly the action taken) and a′ = tanh(μ_θ(o) + σ_θ·ε′) with
+  new ε′. The bound is a function of θ through both expectations (both are over
+  π_θ(·|o)), so both carry its gradient. Detaching a′ would let the policy climb T's
+  part that depends on (o, a) only, which the DV bound cancels between its two terms and
+  which is no information about SA_j; differentiated, that part cancels in the gradient
+  too. T itself is held fixed (it is trained in ``train``); SA_j is the observed outcome
+  (the simulator is not differentiable).
+
+The MI estimate (``mi``) is taken on the fresh pairs before T trains on them, so it is
+not over-fitted. The actor reads only o_i: neighbours' SA enters MINE's x, never the
+policy input, so execution stays decentralised.
 """
 
 from __future__ import annotations
@@ -23,7 +51,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from algos.mine import MINE, estimate_mi, shuffled, train_mine
+from algos.mine import MINE, MarginalSampler, estimate_mi, train_mine
 from algos.policy import ActorCritic
 from algos.ppo import adam
 
@@ -34,8 +62,12 @@ class NePOConfig:
 
     mi_coef: float = 0.1
     """Weight of the MI bound in the policy objective (thesis: 0.1)."""
-    mi_horizon: int = 10
-    """H: decisions between a_i(t) and the neighbour's SA_j(t+H)."""
+    mi_horizon: int = 50
+    """H: decisions between a_i(t) and the neighbour's SA_j(t+H). The thesis gives no
+    value; 50 decisions (5 s) is SA's time constant 1 / (1 − sa_gamma) at the env's
+    default sa_gamma = 0.98: SA is a moving average of speed, so a change of j's speed
+    caused at t has reached 1 − 0.98⁵⁰ ≈ 64 % of its effect on SA by t+H (18 % at
+    H = 10)."""
     pairs_per_step: int = 1
     """Neighbours sampled per agent-step to form joint pairs."""
     mine_epochs: int = 5
@@ -50,8 +82,26 @@ class NePOConfig:
     """Adam learning rate of MINE."""
 
 
+PAIR_FIELDS = ("obs", "raw", "eps", "mean", "std", "sa")
+"""A pair's columns: o_i, the pre-tanh action a_i = tanh(raw), its noise ε (raw = mean +
+std·ε), the acting policy's pre-tanh mean and std at o_i, SA_j(t+H)."""
+
+
 def _pairs_to_tensors(pairs: dict[str, np.ndarray]) -> dict[str, Tensor]:
     return {k: torch.as_tensor(v, dtype=torch.float32) for k, v in pairs.items()}
+
+
+def acting_policy_sampler(pairs: dict[str, Tensor]) -> MarginalSampler:
+    """a′ = tanh(mean + std·ε′) for the pairs at ``rows``, ε′ fresh from ``generator``: one
+    draw from π_acting(·|o_i), the conditional the joint action came from."""
+    mean, std = pairs["mean"], pairs["std"]
+
+    def sample(rows: Tensor, generator: torch.Generator | None) -> Tensor:
+        m = mean[rows]
+        eps = torch.randn(m.shape, generator=generator, dtype=m.dtype)
+        return torch.tanh(m + std[rows] * eps)
+
+    return sample
 
 
 class CrossEmpowerment:
@@ -73,6 +123,9 @@ class CrossEmpowerment:
 
     def add(self, pair_sets: list[dict[str, np.ndarray]]) -> int:
         """Add the pairs of this update's fragments; returns how many were added."""
+        for p in pair_sets:
+            if p and set(p) != set(PAIR_FIELDS):
+                raise ValueError(f"NePO pairs need the fields {PAIR_FIELDS}, got {tuple(p)}")
         sets = [_pairs_to_tensors(p) for p in pair_sets if p]
         if not sets:
             self.fresh = {}
@@ -94,18 +147,22 @@ class CrossEmpowerment:
             return stats
         if not torch.isnan(self.mine.ema):
             stats["mi"] = estimate_mi(self.mine, self.x_of(self.fresh),
-                                      torch.tanh(self.fresh["raw"]), self.gen)
+                                      torch.tanh(self.fresh["raw"]), self.gen,
+                                      sample_marginal=acting_policy_sampler(self.fresh))
         x, z = self.x_of(self.replay), torch.tanh(self.replay["raw"])
         bounds = train_mine(self.mine, self.optimizer, x, z, self.cfg.mine_epochs,
-                            self.cfg.mine_minibatch, self.gen, log_epochs=1)
+                            self.cfg.mine_minibatch, self.gen, log_epochs=1,
+                            sample_marginal=acting_policy_sampler(self.replay))
         stats["mine_bound"] = float(np.mean(bounds)) if bounds else float("nan")
         return stats
 
     def mi_bound(self, policy: ActorCritic, idx: Tensor | None = None,
                  hx: Tensor | None = None) -> Tensor:
         """Differentiable DV bound of I(a; SA_j | o) on fresh pairs ``idx`` (all when
-        None), through the reparameterised actions of the current policy. Only the
-        policy gets a gradient (T is held fixed: it is trained in ``train``). ``hx`` is
+        None), through the reparameterised joint action (rollout noise) and marginal
+        action (new noise from the generator) of the current policy (see the module
+        docstring). Only the policy gets a gradient (T is held fixed: it is trained in
+        ``train``). ``hx`` is
         ``mine.x_part`` of all fresh pairs' x: it does not depend on the policy, so
         ``extra_loss`` computes it once per update instead of once per minibatch."""
         if hx is None:
@@ -116,7 +173,8 @@ class CrossEmpowerment:
             obs, eps, hx = obs[idx], eps[idx], hx[idx]
         dist = policy.distribution(obs)
         action = torch.tanh(dist.mean + dist.std * eps)
-        marginal = shuffled(action, self.gen)
+        fresh_eps = torch.randn(eps.shape, generator=self.gen, dtype=eps.dtype)
+        marginal = torch.tanh(dist.mean + dist.std * fresh_eps)
         return MINE.dv_bound(self.mine.from_x_part(hx, action, detach=True),
                              self.mine.from_x_part(hx, marginal, detach=True))
 
@@ -143,4 +201,7 @@ class CrossEmpowerment:
     def load_state_dict(self, state: dict) -> None:
         self.mine.load_state_dict(state["mine"])
         self.optimizer.load_state_dict(state["optimizer"])
-        self.replay = dict(state.get("replay", {}))
+        replay = dict(state.get("replay", {}))
+        # a replay written before pairs held the acting policy's (mean, std) cannot give
+        # the conditional marginal: start it afresh rather than train on shuffled actions
+        self.replay = replay if all(k in replay for k in PAIR_FIELDS) else {}

@@ -131,6 +131,8 @@ def train(
     central_critic: bool = typer.Option(False, help="ippo: neighbourhood-mean critic input"),
     lr: float = typer.Option(3e-4, help="Adam learning rate"),
     mi_coef: float = typer.Option(0.1, help="nepo: weight of the MI term"),
+    mi_horizon: int = typer.Option(50, help="nepo: H, decisions from a_i(t) to the "
+                                            "neighbour's SA_j(t+H)"),
     checkpoint_every: int = typer.Option(10, help="updates between latest.pt writes"),
     overlap: bool = typer.Option(False, help="collect the next fragment while learning "
                                              "(one update of policy lag)"),
@@ -151,6 +153,7 @@ def train(
         positive(value, name)
     non_negative(workers, "--workers")
     non_negative(mi_coef, "--mi-coef")
+    positive(mi_horizon, "--mi-horizon")
     if agents is not None:
         positive(agents, "--agents")
     if resume and force:
@@ -159,7 +162,8 @@ def train(
                       batch_size=batch, num_agents=agents, horizon=horizon,
                       end_factor=end_factor, central_critic=central_critic,
                       checkpoint_every=checkpoint_every, overlap=overlap, ppo=PPOConfig(lr=lr),
-                      nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef))
+                      nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef,
+                                               mi_horizon=mi_horizon))
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 

@@ -178,6 +178,8 @@ def validate(cfg: TrainConfig) -> None:
             raise ValueError(f"{name} must be a positive number, got {getattr(cfg, name)}")
     if cfg.workers < 0:
         raise ValueError(f"workers must be zero or positive, got {cfg.workers}")
+    if cfg.algorithm == "nepo" and cfg.nepo.mi_horizon < 1:
+        raise ValueError(f"nepo.mi_horizon must be at least 1, got {cfg.nepo.mi_horizon}")
     if cfg.central_critic and cfg.algorithm != "ippo":
         raise ValueError("--central-critic applies to ippo and ippo-shaped only")
 

@@ -9,7 +9,11 @@ off-route), ``truncated`` at the env's episode cut, or ``truncated`` at the frag
 V(final observation) at a truncation (the bootstrap), 0 at a termination.
 
 For NePO the worker also records joint pairs (o_i(t), a_i(t), SA_j(t+H)) for neighbours
-j of i at time t, resolved H decisions later (SA is read from ``infos``).
+j of i at time t that still drive, with the acting policy's Gaussian at o_i (for the
+marginal a′ ~ π(·|o_i), see ``algos.nepo``). A pair is resolved H decisions later, or on
+the step j terminates (crash, success, off-route) with j's SA at its end: those are the
+events the term is about, so they are kept. Pairs still pending at the env episode's cut
+are dropped (SA_j(t+H) is never observed). SA is read from ``infos``.
 
 The worker reads the env through the PettingZoo API only: ``reset``, ``step``, ``agents``
 and the info fields `sumo_nets.env.DrivingEnv` documents (an agent's episode record,
@@ -20,6 +24,7 @@ neighbours, the neighbourhood reward, the critic-only ``central`` features, SA).
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -108,7 +113,8 @@ class Fragment:
     """Agent records (``infos[agent]["record"]``) of each env episode completed during the
     fragment, in the order the agents ended."""
     pairs: dict[str, np.ndarray] = field(default_factory=dict)
-    """NePO joint pairs: obs (m, obs_dim), raw, eps (m, act_dim), sa (m,)."""
+    """NePO joint pairs (``algos.nepo.PAIR_FIELDS``): obs (m, obs_dim); raw, eps, and the
+    acting policy's pre-tanh mean and std (m, act_dim); sa (m,)."""
     worker_episode: int = 0
     """Index of the worker's env episode running at the end of the fragment."""
 
@@ -146,7 +152,8 @@ class Collector:
         self.records = []
         self.phi: dict[str, float] = {}
         self.key_of: dict[str, int] = {}
-        self.pending: dict[int, list] = {}
+        self.pending: dict[str, deque] = {}
+        """NePO: per neighbour j, its unresolved pairs (target step, pair), oldest first."""
         self.ret_of: dict[str, float] = {}
 
     def _step(self, actions: dict) -> tuple[dict, dict, dict, dict, dict]:
@@ -182,7 +189,7 @@ class Collector:
         next_v: list[np.ndarray] = []
         last_row: dict[str, int] = {}
         frag = Fragment(*([None] * 12), env_steps=0)  # type: ignore[arg-type]
-        pairs: dict[str, list] = {"obs": [], "raw": [], "eps": [], "sa": []}
+        pairs: dict[str, list] = {k: [] for k in ("obs", "raw", "eps", "mean", "std", "sa")}
         rows = 0
         while rows < agent_steps:
             if not self.env.agents:
@@ -208,7 +215,8 @@ class Collector:
                     self.phi[a] = float(np.clip(mu + sigma * self.rng.standard_normal(), -1, 1))
                     self.key_of[a] = len(self.key_of)
             if self.mi_horizon > 0:
-                self._queue_pairs(agents, full, raw_np, eps_np, self.t)
+                self._queue_pairs(agents, full, raw_np, eps_np, dist.mean.numpy(),
+                                  dist.std.numpy())
             obs2, rew, term, trunc, infos2 = self._step(
                 dict(zip(agents, np.tanh(raw_np), strict=True)))
             frag.env_steps += 1
@@ -244,7 +252,7 @@ class Collector:
             if boot:
                 self._bootstrap(boot, obs2, infos2, next_v)
             if self.mi_horizon > 0:
-                self._resolve_pairs(infos2, pairs)
+                self._resolve_pairs(infos2, term, pairs)
             self.obs, self.infos = obs2, infos2
             if not self.env.agents:
                 frag.episodes.append(self.records)
@@ -282,24 +290,40 @@ class Collector:
             next_v[row] = value
 
     def _queue_pairs(self, agents: list[str], x: np.ndarray, raw: np.ndarray, eps: np.ndarray,
-                     t0: int) -> None:
-        target = t0 + self.mi_horizon
-        queue = self.pending.setdefault(target, [])
+                     mean: np.ndarray, std: np.ndarray) -> None:
+        """Queue (o_i, a_i, π_i's mean and std) for up to ``mi_pairs`` neighbours j of each
+        agent, due at t + H."""
+        target = self.t + self.mi_horizon
+        acting = set(agents)
         for i, a in enumerate(agents):
-            nbrs = [j for j in self.infos[a]["neighbours"] if j != a]
+            # a neighbour that ended in the previous step is listed but no longer drives:
+            # a_i(t) cannot affect it
+            nbrs = [j for j in self.infos[a]["neighbours"] if j != a and j in acting]
             if not nbrs:
                 continue
             take = self.rng.permutation(len(nbrs))[: self.mi_pairs]
             for k in take:
-                queue.append((x[i], raw[i], eps[i], nbrs[int(k)]))
+                self.pending.setdefault(nbrs[int(k)], deque()).append(
+                    (target, (x[i], raw[i], eps[i], mean[i], std[i])))
 
-    def _resolve_pairs(self, infos: dict, pairs: dict[str, list]) -> None:
-        for x, raw, eps, j in self.pending.pop(self.t, []):
-            if j in infos:
-                pairs["obs"].append(x)
-                pairs["raw"].append(raw)
-                pairs["eps"].append(eps)
-                pairs["sa"].append(infos[j]["sa"])
+    def _resolve_pairs(self, infos: dict, term: dict, pairs: dict[str, list]) -> None:
+        """Pairs due now, and all pairs of neighbours that terminated in this step, with
+        their SA of this step (for a terminated j, its SA at its end)."""
+        for j in list(self.pending):
+            queue = self.pending[j]
+            if j not in infos:  # not in the env any more (cannot happen before a reset)
+                del self.pending[j]
+                continue
+            ended = bool(term.get(j, False))
+            sa = infos[j]["sa"]
+            while queue and (ended or queue[0][0] <= self.t):
+                _, fields = queue.popleft()
+                for name, value in zip(("obs", "raw", "eps", "mean", "std"), fields,
+                                       strict=True):
+                    pairs[name].append(value)
+                pairs["sa"].append(sa)
+            if not queue:
+                del self.pending[j]
 
     # ---- benchmark --------------------------------------------------------------------
     def random_steps(self, agent_steps: int) -> tuple[int, float]:

@@ -1,5 +1,6 @@
-"""MINE against the closed-form MI of Gaussian pairs, its EMA, and the MI gradient that
-NePO sends through reparameterised actions."""
+"""MINE against the closed-form MI of Gaussian pairs, its EMA, the MI gradient that
+NePO sends through reparameterised actions, and the conditional MI I(a; SA_j | o) of
+eq. 6.4 on synthetic pairs through NePO's own path (`CrossEmpowerment`)."""
 
 import math
 
@@ -7,6 +8,7 @@ import pytest
 import torch
 
 from algos.mine import MINE, estimate_mi, mi_lower_bound, shuffled, train_mine
+from algos.nepo import CrossEmpowerment, NePOConfig, acting_policy_sampler
 from algos.policy import ActorCritic
 
 # Measured over 12 seeds with these settings (8192 train / 8192 held-out pairs, hidden
@@ -116,7 +118,8 @@ def _plain_training_loss(mine: MINE, x, z, zm):
     return -(t_joint.mean() - exp_marg / mine.ema.clone())
 
 
-def _plain_train_mine(mine, optimizer, x, z, epochs, minibatch_size, generator):
+def _plain_train_mine(mine, optimizer, x, z, epochs, minibatch_size, generator,
+                      sample_marginal=None):
     """train_mine as first written: autograd, a gather per minibatch, every bound logged."""
     n = x.shape[0]
     bounds = []
@@ -127,7 +130,8 @@ def _plain_train_mine(mine, optimizer, x, z, epochs, minibatch_size, generator):
             if idx.numel() < 2:
                 continue
             xb, zb = x[idx], z[idx]
-            zm = shuffled(zb, generator)
+            zm = (shuffled(zb, generator) if sample_marginal is None
+                  else sample_marginal(idx, generator))
             loss = _plain_training_loss(mine, xb, zb, zm)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
@@ -178,10 +182,16 @@ def test_shared_x_half_equals_the_concatenated_forward():
     torch.testing.assert_close(zc.grad, torch.autograd.grad(plain.sum(), zd)[0])
 
 
-def test_training_grads_equal_autograd_of_training_loss():
+def _conditional_draw(x, g):
+    """Fresh z′ ~ p(z | x) of `_data`'s z: NePO's marginal a′ ~ π(·|o)."""
+    return torch.tanh(x[:, : 2] + 0.5 * torch.randn(x.shape[0], 2, generator=g))
+
+
+@pytest.mark.parametrize("marginal", ["shuffled", "conditional"])
+def test_training_grads_equal_autograd_of_training_loss(marginal):
     torch.manual_seed(1)
     x, z, g = _data(n=512)
-    zm = shuffled(z, g)
+    zm = shuffled(z, g) if marginal == "shuffled" else _conditional_draw(x, g)
     a, b = MINE(9, 2, hidden=32), MINE(9, 2, hidden=32)
     b.load_state_dict(a.state_dict())
     for _ in range(3):  # first call sets the EMA, later ones move it
@@ -194,10 +204,16 @@ def test_training_grads_equal_autograd_of_training_loss():
             torch.testing.assert_close(got, p.grad, rtol=1e-4, atol=1e-7)
 
 
-def test_train_mine_matches_the_plain_loop():
+def _conditional_sampler(x):
+    return lambda rows, g: _conditional_draw(x[rows], g)
+
+
+@pytest.mark.parametrize("marginal", ["shuffled", "conditional"])
+def test_train_mine_matches_the_plain_loop(marginal):
     # SGD, not Adam: Adam's m/√v turns a rounding-level difference in a near-zero
     # gradient component into a full step, which would hide what is compared here
     x, z, _ = _data(n=1100)  # 3 minibatches of 512 per epoch, the last one of 76
+    sampler = None if marginal == "shuffled" else _conditional_sampler(x)
     runs = []
     for fast in (True, False):
         torch.manual_seed(2)
@@ -205,9 +221,9 @@ def test_train_mine_matches_the_plain_loop():
         opt = torch.optim.SGD(mine.parameters(), lr=0.1)
         g = torch.Generator().manual_seed(3)
         if fast:
-            bounds = train_mine(mine, opt, x, z, 5, 512, g)
+            bounds = train_mine(mine, opt, x, z, 5, 512, g, sample_marginal=sampler)
         else:
-            bounds = _plain_train_mine(mine, opt, x, z, 5, 512, g)
+            bounds = _plain_train_mine(mine, opt, x, z, 5, 512, g, sampler)
         runs.append((bounds, [p.detach().clone() for p in mine.parameters()], mine.ema))
     (fb, fp, fe), (pb, pp, pe) = runs
     assert len(fb) == len(pb) == 15
@@ -219,18 +235,122 @@ def test_train_mine_matches_the_plain_loop():
     torch.manual_seed(2)
     mine = MINE(9, 2, hidden=32)
     last = train_mine(mine, torch.optim.SGD(mine.parameters(), lr=0.1), x, z, 5, 512,
-                      torch.Generator().manual_seed(3), log_epochs=1)
+                      torch.Generator().manual_seed(3), log_epochs=1, sample_marginal=sampler)
     assert last == pytest.approx(fb[-3:], rel=1e-6)
 
 
-def test_estimate_mi_equals_the_plain_formula():
+@pytest.mark.parametrize("marginal", ["shuffled", "conditional"])
+def test_estimate_mi_equals_the_plain_formula(marginal):
     torch.manual_seed(4)
     mine = MINE(9, 2, hidden=16)
     x, z, _ = _data()
-    est = estimate_mi(mine, x, z, torch.Generator().manual_seed(5))
+    sampler = None if marginal == "shuffled" else _conditional_sampler(x)
+    est = estimate_mi(mine, x, z, torch.Generator().manual_seed(5), sample_marginal=sampler)
     g = torch.Generator().manual_seed(5)
     with torch.no_grad():
         tj = _plain_forward(mine, x, z).mean()
-        tm = torch.cat([_plain_forward(mine, x, shuffled(z, g)) for _ in range(4)])
+        tm = torch.cat([_plain_forward(mine, x, shuffled(z, g) if sampler is None
+                                       else _conditional_draw(x, g)) for _ in range(4)])
         ref = (tj - (torch.logsumexp(tm, 0) - math.log(tm.shape[0]))).item()
     assert est == pytest.approx(ref, rel=1e-5, abs=1e-6)
+
+
+# ---- the conditional MI of eq. 6.4, through CrossEmpowerment -----------------------
+# o ~ N(0, I_6); the acting policy is the Gaussian raw = f(o) + σ·ε (f linear, each
+# action's f with std 0.6, σ = 0.3), a = tanh(raw); SA_j = g(o) + c·(raw_0 − f_0(o)) + s·ξ
+# (g linear with std 0.5, s = 0.2). Given o, raw_0 and SA_j are jointly Gaussian, and tanh
+# is a bijection, so I(a; SA_j | o) = ½ log(1 + c²σ²/s²): 0 for c = 0 (case A, SA_j ⟂ a | o)
+# and ½ log 4 = 0.693 for cσ = √3·s (case B). I(a; o) = 2 · ½ log(1 + 0.6²/0.3²) = log 5
+# = 1.609: what the shuffled marginal adds. Production settings (NePOConfig defaults:
+# hidden 128, Adam 3e-4, 5 epochs of 512 per update, 16384-pair replay), 16 updates of
+# 4096 pairs, then the estimate NePO logs ("mi": fresh pairs before T trains on them).
+# Measured over seeds 0–2: case A −0.0007 to −0.0003 nats; case B 0.520–0.526 (24
+# updates: 0.537–0.561, converging from below, as a lower bound does); the shuffled
+# marginal on case A 1.39–1.44 (the bias of I(a; o)). About 5 s per run.
+OBS, ACT, SIGMA, NOISE = 6, 2, 0.3, 0.2
+ROUNDS, PAIRS = 16, 4096
+
+
+def _empowerment_pairs(n, c, g, f, w):
+    o = torch.randn(n, OBS, generator=g)
+    mean = o @ f
+    eps = torch.randn(n, ACT, generator=g)
+    raw = mean + SIGMA * eps
+    sa = o @ w + c * (raw[:, 0] - mean[:, 0]) + NOISE * torch.randn(n, generator=g)
+    return {"obs": o.numpy(), "raw": raw.numpy(), "eps": eps.numpy(), "mean": mean.numpy(),
+            "std": torch.full((n, ACT), SIGMA).numpy(), "sa": sa.numpy()}
+
+
+def _nepo_estimate(c: float, seed: int = 0, shuffle: bool = False) -> float:
+    g = torch.Generator().manual_seed(seed)
+    torch.manual_seed(seed)
+    f = torch.randn(OBS, ACT, generator=g)
+    f = 0.6 * f / f.norm(dim=0)
+    w = torch.randn(OBS, generator=g)
+    w = 0.5 * w / w.norm()
+    ce = CrossEmpowerment(OBS, ACT, NePOConfig(), torch.Generator().manual_seed(seed + 1))
+    for _ in range(ROUNDS):
+        ce.add([_empowerment_pairs(PAIRS, c, g, f, w)])
+        if shuffle:  # the former estimator: actions shuffled across the minibatch
+            train_mine(ce.mine, ce.optimizer, ce.x_of(ce.replay),
+                       torch.tanh(ce.replay["raw"]), generator=ce.gen)
+        else:
+            ce.train()
+    ce.add([_empowerment_pairs(8192, c, g, f, w)])
+    if shuffle:
+        return estimate_mi(ce.mine, ce.x_of(ce.fresh), torch.tanh(ce.fresh["raw"]), ce.gen)
+    return ce.train()["mi"]
+
+
+def test_nepo_mi_is_zero_when_neighbour_sa_ignores_the_action_given_o():
+    """Case A: truth 0 (measured ≈ −0.0005)."""
+    assert abs(_nepo_estimate(0.0)) < 0.05
+
+
+def test_shuffled_marginal_would_measure_how_o_predicts_the_action():
+    """Case A under the former shuffled marginals: ≈ I(a; o) = 1.609 (measured 1.39–1.44), not
+    0. o predicts the action well, so case A tells the conditional MI from I(a; o, SA)."""
+    assert _nepo_estimate(0.0, shuffle=True) > 1.0
+
+
+def test_nepo_mi_detects_neighbour_sa_that_depends_on_the_action():
+    """Case B: truth ½ log 4 = 0.693 nats; a DV lower bound from a finite fit stays below
+    it (measured 0.52)."""
+    truth = 0.5 * math.log(1 + 3.0)
+    est = _nepo_estimate(math.sqrt(3.0) * NOISE / SIGMA)
+    assert 0.2 <= est <= truth + 0.05
+
+
+def test_acting_policy_sampler_draws_from_the_stored_gaussian():
+    """a′ = tanh(mean + std·ε′) per row, new noise on every call."""
+    n = 20000
+    mean = torch.linspace(-1, 1, n).unsqueeze(1).repeat(1, 2)
+    std = torch.full((n, 2), 0.3)
+    sample = acting_policy_sampler({"mean": mean, "std": std})
+    g = torch.Generator().manual_seed(0)
+    rows = torch.arange(n)
+    a, b = sample(rows, g), sample(rows, g)
+    assert not torch.equal(a, b)
+    u = torch.atanh(a.clamp(-1 + 1e-6, 1 - 1e-6))
+    assert (u - mean).mean().abs() < 0.01 and (u - mean).std() == pytest.approx(0.3, rel=0.02)
+    sub = sample(rows[:5], g)
+    assert sub.shape == (5, 2)
+
+
+def test_replay_without_the_acting_gaussian_is_not_resumed():
+    """A checkpoint's replay from before pairs stored (mean, std) cannot give the
+    conditional marginal: it is dropped (MINE and its optimiser are kept)."""
+    ce = CrossEmpowerment(OBS, ACT, NePOConfig())
+    g = torch.Generator().manual_seed(0)
+    pairs = _empowerment_pairs(8, 0.0, g, torch.ones(OBS, ACT), torch.ones(OBS))
+    ce.add([pairs])
+    state = ce.state_dict()
+    fresh = CrossEmpowerment(OBS, ACT, NePOConfig())
+    fresh.load_state_dict(state)
+    assert set(fresh.replay) == set(pairs)
+    old = {**state, "replay": {k: v for k, v in state["replay"].items()
+                               if k not in ("mean", "std")}}
+    fresh.load_state_dict(old)
+    assert fresh.replay == {}
+    with pytest.raises(ValueError, match="fields"):
+        fresh.add([{k: v for k, v in pairs.items() if k != "std"}])

@@ -21,7 +21,7 @@ from algos.drive.train import (
     validate,
 )
 from algos.drive.workers import Collector, PolicySpec, build_policy
-from algos.nepo import CrossEmpowerment, NePOConfig
+from algos.nepo import PAIR_FIELDS, CrossEmpowerment, NePOConfig
 from reports.drive_tables import drive_table
 from sumo_nets.observe import obs_size
 
@@ -133,6 +133,10 @@ def test_nepo_end_to_end_and_decentralised_eval(tmp_path):
     assert spec["central"] == "nbr_sa" and spec["central_dim"] == 4
     replay = payload["nepo"]["replay"]
     assert replay and replay["obs"].shape[1] == spec["obs_dim"]
+    assert set(replay) == set(PAIR_FIELDS) and (replay["std"] > 0).all()
+    # raw = mean + std·ε: the stored Gaussian is the one that drew the action
+    torch.testing.assert_close(replay["raw"], replay["mean"] + replay["std"] * replay["eps"],
+                               rtol=1e-5, atol=1e-5)
     resumed = Trainer(cfg)
     resumed.load(payload)
     torch.testing.assert_close(resumed.ce.replay["sa"], replay["sa"])
@@ -141,6 +145,41 @@ def test_nepo_end_to_end_and_decentralised_eval(tmp_path):
     assert ev.config["env_options"]["central"] == "none"
     assert ev.config["method"] == "nepo" and ev.config["emotion"] == "both"
     assert len(ev.read_table("episodes.csv"))
+
+
+def test_nepo_pairs_resolve_at_t_plus_h_or_at_the_neighbours_end():
+    """A pair (o_i(t), a_i(t), SA_j) takes SA_j at t+H, or at j's end when j terminates
+    before t+H (kept, not dropped); a listed neighbour that no longer drives is skipped;
+    pairs pending at a truncation (the episode cut) stay unresolved and are dropped by
+    the next reset."""
+    col = Collector.__new__(Collector)  # the pair book-keeping only: no env
+    col.mi_horizon, col.mi_pairs, col.t = 3, 1, 0
+    col.rng, col.pending = np.random.default_rng(0), {}
+    col.infos = {"a": {"neighbours": ["a", "j"]}, "b": {"neighbours": ["k"]},
+                 "c": {"neighbours": ["gone"]}, "j": {"neighbours": []},
+                 "k": {"neighbours": []}}
+    agents = ["a", "b", "c", "j", "k"]
+    x, act = np.arange(5.0)[:, None] * np.ones((5, 3)), np.ones((5, 2))
+    col._queue_pairs(agents, x, act, act, 0.5 * act, 0.2 * act)
+    assert set(col.pending) == {"j", "k"}  # "gone" is not acting
+    pairs = {k: [] for k in PAIR_FIELDS}
+    col.t = 1  # j crashes at t = 1 < t+H = 3
+    col._resolve_pairs({"j": {"sa": 0.3}, "k": {"sa": 0.9}}, {"j": True, "k": False}, pairs)
+    assert pairs["sa"] == [0.3] and pairs["obs"][0][0] == 0.0  # a's pair, j's SA at its end
+    np.testing.assert_array_equal(pairs["mean"][0], [0.5, 0.5])
+    np.testing.assert_array_equal(pairs["std"][0], [0.2, 0.2])
+    col.t = 2
+    col._resolve_pairs({"k": {"sa": 0.8}}, {"k": False}, pairs)
+    assert len(pairs["sa"]) == 1  # k's pair is due at t = 3
+    col.t = 3
+    col._resolve_pairs({"k": {"sa": 0.7}}, {"k": False}, pairs)
+    assert pairs["sa"] == [0.3, 0.7] and pairs["obs"][1][0] == 1.0 and not col.pending
+    # truncated (not terminated) before t+H: no pair
+    col.t = 3
+    col._queue_pairs(["a", "j"], x[:2], act[:2], act[:2], act[:2], act[:2])
+    col.t = 4
+    col._resolve_pairs({"j": {"sa": 0.1}}, {"j": False}, pairs)
+    assert len(pairs["sa"]) == 2 and "j" in col.pending
 
 
 def test_nepo_mi_term_gradient(assert_gradient_matches_central_differences):
@@ -163,7 +202,8 @@ def test_nepo_mi_term_gradient(assert_gradient_matches_central_differences):
         dist = policy.distribution(obs)
         raw = dist.mean + dist.std * eps
     sa = torch.sigmoid(3 * torch.tanh(raw[:, 0]))  # neighbour SA depends on the action
-    ce.add([{"obs": obs.numpy(), "raw": raw.numpy(), "eps": eps.numpy(), "sa": sa.numpy()}])
+    ce.add([{"obs": obs.numpy(), "raw": raw.numpy(), "eps": eps.numpy(),
+             "mean": dist.mean.numpy(), "std": dist.std.numpy(), "sa": sa.numpy()}])
     ce.train()
     # float64 copies of the policy, T and the fresh pairs, for the finite differences
     policy.double()
@@ -171,7 +211,7 @@ def test_nepo_mi_term_gradient(assert_gradient_matches_central_differences):
     ce.fresh = {k: v.double() for k, v in ce.fresh.items()}
 
     def mi_loss():
-        ce.gen.manual_seed(7)  # the same minibatch and marginal shuffle on every call
+        ce.gen.manual_seed(7)  # the same minibatch and marginal noise on every call
         return ce.extra_loss(policy)(torch.arange(n))
 
     policy.zero_grad()
@@ -193,9 +233,9 @@ def test_nepo_mi_term_gradient(assert_gradient_matches_central_differences):
 
 def test_nepo_mi_term_equals_the_plain_formula():
     """extra_loss computes T's x half once per update and holds T fixed: the same loss
-    and the same policy gradient as the DV bound written out per minibatch."""
-    from algos.mine import shuffled
-
+    and the same policy gradient as the DV bound written out per minibatch, whose
+    marginal actions are a′ = tanh(μ_θ(o) + σ_θ·ε′), ε′ drawn after the minibatch's
+    pick from the same generator (reparameterised: the gradient reaches θ through a′)."""
     torch.manual_seed(1)
     cfg = TrainConfig(method="nepo", **SMALL)
     spec = policy_spec(cfg, env_options_for(cfg))
@@ -203,7 +243,9 @@ def test_nepo_mi_term_equals_the_plain_formula():
     n = 700
     obs, eps, sa = torch.rand(n, spec.obs_dim), torch.randn(n, 2), torch.rand(n)
     ce = CrossEmpowerment(spec.obs_dim, 2, NePOConfig(), torch.Generator().manual_seed(0))
-    ce.add([{"obs": obs.numpy(), "raw": eps.numpy(), "eps": eps.numpy(), "sa": sa.numpy()}])
+    ce.add([{"obs": obs.numpy(), "raw": eps.numpy(), "eps": eps.numpy(),
+             "mean": np.zeros((n, 2), np.float32), "std": np.ones((n, 2), np.float32),
+             "sa": sa.numpy()}])
     ce.train()
     fast = ce.extra_loss(policy)
     ce.mine.zero_grad(set_to_none=True)
@@ -223,7 +265,7 @@ def test_nepo_mi_term_equals_the_plain_formula():
         pick = torch.randperm(n, generator=g)[:512]
         dist = policy.distribution(obs[pick])
         action = torch.tanh(dist.mean + dist.std * eps[pick])
-        marginal = shuffled(action, g)
+        marginal = torch.tanh(dist.mean + dist.std * torch.randn(len(pick), 2, generator=g))
         tj = ce.mine.net(torch.cat([x_all[pick], action], -1)).squeeze(-1)
         tm = ce.mine.net(torch.cat([x_all[pick], marginal], -1)).squeeze(-1)
         bound = tj.mean() - (torch.logsumexp(tm, 0) - math.log(tm.shape[0]))
