@@ -25,9 +25,12 @@ import math
 import warnings
 from collections.abc import Callable, Mapping
 
+import numpy as np
 import torch
 from torch import Tensor, nn
 from torch.func import functional_call, jvp
+
+from algos.ppo import minibatch_indices
 
 
 def coordinated_advantage(adv_ego: Tensor, adv_nei: Tensor, phi: Tensor) -> Tensor:
@@ -39,15 +42,26 @@ def coordinated_advantage(adv_ego: Tensor, adv_nei: Tensor, phi: Tensor) -> Tens
 class LCFDistribution(nn.Module):
     """φ ~ N(μ, σ²) clipped to [−1, 1]; one draw per agent per episode.
 
-    σ is stored as log σ so it stays positive under Adam. Clipping (not squashing)
-    follows CoPO; a reparameterised draw that lands outside [−1, 1] gets no gradient,
-    which with σ ≈ 0.1 is rare unless μ approaches ±1.
+    μ = tanh(param), as the CoPO reference implementation parameterises the LCF mean
+    (github:decisionforce/CoPO, ``copo_code/copo/torch_copo/algo_copo.py``, ``lcf_mean``):
+    μ stays inside (−1, 1) however far Adam pushes the parameter, and near μ = 0, where
+    it starts, the parameter moves μ one for one. σ is stored as log σ so it stays
+    positive under Adam. Clipping the draws (not squashing them) follows CoPO; a
+    reparameterised draw that lands outside [−1, 1] gets no gradient, which with
+    σ ≈ 0.1 is rare unless μ approaches ±1.
     """
 
     def __init__(self, init_mean: float = 0.0, init_std: float = 0.1) -> None:
         super().__init__()
-        self.mean = nn.Parameter(torch.tensor(float(init_mean)))
+        if not -1.0 < init_mean < 1.0:
+            raise ValueError(f"the LCF mean must lie in (-1, 1), got {init_mean}")
+        self.mean_param = nn.Parameter(torch.tensor(math.atanh(float(init_mean))))
         self.log_std = nn.Parameter(torch.tensor(math.log(init_std)))
+
+    @property
+    def mean(self) -> Tensor:
+        """μ = tanh(param) ∈ (−1, 1)."""
+        return torch.tanh(self.mean_param)
 
     @property
     def std(self) -> Tensor:
@@ -63,6 +77,13 @@ class LCFDistribution(nn.Module):
     def sample(self, n: int, generator: torch.Generator | None = None) -> Tensor:
         """n draws without gradient, for assigning φ to new agents."""
         return self.rsample(n, generator)
+
+
+def lcf_input(phi: Tensor | np.ndarray | float) -> Tensor | np.ndarray | float:
+    """What the CoPO actor observes of its LCF: (φ + 1) / 2 ∈ [0, 1], the column the
+    CoPO reference implementation appends to every observation
+    (``copo_code/copo/torch_copo/utils/env_wrappers.py``, ``LCFEnv._add_lcf``)."""
+    return (phi + 1.0) / 2.0
 
 
 def grad_dots_per_sample(
@@ -132,14 +153,26 @@ def lcf_meta_update(
     adv_ego: Tensor,
     adv_nei: Tensor,
     grad_dots: Tensor,
-    iterations: int = 5,
+    passes: int = 5,
     generator: torch.Generator | None = None,
+    *,
+    minibatch_size: int | None = None,
 ) -> list[float]:
-    """CoPO's LCF step: ``iterations`` optimiser steps (CoPO: 5, Adam lr 1e-4) on
-    ``lcf_meta_loss``; returns the loss of each step."""
+    """CoPO's LCF step: ``passes`` passes over the batch in shuffled minibatches of
+    ``minibatch_size`` rows (None: the whole batch, one step per pass), one optimiser
+    step on ``lcf_meta_loss`` per minibatch; returns the loss of each step.
+
+    This is the schedule of the CoPO reference implementation
+    (``copo_code/copo/torch_copo/algo_copo.py``, ``CoPOTrainer.training_step``):
+    ``lcf_num_iters`` = 5 passes over the training batch, minibatches of
+    ``lcf_sgd_minibatch_size`` (default: PPO's ``sgd_minibatch_size``), Adam at
+    ``lcf_lr`` = 1e-4. So the LCF takes as many steps per update as PPO does; five steps
+    in all would leave μ almost where it started (Adam moves about lr per step)."""
+    n = adv_ego.shape[0]
+    size = n if minibatch_size is None else minibatch_size
     losses: list[float] = []
-    for _ in range(iterations):
-        loss = lcf_meta_loss(lcf, adv_ego, adv_nei, grad_dots, generator)
+    for idx in minibatch_indices(n, size, passes, generator):
+        loss = lcf_meta_loss(lcf, adv_ego[idx], adv_nei[idx], grad_dots[idx], generator)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()

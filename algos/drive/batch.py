@@ -32,7 +32,8 @@ class TrainBatch:
     """A PPO batch plus what CoPO's meta-update and the logs need."""
 
     ppo: PPOBatch
-    """What ``ppo_update`` reads: rows in segment order, the method's advantage."""
+    """What ``ppo_update`` reads: rows in segment order, the method's advantage. Its
+    ``obs`` are the rows the actor saw, so for CoPO they end with (φ+1)/2 as collected."""
     adv: dict[str, torch.Tensor]
     """Un-normalised GAE advantages per critic head."""
     phi: torch.Tensor

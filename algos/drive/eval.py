@@ -4,7 +4,8 @@ The eval run's run.json carries the keys ``oih report drive`` groups by (scenari
 method, emotion, horizon), so ``oih report drive TRAIN/eval/*`` gives one row per
 (scenario, method, emotion). The policy acts on its own observation only: the eval env
 computes no critic-only features (NePO's execution is decentralised), and irrational agents
-get emotion-driven noise per ``emotion``. Episode k is reset with seed + k.
+get emotion-driven noise per ``emotion``. Episode k is reset with seed + k. A CoPO actor
+observes the checkpoint's mean LCF μ as (μ+1)/2 for every agent (run.json: ``lcf``).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from algos.checkpoint import load_checkpoint
+from algos.copo import LCFDistribution
 from algos.drive.pool import WorkerPool
 from algos.drive.workers import PolicySpec
 from reports.records import RunDir, RunDirError
@@ -73,6 +75,7 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
     if cfg.irrational_fraction is not None:
         env_options["irrational_fraction"] = cfg.irrational_fraction
     env_cfg = DriveConfig.from_options(**env_options)
+    lcf = _lcf_of(payload, spec)
     out = Path(out) if out is not None else default_out(source.path, cfg)
     config = {"scenario": train_cfg["scenario"], "method": train_cfg["method"],
               "emotion": cfg.emotion, "horizon": env_cfg.horizon,
@@ -80,6 +83,8 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
               "checkpoint_update": payload["counters"]["update"],
               "checkpoint_steps": payload["counters"]["steps"], **asdict(cfg),
               "env_options": env_options}
+    if spec.lcf_obs:
+        config["lcf"] = lcf[0]  # the φ every agent observes (the trained mean)
     run = RunDir.create(out, world="drive", command="drive eval", config=config,
                         seed=cfg.seed, force=force)
     n_workers = min(cfg.workers, cfg.episodes)
@@ -97,7 +102,8 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
             for start in range(0, cfg.episodes, width):
                 ks = list(range(start, min(start + width, cfg.episodes)))
                 seeds_of = [[cfg.seed + k] for k in ks] + [[] for _ in range(width - len(ks))]
-                results = pool.episodes(params, seeds_of, cfg.deterministic, cfg.trajectory_every)
+                results = pool.episodes(params, seeds_of, cfg.deterministic, cfg.trajectory_every,
+                                        lcf)
                 for k, res in zip(ks, results, strict=False):
                     rows, traj = res[0]
                     run.append_rows("episodes.csv", [{"episode": k, **r} for r in rows])
@@ -108,3 +114,13 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
         if pool is not None:
             pool.close()
     return run
+
+
+def _lcf_of(payload: dict[str, Any], spec: PolicySpec) -> tuple[float, float]:
+    """(μ, σ) of the checkpoint's LCF distribution when its actor observes the LCF (CoPO);
+    the actor is then given μ (``Collector.run_episode``). (0, 0) otherwise."""
+    if not spec.lcf_obs:
+        return (0.0, 0.0)
+    lcf = LCFDistribution()
+    lcf.load_state_dict(payload["lcf"])
+    return (float(lcf.mean.detach()), float(lcf.std.detach()))

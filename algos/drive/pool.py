@@ -37,8 +37,8 @@ def _worker_main(conn: Any, kwargs: dict) -> None:
                 elif cmd == "random":
                     conn.send(("ok", collector.random_steps(args)))
                 elif cmd == "episodes":
-                    params, seeds, deterministic, traj_every = args
-                    collector.load(params, (0.0, 0.0))
+                    params, seeds, deterministic, traj_every, lcf = args
+                    collector.load(params, lcf)
                     conn.send(("ok", [collector.run_episode(s, deterministic, traj_every)
                                       for s in seeds]))
             except BaseException:  # noqa: BLE001
@@ -122,14 +122,16 @@ class WorkerPool:
         return self._gather()
 
     def episodes(self, params: dict[str, np.ndarray], seeds_of: list[list[int]],
-                 deterministic: bool, trajectory_every: int = 0) -> list[list]:
-        """Whole episodes; ``seeds_of[w]`` lists the reset seeds worker w runs."""
+                 deterministic: bool, trajectory_every: int = 0,
+                 lcf: tuple[float, float] = (0.0, 0.0)) -> list[list]:
+        """Whole episodes; ``seeds_of[w]`` lists the reset seeds worker w runs; ``lcf``
+        (μ, σ) is the LCF a CoPO actor observes (its mean, see ``Collector.run_episode``)."""
         if self.local is not None:
-            self.local.load(params, (0.0, 0.0))
+            self.local.load(params, lcf)
             return [[self.local.run_episode(s, deterministic, trajectory_every)
                      for s in seeds_of[0]]]
         for conn, seeds in zip(self.conns, seeds_of, strict=True):
-            conn.send(("episodes", (params, seeds, deterministic, trajectory_every)))
+            conn.send(("episodes", (params, seeds, deterministic, trajectory_every, lcf)))
         return self._gather()
 
     def close(self) -> None:

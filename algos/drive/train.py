@@ -14,7 +14,8 @@ Methods:
   β = 10, the reward-shaping ablation); its records keep the name.
 - ``copo``: critics for the ego, neighbourhood (mean neighbours' reward, 40 m) and global
   (mean reward, γ = 1) returns; φ per agent per episode from the learned LCF
-  distribution; surrogate on cos(φπ/2)·A_ego + sin(φπ/2)·A_nei; LCF meta-update.
+  distribution, observed by the actor as (φ+1)/2; surrogate on
+  cos(φπ/2)·A_ego + sin(φπ/2)·A_nei; LCF meta-update.
 - ``nepo``: IPPO plus the cross-empowerment term of ``algos.nepo``; neighbours' SA comes
   from the training env's ``central`` infos, read by the critic (centralised) only.
 
@@ -100,13 +101,17 @@ class TrainConfig:
     learner updates: one update of policy lag, PPO's ratio is taken against the policy that
     acted. Off: strictly synchronous."""
     lcf_lr: float = 1e-4
-    """CoPO: Adam learning rate of the LCF distribution."""
+    """CoPO: Adam learning rate of the LCF distribution (the CoPO reference
+    implementation's ``lcf_lr``, 1e-4)."""
     lcf_iterations: int = 5
-    """CoPO: meta-update steps per update."""
+    """CoPO: passes of the LCF meta-update over the whole batch per update (the
+    reference's ``lcf_num_iters``, 5), one Adam step per minibatch of
+    ``lcf_minibatch_size``: 5 x ceil(batch_size / 512) steps with the defaults."""
+    lcf_minibatch_size: int | None = None
+    """CoPO: rows per LCF meta-update minibatch; None: PPO's minibatch size (the
+    reference's ``lcf_sgd_minibatch_size``, None, falls back to ``sgd_minibatch_size``)."""
     lcf_init_std: float = 0.1
-    """CoPO: initial σ of the LCF distribution."""
-    lcf_batch: int = 4096
-    """CoPO: rows used for the meta-gradient (a random subset of the batch)."""
+    """CoPO: initial σ of the LCF distribution (the reference's ``initial_lcf_std``)."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """PPO hyper-parameters."""
     nepo: NePOConfig = field(default_factory=NePOConfig)
@@ -151,11 +156,13 @@ def policy_spec(cfg: TrainConfig, env_options: dict[str, Any]) -> PolicySpec:
     from sumo_nets.observe import central_size, obs_size
 
     dc = DriveConfig.from_options(**env_options)
-    obs_dim = obs_size(dc.lidar_beams, dc.num_neighbours)
-    heads = ("ego", "neighbour", "global") if cfg.algorithm == "copo" else ("ego",)
+    copo = cfg.algorithm == "copo"
+    # CoPO's actor (and critics) also observe the agent's LCF as one more input, (φ+1)/2
+    obs_dim = obs_size(dc.lidar_beams, dc.num_neighbours) + (1 if copo else 0)
+    heads = ("ego", "neighbour", "global") if copo else ("ego",)
     central_dim = central_size(dc.central, dc.lidar_beams, dc.num_neighbours)
     return PolicySpec(obs_dim, 2, tuple(cfg.hidden), heads, dc.central, central_dim,
-                      cfg.init_log_std)
+                      cfg.init_log_std, lcf_obs=copo)
 
 
 def validate(cfg: TrainConfig) -> None:
@@ -173,11 +180,14 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.scenario not in SCENARIOS:
         raise ValueError(f"unknown scenario {cfg.scenario!r}; valid choices: "
                          f"{', '.join(SCENARIOS)}")
-    for name in ("steps", "batch_size", "checkpoint_every"):
+    for name in ("steps", "batch_size", "checkpoint_every", "lcf_iterations"):
         if getattr(cfg, name) <= 0:
             raise ValueError(f"{name} must be a positive number, got {getattr(cfg, name)}")
     if cfg.workers < 0:
         raise ValueError(f"workers must be zero or positive, got {cfg.workers}")
+    if cfg.lcf_minibatch_size is not None and cfg.lcf_minibatch_size <= 0:
+        raise ValueError(f"lcf_minibatch_size must be a positive number or None, got "
+                         f"{cfg.lcf_minibatch_size}")
     if cfg.central_critic and cfg.algorithm != "ippo":
         raise ValueError("--central-critic applies to ippo and ippo-shaped only")
 
@@ -274,20 +284,25 @@ class Trainer:
         return stats
 
     def _meta_update(self, batch: TrainBatch, old: dict[str, torch.Tensor]) -> None:
-        n = len(batch.ppo)
-        sub = torch.randperm(n, generator=self.gen)[: self.cfg.lcf_batch]
+        """The LCF meta-gradient over the whole batch, as the CoPO reference implementation
+        (``copo_code/copo/torch_copo/algo_copo.py``): ``lcf_iterations`` passes in
+        minibatches, by default of PPO's minibatch size. The per-row dots c_i do not
+        depend on φ, so they are computed once, then sliced per minibatch."""
         p = batch.ppo
-        dots = lcf_grad_dots(self.policy, old, p.obs[sub], p.raw[sub], p.log_prob[sub],
-                             normalize(batch.adv["global"][sub]))
-        lcf_meta_update(self.lcf, self.lcf_opt, normalize(batch.adv["ego"][sub]),
-                        normalize(batch.adv["neighbour"][sub]), dots,
-                        self.cfg.lcf_iterations, self.gen)
+        dots = lcf_grad_dots(self.policy, old, p.obs, p.raw, p.log_prob,
+                             normalize(batch.adv["global"]))
+        size = self.cfg.lcf_minibatch_size or self.cfg.ppo.minibatch_size
+        lcf_meta_update(self.lcf, self.lcf_opt, normalize(batch.adv["ego"]),
+                        normalize(batch.adv["neighbour"]), dots, self.cfg.lcf_iterations,
+                        self.gen, minibatch_size=size)
 
 
 def config_from_dict(d: dict[str, Any]) -> TrainConfig:
     """The TrainConfig stored in run.json or a checkpoint."""
     d = dict(d)
     d.pop("env_options", None)
+    # lcf_batch: the meta-update's row subset of runs made before it used the whole batch
+    d.pop("lcf_batch", None)
     d["ppo"] = PPOConfig(**d.get("ppo", {}))
     d["nepo"] = NePOConfig(**d.get("nepo", {}))
     d["hidden"] = tuple(d.get("hidden", (256, 256)))

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from algos.copo import lcf_input
 from algos.policy import ActorCritic
 
 # Salts of a worker's seed streams (SeedSequence entropy beside the episode index), far
@@ -59,6 +60,9 @@ class PolicySpec:
     """Size of the critic-only features."""
     init_log_std: float = 0.0
     """Initial log std of the Gaussian before tanh."""
+    lcf_obs: bool = False
+    """CoPO: the input ends with the agent's LCF as (φ+1)/2 (``obs_dim`` counts it), so
+    one policy can act selfishly or pro-socially on the φ it is given."""
 
 
 def build_policy(spec: PolicySpec) -> ActorCritic:
@@ -76,7 +80,7 @@ class Fragment:
     """One worker's rollout fragment (time-major rows, one per agent-step)."""
 
     obs: np.ndarray
-    """(n, obs_dim) observations the actor saw."""
+    """(n, obs_dim) observations the actor saw (CoPO: ending with (φ+1)/2)."""
     raw: np.ndarray
     """(n, act_dim) pre-tanh actions (the env got tanh(raw))."""
     eps: np.ndarray
@@ -162,6 +166,16 @@ class Collector:
             return None
         return np.stack([infos[a]["central"] for a in agents])
 
+    def _inputs(self, agents: list[str], obs: dict, phi: dict[str, float] | float) -> np.ndarray:
+        """The policy's input rows of `agents`: the env observation and, for CoPO, the
+        agent's LCF as (φ+1)/2 (`phi`: φ per agent, or one φ for all)."""
+        x = np.stack([obs[a] for a in agents]).astype(np.float32)
+        if not self.spec.lcf_obs:
+            return x
+        phis = [phi[a] for a in agents] if isinstance(phi, dict) else [phi] * len(agents)
+        col = lcf_input(np.asarray(phis, np.float32))[:, None]
+        return np.concatenate([x, col], axis=1)
+
     def _values(self, x: np.ndarray, central: np.ndarray | None) -> np.ndarray:
         with torch.no_grad():
             c = None if central is None else torch.as_tensor(central)
@@ -189,7 +203,12 @@ class Collector:
                 self.episode += 1
                 self._reset()
             agents = list(self.env.agents)
-            full = np.stack([self.obs[a] for a in agents]).astype(np.float32)
+            for a in agents:  # φ before the forward: the actor observes it
+                if a not in self.phi:
+                    mu, sigma = self.lcf
+                    self.phi[a] = float(np.clip(mu + sigma * self.rng.standard_normal(), -1, 1))
+                    self.key_of[a] = len(self.key_of)
+            full = self._inputs(agents, self.obs, self.phi)
             central = self._central(agents, self.infos)
             x = torch.as_tensor(full)
             with torch.no_grad():  # the one batched forward of this env step
@@ -203,10 +222,6 @@ class Collector:
             for i, a in enumerate(agents):
                 if a in last_row:
                     next_v[last_row[a]] = values[i]
-                if a not in self.phi:
-                    mu, sigma = self.lcf
-                    self.phi[a] = float(np.clip(mu + sigma * self.rng.standard_normal(), -1, 1))
-                    self.key_of[a] = len(self.key_of)
             if self.mi_horizon > 0:
                 self._queue_pairs(agents, full, raw_np, eps_np, self.t)
             obs2, rew, term, trunc, infos2 = self._step(
@@ -276,7 +291,7 @@ class Collector:
                    next_v: list[np.ndarray]) -> None:
         """V(final observation) of truncated segments: one batched critic forward."""
         aids = [a for _, a in items]
-        x = np.stack([obs[a] for a in aids]).astype(np.float32)
+        x = self._inputs(aids, obs, self.phi)
         v = self._values(x, self._central(aids, infos))
         for (row, _), value in zip(items, v, strict=True):
             next_v[row] = value
@@ -324,7 +339,14 @@ class Collector:
     # ---- evaluation -------------------------------------------------------------------
     def run_episode(self, seed: int, deterministic: bool = True,
                     trajectory_every: int = 0) -> tuple[list[dict], list[dict]]:
-        """One whole env episode with the actor alone; (agent rows, trajectory rows)."""
+        """One whole env episode with the actor alone; (agent rows, trajectory rows).
+
+        A CoPO actor observes every agent's LCF as the mean μ of the loaded distribution
+        (``load``'s ``lcf``), as the CoPO reference implementation evaluates its published
+        checkpoints: ``copo_code/copo/eval/get_policy_function.py`` appends (μ+1)/2 and
+        ``evaluate_population.py`` refuses to draw φ from N(μ, σ) instead ("not using
+        use_distributional_svo will be better"). The σ only serves to explore φ in
+        training."""
         obs, infos = self.env.reset(seed=seed)
         self.obs = {}  # a later collect() starts a fresh episode
         records: list[dict] = []
@@ -335,7 +357,7 @@ class Collector:
             if trajectory_every and t % trajectory_every == 0:
                 traj += [{"agent": a, "step": t, "x": round(infos[a]["x"], 2),
                           "y": round(infos[a]["y"], 2)} for a in agents]
-            x = torch.as_tensor(np.stack([obs[a] for a in agents]).astype(np.float32))
+            x = torch.as_tensor(self._inputs(agents, obs, self.lcf[0]))
             with torch.no_grad():
                 dist = self.policy.distribution(x)
                 act = dist.mode if deterministic else dist.sample(self.gen)[0]

@@ -41,6 +41,28 @@ def test_lcf_distribution_starts_at_std_01_and_clips_to_unit_interval():
     assert (edge == 1.0).float().mean().item() == pytest.approx(0.31, abs=0.03)  # P(z > 0.5)
 
 
+def test_lcf_mean_is_tanh_of_its_parameter():
+    lcf = LCFDistribution(init_mean=0.3)
+    assert lcf.mean.item() == pytest.approx(0.3)
+    with torch.no_grad():
+        lcf.mean_param.fill_(25.0)  # however far the optimiser pushes, μ stays below 1
+    assert lcf.mean.item() <= 1.0 and math.tanh(25.0) == lcf.mean.item()
+    with pytest.raises(ValueError, match="LCF mean"):
+        LCFDistribution(init_mean=1.0)
+
+
+def test_lcf_meta_update_takes_one_step_per_minibatch_of_each_pass():
+    n = 250
+    g = torch.Generator().manual_seed(0)
+    adv_ego, adv_nei = torch.randn(n, generator=g), torch.randn(n, generator=g)
+    lcf = LCFDistribution()
+    opt = torch.optim.Adam(lcf.parameters(), lr=1e-4)
+    losses = lcf_meta_update(lcf, opt, adv_ego, adv_nei, adv_nei, 5, g, minibatch_size=100)
+    assert len(losses) == 5 * 3  # 3 minibatches per pass: 100, 100, 50
+    # every step went the same way, each ≈ lr (Adam): 15 steps move μ by ≈ 15 × 1e-4
+    assert lcf.mean.item() == pytest.approx(15e-4, rel=0.05)
+
+
 def _policy_batch(n: int = 16):
     policy = ActorCritic(obs_dim=3, act_dim=2, hidden=(8,))
     obs = torch.randn(n, 3)

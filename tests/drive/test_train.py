@@ -10,6 +10,8 @@ import pytest
 import torch
 
 from algos.checkpoint import load_checkpoint
+from algos.copo import LCFDistribution, lcf_input
+from algos.drive.batch import build_batch
 from algos.drive.eval import EvalConfig, evaluate
 from algos.drive.train import (
     REWARDS,
@@ -20,7 +22,7 @@ from algos.drive.train import (
     train,
     validate,
 )
-from algos.drive.workers import Collector, PolicySpec, build_policy
+from algos.drive.workers import Collector, Fragment, PolicySpec, build_policy
 from algos.nepo import CrossEmpowerment, NePOConfig
 from reports.drive_tables import drive_table
 from sumo_nets.observe import obs_size
@@ -103,10 +105,114 @@ def test_copo_updates_lcf(tmp_path):
     prog = _progress(out)
     _finite(prog, LOSSES + ("lcf_mean", "lcf_std"))
     payload = load_checkpoint(out / "checkpoints" / "latest.pt")
-    assert payload["spec"]["value_heads"] == ("ego", "neighbour", "global")
-    lcf = payload["lcf"]
-    moved = abs(float(lcf["mean"])) + abs(math.exp(float(lcf["log_std"])) - 0.1)
+    spec = payload["spec"]
+    assert spec["value_heads"] == ("ego", "neighbour", "global")
+    assert spec["lcf_obs"] and spec["obs_dim"] == obs_size(72, 4) + 1  # (φ+1)/2 as input
+    lcf = LCFDistribution()
+    lcf.load_state_dict(payload["lcf"])
+    mu = float(lcf.mean.detach())
+    assert mu == pytest.approx(math.tanh(float(payload["lcf"]["mean_param"])))
+    moved = abs(mu) + abs(float(lcf.std.detach()) - 0.1)
     assert moved > 0, "the meta-update should move the LCF distribution"
+    # evaluation gives every agent the trained mean LCF
+    ev = evaluate(out, EvalConfig(episodes=1, workers=0, trajectory_every=0), force=True)
+    assert ev.config["lcf"] == pytest.approx(mu)
+    assert len(ev.read_table("episodes.csv"))
+
+
+def _synthetic_copo_fragment(trainer, n, gen, first_key, nei_sign):
+    """n one-step agent lives (each its own segment, terminated) acted by the trainer's
+    policy on random observations with φ from its LCF, observed as (φ+1)/2. Values are 0,
+    so each advantage is the reward: A_ego = 0; A_G = 1 + ε₀ (the global objective gains
+    with the first action's noise); A_nei = 1 + nei_sign·ε₀, clearly positive on
+    average and, for nei_sign = 1, where the global objective gains."""
+    phi = trainer.lcf.sample(n, gen)
+    env_obs = torch.rand(n, trainer.spec.obs_dim - 1, generator=gen)
+    obs = torch.cat([env_obs, lcf_input(phi)[:, None]], dim=1)
+    with torch.no_grad():
+        dist = trainer.policy.distribution(obs)
+        eps = torch.randn(dist.mean.shape, generator=gen)
+        raw = dist.mean + dist.std * eps
+        log_prob = dist.log_prob(raw)
+    e0 = eps[:, 0].double().numpy()
+    rewards = np.stack([np.zeros(n), 1.0 + nei_sign * e0, 1.0 + e0], axis=1)
+    zeros = np.zeros((n, 3), np.float32)
+    return Fragment(obs=obs.numpy(), raw=raw.numpy(), eps=eps.numpy(),
+                    log_prob=log_prob.numpy(), values=zeros, next_values=zeros,
+                    rewards=rewards, phi=phi.numpy(),
+                    keys=np.arange(first_key, first_key + n, dtype=np.int64),
+                    terminated=np.ones(n, bool), truncated=np.zeros(n, bool), central=None,
+                    env_steps=1)
+
+
+@pytest.mark.parametrize("nei_sign", [1.0, -1.0])
+def test_copo_lcf_mean_moves_towards_the_neighbours_when_they_help(nei_sign):
+    """The production update (``Trainer.learn``: batch, PPO, LCF meta-update) on batches
+    where the neighbours' advantage is high exactly where the global advantage is (and
+    A_ego = 0) moves μ pro-social; anti-aligned, anti-social.
+
+    Measured (5 updates of 2048 rows with the defaults: 5 passes x 4 minibatches = 20
+    Adam steps at lr 1e-4 per update): μ rose by 0.0087-0.0093 over seeds 0-2 (this seed:
+    +0.0093, anti-aligned −0.0088), every update in the same direction. Five Adam steps
+    per update (the schedule before CoPO followed the reference) moved it 0.0023-0.0024,
+    below the 0.0045 asserted."""
+    cfg = TrainConfig(method="copo", seed=0, **{**SMALL, "batch_size": 2048})
+    trainer = Trainer(cfg)
+    gen = torch.Generator().manual_seed(100)
+    mus = [trainer.lcf_params()[0]]
+    for k in range(5):
+        trainer.learn([_synthetic_copo_fragment(trainer, 2048, gen, 2048 * k, nei_sign)])
+        mus.append(trainer.lcf_params()[0])
+    steps = np.diff(mus) * nei_sign
+    assert (steps > 0).all(), mus
+    assert nei_sign * (mus[-1] - mus[0]) >= 0.0045, mus
+
+
+def _lcf_only_params(spec, lcf_weight):
+    """A CoPO policy whose actor reads the LCF column only (weight `lcf_weight` on it),
+    with an output layer large enough that the action follows."""
+    policy = build_policy(spec)
+    with torch.no_grad():
+        first = policy.actor[0].weight
+        first[:, :-1] = 0.0
+        first[:, -1] = lcf_weight
+        policy.actor[-1].weight.mul_(300.0)
+    return {k: v.numpy().copy() for k, v in policy.state_dict().items()}
+
+
+def test_copo_actor_observes_its_lcf():
+    """Collection, the PPO batch and evaluation append (φ+1)/2 to the observation: with
+    the same observation, an actor that reads only that column acts differently for
+    φ = −1 and φ = 1 (and the same when the column's weight is 0)."""
+    cfg = TrainConfig(method="copo", **SMALL)
+    opts = env_options_for(cfg)
+    spec = policy_spec(cfg, opts)
+    col = Collector(cfg.scenario, opts, spec, seed=3, worker=0)
+    try:
+        params = _lcf_only_params(spec, 2.0)
+        frags = []
+        for phi in (-1.0, 1.0):
+            col.obs = {}  # restart the same env episode: the same first observation
+            col.load(params, (phi, 0.0))
+            frags.append(col.collect(1))
+        lo, hi = frags
+        assert len(lo.keys) == len(hi.keys) > 0
+        np.testing.assert_array_equal(lo.obs[:, :-1], hi.obs[:, :-1])
+        assert (lo.obs[:, -1] == 0.0).all() and (hi.obs[:, -1] == 1.0).all()
+        sigma = torch.exp(torch.as_tensor(params["log_std"])).numpy()
+        mean_lo, mean_hi = lo.raw - sigma * lo.eps, hi.raw - sigma * hi.eps
+        assert np.abs(mean_lo - mean_hi).min() > 0.1
+        batch = build_batch([lo], spec.value_heads, "copo", 0.99, 0.95)
+        torch.testing.assert_close(batch.ppo.obs[:, -1], (batch.phi + 1) / 2)
+        # evaluation: the loaded mean LCF is the input, so the trajectories follow it
+        for weight, differ in ((2.0, True), (0.0, False)):
+            trajs = []
+            for phi in (-1.0, 1.0):
+                col.load(_lcf_only_params(spec, weight), (phi, 0.5))
+                trajs.append(col.run_episode(seed=5, trajectory_every=1)[1])
+            assert (trajs[0] != trajs[1]) == differ
+    finally:
+        col.close()
 
 
 def test_ippo_central_critic(tmp_path):
