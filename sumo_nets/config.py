@@ -7,6 +7,8 @@ from dataclasses import asdict, dataclass, fields
 EMOTION_MODES = ("off", "obs", "act", "both")
 DRIVERS = ("learning", "sumo")
 CENTRAL_FEATURES = ("none", "nbr_sa", "nbr_mean")
+DEFAULT_LIFE_CAP = 1000
+"""Per-agent step limit of MetaDrive's multi-agent envs (its horizon), in decisions."""
 
 
 @dataclass
@@ -19,6 +21,14 @@ class DriveConfig:
     """Decisions during which agents respawn (MetaDrive: 1000)."""
     end_factor: int = 5
     """The episode is cut at end_factor x horizon decisions (MetaDrive: 5)."""
+    life_cap: int | None = None
+    """Decisions an agent may drive before it times out (outcome "timeout", a truncation),
+    as MetaDrive's per-agent step limit. None: MetaDrive's 1000 decisions (100 s), or
+    (end_factor - 1) x horizon if the cut leaves less. With SUMO's own drivers the shortest
+    trips take 14-20 s, the median 30-50 s and the longest up to 97 s (the roundabout's
+    jams of 40 agents), so a cap much below 1000 cuts congested trips short. It may not
+    exceed (end_factor - 1) x horizon: the cut (end_factor x horizon) must leave an agent
+    spawned at the horizon its whole life."""
     decision_repeat: int = 5
     """SUMO steps per decision."""
     step_length: float = 0.02
@@ -83,8 +93,9 @@ class DriveConfig:
     """Std of Gaussian action noise at emotion 1."""
 
     def validate(self) -> DriveConfig:
-        for name in ("num_agents", "horizon", "end_factor", "decision_repeat", "max_spawns",
-                     "background_vehicles", "lidar_beams", "num_neighbours", "emotion_window"):
+        for name in ("num_agents", "horizon", "end_factor", "life_cap", "decision_repeat",
+                     "max_spawns", "background_vehicles", "lidar_beams", "num_neighbours",
+                     "emotion_window"):
             value = getattr(self, name)
             if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
                 raise ValueError(f"{name} must be an integer, got {value!r}")
@@ -102,13 +113,22 @@ class DriveConfig:
         for name in ("horizon", "decision_repeat", "end_factor", "lidar_beams", "emotion_window"):
             if int(getattr(self, name)) <= 0:
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
-        for name in ("num_agents", "max_spawns"):
+        for name in ("num_agents", "max_spawns", "life_cap"):
             if getattr(self, name) is not None and getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
         for name in ("step_length", "max_speed", "max_accel", "max_decel", "max_lat_speed",
                      "lateral_resolution", "lidar_range", "neighbour_radius"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.end_factor < 2:
+            raise ValueError(f"end_factor must be at least 2 (got {self.end_factor}): the cut "
+                             f"at end_factor x horizon must leave an agent spawned at the "
+                             f"horizon time to finish")
+        if self.life_cap is not None and self.life_cap > self.late_spawn_room:
+            raise ValueError(f"life_cap {self.life_cap} exceeds the {self.late_spawn_room} "
+                             f"decisions the cut (end_factor x horizon = "
+                             f"{self.end_factor * self.horizon}) leaves an agent spawned at the "
+                             f"horizon {self.horizon}: raise end_factor or lower life_cap")
         if self.spawn_length is not None and not self.spawn_length >= 8.0:
             raise ValueError(f"spawn_length must be at least one 8 m slot, got {self.spawn_length}")
         if self.background_vehicles < 0 or self.num_neighbours < 0:
@@ -119,6 +139,19 @@ class DriveConfig:
         if not 0.0 < self.sa_gamma < 1.0:
             raise ValueError(f"sa_gamma must lie in (0, 1), got {self.sa_gamma}")
         return self
+
+    @property
+    def late_spawn_room(self) -> int:
+        """Decisions between the horizon (the last spawn) and the episode cut."""
+        return (self.end_factor - 1) * self.horizon
+
+    @property
+    def agent_life(self) -> int:
+        """The life cap in force: `life_cap`, by default `DEFAULT_LIFE_CAP` or
+        `late_spawn_room` if less."""
+        if self.life_cap is None:
+            return min(DEFAULT_LIFE_CAP, self.late_spawn_room)
+        return self.life_cap
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -26,9 +26,12 @@ mode 0 and lane-change mode 0: SUMO neither brakes nor yields for them, and its 
 detection (junctions included) decides crashes.
 
 Each agent leaves on success (end of its route: +success_reward), crash, off-route (at the
-end of a lane that does not lead on along its route) or timeout (the episode is cut at
-end_factor x horizon decisions: truncation). New agents take free spawn slots until the
-horizon; agent ids are never reused within an episode. `DrivingEnv` documents the
+end of a lane that does not lead on along its route) or timeout (truncation: it has driven
+its life cap, `DriveConfig.life_cap`, or the episode is cut at end_factor x horizon
+decisions). New agents take free spawn slots until the horizon, each given an exit its
+spawn lane leads to; agent ids are never reused within an episode. The cut leaves an agent
+spawned at the horizon its whole life cap (`DriveConfig` refuses settings where it would
+not), so every agent can finish. `DrivingEnv` documents the
 infos, the critic-only features and rendering.
 """
 
@@ -75,7 +78,8 @@ class DrivingEnv(ParallelEnv):
     ``infos[agent]`` (from ``reset`` and every ``step``):
 
     - ``outcome``: None while driving; on the step the agent ends "success", "crash",
-      "off_route" (all three terminated) or "timeout" (truncated at the episode cut).
+      "off_route" (all three terminated) or "timeout" (truncated: older than the life cap,
+      or at the episode cut).
     - ``crash_with``: id of the other vehicle of a crash, else None.
     - ``sa``, ``emotion``: self-awareness and emotion in [0, 1] after the step.
     - ``irrational``: whether emotion-driven noise applies to the agent.
@@ -141,6 +145,7 @@ class DrivingEnv(ParallelEnv):
         self._slot_xy = np.array([slot.xy for slot in self.geo.slots])
         self._lane_length = {lid: float(self.geo.lane_length[i])
                              for lid, i in self.geo.lane_index.items()}
+        self._life = self.cfg.agent_life
         self._rng = np.random.default_rng()
         self._open = False
         self._manual: list[str] = []  # agents placed by hand, inserted with the next step
@@ -354,7 +359,8 @@ class DrivingEnv(ParallelEnv):
             rec.ret += r
             rewards[aid] = r
             terms[aid] = rec.outcome in ("success", "crash", "off_route")
-            truncs[aid] = cut and not terms[aid]
+            timed_out = cut or self._t - rec.spawn_step >= self._life
+            truncs[aid] = timed_out and not terms[aid]
             if truncs[aid]:
                 rec.outcome = "timeout"
             if rec.outcome is None:
@@ -497,8 +503,7 @@ class DrivingEnv(ParallelEnv):
         room = len(self.possible_agents) - self._next_id
         for i in self._rng.permutation(free)[:min(count, room)]:
             slot = self.geo.slots[int(i)]
-            exits = self.spec_.movements[slot.entry]
-            ex = exits[int(self._rng.integers(len(exits)))]
+            ex = slot.exits[int(self._rng.integers(len(slot.exits)))]
             new.append(self._new_agent(slot.entry, ex, slot.lane, slot.pos, 0.0))
             self._taken.add(int(i))
         return new

@@ -73,6 +73,10 @@ class SpawnSlot:
     """Front-bumper lane position at departure (m)."""
     xy: tuple[float, float]
     """Vehicle centre at departure (m)."""
+    exits: tuple[str, ...] = ()
+    """The entry's exits this lane leads to (its connections reach the route's next edge);
+    an agent spawned here is given one of them, so every task is achievable without a
+    lane change on the entry."""
 
 
 @dataclass
@@ -148,15 +152,6 @@ def load_geometry(name: str, spawn_length: float | None = None) -> Geometry:
     spec = get_spec(name)
     net_file, net = _read_net(name)
     reach = spec.spawn_length if spawn_length is None else float(spawn_length)
-    slots: list[SpawnSlot] = []
-    for entry in spec.movements:
-        edge = net.getEdge(entry)
-        for lane in edge.getLanes():
-            n = int(min(reach, lane.getLength() - 1.0) // spec.slot_length)
-            for k in range(n):
-                pos = spec.slot_length * (k + 1) - 1.0
-                x, y = sumolib.geomhelper.positionAtShapeOffset(lane.getShape(), pos - 2.25)
-                slots.append(SpawnSlot(entry, lane.getIndex(), pos, (x, y)))
     routes, lengths, dest = {}, {}, {}
     for entry, exits in spec.movements.items():
         for ex in exits:
@@ -191,6 +186,19 @@ def load_geometry(name: str, spawn_length: float | None = None) -> Geometry:
             scale = ln.getLength() / max(seglen.sum(), 1e-9)
             polylines[ln.getID()] = (np.concatenate([[0.0], np.cumsum(seglen * scale)]),
                                      np.arctan2(seg[:, 1], seg[:, 0]))
+    slots: list[SpawnSlot] = []
+    for entry, exits in spec.movements.items():
+        edge = net.getEdge(entry)
+        for lane in edge.getLanes():
+            goes = tuple(ex for ex in exits if len(routes[(entry, ex)]) < 2
+                         or routes[(entry, ex)][1] in nxt[lane.getID()])
+            if not goes:
+                continue  # a lane that leads to none of the entry's exits gets no slots
+            n = int(min(reach, lane.getLength() - 1.0) // spec.slot_length)
+            for k in range(n):
+                pos = spec.slot_length * (k + 1) - 1.0
+                x, y = sumolib.geomhelper.positionAtShapeOffset(lane.getShape(), pos - 2.25)
+                slots.append(SpawnSlot(entry, lane.getIndex(), pos, (x, y), goes))
     shapes = [([tuple(map(float, p)) for p in ln.getShape()], float(ln.getWidth()))
               for e in net.getEdges(withInternal=False) for ln in e.getLanes()]
     junctions = [[tuple(map(float, p)) for p in n.getShape()] for n in net.getNodes()

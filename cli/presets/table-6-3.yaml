@@ -1,6 +1,8 @@
 # Thesis table 6.3: robustness to emotion-driven irrational drivers, T-intersection. Each
 # trained policy is evaluated with observation noise (obs) and action noise (act); the
 # thesis compares IPPO and NePO ("Ours"). Budgets as table-6-1.
+# mini: horizon 100, episodes cut at 11 x 100 = 1100 decisions, so an agent spawned at the
+# horizon still has the per-agent life cap of 1000 decisions (100 s) to finish.
 description: Table 6.3 - irrational drivers (obs / act noise), IPPO against NePO
 world: drive
 thesis: table-6-3
@@ -16,6 +18,6 @@ scales:
   mini:
     grid: {seed: [0, 1]}
     budget: 20000
-    train: {horizon: 100, end-factor: 2, batch: 1024}
+    train: {horizon: 100, end-factor: 11, batch: 1024}
     eval: {episodes: 3}
   full: {}

@@ -1,5 +1,6 @@
 # The small-budget driving sweep behind docs/results/drive.md as an `oih sweep` preset (it
-# replaces run_drive.sh): horizon 100, episodes cut at 200 decisions, 200k agent-steps,
+# replaces run_drive.sh): horizon 100, episodes cut at 1100 decisions (an agent
+# spawned at the horizon keeps its 1000-decision life cap), 200k agent-steps,
 # 1 rollout process with --overlap; each run evaluated on 20 episodes with emotion off,
 # obs and act. 3 seeds on the T-intersection, 1 on the bottleneck and the roundabout.
 #   oih sweep docs/results/drive-small.yaml --out runs/drive-small
@@ -15,5 +16,5 @@ grid:
     seed: [0]
 budget: 200000
 emotion: ["off", obs, act]
-train: {horizon: 100, end-factor: 2, workers: 1, overlap: true}
+train: {horizon: 100, end-factor: 11, workers: 1, overlap: true}
 eval: {episodes: 20, workers: 2}

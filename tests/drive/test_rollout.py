@@ -11,7 +11,8 @@ from reports.metrics import run_metrics
 from reports.records import RunDir
 from sumo_nets.scenarios import SCENARIOS
 
-OPTS = {"horizon": 200}  # the cut stays at MetaDrive's 5 x horizon
+# cut at 1200: a spawn at the horizon keeps the full per-agent life cap of 1000 decisions
+OPTS = {"horizon": 200, "end_factor": 6}
 
 
 @pytest.fixture(scope="module")

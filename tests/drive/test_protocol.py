@@ -1,0 +1,181 @@
+"""The driving protocol: every agent can finish (life cap, late spawns) and every task it is
+given is achievable (exits reachable from the spawn lane), and with SUMO's own drivers
+every shipped preset's env settings give success >= 0.9."""
+
+from __future__ import annotations
+
+import inspect
+from pathlib import Path
+
+import libsumo
+import numpy as np
+import pytest
+import sumolib
+
+import cli.drive
+from algos.drive.rollout import RolloutConfig, run_drive_rollout
+from cli.sweeps.preset import load_preset, shipped
+from cli.sweeps.trials import plan
+from sumo_nets import SCENARIOS, load_geometry, make_env
+from sumo_nets.config import DriveConfig
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+# ---- every task is achievable -----------------------------------------------------------
+def _reachable_edges(net, lane_id: str) -> set[str]:
+    """Edges reachable from `lane_id` along the network's connections, with lane changes
+    allowed on every edge after the first (the agent may change lanes downstream)."""
+    start = net.getLane(lane_id)
+    seen_lanes, seen_edges = {start.getID()}, set()
+    todo = [start]
+    while todo:
+        lane = todo.pop()
+        for conn in lane.getOutgoing():
+            edge = conn.getTo()
+            if edge.getID() in seen_edges:
+                continue
+            seen_edges.add(edge.getID())
+            for nxt in edge.getLanes():
+                if nxt.getID() not in seen_lanes:
+                    seen_lanes.add(nxt.getID())
+                    todo.append(nxt)
+    return seen_edges
+
+
+@pytest.mark.parametrize("scenario", list(SCENARIOS))
+def test_no_spawn_is_given_an_exit_it_cannot_reach(scenario):
+    geo = load_geometry(scenario)
+    net = sumolib.net.readNet(str(geo.net_file), withInternal=True)
+    reach = {}
+    for slot in geo.slots:
+        lane = f"{slot.entry}_{slot.lane}"
+        if lane not in reach:
+            reach[lane] = _reachable_edges(net, lane)
+        assert slot.exits, f"{scenario}: slot on {lane} has no exit"
+        assert set(slot.exits) <= set(SCENARIOS[scenario].movements[slot.entry])
+        for ex in slot.exits:
+            assert ex in reach[lane], f"{scenario}: {lane} cannot reach {ex}"
+    # every movement of the scenario is still given from some lane
+    given = {(s.entry, ex) for s in geo.slots for ex in s.exits}
+    assert given == {(a, b) for a, bs in SCENARIOS[scenario].movements.items() for b in bs}
+    # and the env draws from them: the lane each agent actually departs on reaches its exit
+    env = make_env(scenario, horizon=30, driver="sumo")
+    try:
+        for seed in (0, 1):
+            _obs, infos = env.reset(seed=seed)
+            checked = 0
+            for _ in range(30):
+                for aid in env.agents:
+                    lane = libsumo.vehicle.getLaneID(aid)
+                    if libsumo.vehicle.getRoadID(aid) == infos[aid]["entry"]:
+                        if lane not in reach:
+                            reach[lane] = _reachable_edges(net, lane)
+                        assert infos[aid]["exit"] in reach[lane], (scenario, aid, lane)
+                        checked += 1
+                *_, infos = env.step({})
+            assert checked >= SCENARIOS[scenario].num_agents
+    finally:
+        env.close()
+
+
+def test_same_seed_same_exits():
+    def exits(seed):
+        env = make_env("t-intersection", horizon=20)
+        try:
+            _obs, infos = env.reset(seed=seed)
+            return [(a, i["entry"], i["exit"]) for a, i in infos.items()]
+        finally:
+            env.close()
+
+    assert exits(3) == exits(3)
+    assert exits(3) != exits(4)
+
+
+# ---- every agent can finish -------------------------------------------------------------
+def test_life_cap_defaults_and_late_spawn_rule():
+    assert DriveConfig().validate().agent_life == 1000  # MetaDrive's per-agent limit
+    assert DriveConfig(horizon=100, end_factor=11).validate().agent_life == 1000
+    assert DriveConfig(horizon=40).validate().agent_life == 160  # what the cut leaves
+    assert DriveConfig(horizon=100, end_factor=3, life_cap=200).validate().agent_life == 200
+    with pytest.raises(ValueError, match="life_cap 201 exceeds the 200 decisions") as err:
+        DriveConfig(horizon=100, end_factor=3, life_cap=201).validate()
+    assert "\n" not in str(err.value)
+    with pytest.raises(ValueError, match="end_factor must be at least 2"):
+        DriveConfig(end_factor=1).validate()
+    with pytest.raises(ValueError, match="life_cap must be a positive integer"):
+        DriveConfig(life_cap=0).validate()
+
+
+def test_an_agent_older_than_the_life_cap_times_out():
+    # zero actions from standstill: nobody moves, so every agent lives exactly the cap
+    env = make_env("bottleneck", num_agents=4, horizon=20, end_factor=5, life_cap=30)
+    try:
+        env.reset(seed=0)
+        records, truncated = [], set()
+        while env.agents:
+            *_, truncs, infos = env.step({a: np.zeros(2) for a in env.agents})
+            truncated |= {a for a, t in truncs.items() if t}
+            records += [i["record"] for i in infos.values() if "record" in i]
+    finally:
+        env.close()
+    assert records and {r["outcome"] for r in records} == {"timeout"}
+    assert {r["end_step"] - r["spawn_step"] for r in records} == {30}
+    assert truncated == {r["agent"] for r in records}
+    assert max(r["end_step"] for r in records) < 5 * 20  # before the cut
+
+
+# ---- SUMO's drivers finish under every preset's settings --------------------------------
+def _cli_default(name: str):
+    return inspect.signature(cli.drive.train).parameters[name].default.default
+
+
+def _env_settings() -> list[tuple[str, str, dict]]:
+    """(label, scenario, env options) of every distinct training env of the drive presets
+    (both scales) and docs/results/drive-small.yaml, read from their trial commands."""
+    sources = [(n, s) for n in shipped() for s in ("mini", "full")]
+    sources.append((str(REPO / "docs" / "results" / "drive-small.yaml"), "mini"))
+    found: dict[tuple, str] = {}
+    for name, scale in sources:
+        preset = load_preset(name, scale)
+        if preset.world != "drive":
+            continue
+        for trial in plan(preset, "/r"):
+            args = next(s.args for s in trial.steps if s.kind == "train")
+
+            def opt(flag, default, args=args):
+                return type(default)(args[args.index(flag) + 1]) if flag in args else default
+
+            key = (opt("--scenario", ""), opt("--horizon", _cli_default("horizon")),
+                   opt("--end-factor", _cli_default("end_factor")),
+                   opt("--agents", 0) or None)
+            found.setdefault(key, f"{Path(name).stem}:{scale}")
+    return [(label, sc, {"horizon": h, "end_factor": f,
+                         **({"num_agents": n} if n else {})})
+            for (sc, h, f, n), label in sorted(found.items())]
+
+
+_SETTINGS = _env_settings()
+
+
+@pytest.mark.parametrize(
+    "scenario,options",
+    [pytest.param(sc, opts, id=f"{sc}-h{opts['horizon']}-x{opts['end_factor']}",
+                  marks=[pytest.mark.slow] if opts["horizon"] > 200 else [])
+     for _label, sc, opts in _SETTINGS])
+def test_sumo_drivers_finish_under_every_preset(scenario, options, tmp_path):
+    # two episodes: the roundabout's 40 agents jam the ring now and then (one episode of
+    # seed 0 at horizon 1000: 0.90, seed 1: 0.98)
+    run = run_drive_rollout(RolloutConfig(scenario=scenario, policy="sumo", seed=0,
+                                          episodes=2), tmp_path / "run", options)
+    episodes = run.read_table("episodes.csv")
+    success = float((episodes["outcome"] == "success").mean())
+    print(f"{scenario} {options}: success {success:.3f} over {len(episodes)} agents")
+    assert len(episodes) >= 2 * SCENARIOS[scenario].num_agents
+    assert success >= 0.9, f"{scenario} {options}: success {success:.2f}"
+
+
+def test_every_driving_preset_setting_is_covered():
+    scenarios = {(sc, opts["horizon"]) for _label, sc, opts in _SETTINGS}
+    assert {sc for sc, _h in scenarios} == set(SCENARIOS)
+    assert {h for _sc, h in scenarios} == {100, 1000}
