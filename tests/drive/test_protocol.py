@@ -1,25 +1,16 @@
 """The driving protocol: every agent can finish (life cap, late spawns) and every task it is
-given is achievable (exits reachable from the spawn lane), and with SUMO's own drivers
-every shipped preset's env settings give success >= 0.9."""
+given is achievable (exits reachable from the spawn lane). That SUMO's own drivers finish
+under every preset's settings: tests/cli/test_preset_protocol.py."""
 
 from __future__ import annotations
-
-import inspect
-from pathlib import Path
 
 import libsumo
 import numpy as np
 import pytest
 import sumolib
 
-import cli.drive
-from algos.drive.rollout import RolloutConfig, run_drive_rollout
-from cli.sweeps.preset import load_preset, shipped
-from cli.sweeps.trials import plan
 from sumo_nets import SCENARIOS, load_geometry, make_env
 from sumo_nets.config import DriveConfig
-
-REPO = Path(__file__).resolve().parents[2]
 
 
 # ---- every task is achievable -----------------------------------------------------------
@@ -123,59 +114,3 @@ def test_an_agent_older_than_the_life_cap_times_out():
     assert {r["end_step"] - r["spawn_step"] for r in records} == {30}
     assert truncated == {r["agent"] for r in records}
     assert max(r["end_step"] for r in records) < 5 * 20  # before the cut
-
-
-# ---- SUMO's drivers finish under every preset's settings --------------------------------
-def _cli_default(name: str):
-    return inspect.signature(cli.drive.train).parameters[name].default.default
-
-
-def _env_settings() -> list[tuple[str, str, dict]]:
-    """(label, scenario, env options) of every distinct training env of the drive presets
-    (both scales) and docs/results/drive-small.yaml, read from their trial commands."""
-    sources = [(n, s) for n in shipped() for s in ("mini", "full")]
-    sources.append((str(REPO / "docs" / "results" / "drive-small.yaml"), "mini"))
-    found: dict[tuple, str] = {}
-    for name, scale in sources:
-        preset = load_preset(name, scale)
-        if preset.world != "drive":
-            continue
-        for trial in plan(preset, "/r"):
-            args = next(s.args for s in trial.steps if s.kind == "train")
-
-            def opt(flag, default, args=args):
-                return type(default)(args[args.index(flag) + 1]) if flag in args else default
-
-            key = (opt("--scenario", ""), opt("--horizon", _cli_default("horizon")),
-                   opt("--end-factor", _cli_default("end_factor")),
-                   opt("--agents", 0) or None)
-            found.setdefault(key, f"{Path(name).stem}:{scale}")
-    return [(label, sc, {"horizon": h, "end_factor": f,
-                         **({"num_agents": n} if n else {})})
-            for (sc, h, f, n), label in sorted(found.items())]
-
-
-_SETTINGS = _env_settings()
-
-
-@pytest.mark.parametrize(
-    "scenario,options",
-    [pytest.param(sc, opts, id=f"{sc}-h{opts['horizon']}-x{opts['end_factor']}",
-                  marks=[pytest.mark.slow] if opts["horizon"] > 200 else [])
-     for _label, sc, opts in _SETTINGS])
-def test_sumo_drivers_finish_under_every_preset(scenario, options, tmp_path):
-    # two episodes: the roundabout's 40 agents jam the ring now and then (one episode of
-    # seed 0 at horizon 1000: 0.90, seed 1: 0.98)
-    run = run_drive_rollout(RolloutConfig(scenario=scenario, policy="sumo", seed=0,
-                                          episodes=2), tmp_path / "run", options)
-    episodes = run.read_table("episodes.csv")
-    success = float((episodes["outcome"] == "success").mean())
-    print(f"{scenario} {options}: success {success:.3f} over {len(episodes)} agents")
-    assert len(episodes) >= 2 * SCENARIOS[scenario].num_agents
-    assert success >= 0.9, f"{scenario} {options}: success {success:.2f}"
-
-
-def test_every_driving_preset_setting_is_covered():
-    scenarios = {(sc, opts["horizon"]) for _label, sc, opts in _SETTINGS}
-    assert {sc for sc, _h in scenarios} == set(SCENARIOS)
-    assert {h for _sc, h in scenarios} == {100, 1000}
