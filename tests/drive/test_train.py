@@ -226,8 +226,10 @@ def test_ippo_central_critic(tmp_path):
 
 def test_nepo_end_to_end_and_decentralised_eval(tmp_path):
     out = tmp_path / "nepo"
+    # an H shorter than the small episodes' 30-decision life cap, so pairs resolve at t+H
+    # (at the default H = 50 every pair's neighbour would time out first)
     cfg = TrainConfig(method="nepo", steps=1536, workers=0, seed=3,
-                      **{**SMALL, "num_agents": 6})
+                      nepo=NePOConfig(mi_horizon=10), **{**SMALL, "num_agents": 6})
     train(cfg, out)
     prog = _progress(out)
     _finite(prog, LOSSES + ("extra_loss", "mine_bound"))
