@@ -35,6 +35,8 @@ def rollout(
     episodes: int = typer.Option(1, help="env episodes"),
     seed: int = typer.Option(0, help="seed of episode 0 (episode k uses seed + k)"),
     emotion: str = typer.Option("off", help="off | obs | act | both"),
+    emotion_model: str = typer.Option("stall", help="stall | peak-drop (how emotion follows "
+                                                    "SA)"),
     agents: int = typer.Option(None, help="agents on the road (default: the scenario's)"),
     horizon: int = typer.Option(1000, help="decisions during which agents respawn"),
     irrational: float = typer.Option(0.3, help="fraction of irrational agents"),
@@ -63,7 +65,7 @@ def rollout(
     if agents is not None:
         positive(agents, "--agents")
     options = {"emotion": emotion, "horizon": horizon, "irrational_fraction": irrational,
-               "background_vehicles": background}
+               "background_vehicles": background, "emotion_model": emotion_model}
     if agents is not None:
         options["num_agents"] = agents
     cfg = RolloutConfig(scenario=scenario, policy=policy, episodes=episodes, seed=seed,

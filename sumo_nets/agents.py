@@ -53,6 +53,8 @@ class AgentRecord:
     """Sum of its emotion over the decisions it drove."""
     emotion_max: float = 0.0
     """Highest emotion so far."""
+    speed: float = 0.0
+    """Speed at the last decision it drove (m/s)."""
     xy: tuple[float, float] = (0.0, 0.0)
     """Vehicle centre at the last decision (m)."""
     neighbours: list[str] = field(default_factory=list)
@@ -76,7 +78,8 @@ class AgentRecord:
         self.odometer = odometer
         on = float(self.on_route)
         r_speed = min(speed / cfg.max_speed, 1.0) * on
-        self.mood.update(r_speed, cfg.sa_gamma, cfg.emotion_gain)
+        self.speed = speed
+        self.mood.update(r_speed)
         self.speed_sum += speed
         self.decisions += 1
         self.emotion_sum += self.mood.emotion
@@ -86,7 +89,8 @@ class AgentRecord:
     def info(self, noise: dict) -> dict:
         """The per-agent part of ``infos[aid]`` (the env adds the fields it computes)."""
         return {"outcome": self.outcome, "crash_with": self.crash_with, "sa": self.mood.sa,
-                "emotion": self.mood.emotion, "irrational": self.irrational, "noise": noise,
+                "emotion": self.mood.emotion, "speed": self.speed,
+                "irrational": self.irrational, "noise": noise,
                 "x": self.xy[0], "y": self.xy[1], "neighbours": list(self.neighbours),
                 "entry": self.entry, "exit": self.exit}
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 
 EMOTION_MODES = ("off", "obs", "act", "both")
+EMOTION_MODELS = ("stall", "peak-drop")
 DRIVERS = ("learning", "sumo")
 CENTRAL_FEATURES = ("none", "nbr_sa", "nbr_mean")
 
@@ -71,10 +72,30 @@ class DriveConfig:
     """Subtracted when the agent can no longer follow its route (MetaDrive: 10)."""
     sa_gamma: float = 0.98
     """Discount of the self-awareness sum (eq. 6.3, speed term only), per decision."""
+    emotion_model: str = "stall"
+    """How emotion follows SA (`sumo_nets.emotion`): stall (a stall clock W that runs while
+    SA is low and not improving, drains while it improves; e = min(1, 2^(W/T) - 1)) |
+    peak-drop (e = min(1, exp(kappa * drop of SA from its held peak) - 1), for ablations)."""
     emotion_window: int = 10
-    """Decisions over which SA must rise to count as improving."""
+    """Decisions over which SA must rise to count as improving (both models)."""
     emotion_gain: float = 3.0
-    """kappa in e = min(1, exp(kappa * SA drop) - 1)."""
+    """peak-drop: kappa in e = min(1, exp(kappa * SA drop) - 1)."""
+    emotion_stall_time: float = 6.0
+    """stall: T (s); e reaches 0.5 after 0.585 T (3.5 s) and 1 after T seconds without
+    progress (the clock is capped at T). Shorter T (4-5 s) made 10-14 % of SUMO's drivers
+    that never waited 2 s angry in a few-second crawl at the bottleneck's neck."""
+    emotion_sa_threshold: float = 0.08
+    """stall: the clock runs only while SA is below this (SA 0.08: a running-average speed
+    of 1.6 m/s at max_speed 20 m/s); steady driving above it holds the clock. At 0.3, agents
+    that merely slowed from 7 to 2 m/s in traffic (SA still warming up) got angry; lower
+    values delay anger after a stop (from SA 0.25, a 5 m/s cruise, SA falls below 0.08 in
+    5.6 s, so e > 0.5 after about 9 s of waiting)."""
+    emotion_drain_rate: float = 2.0
+    """stall: seconds of stall clock drained per second of improving SA."""
+    emotion_min_gain: float = 0.005
+    """stall: SA must rise by more than this over emotion_window decisions to count as
+    improving (with sa_gamma 0.98 and 10 decisions: speed about 0.5 m/s above SA's
+    running average)."""
     obs_noise_std: float = 0.2
     """Std of Gaussian observation noise at emotion 1."""
     obs_drop_prob: float = 0.5
@@ -116,6 +137,15 @@ class DriveConfig:
         if not 0.0 <= self.irrational_fraction <= 1.0:
             raise ValueError(f"irrational_fraction must lie in [0, 1], got "
                              f"{self.irrational_fraction}")
+        if self.emotion_model not in EMOTION_MODELS:
+            raise ValueError(f"unknown emotion model {self.emotion_model!r}; valid choices: "
+                             f"{', '.join(EMOTION_MODELS)}")
+        if not self.emotion_stall_time > 0 or not self.emotion_drain_rate >= 0:
+            raise ValueError("emotion_stall_time must be positive and emotion_drain_rate "
+                             "zero or positive")
+        if not 0.0 < self.emotion_sa_threshold <= 1.0 or not self.emotion_min_gain >= 0:
+            raise ValueError("emotion_sa_threshold must lie in (0, 1] and emotion_min_gain "
+                             "be zero or positive")
         if not 0.0 < self.sa_gamma < 1.0:
             raise ValueError(f"sa_gamma must lie in (0, 1), got {self.sa_gamma}")
         return self

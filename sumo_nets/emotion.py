@@ -2,10 +2,24 @@
 
 - SA (eq. 6.3, speed term only, normalised): SA(t) = g * SA(t-1) + (1 - g) * r_speed(t), with
   r_speed = speed / max_speed * on_route in [0, 1], so SA stays in [0, 1].
-- Emotion: while SA is improving (higher than `window` decisions ago) e = 0 and the
-  reference level follows SA; otherwise e = min(1, exp(kappa * (reference - SA)) - 1), a
-  truncated exponential of the drop in SA that keeps rising while the agent makes no
-  progress (e.g. waiting at the neck) and is capped at 1.
+- Emotion (thesis 2.2.2.1: a truncated exponential of the temporal difference in SA; anger
+  grows as the improvement of SA drops), two models (`DriveConfig.emotion_model`):
+
+  - ``stall`` (default): a stall clock W (seconds). SA counts as *improving* when it rose by
+    more than ``min_gain`` over the last ``window`` decisions (pro rata over the decisions
+    of a younger agent, from SA 0). W grows by one decision's
+    time while SA is not improving and lies below ``sa_threshold`` (the agent makes no
+    progress: it waits, crawls or has just stopped), drains by ``drain_rate`` times a
+    decision's time while SA improves, and holds otherwise (steady driving at a good
+    speed); it is capped at T, so a long wait is forgiven after T / drain_rate seconds of
+    progress. e = min(1, 2^(W / T) - 1) with T = ``stall_time``: 0 without a stall, 0.5
+    after 0.585 T, 1 after T seconds without progress. An agent that queues from its
+    spawn has SA near 0 and no improvement, so its clock runs from its first decision.
+  - ``peak-drop`` (the earlier model, kept for ablations): while SA is improving (higher
+    than ``window`` decisions ago) e = 0 and the reference level follows SA; otherwise
+    e = min(1, exp(gain * (reference - SA)) - 1), a truncated exponential of the drop in
+    SA from the held peak. It never fires for an agent that has no peak (queued from its
+    spawn).
 - Irrational agents (a seeded subset) get noise scaled by e: `obs` drops lidar returns and
   neighbours with probability p * e and adds Gaussian noise of std s * e; `act` adds
   Gaussian action noise of std s * e; `both` does both. Every draw uses the env's RNG.
@@ -18,34 +32,77 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sumo_nets.config import DriveConfig
+
 
 @dataclass
 class Mood:
-    """Per-agent SA and emotion state."""
+    """Per-agent SA and emotion state; `update` advances it by one decision."""
 
     window: int
     """Decisions over which SA must rise to count as improving."""
+    gamma: float = 0.98
+    """Discount of the SA sum per decision (eq. 6.3)."""
+    model: str = "stall"
+    """Emotion model: stall | peak-drop."""
+    gain: float = 3.0
+    """peak-drop: kappa in e = min(1, exp(kappa * SA drop) - 1)."""
+    stall_time: float = 6.0
+    """stall: T (s), the stall-clock time at which e reaches 1."""
+    sa_threshold: float = 0.08
+    """stall: the clock runs only while SA is below this."""
+    drain_rate: float = 2.0
+    """stall: seconds of stall clock drained per second of improving SA."""
+    min_gain: float = 0.005
+    """stall: SA must rise by more than this over `window` decisions to count as
+    improving."""
+    dt: float = 0.1
+    """Time of one decision (s)."""
     sa: float = 0.0
     """Self-awareness in [0, 1]."""
     reference: float = 0.0
-    """SA level the drop is measured from (follows SA while it improves)."""
+    """peak-drop: SA level the drop is measured from (follows SA while it improves)."""
+    stall: float = 0.0
+    """stall: the stall clock W (s)."""
     emotion: float = 0.0
     """Emotion in [0, 1]."""
     history: deque = field(default_factory=deque)
     """The last window + 1 SA values."""
 
-    def update(self, r_speed: float, gamma: float, gain: float) -> None:
-        self.sa = gamma * self.sa + (1.0 - gamma) * float(r_speed)
+    @classmethod
+    def of(cls, cfg: DriveConfig, dt: float) -> Mood:
+        """The mood of a new agent under a `sumo_nets.config.DriveConfig`."""
+        return cls(cfg.emotion_window, gamma=cfg.sa_gamma, model=cfg.emotion_model,
+                   gain=cfg.emotion_gain, stall_time=cfg.emotion_stall_time,
+                   sa_threshold=cfg.emotion_sa_threshold, drain_rate=cfg.emotion_drain_rate,
+                   min_gain=cfg.emotion_min_gain, dt=dt)
+
+    def update(self, r_speed: float) -> None:
+        """One decision with speed term `r_speed` in [0, 1]: SA, then emotion."""
+        self.sa = self.gamma * self.sa + (1.0 - self.gamma) * float(r_speed)
         self.history.append(self.sa)
         if len(self.history) > self.window + 1:
             self.history.popleft()
         past = self.history[0] if len(self.history) > self.window else 0.0
-        if self.sa > past:
-            self.reference = self.sa
-            self.emotion = 0.0
-        else:
-            drop = max(self.reference - self.sa, 0.0)
-            self.emotion = float(min(1.0, np.expm1(gain * drop)))
+        if self.model == "peak-drop":
+            if self.sa > past:
+                self.reference = self.sa
+                self.emotion = 0.0
+            else:
+                drop = max(self.reference - self.sa, 0.0)
+                self.emotion = float(min(1.0, np.expm1(self.gain * drop)))
+            return
+        # SA before the first decision is 0: a young agent's rise is measured from there,
+        # over the decisions it has had
+        span = self.window if len(self.history) > self.window else len(self.history)
+        if self.sa - past > self.min_gain * span / self.window:
+            self.stall = max(0.0, self.stall - self.drain_rate * self.dt)
+        elif self.sa < self.sa_threshold:
+            # capped: a long wait must not take minutes of progress to forgive
+            self.stall = min(self.stall + self.dt, self.stall_time)
+        # (a clock summed from dt steps may end a hair short of T)
+        self.emotion = 1.0 if self.stall >= self.stall_time - 1e-9 else \
+            float(2.0 ** (self.stall / self.stall_time) - 1.0)
 
 
 def noisy_observation(obs: np.ndarray, emotion: float, rng: np.random.Generator, *,

@@ -77,7 +77,8 @@ class DrivingEnv(ParallelEnv):
     - ``outcome``: None while driving; on the step the agent ends "success", "crash",
       "off_route" (all three terminated) or "timeout" (truncated at the episode cut).
     - ``crash_with``: id of the other vehicle of a crash, else None.
-    - ``sa``, ``emotion``: self-awareness and emotion in [0, 1] after the step.
+    - ``sa``, ``emotion``: self-awareness and emotion in [0, 1] after the step
+      (`DriveConfig.emotion_model`); ``speed``: the vehicle's speed at the step (m/s).
     - ``irrational``: whether emotion-driven noise applies to the agent.
     - ``noise``: the noise applied in the step, empty for a rational agent: ``obs_std``,
       ``dropped_beams``, ``dropped_neighbours`` (emotion obs/both), ``act_std``,
@@ -477,7 +478,7 @@ class DrivingEnv(ParallelEnv):
         self._recs[aid] = AgentRecord(
             aid, entry, exit_, self.geo.routes[(entry, exit_)],
             self.geo.route_length[(entry, exit_)], self.geo.destination_xy[exit_], self._t,
-            irrational and self.cfg.emotion != "off", Mood(self.cfg.emotion_window))
+            irrational and self.cfg.emotion != "off", Mood.of(self.cfg, self.decision_dt))
         return aid
 
     def _free_slots(self) -> list[int]:

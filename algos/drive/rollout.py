@@ -51,6 +51,12 @@ def _policy_actions(policy: str, agents: list[str], rng: np.random.Generator) ->
     return {}
 
 
+def _mood(info: dict) -> dict:
+    """The trajectories.csv columns of an agent's speed and emotion (`reports.emotion`)."""
+    return {"speed": round(info["speed"], 3), "emotion": round(info["emotion"], 4),
+            "irrational": int(info["irrational"])}
+
+
 def run_drive_rollout(cfg: RolloutConfig, out, env_options: dict | None = None, *,
                       force: bool = False,
                       on_step: Callable[[int, int], None] | None = None) -> RunDir:
@@ -78,8 +84,8 @@ def run_drive_rollout(cfg: RolloutConfig, out, env_options: dict | None = None, 
                 while env.agents:
                     if t % cfg.trajectory_every == 0:
                         traj += [{"episode": ep, "agent": a, "step": t,
-                                  "x": round(infos[a]["x"], 2), "y": round(infos[a]["y"], 2)}
-                                 for a in env.agents]
+                                  "x": round(infos[a]["x"], 2), "y": round(infos[a]["y"], 2),
+                                  **_mood(infos[a])} for a in env.agents]
                         if video is not None:
                             video.add(env.render())
                     _obs, _r, _te, _tr, infos = env.step(

@@ -334,7 +334,9 @@ class Collector:
             agents = list(self.env.agents)
             if trajectory_every and t % trajectory_every == 0:
                 traj += [{"agent": a, "step": t, "x": round(infos[a]["x"], 2),
-                          "y": round(infos[a]["y"], 2)} for a in agents]
+                          "y": round(infos[a]["y"], 2), "speed": round(infos[a]["speed"], 3),
+                          "emotion": round(infos[a]["emotion"], 4),
+                          "irrational": int(infos[a]["irrational"])} for a in agents]
             x = torch.as_tensor(np.stack([obs[a] for a in agents]).astype(np.float32))
             with torch.no_grad():
                 dist = self.policy.distribution(x)

@@ -1,10 +1,11 @@
 """Observation pieces on hand-made states: the pseudo-lidar against brute-force ray casting,
-nearest neighbours, the ego frame, self-awareness and emotion."""
+nearest neighbours, the ego frame, self-awareness and emotion (both models)."""
 
 import numpy as np
 import pytest
 
 from sumo_nets import observe
+from sumo_nets.config import EMOTION_MODELS
 from sumo_nets.emotion import Mood, noisy_action, noisy_observation
 from sumo_nets.sim import VEHICLE_LENGTH, VEHICLE_WIDTH, State
 
@@ -82,28 +83,79 @@ def test_neighbour_block_in_ego_frame():
     np.testing.assert_allclose(block[1], 0.0)  # empty slot
 
 
+def drive(mood, r_speed, seconds):
+    """Feed `mood` a constant speed term for `seconds`; its emotion after each decision."""
+    out = []
+    for _ in range(round(seconds / mood.dt)):
+        mood.update(r_speed)
+        out.append(mood.emotion)
+    return np.array(out)
+
+
 def test_self_awareness_stays_in_unit_interval_and_tracks_speed():
+    for model in EMOTION_MODELS:
+        mood = Mood(window=10, model=model)
+        drive(mood, 0.6, 50.0)
+        assert mood.sa == pytest.approx(0.6, abs=1e-3)
+        assert mood.emotion == pytest.approx(0, abs=1e-2)
+        for _ in range(500):
+            mood.update(1.0)
+            assert 0.0 <= mood.sa <= 1.0
+
+
+def test_stall_waiting_from_spawn_gets_angry_within_stall_time():
+    """Queued from its spawn (no peak to drop from): calm for a second, e > 0.5 after
+    about 0.6 T, 1 after T seconds of no progress."""
+    for stall_time in (4.0, 6.0, 8.0):
+        mood = Mood(window=10, stall_time=stall_time)
+        e = drive(mood, 0.0, stall_time + 2.0)  # standing still
+        at = {s: e[round(s * stall_time / mood.dt) - 1] for s in (0.15, 0.5, 0.65, 1.0)}
+        assert at[0.15] < 0.25 and at[0.5] < 0.5 < at[0.65] and at[1.0] == 1.0, at
+        assert np.all(np.diff(e) >= 0) and e[-1] == 1.0
+    crawl = Mood(window=10, stall_time=6.0)
+    e = drive(crawl, 0.4 / 20.0, 8.0)  # crawling at 0.4 m/s (1.4 km/h): no progress either
+    assert e[round(4.5 / crawl.dt)] > 0.5 and e[-1] == 1.0
+
+
+def test_stall_stopping_after_driving_gets_angry_once_sa_is_low():
     mood = Mood(window=10)
-    for _ in range(500):
-        mood.update(0.6, gamma=0.98, gain=3.0)
-    assert mood.sa == pytest.approx(0.6, abs=1e-3) and mood.emotion == pytest.approx(0, abs=1e-2)
-    for _ in range(500):
-        mood.update(1.0, gamma=0.98, gain=3.0)
-        assert 0.0 <= mood.sa <= 1.0
+    drive(mood, 0.25, 30.0)  # 5 m/s in traffic: SA about 0.25
+    e = drive(mood, 0.0, 14.0)  # then it stops behind a queue
+    assert e[: round(4.0 / mood.dt)].max() == 0.0  # SA still high: braking is not a stall
+    assert e[round(10.0 / mood.dt) - 1] > 0.5 and e[-1] == 1.0
 
 
-def test_emotion_zero_while_improving_then_truncated_exponential_of_drop():
-    mood = Mood(window=5)
-    for _ in range(100):
-        mood.update(0.5, gamma=0.9, gain=3.0)
-        assert mood.emotion == 0.0 or mood.sa <= mood.reference
-    ref = mood.reference
-    seen = []
-    for _ in range(40):
-        mood.update(0.0, gamma=0.9, gain=3.0)
-        seen.append(mood.emotion)
-        assert mood.emotion == pytest.approx(min(1.0, np.expm1(3.0 * (ref - mood.sa))))
-    assert np.all(np.diff(seen) >= 0) and seen[-1] == 1.0
+def test_stall_drains_while_sa_improves_and_never_fires_while_moving():
+    mood = Mood(window=10)
+    assert drive(mood, 0.0, 60.0)[-1] == 1.0  # a long wait
+    e = drive(mood, 0.5, 4.0)  # it drives off at 10 m/s
+    assert np.all(np.diff(e) <= 0) and e[round(1.5 / mood.dt)] < 0.5 and e[-1] == 0.0
+    for speed in (2.5, 5.0, 10.0, 20.0):  # steady driving from the spawn, m/s
+        for start in (0.0, speed):  # departing from rest (3 m/s^2) or at speed
+            m = Mood(window=10)
+            v, e = start, []
+            for _ in range(1000):
+                v = min(speed, v + 0.3)
+                m.update(v / 20.0)
+                e.append(m.emotion)
+            assert max(e) < 0.1, (speed, start, max(e))
+    go = Mood(window=10)  # stop-and-go: 1.5 s stopped, 1.5 s at 4 m/s, for a minute
+    e = np.concatenate([np.concatenate([drive(go, 0.0, 1.5), drive(go, 0.2, 1.5)])
+                        for _ in range(20)])
+    assert e.max() < 0.5
+
+
+def test_peak_drop_model_is_kept_for_ablations():
+    """The earlier model: e follows the drop of SA from its held peak; the values are those
+    of the code before the stall model (window 5, gamma 0.9, kappa 3)."""
+    mood = Mood(window=5, gamma=0.9, model="peak-drop", gain=3.0)
+    e = np.concatenate([drive(mood, r, n / 10) for r, n in
+                        ((0.5, 60), (0.0, 30), (0.8, 20), (0.1, 30))])
+    expected = {59: 0.0, 62: 0.500457, 65: 1.0, 89: 1.0, 95: 0.0, 109: 0.0, 112: 0.635777,
+                139: 1.0}
+    assert {k: round(float(e[k]), 6) for k in expected} == expected
+    queued = Mood(window=10, model="peak-drop")
+    assert drive(queued, 0.0, 30.0).max() == 0.0  # its blind spot: no peak, no anger
 
 
 def test_noise_scales_with_emotion_and_uses_the_given_rng():
