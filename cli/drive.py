@@ -52,11 +52,12 @@ def rollout(
 
     from algos.drive.rollout import POLICIES, RolloutConfig, run_drive_rollout
     from reports.metrics import run_metrics
-    from sumo_nets.config import EMOTION_MODES
+    from sumo_nets.config import EMOTION_MODELS, EMOTION_MODES
 
     choice(scenario, scenario_names(), "scenario")
     choice(policy, POLICIES, "policy")
     choice(emotion, EMOTION_MODES, "emotion mode")
+    choice(emotion_model, EMOTION_MODELS, "emotion model")
     positive(episodes, "--episodes")
     positive(video_episodes, "--video-episodes")
     non_negative(seed, "--seed")

@@ -85,7 +85,8 @@ def plot_emotion(run_dir, out: str | Path) -> Path:
             "never waited 2 s" if lw < SHORT_WAIT_S else "between"
         groups[key].append(e)
     fig, (ax, hx) = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [3, 2]})
-    colours = {"between": "#a0aec0", "never waited 2 s": "#2b6cb0", "waited ≥ 10 s": "#c53030"}
+    # drawn in this order: the calm agents' lines on top
+    colours = {"waited ≥ 10 s": "#c53030", "between": "#a0aec0", "never waited 2 s": "#2b6cb0"}
     for key, colour in colours.items():
         series = groups[key]
         for e in series:
@@ -94,7 +95,9 @@ def plot_emotion(run_dir, out: str | Path) -> Path:
         ax.plot([], [], color=colour, lw=2,
                 label=f"{key.replace('between', 'waited 2-10 s')}: {len(series)} agents, "
                       f"{100 * angry:.0f} % reach e > 0.5")
-    ax.set_xlabel("time since spawn (s)")
+    longest = max(len(e) for es in groups.values() for e in es) * dt
+    ax.set_xlim(0, min(longest, 120.0))
+    ax.set_xlabel("time since spawn (s)" + (", first 120 s" if longest > 120 else ""))
     ax.set_ylabel("emotion e")
     ax.set_ylim(-0.03, 1.35)
     ax.legend(loc="upper right", fontsize=8)

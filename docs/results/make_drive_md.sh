@@ -27,6 +27,8 @@ existing() { for d in "$@"; do [ -f "$d/episodes.csv" ] && echo "$d"; done; }
   echo
   oih report drive $(existing $ti/{ippo,nepo,copo}/s*/eval/{obs,act})
   echo
+  cat docs/results/drive_emotion.md  # the emotion picture's section (how to remake it inside)
+  echo
   echo "## Training curves"
   echo
   echo "Mean episode return of the training episodes (emotion off), mean ± std over seeds."

@@ -317,6 +317,9 @@ def test_rational_agents_get_no_noise(env_factory):
 
 @pytest.mark.parametrize("bad, match", [
     ({"emotion": "angry"}, "valid choices: off, obs, act, both"),
+    ({"emotion_model": "calm"}, "unknown emotion model 'calm'; valid choices: stall, peak-drop"),
+    ({"emotion_stall_time": 0.0}, "emotion_stall_time must be positive"),
+    ({"emotion_sa_threshold": 0.0}, "emotion_sa_threshold must lie in"),
     ({"num_agents": 0}, "num_agents must be a positive"),
     ({"horizon": -3}, "horizon must be a positive"),
     ({"irrational_fraction": 1.5}, "irrational_fraction"),

@@ -115,6 +115,7 @@ def test_cli_rollout_report_and_plot(oih, tmp_path):
     (["--scenario", "highway"], f"valid choices: {', '.join(SCENARIOS)}"),
     (["--policy", "greedy"], "valid choices: random, sumo"),
     (["--emotion", "angry"], "valid choices: off, obs, act, both"),
+    (["--emotion-model", "calm"], "valid choices: stall, peak-drop"),
     (["--episodes", "0"], "--episodes must be a positive"),
     (["--video-episodes", "0"], "--video-episodes must be a positive"),
     (["--agents", "-4"], "--agents must be a positive"),
