@@ -7,24 +7,8 @@ agents that never waited 2 s do; an agent that waits from its spawn becomes emot
 """
 
 import numpy as np
-import pytest
 
 from reports.emotion import longest_wait
-from sumo_nets import make_env
-
-
-@pytest.fixture
-def env_factory():
-    made = []
-
-    def make(scenario, **kw):
-        env = make_env(scenario, **kw)
-        made.append(env)
-        return env
-
-    yield make
-    for env in made:
-        env.close()
 
 
 def per_agent(series, dt):

@@ -26,20 +26,6 @@ def ended(infos):
     return [i["record"] for i in infos.values() if "record" in i]
 
 
-@pytest.fixture
-def env_factory():
-    made = []
-
-    def make(scenario, **kw):
-        env = make_env(scenario, **kw)
-        made.append(env)
-        return env
-
-    yield make
-    for env in made:
-        env.close()
-
-
 @pytest.mark.parametrize("scenario", SCENARIOS)
 @pytest.mark.parametrize("emotion", ["off", "both"])
 def test_parallel_api(env_factory, scenario, emotion):
