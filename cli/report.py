@@ -43,15 +43,22 @@ def _write(out: Path, text: str) -> None:
 def drive(run_dirs: list[Path] = typer.Argument(..., help="drive run directories"),
           out: Path | None = typer.Option(None, help="also write the table (.md or .csv)"),
           ) -> None:
-    """Driving table: one row per (scenario, method, emotion), mean ± std over runs."""
-    from reports.drive_tables import drive_summary, format_summary, summary_to_csv, to_markdown
+    """Driving table: one row per (scenario, method, emotion, env settings), mean ± 95 %
+    t-interval over runs."""
+    from reports.drive_tables import (
+        drive_summary,
+        format_summary,
+        summary_note,
+        summary_to_csv,
+        to_markdown,
+    )
     from reports.runs import load_drive_run
 
     out_file(out, TABLE_SUFFIXES, "table")
     runs = [load_drive_run(p) for p in run_dirs]
     _warn_unfinished(runs)
     summary = drive_summary(runs)
-    markdown = to_markdown(format_summary(summary))
+    markdown = to_markdown(format_summary(summary), summary_note(summary))
     typer.echo(markdown, nl=False)
     if out is not None:
         _write(out, summary_to_csv(summary) if out.suffix.lower() == ".csv" else markdown)
@@ -79,8 +86,8 @@ def nav(run_dirs: list[Path] = typer.Argument(..., help="nav run directories"),
 def table(paths: list[Path] = typer.Argument(..., help="sweep roots or run directories"),
           out: Path = typer.Option(None, help="also write the table (.md, .csv, .tex, .html)"),
           thesis: str = typer.Option(None, help=THESIS_HELP)) -> None:
-    """Tables of evaluation runs: mean ± std over seeds, best per column in bold, the
-    thesis' numbers beside ours."""
+    """Tables of evaluation runs: mean ± 95 % t-interval over seeds, best per column in bold,
+    the thesis' numbers beside ours and whether its orderings hold here."""
     from reports.page import result_tables, tables_text
     from reports.result_table import TABLE_FORMATS
     from reports.runs import find_runs

@@ -1,15 +1,20 @@
-"""Driving tables: runs grouped by (scenario, method, emotion), mean ± std over runs.
+"""Driving tables: runs grouped by (scenario, method, emotion) and their env settings,
+mean ± 95 % t-interval over runs.
 
 - `drive_summary` (numbers), `format_summary` (display strings; `drive_table`: both),
-  `to_markdown`, `summary_to_csv`: the table of `oih report drive`.
+  `summary_note`, `to_markdown`, `summary_to_csv`: the table of `oih report drive`.
 - `drive_runs_frame`: one row of metrics per run.
 - `drive_result_table`, `DRIVE_METRICS`: the drive table of `oih report table` (a
   `reports.result_table.ResultTable`, with bold best and thesis columns).
 
 Each run directory gives one value per metric (`reports.metrics.run_metrics`: the mean
-over its env episodes). A group's cell is the mean over its runs ± their sample standard
-deviation (ddof=1). With a single run the standard deviation is undefined, so the cell
-shows the mean alone and the "Runs" column says 1.
+over its env episodes). Runs share a row only when they also share their env settings
+(`reports.runs.ENV_SETTINGS`: horizon, episode cut, agents, irrational fraction, life cap),
+since a return over a horizon of 100 and one over 1000 are not two samples of one number.
+A setting that differs between rows is a key column; one that every row shares is named in
+the note instead, to keep the table narrow. A group's cell is the mean over its runs ± the
+half-width of the 95 % t-interval (n - 1 degrees of freedom); with a single run there is
+no interval ("± n/a"). The CSV keeps the sample std (ddof=1) beside the interval.
 """
 
 from __future__ import annotations
@@ -23,8 +28,8 @@ import pandas as pd
 
 from reports.metrics import METRICS, run_metrics
 from reports.records import RunDirError
-from reports.result_table import Metric, ResultTable, mean_std
-from reports.runs import DriveRun, load_drive_run
+from reports.result_table import CI_NOTE, Metric, ResultTable, mean_ci, t_halfwidth
+from reports.runs import ENV_SETTINGS, DriveRun, load_drive_run
 
 DEFAULT_GROUP_BY = ("scenario", "method", "emotion")
 
@@ -43,9 +48,11 @@ LOWER_IS_BETTER = ("cv", "safety", "crash_rate", "off_route_rate")
 DRIVE_METRICS = [Metric(k, *COLUMNS[k], k not in LOWER_IS_BETTER) for k in METRICS]
 # The labels the method key can get (`_key_label`); every other key is context for "best".
 METHOD_LABELS = ("Method", "Policy", "Method / Policy")
-TABLE_NOTE = ("mean ± sample std (ddof=1) over runs; a value without ± comes from a "
-              "single run (std undefined). Safety, Crash Rate, Off-route Rate and CV: lower "
-              "is better.")
+TABLE_NOTE = (f"{CI_NOTE}. Safety, Crash Rate, Off-route Rate and CV: lower is better.")
+ENV_LABELS = {"horizon": "Horizon", "cut": "Cut", "agents": "Agents",
+              "irrational": "Irrational", "life_cap": "Life cap"}
+ENV_TEXT = {"horizon": "horizon", "cut": "episode cut (end_factor x horizon)",
+            "agents": "agents", "irrational": "irrational fraction", "life_cap": "life cap"}
 
 
 def _load_all(run_dirs: Iterable[str | Path | DriveRun]) -> list[DriveRun]:
@@ -70,30 +77,43 @@ def _key_label(name: str, runs: Sequence[DriveRun]) -> str:
         if not any(has_method):
             return "Policy"
         return "Method / Policy"
+    if name in ENV_LABELS:
+        return ENV_LABELS[name]
     return name.replace("_", " ").capitalize()
 
 
 def drive_runs_frame(run_dirs: Iterable[str | Path | DriveRun],
                      group_by: Sequence[str] | None = None) -> pd.DataFrame:
-    """One row per run: ``path``, ``status``, the group keys, ``episodes`` and each metric."""
-    keys = tuple(group_by or DEFAULT_GROUP_BY)
+    """One row per run: ``path``, ``status``, ``source`` (the training run evaluated, "-"
+    for a rollout), the group keys and the env settings, ``episodes`` and each metric."""
+    keys = _with_env(group_by)
     rows = []
     for run in _load_all(run_dirs):
-        row: dict[str, Any] = {"path": str(run.path), "status": run.status}
+        row: dict[str, Any] = {"path": str(run.path), "status": run.status,
+                               "source": str(run.config.get("source_run") or "-")}
         row.update({k: run.key(k) for k in keys})
         row.update(run_metrics(run.episodes, run.horizon))
         rows.append(row)
     return pd.DataFrame(rows)
 
 
+def _with_env(group_by: Sequence[str] | None) -> list[str]:
+    """The group keys, then every env setting not among them: runs whose settings differ
+    never share a row, whatever the caller groups by."""
+    keys = list(group_by or DEFAULT_GROUP_BY)
+    return keys + [k for k in ENV_SETTINGS if k not in keys]
+
+
 def drive_summary(run_dirs: Iterable[str | Path | DriveRun],
                   group_by: Sequence[str] | None = None) -> pd.DataFrame:
-    """Numeric table: index = group keys, columns ``<metric>_mean``, ``<metric>_std``, ``runs``.
+    """Numeric table: index = group keys and env settings, columns ``<metric>_mean``,
+    ``<metric>_std``, ``<metric>_n``, ``<metric>_ci``, ``runs``.
 
-    ``_std`` is the sample std over the group's runs (ddof=1), NaN for a single run.
+    ``_std`` is the sample std over the group's runs (ddof=1), ``_n`` the runs whose value
+    is defined, ``_ci`` the half-width of the 95 % t-interval; both NaN for a single run.
     Groups keep the order in which their first run was given.
     """
-    keys = list(group_by or DEFAULT_GROUP_BY)
+    keys = _with_env(group_by)
     runs = _load_all(run_dirs)
     per_run = drive_runs_frame(runs, keys)
     grouped = per_run.groupby(keys, sort=False, dropna=False)
@@ -101,25 +121,48 @@ def drive_summary(run_dirs: Iterable[str | Path | DriveRun],
     for name in METRICS:
         out[f"{name}_mean"] = grouped[name].mean()
         out[f"{name}_std"] = grouped[name].std(ddof=1)
+        out[f"{name}_n"] = grouped[name].count()
+        out[f"{name}_ci"] = [t_halfwidth(s, n) for s, n in
+                             zip(out[f"{name}_std"], out[f"{name}_n"], strict=True)]
     out["runs"] = grouped.size()
     out.attrs["key_labels"] = [_key_label(k, runs) for k in keys]
     return out
 
 
+def _shared_env(summary: pd.DataFrame) -> dict[str, str]:
+    """The env settings every row of a `drive_summary` frame shares: name -> value."""
+    frame = summary.index.to_frame(index=False)
+    return {k: str(frame[k].iloc[0]) for k in ENV_SETTINGS
+            if k in frame.columns and frame[k].nunique(dropna=False) == 1}
+
+
 def _key_frame(summary: pd.DataFrame) -> pd.DataFrame:
-    """The group keys of a `drive_summary` frame as columns headed by their labels."""
+    """The group keys of a `drive_summary` frame as columns headed by their labels, without
+    the env settings every row shares (`summary_note` names those)."""
     frame = summary.index.to_frame(index=False)
     frame.columns = summary.attrs.get("key_labels") or list(summary.index.names)
-    return frame
+    shared = _shared_env(summary)
+    names = list(summary.index.names)
+    return frame[[c for c, n in zip(frame.columns, names, strict=True) if n not in shared]]
+
+
+def summary_note(summary: pd.DataFrame) -> str:
+    """`TABLE_NOTE` and the env settings every row shares ("-": not recorded)."""
+    shared = _shared_env(summary)
+    if not shared:
+        return TABLE_NOTE
+    said = ", ".join(f"{ENV_TEXT[k]} {v}" for k, v in shared.items())
+    return f"{TABLE_NOTE} Env settings of every row: {said}."
 
 
 def format_summary(summary: pd.DataFrame) -> pd.DataFrame:
-    """The display table of a `drive_summary` frame: "mean ± std" strings, plus "Runs"."""
+    """The display table of a `drive_summary` frame: "mean ± CI half-width" strings, plus
+    "Runs"."""
     table = _key_frame(summary)
     for name in METRICS:
         header, decimals = COLUMNS[name]
-        table[header] = [mean_std(m, s, decimals) for m, s in
-                         zip(summary[f"{name}_mean"], summary[f"{name}_std"], strict=True)]
+        table[header] = [mean_ci(m, h, decimals) for m, h in
+                         zip(summary[f"{name}_mean"], summary[f"{name}_ci"], strict=True)]
     table["Runs"] = summary["runs"].to_numpy()
     return table
 
@@ -127,7 +170,7 @@ def format_summary(summary: pd.DataFrame) -> pd.DataFrame:
 def drive_table(run_dirs: Iterable[str | Path | DriveRun],
                 group_by: Sequence[str] | None = None) -> pd.DataFrame:
     """`drive_summary` and `format_summary` in one call: the thesis-style table, one row per
-    group, "mean ± std" cells over runs (what `oih report drive` prints, without the note)."""
+    group, "mean ± CI" cells over runs (what `oih report drive` prints, without the note)."""
     return format_summary(drive_summary(run_dirs, group_by))
 
 
@@ -138,12 +181,14 @@ def to_markdown(table: pd.DataFrame, note: str | None = TABLE_NOTE) -> str:
 
 
 def summary_to_csv(summary: pd.DataFrame) -> str:
-    """A `drive_summary` frame as CSV with numbers (not strings): ``<Header> mean/std``."""
+    """A `drive_summary` frame as CSV with numbers (not strings): ``<Header> mean/std/ci95``
+    (ci95: the 95 % t-interval's half-width)."""
     frame = _key_frame(summary)
     for name in METRICS:
         header, _ = COLUMNS[name]
         frame[f"{header} mean"] = summary[f"{name}_mean"].to_numpy()
         frame[f"{header} std"] = summary[f"{name}_std"].to_numpy()
+        frame[f"{header} ci95"] = summary[f"{name}_ci"].to_numpy()
     frame["Runs"] = summary["runs"].to_numpy()
     buf = io.StringIO()
     frame.to_csv(buf, index=False)
@@ -151,11 +196,17 @@ def summary_to_csv(summary: pd.DataFrame) -> str:
 
 
 def drive_result_table(run_dirs: Iterable[str | Path | DriveRun]) -> ResultTable:
-    """The drive table of `oih report table`: `drive_summary`'s groups and numbers."""
-    summary = drive_summary(run_dirs)
+    """The drive table of `oih report table`: `drive_summary`'s groups and numbers, and the
+    per-run values (`ResultTable.per_run`) the thesis' orderings are tested on."""
+    runs = _load_all(run_dirs)
+    summary = drive_summary(runs)
     keys = _key_frame(summary)
-    means = pd.DataFrame({m.header: summary[f"{m.key}_mean"].to_numpy() for m in DRIVE_METRICS})
-    stds = pd.DataFrame({m.header: summary[f"{m.key}_std"].to_numpy() for m in DRIVE_METRICS})
+
+    def of(suffix: str) -> pd.DataFrame:
+        return pd.DataFrame({m.header: summary[f"{m.key}_{suffix}"].to_numpy()
+                             for m in DRIVE_METRICS})
+
     context = [c for c in keys.columns if c not in METHOD_LABELS]
-    return ResultTable(keys, means, stds, summary["runs"].astype(int).tolist(), DRIVE_METRICS,
-                       context, note=TABLE_NOTE)
+    return ResultTable(keys, of("mean"), of("std"), summary["runs"].astype(int).tolist(),
+                       DRIVE_METRICS, context, note=summary_note(summary), counts=of("n"),
+                       per_run=drive_runs_frame(runs))

@@ -11,13 +11,14 @@ sample std (ddof=1), a run whose value is undefined (no episode with L* >= 5) le
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from reports.result_table import MISSING, Metric, ResultTable, mean_and_std, mean_std
+from reports.result_table import CI_NOTE, MISSING, Metric, ResultTable, mean_and_std, mean_std
 from reports.runs import NavRun, load_nav_run
 
 ROOM_ORDER = ("bathroom", "bedroom", "kitchen", "living_room")  # the thesis' table 4.4 order
@@ -114,12 +115,14 @@ def nav_result_table(runs: Iterable[str | Path | NavRun]) -> ResultTable:
     """The nav table of `oih report table`: `nav_tables`' groups, numbers kept."""
     groups = {key: [nav_metrics(df) for df in dfs] for key, dfs in _groups(runs).items()}
     keys = pd.DataFrame(list(groups), columns=RESULT_KEYS)
-    means, stds = {}, {}
+    means, stds, counts = {}, {}, {}
     for m in NAV_METRICS:
-        pairs = [mean_and_std([r[m.key] for r in group]) for group in groups.values()]
+        values = [[r[m.key] for r in group] for group in groups.values()]
+        pairs = [mean_and_std(v) for v in values]
         means[m.header] = [mean for mean, _ in pairs]
         stds[m.header] = [std for _, std in pairs]
+        counts[m.header] = [sum(not math.isnan(x) for x in v) for v in values]
     return ResultTable(keys, pd.DataFrame(means), pd.DataFrame(stds),
                        [len(r) for r in groups.values()], NAV_METRICS, RESULT_CONTEXT,
-                       note="SPL, SR, SPL>5, SR>5 in percent: mean ± sample std (ddof=1) over "
-                            "runs; a value without ± comes from a single run.")
+                       note=f"SPL, SR, SPL>5, SR>5 in percent: {CI_NOTE}.",
+                       counts=pd.DataFrame(counts))

@@ -43,6 +43,31 @@ def mean_std(mean: float | None, std: float | None, decimals: int) -> str:
     return f"{mean:.{decimals}f} ± {std:.{decimals}f}"
 
 
+CI_LEVEL = 0.95
+CI_NOTE = ("mean ± half-width of the 95 % t-interval over runs (seeds), t with n - 1 degrees "
+           f"of freedom; \"± {MISSING}\": a single run, no interval")
+
+
+def t_halfwidth(std: float | None, n: int | float, level: float = CI_LEVEL) -> float:
+    """Half-width of the two-sided t confidence interval of a mean of `n` values with sample
+    std `std`: t_{(1+level)/2, n-1} * std / sqrt(n); NaN when undefined (n < 2)."""
+    if std is None or math.isnan(std) or n is None or math.isnan(n) or n < 2:
+        return math.nan
+    from scipy import stats  # scipy is heavy; only tables need it
+
+    return float(stats.t.ppf((1 + level) / 2, int(n) - 1) * std / math.sqrt(n))
+
+
+def mean_ci(mean: float | None, half: float | None, decimals: int) -> str:
+    """The cell "mean ± half-width"; "mean ± n/a" when the interval is undefined (a single
+    run), `MISSING` when the mean is."""
+    if mean is None or math.isnan(mean):
+        return MISSING
+    if half is None or math.isnan(half):
+        return f"{mean:.{decimals}f} ± {MISSING}"
+    return f"{mean:.{decimals}f} ± {half:.{decimals}f}"
+
+
 def mean_and_std(values: Iterable[float]) -> tuple[float, float]:
     """Mean and sample std (ddof=1) of the defined (non-NaN) values; NaN where undefined
     (no values, or a single one for the std)."""
@@ -92,6 +117,18 @@ class ResultTable:
     """Header of a thesis column -> whether higher is better (its metric's)."""
     note: str = ""
     """Printed below the table: what the cells are."""
+    counts: pd.DataFrame | None = None
+    """Metric header -> the defined values behind each mean (None: `runs`), the n of the
+    t-interval: a run whose value is undefined (CV of a lone agent) does not count."""
+    verdicts: list[str] = field(default_factory=list)
+    """Lines printed under the note: whether the thesis' orderings hold here."""
+    per_run: pd.DataFrame | None = None
+    """One row per run (keys by name, metrics, ``source``), for the ordering tests."""
+
+    def halfwidths(self, header: str) -> list[float]:
+        """The 95 % t-interval half-width of each row's mean of metric `header`."""
+        ns = self.counts[header].tolist() if self.counts is not None else self.runs
+        return [t_halfwidth(s, n) for s, n in zip(self.stds[header].tolist(), ns, strict=True)]
 
     # ---- cells --------------------------------------------------------------------
     def _best(self, values: list[float], higher: bool) -> list[bool]:
@@ -115,8 +152,10 @@ class ResultTable:
         text = self.keys.copy()
         bold = pd.DataFrame(False, index=text.index, columns=text.columns)
         for m in self.metrics:
-            means, stds = self.means[m.header].tolist(), self.stds[m.header].tolist()
-            text[m.header] = [mean_std(a, b, m.decimals) for a, b in zip(means, stds, strict=True)]
+            means = self.means[m.header].tolist()
+            halves = self.halfwidths(m.header)
+            text[m.header] = [mean_ci(a, h, m.decimals) for a, h in zip(means, halves,
+                                                                         strict=True)]
             bold[m.header] = self._best(means, m.higher_is_better)
             for head, beside in self.thesis_after.items():
                 if beside == m.header:
@@ -132,8 +171,12 @@ class ResultTable:
     def to_markdown(self) -> str:
         text, bold = self.cells()
         shown = text.where(~bold, "**" + text + "**")
-        out = shown.to_markdown(index=False, disable_numparse=True)
-        return f"{out}\n\n{self.note}\n" if self.note else out + "\n"
+        out = shown.to_markdown(index=False, disable_numparse=True) + "\n"
+        if self.note:
+            out += f"\n{self.note}\n"
+        if self.verdicts:
+            out += "\n" + "".join(f"{line}  \n" for line in self.verdicts)
+        return out
 
     def to_html(self) -> str:
         text, bold = self.cells()
@@ -141,7 +184,9 @@ class ResultTable:
         shown = esc.where(~bold, "<b>" + esc + "</b>")
         shown.columns = [html.escape(c) for c in shown.columns]
         table = shown.to_html(index=False, escape=False, border=0, classes="results")
-        return table + (f"\n<p class=\"note\">{html.escape(self.note)}</p>\n" if self.note else "")
+        notes = [self.note] if self.note else []
+        return table + "".join(f"\n<p class=\"note\">{html.escape(n)}</p>"
+                               for n in notes + self.verdicts) + ("\n" if notes else "")
 
     def to_latex(self) -> str:
         text, bold = self.cells()
@@ -153,16 +198,17 @@ class ResultTable:
                  " & ".join(_tex(c) for c in text.columns) + " \\\\", "\\hline"]
         lines += [" & ".join(row) + " \\\\" for row in shown.itertuples(index=False)]
         lines += ["\\hline", "\\end{tabular}"]
-        if self.note:
-            lines.append(f"% {self.note}")
+        lines += [f"% {n}" for n in ([self.note] if self.note else []) + self.verdicts]
         return "\n".join(lines) + "\n"
 
     def to_csv(self) -> str:
-        """Numbers, not strings: `<metric> mean`, `<metric> std`, thesis text, runs."""
+        """Numbers, not strings: `<metric> mean`, `<metric> std`, `<metric> ci95` (the
+        t-interval's half-width), thesis text, runs."""
         frame = self.keys.copy()
         for m in self.metrics:
             frame[f"{m.header} mean"] = self.means[m.header].to_numpy()
             frame[f"{m.header} std"] = self.stds[m.header].to_numpy()
+            frame[f"{m.header} ci95"] = self.halfwidths(m.header)
             for head, beside in self.thesis_after.items():
                 if beside == m.header:
                     frame[head] = self.thesis[head]

@@ -30,6 +30,10 @@ from reports.records import RunDir, RunDirError
 # training runs, whose progress.csv makes curves.
 TABLE_COMMANDS = {"drive": ("drive eval", "drive rollout"), "nav": ("nav eval", "nav rollout")}
 TRAIN_COMMANDS = {"drive": "drive train", "nav": "nav train"}
+# The env settings of a drive run that make two runs incomparable (`DriveRun.env_settings`):
+# the horizon, the episode cut (end_factor x horizon, in decisions), the agents on the road,
+# the irrational fraction and the per-agent life cap.
+ENV_SETTINGS = ("horizon", "cut", "agents", "irrational", "life_cap")
 # The episodes.csv columns the nav tables need (drive's are `reports.metrics.REQUIRED_COLUMNS`).
 NAV_EPISODE_COLUMNS = ("room_type", "success", "spl", "shortest_path")
 
@@ -78,13 +82,34 @@ class DriveRun(EpisodeRun):
         return int(self.config["horizon"])
 
     def key(self, name: str) -> str:
-        """The run's value of a grouping key; ``method`` falls back to ``policy``."""
+        """The run's value of a grouping key; ``method`` falls back to ``policy``; the names
+        of `ENV_SETTINGS` give `env_settings`' values."""
         cfg = self.config
+        if name in ENV_SETTINGS:
+            return self.env_settings()[name]
         if name == "method":
             value = cfg.get("method", cfg.get("policy"))
         else:
             value = cfg.get(name)
         return "-" if value is None else str(value)
+
+    def env_settings(self) -> dict[str, str]:
+        """The env settings that decide what a table's numbers mean (`ENV_SETTINGS`), as
+        text; "-" where the run does not record one. A rollout stores its resolved env
+        config at the top of its config, an evaluation its own overrides there and the
+        training env's options under ``env_options``: the first value found wins."""
+        sources = [self.config, self.config.get("env_options") or {}]
+
+        def find(name: str) -> Any:
+            return next((s[name] for s in sources if s.get(name) is not None), None)
+
+        horizon, factor = find("horizon"), find("end_factor")
+        values = {"horizon": horizon,
+                  "cut": None if factor is None else int(factor) * int(horizon),
+                  "agents": find("num_agents"),
+                  "irrational": find("irrational_fraction"),
+                  "life_cap": find("life_cap")}
+        return {k: "-" if v is None else str(v) for k, v in values.items()}
 
 
 class NavRun(EpisodeRun):

@@ -92,7 +92,7 @@ def test_nav_table_with_thesis_table_4_1(tmp_path):
     table = add_thesis(nav_result_table(find_runs([tmp_path]).table["nav"]), "table-4-1")
     md = table.to_markdown()
     assert "SPL (thesis)" in md and "**17.27 ± 0.3**" in md and "14.68 ± 1.8" in md
-    assert "**50.00**" in md  # savn-gve's SR, the best of ours
+    assert "**50.00 ± n/a**" in md  # savn-gve's SR (one run: no interval), the best of ours
     assert "Random" in table.note  # thesis rows we have no run of are named
 
 

@@ -13,6 +13,7 @@ from reports.drive_tables import (
     drive_runs_frame,
     drive_summary,
     drive_table,
+    summary_note,
     summary_to_csv,
     to_markdown,
 )
@@ -20,6 +21,11 @@ from reports.metrics import episode_metrics, run_metrics
 from reports.records import RunDir, RunDirError
 
 HORIZON = 100
+# The env settings of `make_run`'s runs as the summary's index holds them: horizon, cut
+# (end_factor not recorded), agents, irrational fraction and life cap (not recorded).
+ENV = ("100", "-", "4", "-", "-")
+# t_{0.975} quantiles with 1 and 2 degrees of freedom (two and three runs), from a t table.
+T1, T2 = 12.706204736174698, 4.302652729911275
 
 
 def row(ep, agent, outcome, ret, speed, **extra):
@@ -55,9 +61,9 @@ RUN_B = dict(episode_return=90.0, cv=0.0, success_rate=2 / 3, safety=1 / 3, cras
 
 
 def make_run(path, rows, *, emotion="off", policy="ippo", method=None, world="drive",
-             status="complete", scenario="t-intersection"):
-    cfg = dict(scenario=scenario, emotion=emotion, horizon=HORIZON, num_agents=4,
-               decision_repeat=5, step_length=0.1)
+             status="complete", scenario="t-intersection", horizon=HORIZON, **env):
+    cfg = dict(scenario=scenario, emotion=emotion, horizon=horizon, num_agents=4,
+               decision_repeat=5, step_length=0.1, **env)
     cfg["method" if method else "policy"] = method or policy
     run = RunDir.create(path, world=world, command="test", config=cfg, seed=0)
     if rows:
@@ -112,13 +118,14 @@ def test_cv_undefined_cases_are_nan_and_skipped():
 # ---- tables -----------------------------------------------------------------------------
 def test_summary_groups_by_emotion_mean_and_std_over_runs(runs):
     s = drive_summary(runs)
-    assert list(s.index) == [("t-intersection", "ippo", "off"), ("t-intersection", "ippo", "obs")]
-    g = s.loc[("t-intersection", "ippo", "off")]
+    assert list(s.index) == [("t-intersection", "ippo", "off", *ENV),
+                             ("t-intersection", "ippo", "obs", *ENV)]
+    g = s.loc[("t-intersection", "ippo", "off", *ENV)]
     assert g["runs"] == 2
     for k in RUN_A:
         assert g[f"{k}_mean"] == pytest.approx((RUN_A[k] + RUN_B[k]) / 2), k
         assert g[f"{k}_std"] == pytest.approx(abs(RUN_A[k] - RUN_B[k]) / math.sqrt(2)), k
-    one = s.loc[("t-intersection", "ippo", "obs")]
+    one = s.loc[("t-intersection", "ippo", "obs", *ENV)]
     assert one["runs"] == 1 and math.isnan(one["success_rate_std"])
     assert math.isnan(one["cv_mean"])  # single agent
 
@@ -134,7 +141,9 @@ def test_three_runs_std_ddof1(tmp_path):
     s = drive_summary(paths)
     assert s["success_rate_mean"].iloc[0] == pytest.approx(0.5)
     assert s["success_rate_std"].iloc[0] == pytest.approx(0.5)
-    assert drive_table(paths)["Success Rate"].iloc[0] == "0.50 ± 0.50"
+    # 95 % t-interval: 4.303 * 0.5 / sqrt(3) = 1.242
+    assert s["success_rate_ci"].iloc[0] == pytest.approx(T2 * 0.5 / math.sqrt(3))
+    assert drive_table(paths)["Success Rate"].iloc[0] == "0.50 ± 1.24"
 
 
 def test_display_table(runs):
@@ -144,14 +153,15 @@ def test_display_table(runs):
                                "Average Velocity (km/h)", "Efficiency", "Runs"]
     first, single = t.iloc[0], t.iloc[1]
     assert first["Emotion"] == "off" and first["Runs"] == 2
-    assert first["Episode Return"] == "80.00 ± 14.14"
-    assert first["Safety"] == f"{(0.25 + 1 / 3) / 2:.2f} ± {(1 / 3 - 0.25) / math.sqrt(2):.2f}"
-    assert first["Efficiency"] == "0.007 ± 0.004"
-    # one run: no ± (std undefined), Runs says 1; undefined CV shows n/a
-    assert single["Success Rate"] == "1.00" and single["Runs"] == 1
+    # two runs: half-width t_{0.975,1} * std / sqrt(2), std = |a - b| / sqrt(2)
+    assert first["Episode Return"] == "80.00 ± 127.06"
+    assert first["Safety"] == f"{(0.25 + 1 / 3) / 2:.2f} ± {T1 * (1 / 3 - 0.25) / 2:.2f}"
+    assert first["Efficiency"] == f"0.007 ± {T1 * 0.005 / 2:.3f}"
+    # one run: no interval (± n/a), Runs says 1; undefined CV shows n/a
+    assert single["Success Rate"] == "1.00 ± n/a" and single["Runs"] == 1
     assert single["CV"] == "n/a"
     md = to_markdown(t)
-    assert "| Scenario" in md and "80.00 ± 14.14" in md and "ddof=1" in md
+    assert "| Scenario" in md and "80.00 ± 127.06" in md and "t-interval" in md
 
 
 def test_method_key_and_custom_group_by(tmp_path):
@@ -160,15 +170,42 @@ def test_method_key_and_custom_group_by(tmp_path):
     t = drive_table([a, b])
     assert "Method" in t.columns and list(t["Method"]) == ["copo", "nepo"]
     s = drive_summary([a, b], group_by=["scenario"])
-    assert list(s.index) == ["t-intersection"] and s["runs"].iloc[0] == 2
+    assert list(s.index) == [("t-intersection", *ENV)] and s["runs"].iloc[0] == 2
     mixed = drive_table([a, make_run(tmp_path / "c", ROWS_C)])
     assert "Method / Policy" in mixed.columns
+
+
+def test_runs_with_other_env_settings_never_share_a_row(tmp_path):
+    # the same method at horizons 100 and 1000 (the row that once read "Runs 2"), a third
+    # run at horizon 100 with another cut, and an eval run whose settings sit in
+    # env_options (the training env's) with its own irrational fraction on top
+    a = make_run(tmp_path / "h100", ROWS_A, end_factor=5)
+    b = make_run(tmp_path / "h1000", ROWS_B, horizon=1000, end_factor=5)
+    c = make_run(tmp_path / "cut", ROWS_B, end_factor=11)
+    d = make_run(tmp_path / "eval", ROWS_B, horizon=100, irrational_fraction=0.5,
+                 env_options={"end_factor": 5, "num_agents": 4, "irrational_fraction": 0.3,
+                              "life_cap": 400})
+    t = drive_table([a, b, c, d])
+    assert len(t) == 4 and t["Runs"].tolist() == [1, 1, 1, 1]
+    assert t["Horizon"].tolist() == ["100", "1000", "100", "100"]
+    assert t["Cut"].tolist() == ["500", "5000", "1100", "500"]
+    assert t["Irrational"].tolist() == ["-", "-", "-", "0.5"]
+    assert t["Life cap"].tolist() == ["-", "-", "-", "400"]
+    assert "Agents" not in t.columns  # shared by every row: named in the note instead
+    s = drive_summary([a, b, c, d])
+    assert "agents 4" in summary_note(s) and "horizon" not in summary_note(s)
+    # runs that agree on every setting still share a row
+    e = make_run(tmp_path / "h100-again", ROWS_B, end_factor=5)
+    t = drive_table([a, b, e])
+    assert t["Runs"].tolist() == [2, 1] and t["Horizon"].tolist() == ["100", "1000"]
 
 
 def test_csv_is_numeric(runs):
     frame = pd.read_csv(io.StringIO(summary_to_csv(drive_summary(runs))))
     assert frame["Episode Return mean"].iloc[0] == pytest.approx(80.0)
     assert frame["Episode Return std"].iloc[0] == pytest.approx(math.sqrt(200))
+    assert frame["Episode Return ci95"].iloc[0] == pytest.approx(T1 * math.sqrt(200) / math.sqrt(2))
+    assert math.isnan(frame["Episode Return ci95"].iloc[1])  # a single run
     assert frame["Runs"].tolist() == [2, 1]
 
 
@@ -216,7 +253,7 @@ def test_errors_are_run_dir_errors(tmp_path):
 
 def test_cli_prints_and_writes(oih_inprocess, runs, tmp_path):
     code, out, _ = oih_inprocess("report", "drive", *runs)
-    assert code == 0 and "80.00 ± 14.14" in out
+    assert code == 0 and "80.00 ± 127.06" in out
     md, csv = tmp_path / "t.md", tmp_path / "t.csv"
     code, out, _ = oih_inprocess("report", "drive", *runs, "--out", md)
     assert code == 0 and md.read_text() == out

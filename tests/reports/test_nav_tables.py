@@ -59,11 +59,18 @@ def test_summary_is_mean_and_sample_std_over_runs(runs):
     assert rooms[rooms.method == "a3c"].iloc[0]["kitchen"] == MISSING
 
 
+T1 = 12.706204736174698  # t_{0.975} with 1 degree of freedom (two runs)
+
+
 def test_result_table_has_the_same_cells(runs):
     summary, _ = nav_tables(runs)
     text, _ = nav_result_table(runs).cells()
+    # the same means; `oih report table` shows the 95 % t-interval where `report nav` the std
     for metric in ("SPL", "SR", "SPL>5", "SR>5"):
-        assert text[metric].tolist() == summary[metric].tolist()
+        assert [c.split(" ±")[0] for c in text[metric]] == \
+            [c.split(" ±")[0] for c in summary[metric]]
+    # SPL 25 and 75: std 25 * sqrt(2), half-width t * std / sqrt(2)
+    assert text["SPL"].tolist()[0] == f"50.00 ± {T1 * 25:.2f}"
 
 
 def test_loader_errors(tmp_path):

@@ -42,11 +42,12 @@ def table() -> ResultTable:
 def test_formats_of_a_table_with_an_undefined_cell():
     t = table()
     text, bold = t.cells()
-    assert text["SR"].tolist() == ["0.50 ± 0.10", MISSING]
+    # two runs, std 0.1: t_{0.975,1} * 0.1 / sqrt(2) = 0.898
+    assert text["SR"].tolist() == ["0.50 ± 0.90", MISSING]
     assert not bold["SR"].any()  # one defined value has nothing to beat
     latex = t.to_latex()
     # key columns left-aligned, every other column (metrics, Runs) right-aligned
     assert latex.startswith("\\begin{tabular}{llrr}")
-    assert "0.50 $\\pm$ 0.10" in latex and latex.rstrip().endswith("% n")
-    assert t.render(".CSV").splitlines()[0] == "Scenario,Method,SR mean,SR std,Runs"
+    assert "0.50 $\\pm$ 0.90" in latex and latex.rstrip().endswith("% n")
+    assert t.render(".CSV").splitlines()[0] == "Scenario,Method,SR mean,SR std,SR ci95,Runs"
     assert f"<td>{MISSING}</td>" in t.to_html()
