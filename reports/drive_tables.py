@@ -151,7 +151,8 @@ def summary_note(summary: pd.DataFrame) -> str:
     shared = _shared_env(summary)
     if not shared:
         return TABLE_NOTE
-    said = ", ".join(f"{ENV_TEXT[k]} {v}" for k, v in shared.items())
+    said = ", ".join(f"{ENV_TEXT[k]} {'not recorded' if v == '-' else v}"
+                     for k, v in shared.items())
     return f"{TABLE_NOTE} Env settings of every row: {said}."
 
 

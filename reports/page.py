@@ -2,7 +2,8 @@
 page with every table and figure of a sweep (`oih report html`).
 
 - `result_tables`, `tables_text`: the drive and nav result tables of the runs found, the
-  thesis' numbers beside ours, as one Markdown, CSV, LaTeX or HTML text.
+  thesis' numbers beside ours and whether its claimed orderings hold (`reports.claims`),
+  as one Markdown, CSV, LaTeX or HTML text.
 - `sweep_page`: the HTML page of a sweep root: tables, trials, training curves, value
   error and maps (figure files beside the page).
 - `Section`, `write_page`, `trials_html`: the page's parts and the writing of index.html.
@@ -22,6 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from reports.claims import verdict_lines
 from reports.curves import training_figures, value_error_figure
 from reports.drive_tables import drive_result_table
 from reports.maps import map_name, map_runs
@@ -116,6 +118,8 @@ def result_tables(found: FoundRuns, thesis: str | None) -> list[tuple[str, Resul
                                  "none")
             if data[thesis].get("world") == world:
                 add_thesis(table, thesis, data)
+            if table.per_run is not None:
+                table.verdicts = verdict_lines(thesis, table.per_run)
         tables.append((world, table))
     return tables
 

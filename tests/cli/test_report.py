@@ -70,6 +70,22 @@ def test_table_has_mean_std_bold_best_and_the_thesis_numbers(oih, drive_root, tm
     assert res.returncode == 2 and "unknown table format" in res.stderr
 
 
+def test_table_says_whether_the_thesis_orderings_hold(oih_inprocess, drive_root):
+    code, out, err = oih_inprocess("report", "table", drive_root)
+    assert code == 0, err
+    lines = out.splitlines()
+    head = next(i for i, ln in enumerate(lines) if ln.startswith("Orderings claimed by"))
+    assert "thesis table 6.1" in lines[head] and "Holm" in lines[head]
+    claims = [ln.strip() for ln in lines[head + 1:head + 7]]
+    assert len(claims) == 6 and all(ln.startswith("- ") for ln in claims)
+    # every seed of a method has the same success and safety: nothing to test on
+    assert claims[1].startswith("- Success Rate: nepo > ippo: not tested (no spread")
+    # CV: returns 10..40 + seed per method, the same for every method: no ordering
+    assert claims[0].startswith("- CV: nepo < ippo: does not hold (p = ")
+    code, out, _ = oih_inprocess("report", "table", drive_root, "--thesis", "none")
+    assert code == 0 and "Orderings" not in out
+
+
 def test_bold_is_decided_within_a_scenario_and_emotion(drive_root):
     for method in ("ippo", "nepo"):
         drive_eval(drive_root / f"{method}-obs" / "eval" / "obs", method, 0, emotion="obs")

@@ -1,0 +1,191 @@
+"""Whether the orderings the thesis claims in its driving tables hold in our runs.
+
+- `thesis_claims`, `Claim`: the claims as data (reports/data/thesis_claims.yaml): per
+  table, method A's metric less or greater than method B's, as a level or as the change
+  under emotion noise (table 6.3's "degrades less").
+- `holm`: Holm's step-down adjusted p-values.
+- `check_claims`, `Verdict`, `verdict_lines`: each claim tested on per-seed values (one
+  value per evaluation run, `reports.drive_tables.drive_runs_frame`), the lines printed
+  under `oih report table`'s drive table.
+
+A claim is tested with Welch's t-test (unequal variances), one-sided in the claimed
+direction, on the two methods' per-seed values; both sides must share the scenario and
+the env settings, so a table with several settings tests each claim once per setting.
+The p-values of one table's tested claims are Holm-corrected together (family-wise error
+at α = 0.05): a claim holds when its adjusted p-value is at most α. A claim with fewer
+than two seeds on a side, or no spread on either side, is not tested, and says why.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+import pandas as pd
+
+from reports.drive_tables import COLUMNS
+from reports.runs import ENV_SETTINGS
+
+ALPHA = 0.05
+DIRECTIONS = {"less": "<", "greater": ">"}
+# The keys a claim's two sides must share (the method, and for a degradation the
+# emotion, are what differ).
+CONTEXT = ("scenario", *ENV_SETTINGS)
+ENV_TEXT = {"scenario": "scenario", "horizon": "horizon", "cut": "cut", "agents": "agents",
+            "irrational": "irrational", "life_cap": "life cap"}
+
+
+def thesis_claims() -> dict:
+    """The shipped claims: table id (table-6-1, ...) -> source, match, claims."""
+    import yaml
+
+    text = (resources.files("reports") / "data" / "thesis_claims.yaml").read_text()
+    return yaml.safe_load(text)
+
+
+@dataclass(frozen=True)
+class Claim:
+    """Method `a`'s `metric` is `direction` (less | greater) than method `b`'s."""
+
+    metric: str
+    a: str
+    direction: str
+    b: str
+    degradation: str | None = None
+    """An emotion mode: the claim is on metric(that mode) - metric(off) of each training run."""
+
+    def text(self) -> str:
+        name = COLUMNS[self.metric][0] if self.metric in COLUMNS else self.metric
+        if self.degradation:
+            name = f"{name} change off -> {self.degradation}"
+        return f"{name}: {self.a} {DIRECTIONS[self.direction]} {self.b}"
+
+
+@dataclass
+class Verdict:
+    """One claim in one context: its per-seed samples, test and outcome."""
+
+    claim: Claim
+    where: dict[str, str]
+    """The context (scenario and env settings) the two sides share."""
+    a: list[float]
+    b: list[float]
+    p: float = math.nan
+    """Welch's one-sided p-value (NaN: not tested)."""
+    p_holm: float = math.nan
+    """Holm-adjusted over the table's tested claims."""
+    why_not: str = ""
+    """Why the claim is not tested ("" when it is)."""
+
+    @property
+    def tested(self) -> bool:
+        return not self.why_not
+
+    @property
+    def status(self) -> str:
+        if not self.tested:
+            return "not tested"
+        return "holds" if self.p_holm <= ALPHA else "does not hold"
+
+
+def holm(pvalues: Sequence[float]) -> list[float]:
+    """Holm's step-down adjusted p-values, in the order given: the i-th smallest p (from
+    1) is multiplied by m - i + 1, made non-decreasing along that order, capped at 1."""
+    m = len(pvalues)
+    adjusted = [math.nan] * m
+    running = 0.0
+    for rank, i in enumerate(np.argsort(pvalues, kind="stable")):
+        running = max(running, min(1.0, (m - rank) * pvalues[i]))
+        adjusted[i] = running
+    return adjusted
+
+
+def _samples(frame: pd.DataFrame, claim: Claim, method: str
+             ) -> dict[tuple[str, ...], list[float]]:
+    """Context -> the per-seed values of `method` for `claim` (levels or changes)."""
+    rows = frame[frame["method"] == method]
+    context = [c for c in CONTEXT if c in frame.columns]
+    out: dict[tuple[str, ...], list[float]] = {}
+    if claim.degradation is None:
+        for key, group in rows.groupby(context, sort=False):
+            out[key] = [float(v) for v in group[claim.metric] if not math.isnan(v)]
+        return out
+    # a change needs both evals of one training run: pair them by the run they evaluate
+    noisy = rows[(rows["emotion"] == claim.degradation) & (rows["source"] != "-")]
+    calm = rows[(rows["emotion"] == "off") & (rows["source"] != "-")]
+    pairs = noisy.merge(calm, on=[*context, "source"], suffixes=("", "_off"))
+    for key, group in pairs.groupby(context, sort=False):
+        changes = group[claim.metric] - group[f"{claim.metric}_off"]
+        out[key] = [float(v) for v in changes if not math.isnan(v)]
+    return out
+
+
+def check_claims(frame: pd.DataFrame, entry: dict) -> list[Verdict]:
+    """Test every claim of one table's `entry` (of `thesis_claims`) on per-run `frame`
+    (one row per run: method, emotion, scenario, env settings, source, metrics);
+    Holm-correct the tested ones together."""
+    from scipy import stats  # scipy is heavy; only tables need it
+
+    frame = frame.copy()
+    for key, value in (entry.get("match") or {}).items():
+        if key in frame.columns and key != "emotion":
+            frame = frame[frame[key].astype(str) == str(value)]
+    level_emotion = (entry.get("match") or {}).get("emotion")
+    context = [c for c in CONTEXT if c in frame.columns]
+    verdicts = []
+    for raw in entry["claims"]:
+        claim = Claim(**raw)
+        if claim.direction not in DIRECTIONS:
+            raise ValueError(f"claim {raw}: direction must be less or greater")
+        rows = frame
+        if claim.degradation is None and level_emotion is not None:
+            rows = frame[frame["emotion"].astype(str) == str(level_emotion)]
+        a, b = _samples(rows, claim, claim.a), _samples(rows, claim, claim.b)
+        keys = list(dict.fromkeys([*a, *b])) or [()]
+        for key in keys:
+            va, vb = a.get(key, []), b.get(key, [])
+            v = Verdict(claim, dict(zip(context, key, strict=False)), va, vb)
+            if len(va) < 2 or len(vb) < 2:
+                v.why_not = (f"missing runs: {len(va)} seed(s) of {claim.a}, {len(vb)} of "
+                             f"{claim.b}; Welch's test needs 2 a side")
+                if claim.degradation:
+                    v.why_not += f" (each with an eval at emotion off and {claim.degradation})"
+            elif np.std(va) == 0 and np.std(vb) == 0:
+                v.why_not = "no spread over seeds on either side"
+            else:
+                v.p = float(stats.ttest_ind(va, vb, equal_var=False,
+                                            alternative=claim.direction).pvalue)
+            verdicts.append(v)
+    tested = [v for v in verdicts if v.tested]
+    for v, adjusted in zip(tested, holm([v.p for v in tested]), strict=True):
+        v.p_holm = adjusted
+    return verdicts
+
+
+def verdict_lines(thesis_id: str, frame: pd.DataFrame, data: dict | None = None) -> list[str]:
+    """The lines under a drive table: a heading, then one line per claim and context
+    ("holds / does not hold / not tested (why)"), with p-values and per-seed means."""
+    data = thesis_claims() if data is None else data
+    if thesis_id not in data:
+        return []
+    entry = data[thesis_id]
+    verdicts = check_claims(frame, entry)
+    m = sum(v.tested for v in verdicts)
+    varying = [k for k in CONTEXT
+               if len({v.where.get(k) for v in verdicts if k in v.where}) > 1]
+    lines = [f"Orderings claimed by the {entry['source']}: Welch's t-test over per-seed "
+             f"values, one-sided in the claimed direction, Holm-corrected over the {m} "
+             f"tested claim(s) of this table, α = {ALPHA}."]
+    for v in verdicts:
+        where = ", ".join(f"{ENV_TEXT[k]} {v.where[k]}" for k in varying if k in v.where)
+        head = f"- {v.claim.text()}" + (f" [{where}]" if where else "") + ": "
+        if not v.tested:
+            lines.append(f"{head}not tested ({v.why_not})")
+            continue
+        lines.append(f"{head}{v.status} (p = {v.p:.4f}, Holm p = {v.p_holm:.4f}; mean "
+                     f"{np.mean(v.a):.3f} vs {np.mean(v.b):.3f}, n = {len(v.a)} vs "
+                     f"{len(v.b)} seeds)")
+    return lines

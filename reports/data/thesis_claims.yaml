@@ -1,0 +1,42 @@
+# The orderings the thesis claims in its driving tables, tested by `oih report table`
+# (reports/claims.py) on the per-seed values of our evaluation runs: for each claim, is
+# method `a`'s `metric` `less` or `greater` than method `b`'s? Welch's t-test, one-sided
+# in the claimed direction, Holm-corrected across the claims of one table, alpha 0.05.
+# `match`: the rows a table's claims are tested on (every other key but the method and,
+# for `degradation`, the emotion must agree between the two sides: scenario and env
+# settings). `degradation: obs` tests the change metric(obs) - metric(off) of each
+# training run (its eval under noise minus its eval without), not the level.
+
+table-6-1:
+  source: "thesis table 6.1: NePO's CV, success and safety better than IPPO's and CoPO's"
+  match: {scenario: t-intersection, emotion: "off"}
+  claims:
+    - {metric: cv, a: nepo, direction: less, b: ippo}
+    - {metric: success_rate, a: nepo, direction: greater, b: ippo}
+    - {metric: safety, a: nepo, direction: less, b: ippo}
+    - {metric: cv, a: nepo, direction: less, b: copo}
+    - {metric: success_rate, a: nepo, direction: greater, b: copo}
+    - {metric: safety, a: nepo, direction: less, b: copo}
+
+table-6-2:
+  # The thesis' text on table 6.2: careful reward tuning reduces the crash rate but the
+  # CV rises. The unshaped baseline is IPPO (table 6.1's row); ippo-shaped stands in for
+  # "Ours, Reward Shaping", and the table's own other row is NePO ("Ours, SA Variable").
+  source: "thesis table 6.2: reward shaping reduces crashes but raises CV"
+  match: {scenario: t-intersection, emotion: "off"}
+  claims:
+    - {metric: crash_rate, a: ippo-shaped, direction: less, b: ippo}
+    - {metric: cv, a: ippo-shaped, direction: greater, b: ippo}
+    - {metric: cv, a: ippo-shaped, direction: greater, b: nepo}
+
+table-6-3:
+  # "Degrades less": under noise NePO's safety rises less (change less) and its success
+  # falls less (change greater) than IPPO's, each training run against its own eval
+  # without noise.
+  source: "thesis table 6.3: NePO degrades less than IPPO under obs and act noise"
+  match: {scenario: t-intersection}
+  claims:
+    - {metric: safety, a: nepo, direction: less, b: ippo, degradation: obs}
+    - {metric: success_rate, a: nepo, direction: greater, b: ippo, degradation: obs}
+    - {metric: safety, a: nepo, direction: less, b: ippo, degradation: act}
+    - {metric: success_rate, a: nepo, direction: greater, b: ippo, degradation: act}
