@@ -200,6 +200,11 @@ def eval_(
     workers: int = typer.Option(1, help="processes running episodes (0: in this process)"),
     irrational: float = typer.Option(None, help="fraction of irrational agents "
                                                  "(default: the training env's)"),
+    horizon: int = typer.Option(None, help="decisions during which agents respawn "
+                                           "(default: the training env's)"),
+    end_factor: int = typer.Option(None, help="episode cut at end_factor x horizon decisions "
+                                              "(default: the training env's)"),
+    agents: int = typer.Option(None, help="agents on the road (default: the training env's)"),
     stochastic: bool = typer.Option(False, help="sample actions instead of the mean"),
     force: bool = typer.Option(False, help="overwrite a complete eval directory"),
 ) -> None:
@@ -214,11 +219,16 @@ def eval_(
     positive(episodes, "--episodes")
     non_negative(seed, "--seed")
     non_negative(workers, "--workers")
+    for value, name in ((horizon, "--horizon"), (end_factor, "--end-factor"),
+                        (agents, "--agents")):
+        if value is not None:
+            positive(value, name)
     if irrational is not None and not 0.0 <= irrational <= 1.0:
         raise ValueError(f"--irrational must lie in [0, 1], got {irrational}")
     cfg = EvalConfig(episodes=episodes, emotion=emotion, irrational_fraction=irrational,
                      seed=seed, checkpoint=checkpoint, workers=workers,
-                     deterministic=not stochastic)
+                     deterministic=not stochastic, horizon=horizon, end_factor=end_factor,
+                     num_agents=agents)
     run = evaluate(run_dir, cfg, out, force=force,
                    on_episode=lambda k: typer.echo(f"episode {k + 1}/{episodes} done"))
     m = run_metrics(run.read_table("episodes.csv"), int(run.config["horizon"]))

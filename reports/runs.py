@@ -95,10 +95,12 @@ class DriveRun(EpisodeRun):
 
     def env_settings(self) -> dict[str, str]:
         """The env settings that decide what a table's numbers mean (`ENV_SETTINGS`), as
-        text; "-" where the run does not record one. A rollout stores its resolved env
-        config at the top of its config, an evaluation its own overrides there and the
-        training env's options under ``env_options``: the first value found wins."""
-        sources = [self.config, self.config.get("env_options") or {}]
+        text; "-" where the run does not record one. An evaluation stores the resolved
+        settings under ``env`` (older ones: overrides at the top, the training env's
+        options under ``env_options``), a rollout its resolved env config at the top: the
+        first value found wins."""
+        sources = [self.config.get("env") or {}, self.config,
+                   self.config.get("env_options") or {}]
 
         def find(name: str) -> Any:
             return next((s[name] for s in sources if s.get(name) is not None), None)

@@ -1,11 +1,16 @@
 """Evaluation of a trained driving policy into its own run directory.
 
 The eval run's run.json carries the keys ``oih report drive`` groups by (scenario,
-method, emotion, horizon), so ``oih report drive TRAIN/eval/*`` gives one row per
-(scenario, method, emotion). The policy acts on its own observation only: the eval env
-computes no critic-only features (NePO's execution is decentralised), and irrational agents
-get emotion-driven noise per ``emotion``. Episode k is reset with seed + k. A CoPO actor
-observes the checkpoint's mean LCF μ as (μ+1)/2 for every agent (run.json: ``lcf``).
+method, emotion, and under ``env`` the resolved env settings: horizon, end_factor,
+num_agents, irrational_fraction, life_cap), so ``oih report drive TRAIN/eval/*`` gives one
+row per (scenario, method, emotion, settings). A table's protocol can differ from the
+training run's: horizon, end_factor and num_agents override the trained env's. The
+checkpoint evaluated and what chose it are recorded (``checkpoint``,
+``checkpoint_basis``, ``checkpoint_update``). The policy acts on its own observation
+only: the eval env computes no critic-only features (NePO's execution is decentralised),
+and irrational agents get emotion-driven noise per ``emotion``. Episode k is reset with
+seed + k. A CoPO actor observes the checkpoint's mean LCF μ as (μ+1)/2 for every agent
+(run.json: ``lcf``).
 """
 
 from __future__ import annotations
@@ -22,6 +27,10 @@ from algos.drive.workers import PolicySpec
 from reports.records import RunDir, RunDirError
 
 CHECKPOINTS = ("latest", "best")
+# What picked each checkpoint, recorded with the eval: best.pt is written by training when
+# its recent training return improves; there is no separate validation run yet.
+CHECKPOINT_BASIS = {"latest": "the last checkpoint written by training",
+                    "best": "the best recent training return (not a validation run)"}
 
 
 @dataclass
@@ -37,7 +46,13 @@ class EvalConfig:
     seed: int = 10_000
     """Seed of episode 0 (episode k uses seed + k); apart from training seeds."""
     checkpoint: str = "latest"
-    """latest | best."""
+    """latest | best (best.pt: the best recent training return, `CHECKPOINT_BASIS`)."""
+    horizon: int | None = None
+    """Decisions during which agents respawn (None: the training env's)."""
+    end_factor: int | None = None
+    """Episode cut at end_factor x horizon decisions (None: the training env's)."""
+    num_agents: int | None = None
+    """Agents on the road (None: the training env's)."""
     workers: int = 1
     """Processes running episodes in parallel (0: in the calling process)."""
     deterministic: bool = True
@@ -53,7 +68,8 @@ def default_out(run_dir: Path, cfg: EvalConfig) -> Path:
 
 def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None, *,
              force: bool = False, on_episode: Callable[[int], None] | None = None) -> RunDir:
-    from sumo_nets.config import EMOTION_MODES, DriveConfig
+    from sumo_nets import resolve_config
+    from sumo_nets.config import EMOTION_MODES
 
     if cfg.emotion not in EMOTION_MODES:
         raise ValueError(f"unknown emotion mode {cfg.emotion!r}; valid choices: "
@@ -72,17 +88,25 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
     # share_sa: the option of runs trained before the critic features moved to infos
     trained = {k: v for k, v in payload["env_options"].items() if k != "share_sa"}
     env_options: dict[str, Any] = {**trained, "central": "none", "emotion": cfg.emotion}
-    if cfg.irrational_fraction is not None:
-        env_options["irrational_fraction"] = cfg.irrational_fraction
-    env_cfg = DriveConfig.from_options(**env_options)
+    overrides = {"irrational_fraction": cfg.irrational_fraction, "horizon": cfg.horizon,
+                 "end_factor": cfg.end_factor, "num_agents": cfg.num_agents}
+    env_options.update({k: v for k, v in overrides.items() if v is not None})
+    env_cfg = resolve_config(train_cfg["scenario"], **env_options)
     lcf = _lcf_of(payload, spec)
     out = Path(out) if out is not None else default_out(source.path, cfg)
     config = {"scenario": train_cfg["scenario"], "method": train_cfg["method"],
-              "emotion": cfg.emotion, "horizon": env_cfg.horizon,
-              "source_run": str(source.path), "train_seed": train_cfg["seed"],
+              "emotion": cfg.emotion, "source_run": str(source.path),
+              "train_seed": train_cfg["seed"],
               "checkpoint_update": payload["counters"]["update"],
-              "checkpoint_steps": payload["counters"]["steps"], **asdict(cfg),
-              "env_options": env_options}
+              "checkpoint_steps": payload["counters"]["steps"],
+              "checkpoint_basis": CHECKPOINT_BASIS[cfg.checkpoint], **asdict(cfg),
+              # after asdict: its horizon is the override (None when the training env's)
+              "horizon": env_cfg.horizon, "env_options": env_options,
+              # the settings in force, resolved: what a table's rows are grouped by
+              "env": {"horizon": env_cfg.horizon, "end_factor": env_cfg.end_factor,
+                      "num_agents": env_cfg.num_agents,
+                      "irrational_fraction": env_cfg.irrational_fraction,
+                      "life_cap": env_cfg.agent_life}}
     if spec.lcf_obs:
         config["lcf"] = lcf[0]  # the φ every agent observes (the trained mean)
     run = RunDir.create(out, world="drive", command="drive eval", config=config,

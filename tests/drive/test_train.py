@@ -404,6 +404,15 @@ def test_eval_records_for_report(tmp_path):
     table = drive_table(runs)
     assert list(table["Method"]) == ["ippo-shaped", "ippo-shaped"]
     assert list(table["Emotion"]) == ["off", "act"]
+    # a table's protocol overrides the training env's, and the eval records what it ran
+    ev = evaluate(out, EvalConfig(episodes=1, workers=0, horizon=20, end_factor=3,
+                                  num_agents=2, checkpoint="best"))
+    env = ev.config["env"]
+    assert (env["horizon"], env["end_factor"], env["num_agents"]) == (20, 3, 2)
+    assert ev.config["horizon"] == 20 and ev.config["checkpoint"] == "best"
+    assert "not a validation run" in ev.config["checkpoint_basis"]
+    table = drive_table([runs[0], ev.path])
+    assert list(table["Horizon"]) == ["30", "20"] and list(table["Agents"]) == ["4", "2"]
 
 
 def test_ippo_shaped_is_ippo_with_the_shaped_reward():
