@@ -91,6 +91,12 @@ class Verdict:
         return "holds" if self.p_holm <= ALPHA else "does not hold"
 
 
+def _constant(values: Sequence[float]) -> bool:
+    """All values equal up to rounding: a per-seed mean of fractions such as 0.7 differs
+    from its peers in the last bits, which Welch's test would read as a certainty."""
+    return bool(np.allclose(values, values[0], rtol=1e-9, atol=1e-12))
+
+
 def holm(pvalues: Sequence[float]) -> list[float]:
     """Holm's step-down adjusted p-values, in the order given: the i-th smallest p (from
     1) is multiplied by m - i + 1, made non-decreasing along that order, capped at 1."""
@@ -153,7 +159,7 @@ def check_claims(frame: pd.DataFrame, entry: dict) -> list[Verdict]:
                              f"{claim.b}; Welch's test needs 2 a side")
                 if claim.degradation:
                     v.why_not += f" (each with an eval at emotion off and {claim.degradation})"
-            elif np.std(va) == 0 and np.std(vb) == 0:
+            elif _constant(va) and _constant(vb):
                 v.why_not = "no spread over seeds on either side"
             else:
                 v.p = float(stats.ttest_ind(va, vb, equal_var=False,

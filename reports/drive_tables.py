@@ -24,9 +24,10 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
-from reports.metrics import METRICS, run_metrics
+from reports.metrics import METRICS, episode_metrics
 from reports.records import RunDirError
 from reports.result_table import CI_NOTE, Metric, ResultTable, mean_ci, t_halfwidth
 from reports.runs import ENV_SETTINGS, DriveRun, load_drive_run
@@ -92,9 +93,48 @@ def drive_runs_frame(run_dirs: Iterable[str | Path | DriveRun],
         row: dict[str, Any] = {"path": str(run.path), "status": run.status,
                                "source": str(run.config.get("source_run") or "-")}
         row.update({k: run.key(k) for k in keys})
-        row.update(run_metrics(run.episodes, run.horizon))
+        per_episode = episode_metrics(run.episodes, run.horizon)
+        row["eval_seed"], row["episodes"] = run.run.meta.get("seed"), len(per_episode)
+        for name in METRICS:
+            values = per_episode[name].dropna()
+            row[name] = float(values.mean()) if len(values) else float("nan")
+            # the evaluation's own noise: the standard error of the run's mean over episodes
+            row[f"{name}_se"] = (float(values.std(ddof=1) / np.sqrt(len(values)))
+                                 if len(values) > 1 else float("nan"))
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+NOISE_METRICS = ("episode_return", "cv", "success_rate", "safety")
+
+
+def noise_lines(per_run: pd.DataFrame, summary: pd.DataFrame) -> list[str]:
+    """Whether the runs share their evaluation episodes (seed of episode 0, episode count),
+    and the evaluation noise (median over runs of the standard error over episodes) against
+    the spread over seeds (median over rows of the std over runs), per headline metric."""
+    seeds = per_run.groupby(["eval_seed", "episodes"], dropna=False, sort=False).size()
+    if len(seeds) == 1:
+        (seed, n), = seeds.index
+        lines = [f"Evaluation episodes: {n} per run, env seeds {seed} to "
+                 f"{int(seed) + n - 1 if seed is not None else '?'}, the same in every run."]
+    else:
+        said = "; ".join(f"seed {s} x {n} episodes ({k} runs)" for (s, n), k in seeds.items())
+        lines = [f"Evaluation episodes differ between runs: {said}."]
+    parts = []
+    for name in NOISE_METRICS:
+        header, decimals = COLUMNS[name]
+        se = per_run[f"{name}_se"].median(skipna=True)
+        spread = summary[f"{name}_std"].median(skipna=True)
+        if np.isnan(se) or np.isnan(spread):
+            continue
+        # a spread at rounding level (seeds that agree) has no meaningful ratio
+        ratio = f" ({se / spread:.2f} x)" if spread > 1e-9 * max(1.0, abs(se)) else ""
+        parts.append(f"{header} {se:.{decimals + 1}f} vs {spread:.{decimals + 1}f}{ratio}")
+    if parts:
+        lines.append("Evaluation noise against the spread over seeds (median standard error "
+                     "of a run's mean over its episodes vs median std over a row's runs): "
+                     + "; ".join(parts) + ".")
+    return lines
 
 
 def _with_env(group_by: Sequence[str] | None) -> list[str]:
@@ -201,6 +241,7 @@ def drive_result_table(run_dirs: Iterable[str | Path | DriveRun]) -> ResultTable
     per-run values (`ResultTable.per_run`) the thesis' orderings are tested on."""
     runs = _load_all(run_dirs)
     summary = drive_summary(runs)
+    per_run = drive_runs_frame(runs)
     keys = _key_frame(summary)
 
     def of(suffix: str) -> pd.DataFrame:
@@ -210,4 +251,4 @@ def drive_result_table(run_dirs: Iterable[str | Path | DriveRun]) -> ResultTable
     context = [c for c in keys.columns if c not in METHOD_LABELS]
     return ResultTable(keys, of("mean"), of("std"), summary["runs"].astype(int).tolist(),
                        DRIVE_METRICS, context, note=summary_note(summary), counts=of("n"),
-                       per_run=drive_runs_frame(runs))
+                       verdicts=noise_lines(per_run, summary), per_run=per_run)

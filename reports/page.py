@@ -119,7 +119,7 @@ def result_tables(found: FoundRuns, thesis: str | None) -> list[tuple[str, Resul
             if data[thesis].get("world") == world:
                 add_thesis(table, thesis, data)
             if table.per_run is not None:
-                table.verdicts = verdict_lines(thesis, table.per_run)
+                table.verdicts += verdict_lines(thesis, table.per_run)
         tables.append((world, table))
     return tables
 

@@ -121,7 +121,7 @@ class ResultTable:
     """Metric header -> the defined values behind each mean (None: `runs`), the n of the
     t-interval: a run whose value is undefined (CV of a lone agent) does not count."""
     verdicts: list[str] = field(default_factory=list)
-    """Lines printed under the note: whether the thesis' orderings hold here."""
+    """Lines printed under the note: evaluation noise, whether the thesis' orderings hold."""
     per_run: pd.DataFrame | None = None
     """One row per run (keys by name, metrics, ``source``), for the ordering tests."""
 

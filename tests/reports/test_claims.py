@@ -105,3 +105,11 @@ def test_shipped_claims_are_well_formed():
             claim = Claim(**raw)
             assert claim.direction in ("less", "greater") and claim.text()
     assert not math.isnan(holm([0.5])[0])
+
+
+def test_seeds_equal_up_to_rounding_are_no_spread():
+    # 0.1 * 7 and 0.7 differ in the last bit; Welch's test would call that certain
+    f = frame({("nepo", "off"): [0.7, 0.1 * 7, 0.7], ("ippo", "off"): [0.3, 0.1 * 3, 0.3],
+               ("copo", "off"): NEPO})
+    same, _ = check_claims(f, ENTRY)
+    assert same.status == "not tested" and "no spread" in same.why_not

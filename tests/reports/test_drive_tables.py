@@ -13,6 +13,7 @@ from reports.drive_tables import (
     drive_runs_frame,
     drive_summary,
     drive_table,
+    noise_lines,
     summary_note,
     summary_to_csv,
     to_markdown,
@@ -198,6 +199,22 @@ def test_runs_with_other_env_settings_never_share_a_row(tmp_path):
     e = make_run(tmp_path / "h100-again", ROWS_B, end_factor=5)
     t = drive_table([a, b, e])
     assert t["Runs"].tolist() == [2, 1] and t["Horizon"].tolist() == ["100", "1000"]
+
+
+def test_noise_lines_compare_episode_noise_with_seed_spread(runs, tmp_path):
+    per_run, summary = drive_runs_frame(runs), drive_summary(runs)
+    # run A's success per episode 0.25 and 1.0: standard error std / sqrt(2) = 0.375
+    assert per_run["success_rate_se"].iloc[0] == pytest.approx(0.375)
+    assert per_run["success_rate_se"].iloc[1:].isna().all()  # one episode: undefined
+    lines = noise_lines(per_run, summary)
+    # runs of 2, 1 and 1 episodes from seed 0: not the same evaluation episodes
+    assert lines[0] == ("Evaluation episodes differ between runs: seed 0 x 2 episodes "
+                        "(1 runs); seed 0 x 1 episodes (2 runs).")
+    spread = abs(RUN_A["success_rate"] - RUN_B["success_rate"]) / math.sqrt(2)
+    assert f"Success Rate 0.375 vs {spread:.3f} ({0.375 / spread:.2f} x)" in lines[1]
+    same = [make_run(tmp_path / f"s{k}", ROWS_A) for k in range(2)]
+    assert noise_lines(drive_runs_frame(same), drive_summary(same))[0] == \
+        "Evaluation episodes: 2 per run, env seeds 0 to 1, the same in every run."
 
 
 def test_csv_is_numeric(runs):
