@@ -19,6 +19,7 @@ than two seeds on a side, or no spread on either side, is not tested, and says w
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -162,8 +163,14 @@ def check_claims(frame: pd.DataFrame, entry: dict) -> list[Verdict]:
             elif _constant(va) and _constant(vb):
                 v.why_not = "no spread over seeds on either side"
             else:
-                v.p = float(stats.ttest_ind(va, vb, equal_var=False,
-                                            alternative=claim.direction).pvalue)
+                # a side constant up to rounding is exactly constant (its variance is 0)
+                xa, xb = ([x[0]] * len(x) if _constant(x) else x for x in (va, vb))
+                with warnings.catch_warnings():
+                    # scipy warns of precision loss on a constant side; Welch's statistic
+                    # only needs the other side's variance then
+                    warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
+                    v.p = float(stats.ttest_ind(xa, xb, equal_var=False,
+                                                alternative=claim.direction).pvalue)
             verdicts.append(v)
     tested = [v for v in verdicts if v.tested]
     for v, adjusted in zip(tested, holm([v.p for v in tested]), strict=True):
