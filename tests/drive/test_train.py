@@ -438,6 +438,8 @@ def test_ippo_shaped_is_ippo_with_the_shaped_reward():
     (["drive", "train", "--steps", "0", "--out", "x"], "--steps must be a positive"),
     (["drive", "eval", "/no/such/run"], "is not a run directory"),
     (["drive", "eval", ".", "--emotion", "angry"], "unknown emotion mode 'angry'"),
+    (["drive", "eval", ".", "--horizon", "0"], "--horizon must be a positive"),
+    (["drive", "eval", ".", "--end-factor", "-1"], "--end-factor must be a positive"),
 ])
 def test_cli_errors_are_one_line(oih, args, message):
     res = oih(*args)
