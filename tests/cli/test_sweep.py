@@ -61,7 +61,7 @@ def test_dry_run_lists_the_grid_and_runs_nothing(oih, tmp_path):
     assert res.returncode == 0, res.stderr
     names = [ln.split()[1] for ln in res.stdout.splitlines() if ln.startswith("  pending")]
     assert names == [f"t-intersection-{m}-s{s}" for m in ("ippo", "nepo") for s in (0, 1)]
-    assert res.stdout.count("oih drive eval") == 8  # obs and act per trial
+    assert res.stdout.count("oih drive eval") == 12  # off, obs and act per trial
     assert "--emotion obs" in res.stdout and "--steps 20000" in res.stdout
     assert not root.exists()
     res = oih("sweep", "table-6-1", "--scale", "full", "--dry-run", "--out", root)
