@@ -68,6 +68,10 @@ class LCFDistribution(nn.Module):
         """σ."""
         return self.log_std.exp()
 
+    def params(self) -> tuple[float, float]:
+        """(μ, σ) as plain floats: what the rollout processes and evaluation are sent."""
+        return float(self.mean.detach()), float(self.std.detach())
+
     def rsample(self, n: int, generator: torch.Generator | None = None) -> Tensor:
         """n reparameterised draws μ + σ·ε, clipped; differentiable in μ and σ."""
         eps = torch.randn(n, generator=generator)

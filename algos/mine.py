@@ -161,12 +161,12 @@ def train_mine(
         for start in range(0, n, minibatch_size):
             xb, zb = xp[start : start + minibatch_size], zp[start : start + minibatch_size]
             if xb.shape[0] < 2:
-                continue  # a single pair has no other z to shuffle with
+                continue  # one pair gives no estimate of the marginal term
             if sample_marginal is None:
                 zm = shuffled(zb, generator)
             else:
                 zm = sample_marginal(perm[start : start + minibatch_size], generator)
-            # = training_loss(xb, zb, zm).backward(), without autograd (see training_grads)
+            # MINE's bias-corrected gradient, written out without autograd (training_grads)
             for p, grad in zip(mine.parameters(), mine.training_grads(xb, zb, zm),
                                strict=True):
                 p.grad = grad

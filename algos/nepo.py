@@ -173,8 +173,7 @@ class CrossEmpowerment:
             obs, eps, hx = obs[idx], eps[idx], hx[idx]
         dist = policy.distribution(obs)
         action = torch.tanh(dist.mean + dist.std * eps)
-        fresh_eps = torch.randn(eps.shape, generator=self.gen, dtype=eps.dtype)
-        marginal = torch.tanh(dist.mean + dist.std * fresh_eps)
+        marginal, _ = dist.rsample(self.gen)  # a' ~ π(·|o_i) with new noise
         return MINE.dv_bound(self.mine.from_x_part(hx, action, detach=True),
                              self.mine.from_x_part(hx, marginal, detach=True))
 

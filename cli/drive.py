@@ -15,7 +15,7 @@ from pathlib import Path
 
 import typer
 
-from cli.errors import choice, non_negative, positive
+from cli.errors import choice, non_negative, out_file, positive
 
 app = typer.Typer(no_args_is_help=True,
                   help="The driving world: reference-policy rollouts, trajectory maps, "
@@ -247,6 +247,8 @@ def curves(run_dirs: list[Path] = typer.Argument(..., help="drive training run d
            ) -> None:
     """Training curves: one panel per scenario, mean ± std over seeds per method."""
     from reports.curves import plot_curves
+    from reports.maps import FIGURE_SUFFIXES
 
+    out_file(out, FIGURE_SUFFIXES, "figure")  # refused before reading any run
     plot_curves(run_dirs, out, metric)
     typer.echo(f"wrote {out}")

@@ -83,7 +83,8 @@ def writable_folder(folder: Path) -> Path:
     folder = Path(folder)
     try:
         folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
     except OSError as exc:
         raise UserError(f"cannot write to {folder}: {exc.strerror}") from None
-    probe_folder(folder, f"cannot write to {folder}")
     return folder

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from cli.errors import UserError, out_file, probe_folder
+from cli.errors import UserError, out_file, writable_folder
 
 if TYPE_CHECKING:  # reports/ imports pandas; the commands import it when they run
     from reports.runs import EpisodeRun
@@ -171,11 +171,7 @@ def html_page(root: Path = typer.Argument(..., help="a sweep root (or a folder o
     from reports.runs import find_runs
 
     found = find_runs([root])
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"--out {out}: cannot create folder: {exc.strerror}") from None
-    probe_folder(out, f"--out {out}")
+    writable_folder(out)
     page, n_sections = sweep_page(root, found, out, thesis, _draw_map,
                                   warn=lambda line: typer.echo(line, err=True))
     typer.echo(f"wrote {page} ({n_sections} sections)")

@@ -68,7 +68,7 @@ def plot_emotion(run_dir, out: str | Path) -> Path:
         raise RunDirError(f"{run.path / 'trajectories.csv'} lacks column(s) "
                           f"{', '.join(sorted(need - set(traj.columns)))}; record it again "
                           f"with this version")
-    cfg = run.config
+    cfg = {**run.config, **(run.config.get("env") or {})}  # eval: the env in force
     dt = cfg["step_length"] * cfg["decision_repeat"] * cfg.get("trajectory_every", 5)
     traj = traj[traj["irrational"] == 1]
     if traj.empty:

@@ -40,16 +40,14 @@ from reports.runs import (  # noqa: E402
     load_drive_run,
     load_nav_run,
 )
-from sumo_nets.lanes import Point, lane_polygon, offset_polyline  # noqa: E402
+from sumo_nets.lanes import GROUND, ROAD, Point, lane_polygon, offset_polyline  # noqa: E402
 
 Lane = tuple[Sequence[Point], float]
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 MAX_MAPS = 12  # trajectory maps on one page: the first run of each group, at most this many
-ROAD = "#8c8c8c"
 MARKING = "white"
 CENTRE = "#f5d142"
-GROUND = "#eef2e6"
 
 
 _LEGEND = dict(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, framealpha=0.9,

@@ -1,15 +1,19 @@
-"""Result tables: mean ± std cells, the best per column in bold and the thesis' own numbers
-beside ours, written as Markdown, CSV, LaTeX or HTML (`oih report table`, `oih report html`).
+"""Result tables: mean ± 95 % confidence half-width cells, the best per column in bold and
+the thesis' own numbers beside ours, written as Markdown, CSV, LaTeX or HTML (`oih report
+table`, `oih report html`).
 
-- `MISSING`, `mean_std`, `mean_and_std`: the one "mean ± std" cell of every table in
-  reports/ and its marker for an undefined value.
+- `MISSING`: the one marker of an undefined value, in every table of reports/.
+- `mean_ci`, `t_halfwidth`: the "mean ± half-width" cell of a t-interval over runs (these
+  tables and `oih report drive`); `mean_std`, `mean_and_std`: the "mean ± std" cell
+  (`oih report nav`).
 - `Metric`, `ResultTable`, `TABLE_FORMATS`: a table of groups by metrics, in four formats.
 - `thesis_numbers`, `add_thesis`: the thesis' numbers (reports/data/thesis_numbers.yaml).
 
 The tables are built by `reports.drive_tables.drive_result_table` and
 `reports.nav_tables.nav_result_table`. Rows are groups of evaluation runs (drive: scenario,
 method, emotion; nav: method, split, setup, rooms); a cell is the mean over the group's
-runs ± their sample std (ddof=1; a single run shows its value alone). "Best" is decided
+runs ± the half-width of its 95 % t-interval (a single run: "± n/a"; the CSV also keeps the
+sample std). "Best" is decided
 among rows that share everything but the method (the same scenario and emotion, or split
 and setup), so a table that mixes scenarios never compares across them. Thesis columns,
 headed "(thesis)", hold the thesis' text verbatim for rows that match one of its rows;

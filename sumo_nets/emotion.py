@@ -34,6 +34,9 @@ import numpy as np
 
 from sumo_nets.config import DriveConfig
 
+# The defaults of a bare Mood are the config's, written once there.
+_DEFAULTS = DriveConfig()
+
 
 @dataclass
 class Mood:
@@ -41,19 +44,19 @@ class Mood:
 
     window: int
     """Decisions over which SA must rise to count as improving."""
-    gamma: float = 0.98
+    gamma: float = _DEFAULTS.sa_gamma
     """Discount of the SA sum per decision (eq. 6.3)."""
-    model: str = "stall"
+    model: str = _DEFAULTS.emotion_model
     """Emotion model: stall | peak-drop."""
-    gain: float = 3.0
+    gain: float = _DEFAULTS.emotion_gain
     """peak-drop: kappa in e = min(1, exp(kappa * SA drop) - 1)."""
-    stall_time: float = 6.0
+    stall_time: float = _DEFAULTS.emotion_stall_time
     """stall: T (s), the stall-clock time at which e reaches 1."""
-    sa_threshold: float = 0.08
+    sa_threshold: float = _DEFAULTS.emotion_sa_threshold
     """stall: the clock runs only while SA is below this."""
-    drain_rate: float = 2.0
+    drain_rate: float = _DEFAULTS.emotion_drain_rate
     """stall: seconds of stall clock drained per second of improving SA."""
-    min_gain: float = 0.005
+    min_gain: float = _DEFAULTS.emotion_min_gain
     """stall: SA must rise by more than this over `window` decisions to count as
     improving."""
     dt: float = 0.1

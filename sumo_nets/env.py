@@ -93,12 +93,13 @@ class DrivingEnv(ParallelEnv):
     - ``neighbour_reward``: mean reward of this step over the ``neighbours`` that acted in
       it, 0.0 without any (and from ``reset``): CoPO's neighbourhood reward.
     - ``central`` (only with ``central`` other than "none"): critic-only features for
-      centralised training, float32; an agent gone from SUMO keeps its last ones.
+      centralised training, float32.
       ``nbr_sa``: the SA of the K nearest vehicles of the observation's neighbour slots
       (0 for an empty slot or a background vehicle); the emotion noise of the observation
       covers them too (a dropped neighbour's SA reads 0). ``nbr_mean``: the mean of the
       ``neighbours``' observations of this step and their count / 10 (observation size
-      + 1). Sizes: `sumo_nets.observe.central_size`.
+      + 1). An agent gone from SUMO keeps its last ``nbr_sa``; its ``nbr_mean`` is over its
+      last neighbours' observations of this step. Sizes: `sumo_nets.observe.central_size`.
     - ``record`` (only on the step the agent ends): its episodes.csv row, the keys of
       `sumo_nets.agents.AgentRecord.record`: agent, spawn_step, end_step, outcome, return,
       distance_m, mean_speed_kmh, irrational, mean_emotion, max_emotion, entry, exit,
@@ -122,7 +123,6 @@ class DrivingEnv(ParallelEnv):
             raise ValueError(f"unknown render_mode {render_mode!r}; valid choices: "
                              f"{', '.join(self.metadata['render_modes'])}")
         self.render_mode = render_mode
-        self.spec_ = get_spec(scenario)
         self.scenario = scenario
         self.cfg = resolve_config(scenario, **options)
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.decision_dt}

@@ -4,7 +4,8 @@ into the strip it covers. The env's frames (`sumo_nets.render`) and the figures 
 `oih drive plot` draws agree.
 
 - `offset_polyline`: a polyline shifted sideways (mitred joins, capped at sharp bends);
-- `lane_polygon`: the strip of a lane's width around its centre line.
+- `lane_polygon`: the strip of a lane's width around its centre line;
+- `GROUND`, `ROAD`: the colours both pictures draw grass and road in.
 """
 
 from __future__ import annotations
@@ -14,6 +15,10 @@ from collections.abc import Sequence
 import numpy as np
 
 Point = tuple[float, float]
+GROUND = "#eef2e6"
+"""Colour of the grass around the network (frames and maps alike)."""
+ROAD = "#8c8c8c"
+"""Colour of the lanes and junction areas (frames and maps alike)."""
 MITRE_LIMIT = 0.3
 """Smallest cosine of the half bend angle a mitre is scaled by: a sharp bend would throw
 the mitre far out, so its length is capped at 1 / MITRE_LIMIT times the offset."""

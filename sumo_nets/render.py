@@ -14,11 +14,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from sumo_nets.lanes import Point, lane_polygon
+from sumo_nets.lanes import GROUND, ROAD, Point, lane_polygon
 from sumo_nets.sim import VEHICLE_LENGTH, VEHICLE_WIDTH
 
-GROUND = "#eef2e6"
-ROAD = "#8c8c8c"
 LANE_LINE = "#b4b4b4"
 AGENT = "#1f5fbf"
 IRRATIONAL = "#f28e2b"
@@ -43,7 +41,7 @@ class TopDown:
     def __init__(self, lanes: Sequence[tuple[Sequence[Point], float]],
                  junctions: Sequence[Sequence[Point]]) -> None:
         self.lanes = [(list(s), float(w)) for s, w in lanes]
-        self.junctions = [list(j) for j in junctions if len(j) >= 3]
+        self.junctions = [list(j) for j in junctions]  # polygons (load_geometry)
         self._canvas = None
 
     def _build(self) -> None:

@@ -73,7 +73,7 @@ class SpawnSlot:
     """Front-bumper lane position at departure (m)."""
     xy: tuple[float, float]
     """Vehicle centre at departure (m)."""
-    exits: tuple[str, ...] = ()
+    exits: tuple[str, ...]
     """The entry's exits this lane leads to (its connections reach the route's next edge);
     an agent spawned here is given one of them, so every task is achievable without a
     lane change on the entry."""

@@ -106,7 +106,8 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
               "env": {"horizon": env_cfg.horizon, "end_factor": env_cfg.end_factor,
                       "num_agents": env_cfg.num_agents,
                       "irrational_fraction": env_cfg.irrational_fraction,
-                      "life_cap": env_cfg.agent_life}}
+                      "life_cap": env_cfg.agent_life, "step_length": env_cfg.step_length,
+                      "decision_repeat": env_cfg.decision_repeat}}
     if spec.lcf_obs:
         config["lcf"] = lcf[0]  # the φ every agent observes (the trained mean)
     run = RunDir.create(out, world="drive", command="drive eval", config=config,
@@ -147,4 +148,4 @@ def _lcf_of(payload: dict[str, Any], spec: PolicySpec) -> tuple[float, float]:
         return (0.0, 0.0)
     lcf = LCFDistribution()
     lcf.load_state_dict(payload["lcf"])
-    return (float(lcf.mean.detach()), float(lcf.std.detach()))
+    return lcf.params()

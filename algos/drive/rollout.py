@@ -51,10 +51,17 @@ def _policy_actions(policy: str, agents: list[str], rng: np.random.Generator) ->
     return {}
 
 
-def _mood(info: dict) -> dict:
-    """The trajectories.csv columns of an agent's speed and emotion (`reports.emotion`)."""
-    return {"speed": round(info["speed"], 3), "emotion": round(info["emotion"], 4),
+def trajectory_row(agent: str, step: int, info: dict) -> dict:
+    """An agent's trajectories.csv row at a decision: position, speed and emotion (the maps
+    and `reports.emotion` read them)."""
+    return {"agent": agent, "step": step, "x": round(info["x"], 2), "y": round(info["y"], 2),
+            "speed": round(info["speed"], 3), "emotion": round(info["emotion"], 4),
             "irrational": int(info["irrational"])}
+
+
+def ended_records(infos: dict) -> list[dict]:
+    """The episodes.csv rows of the agents that ended in a step, in infos order."""
+    return [i["record"] for i in infos.values() if "record" in i]
 
 
 def run_drive_rollout(cfg: RolloutConfig, out, env_options: dict | None = None, *,
@@ -83,15 +90,14 @@ def run_drive_rollout(cfg: RolloutConfig, out, env_options: dict | None = None, 
                 traj, records, t = [], [], 0
                 while env.agents:
                     if t % cfg.trajectory_every == 0:
-                        traj += [{"episode": ep, "agent": a, "step": t,
-                                  "x": round(infos[a]["x"], 2), "y": round(infos[a]["y"], 2),
-                                  **_mood(infos[a])} for a in env.agents]
+                        traj += [{"episode": ep, **trajectory_row(a, t, infos[a])}
+                                 for a in env.agents]
                         if video is not None:
                             video.add(env.render())
                     _obs, _r, _te, _tr, infos = env.step(
                         _policy_actions(cfg.policy, env.agents, rng))
                     t += 1
-                    records += [i["record"] for i in infos.values() if "record" in i]
+                    records += ended_records(infos)
                     if on_step is not None:
                         on_step(ep, t)
                 run.append_rows("episodes.csv", [{"episode": ep, **rec} for rec in records])

@@ -261,7 +261,7 @@ class Trainer:
     def lcf_params(self) -> tuple[float, float]:
         if self.lcf is None:
             return (0.0, 0.0)
-        return (float(self.lcf.mean.detach()), float(self.lcf.std.detach()))
+        return self.lcf.params()
 
     # ---- one update ----------------------------------------------------------------
     def learn(self, frags: list[Fragment]) -> dict[str, float]:

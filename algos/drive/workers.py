@@ -12,8 +12,8 @@ For NePO the worker also records joint pairs (o_i(t), a_i(t), SA_j(t+H)) for nei
 j of i at time t that still drive, with the acting policy's Gaussian at o_i (for the
 marginal a′ ~ π(·|o_i), see ``algos.nepo``). A pair is resolved H decisions later, or on
 the step j terminates (crash, success, off-route) with j's SA at its end: those are the
-events the term is about, so they are kept. Pairs still pending at the env episode's cut
-are dropped (SA_j(t+H) is never observed). SA is read from ``infos``.
+events the term is about, so they are kept. Pairs still pending when j leaves by its life
+cap or the env episode's cut are dropped (SA_j(t+H) is never observed). SA is read from ``infos``.
 
 The worker reads the env through the PettingZoo API only: ``reset``, ``step``, ``agents``
 and the info fields `sumo_nets.env.DrivingEnv` documents (an agent's episode record,
@@ -31,6 +31,8 @@ import numpy as np
 import torch
 
 from algos.copo import lcf_input
+from algos.drive.rollout import ended_records, trajectory_row
+from algos.nepo import PAIR_FIELDS
 from algos.policy import ActorCritic
 
 # Salts of a worker's seed streams (SeedSequence entropy beside the episode index), far
@@ -164,7 +166,7 @@ class Collector:
         """``env.step`` plus the episode book-keeping the env's infos carry."""
         out = self.env.step(actions)
         self.t += 1
-        self.records += [i["record"] for i in out[4].values() if "record" in i]
+        self.records += ended_records(out[4])
         return out
 
     def _central(self, agents: list[str], infos: dict) -> np.ndarray | None:
@@ -203,7 +205,7 @@ class Collector:
         next_v: list[np.ndarray] = []
         last_row: dict[str, int] = {}
         frag = Fragment(*([None] * 12), env_steps=0)  # type: ignore[arg-type]
-        pairs: dict[str, list] = {k: [] for k in ("obs", "raw", "eps", "mean", "std", "sa")}
+        pairs: dict[str, list] = {k: [] for k in PAIR_FIELDS}
         rows = 0
         while rows < agent_steps:
             if not self.env.agents:
@@ -326,15 +328,14 @@ class Collector:
         their SA of this step (for a terminated j, its SA at its end)."""
         for j in list(self.pending):
             queue = self.pending[j]
-            if j not in infos:  # not in the env any more (cannot happen before a reset)
+            if j not in infos:  # gone (its life cap or the cut): SA_j(t+H) is never seen
                 del self.pending[j]
                 continue
             ended = bool(term.get(j, False))
             sa = infos[j]["sa"]
             while queue and (ended or queue[0][0] <= self.t):
                 _, fields = queue.popleft()
-                for name, value in zip(("obs", "raw", "eps", "mean", "std"), fields,
-                                       strict=True):
+                for name, value in zip(PAIR_FIELDS[:-1], fields, strict=True):
                     pairs[name].append(value)
                 pairs["sa"].append(sa)
             if not queue:
@@ -379,10 +380,7 @@ class Collector:
         while self.env.agents:
             agents = list(self.env.agents)
             if trajectory_every and t % trajectory_every == 0:
-                traj += [{"agent": a, "step": t, "x": round(infos[a]["x"], 2),
-                          "y": round(infos[a]["y"], 2), "speed": round(infos[a]["speed"], 3),
-                          "emotion": round(infos[a]["emotion"], 4),
-                          "irrational": int(infos[a]["irrational"])} for a in agents]
+                traj += [trajectory_row(a, t, infos[a]) for a in agents]
             x = torch.as_tensor(self._inputs(agents, obs, self.lcf[0]))
             with torch.no_grad():
                 dist = self.policy.distribution(x)
@@ -390,7 +388,7 @@ class Collector:
             obs, _r, _te, _tr, infos = self.env.step(dict(zip(agents, act.numpy(),
                                                                strict=True)))
             t += 1
-            records += [i["record"] for i in infos.values() if "record" in i]
+            records += ended_records(infos)
         return records, traj
 
     def close(self) -> None:
