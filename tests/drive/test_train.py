@@ -282,12 +282,17 @@ def test_nepo_pairs_resolve_at_t_plus_h_or_at_the_neighbours_end():
     col.t = 3
     col._resolve_pairs({"k": {"sa": 0.7}}, {"k": False}, pairs)
     assert pairs["sa"] == [0.3, 0.7] and pairs["obs"][1][0] == 1.0 and not col.pending
-    # truncated (not terminated) before t+H: no pair
+    # still driving before t+H: no pair yet
     col.t = 3
     col._queue_pairs(["a", "j"], x[:2], act[:2], act[:2], act[:2], act[:2])
     col.t = 4
     col._resolve_pairs({"j": {"sa": 0.1}}, {"j": False}, pairs)
     assert len(pairs["sa"]) == 2 and "j" in col.pending
+    # j leaves by its life cap (truncated, gone from infos) before t+H: its pairs are
+    # dropped, since SA_j(t+H) is never observed
+    col.t = 5
+    col._resolve_pairs({}, {}, pairs)
+    assert len(pairs["sa"]) == 2 and "j" not in col.pending
 
 
 def test_nepo_mi_term_gradient(assert_gradient_matches_central_differences):

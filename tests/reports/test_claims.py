@@ -3,8 +3,6 @@ degradations paired by training run, and the verdict lines on synthetic per-seed
 
 from __future__ import annotations
 
-import math
-
 import pandas as pd
 import pytest
 from scipy import stats
@@ -104,7 +102,7 @@ def test_shipped_claims_are_well_formed():
         for raw in entry["claims"]:
             claim = Claim(**raw)
             assert claim.direction in ("less", "greater") and claim.text()
-    assert not math.isnan(holm([0.5])[0])
+    assert list(holm([0.5])) == [0.5]  # one claim: nothing to correct for
 
 
 def test_seeds_equal_up_to_rounding_are_no_spread():
