@@ -130,6 +130,23 @@ class MINE(nn.Module):
         d_b2 = g.sum().reshape(1)
         return [d_w1, d_b1, d_w2, d_b2]
 
+def _mine_step(mine: MINE, optimizer: torch.optim.Optimizer, xb: Tensor, zb: Tensor,
+               zm: Tensor) -> None:
+    """One Adam step on MINE's bias-corrected gradient, written out without autograd
+    (``MINE.training_grads``)."""
+    for p, grad in zip(mine.parameters(), mine.training_grads(xb, zb, zm), strict=True):
+        p.grad = grad
+    optimizer.step()
+
+
+def _reference(zb: Tensor, rows: Tensor, generator: torch.Generator | None,
+               sample_marginal: MarginalSampler | None) -> Tensor:
+    """z̃ of a minibatch: fresh conditional draws for its ``rows``, or z shuffled within it."""
+    if sample_marginal is None:
+        return shuffled(zb, generator)
+    return sample_marginal(rows, generator)
+
+
 def train_mine(
     mine: MINE,
     optimizer: torch.optim.Optimizer,
@@ -162,18 +179,46 @@ def train_mine(
             xb, zb = xp[start : start + minibatch_size], zp[start : start + minibatch_size]
             if xb.shape[0] < 2:
                 continue  # one pair gives no estimate of the marginal term
-            if sample_marginal is None:
-                zm = shuffled(zb, generator)
-            else:
-                zm = sample_marginal(perm[start : start + minibatch_size], generator)
-            # MINE's bias-corrected gradient, written out without autograd (training_grads)
-            for p, grad in zip(mine.parameters(), mine.training_grads(xb, zb, zm),
-                               strict=True):
-                p.grad = grad
-            optimizer.step()
+            zm = _reference(zb, perm[start : start + minibatch_size], generator,
+                            sample_marginal)
+            _mine_step(mine, optimizer, xb, zb, zm)
             if epoch >= first_logged:
                 with torch.no_grad():
                     bounds.append(mine.lower_bound(xb, zb, zm).item())
+    return bounds
+
+
+def train_mine_sampled(
+    mine: MINE,
+    optimizer: torch.optim.Optimizer,
+    x: Tensor,
+    z: Tensor,
+    steps: int,
+    minibatch_size: int = 512,
+    generator: torch.Generator | None = None,
+    sample_marginal: MarginalSampler | None = None,
+) -> list[float]:
+    """Fit T with ``steps`` Adam steps, each on a minibatch of ``minibatch_size`` joint
+    pairs drawn uniformly (without replacement within the minibatch) from the buffer,
+    against reference z̃ as in ``train_mine``. A replay that keeps each pair for several
+    updates uses this, so a pair is visited as often as ``epochs`` passes over its own
+    batch would visit it, not ``epochs`` times per update it stays. Returns the DV bound
+    of every minibatch (after its step)."""
+    n = x.shape[0]
+    if z.shape[0] != n:
+        raise ValueError("x and z must hold the same number of pairs")
+    if n < 2:
+        return []  # one pair gives no estimate of the marginal term
+    mine.train()
+    size = min(minibatch_size, n)
+    bounds: list[float] = []
+    for _ in range(steps):
+        rows = torch.randperm(n, generator=generator)[:size]
+        xb, zb = x[rows], z[rows]
+        zm = _reference(zb, rows, generator, sample_marginal)
+        _mine_step(mine, optimizer, xb, zb, zm)
+        with torch.no_grad():
+            bounds.append(mine.lower_bound(xb, zb, zm).item())
     return bounds
 
 

@@ -26,7 +26,7 @@ Where a′ comes from:
   so this is exactly its conditional; resampling with the current policy would add
   KL(π_acting ‖ π_current) to the bound on older pairs (policy drift across the
   replay), and k pre-drawn samples would be reused every epoch, which T can over-fit.
-  It needs no policy forward in MINE's 5 epochs and 2·act_dim floats per pair.
+  It needs no policy forward in MINE's training and 2·act_dim floats per pair.
 - The policy's term (``mi_bound``, fresh pairs only): both actions are reparameterised
   through the current policy, a = tanh(μ_θ(o) + σ_θ·ε) with ε the rollout's noise (at
   the rollout parameters exactly the action taken) and a′ = tanh(μ_θ(o) + σ_θ·ε′) with
@@ -44,6 +44,7 @@ policy input, so execution stays decentralised.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -51,7 +52,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from algos.mine import MINE, MarginalSampler, estimate_mi, train_mine
+from algos.mine import MINE, MarginalSampler, estimate_mi, train_mine_sampled
 from algos.policy import ActorCritic
 from algos.ppo import adam
 
@@ -71,7 +72,12 @@ class NePOConfig:
     pairs_per_step: int = 1
     """Neighbours sampled per agent-step to form joint pairs."""
     mine_epochs: int = 5
-    """MINE epochs over the replay per update (thesis: 5)."""
+    """Passes of MINE over each pair (thesis: "5 epochs on every replay buffer"). Each
+    update takes ceil(mine_epochs · fresh pairs / mine_minibatch) Adam steps on
+    minibatches drawn uniformly from the replay, so a pair is visited mine_epochs times
+    on average while it is kept, mixed with older pairs. (Five passes over the whole
+    FIFO replay every update would visit each pair mine_epochs × mine_replay / fresh
+    times, 40 with the defaults, at 8× the cost.)"""
     mine_minibatch: int = 512
     """Joint pairs per MINE minibatch (thesis: 512)."""
     mine_replay: int = 16384
@@ -140,8 +146,8 @@ class CrossEmpowerment:
 
     def train(self) -> dict[str, float]:
         """MI estimate on the fresh pairs (before T has seen them: not over-fitted), then
-        ``mine_epochs`` over the replay; returns ``mi`` and ``mine_bound`` (mean bound of
-        the last epoch's minibatches)."""
+        MINE's steps on the replay (``NePOConfig.mine_epochs``); returns ``mi`` and
+        ``mine_bound`` (mean bound of this update's minibatches)."""
         stats = {"mi": float("nan"), "mine_bound": float("nan")}
         if not self.fresh or self.fresh["sa"].shape[0] < 2:
             return stats
@@ -150,9 +156,11 @@ class CrossEmpowerment:
                                       torch.tanh(self.fresh["raw"]), self.gen,
                                       sample_marginal=acting_policy_sampler(self.fresh))
         x, z = self.x_of(self.replay), torch.tanh(self.replay["raw"])
-        bounds = train_mine(self.mine, self.optimizer, x, z, self.cfg.mine_epochs,
-                            self.cfg.mine_minibatch, self.gen, log_epochs=1,
-                            sample_marginal=acting_policy_sampler(self.replay))
+        steps = math.ceil(self.cfg.mine_epochs * self.fresh["sa"].shape[0]
+                          / self.cfg.mine_minibatch)
+        bounds = train_mine_sampled(self.mine, self.optimizer, x, z, steps,
+                                    self.cfg.mine_minibatch, self.gen,
+                                    sample_marginal=acting_policy_sampler(self.replay))
         stats["mine_bound"] = float(np.mean(bounds)) if bounds else float("nan")
         return stats
 

@@ -74,43 +74,81 @@ def nav(resolution: int = typer.Option(128, help="observation size (px)"),
 
 @app.command("train")
 def train_bench(world: str = typer.Option("drive", help="drive | nav"),
-                method: str = typer.Option(None, help="drive: ippo | copo | nepo | "
-                                                      "ippo-shaped (default ippo); nav: a3c, "
-                                                      "gve, savn, ... (default a3c)"),
-                scenario: str = typer.Option("bottleneck", help="scenario to measure"),
-                workers: int = typer.Option(2, help="rollout processes"),
+                method: str = typer.Option(None, help="drive: comma-separated, of ippo | "
+                                                      "copo | nepo | ippo-shaped (default "
+                                                      "ippo); nav: a3c, gve, savn, ... "
+                                                      "(default a3c)"),
+                scenario: str = typer.Option("t-intersection", help="scenario to measure"),
+                workers: str = typer.Option("2", help="rollout processes; comma-separated "
+                                                      "to compare settings"),
                 agents: int = typer.Option(None, help="agents (default: the scenario's)"),
                 batch: int = typer.Option(2048, help="agent-steps per update"),
-                updates: int = typer.Option(6, help="updates run (the first is warm-up)"),
+                updates: int = typer.Option(10, help="updates run (the first is warm-up)"),
                 seed: int = typer.Option(0, help="seed of both runs"),
-                overlap: bool = typer.Option(False, help="train with --overlap (collect the "
-                                                         "next fragment while learning)"),
+                overlap: str = typer.Option("off", help="on | off | both: train with "
+                                                        "--overlap (collect the next "
+                                                        "fragment while learning)"),
                 as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
                 ) -> None:
     """Training agent-steps/s against env-only agent-steps/s (random actions), same
-    scenario and workers; their ratio train_over_env (goal >= 0.5). With --world nav:
-    A3C training frames/s on the cached env (goal for a3c >= 1000 with 2 workers)."""
+    scenario and workers; their ratio train_over_env (goal >= 0.5). Several methods,
+    worker counts or both overlap settings are measured one after another in this run,
+    one row each, and the fastest setting of each method is printed (goals: ippo >= 8000,
+    nepo >= 5000 agent-steps/s). With --world nav: A3C training frames/s on the cached
+    env (goal for a3c >= 1000 with 2 workers)."""
     choice(world, ["drive", "nav"], "world")
+    counts = int_list(workers, "--workers")
     if world == "nav":
-        _train_nav(method or "a3c", workers, seed, as_json)
+        _train_nav(method or "a3c", counts[0], seed, as_json)
         return
     from algos.drive.bench import bench_train
     from algos.drive.train import METHODS, TrainConfig
     from sumo_nets import SCENARIOS
 
-    method = method or "ippo"
-    choice(method, METHODS, "method")
+    methods = [m.strip() for m in (method or "ippo").split(",") if m.strip()]
+    for m in methods:
+        choice(m, METHODS, "method")
     choice(scenario, SCENARIOS, "scenario")
-    positive(workers, "--workers")
+    choice(overlap, ["on", "off", "both"], "--overlap")
     positive(batch, "--batch")
     if agents is not None:
         positive(agents, "--agents")
     if updates < 2:
         raise ValueError(f"--updates must be at least 2 (the first is warm-up), got {updates}")
-    cfg = TrainConfig(scenario=scenario, method=method, seed=seed, workers=workers,
-                      batch_size=batch, num_agents=agents, overlap=overlap)
-    res = bench_train(cfg, updates)
-    _print(res, as_json)
+    overlaps = {"on": [True], "off": [False], "both": [False, True]}[overlap]
+    results = []
+    for m in methods:
+        for w in counts:
+            for ov in overlaps:
+                if len(methods) * len(counts) * len(overlaps) > 1:
+                    typer.echo(f"bench train: {m}, {w} workers, overlap {ov} ...", err=True)
+                cfg = TrainConfig(scenario=scenario, method=m, seed=seed, workers=w,
+                                  batch_size=batch, num_agents=agents, overlap=ov)
+                results.append(bench_train(cfg, updates))
+    if len(results) == 1:
+        _print(results[0], as_json)
+        return
+    best = _fastest(results)
+    if as_json:
+        typer.echo(json.dumps({"rows": results, "best": best}))
+        return
+    import pandas as pd
+
+    typer.echo(pd.DataFrame(results).to_markdown(index=False))
+    for r in best:
+        typer.echo(f"fastest {r['method']}: {r['train_agent_steps_per_s']} agent-steps/s "
+                   f"with {r['workers']} workers, overlap {r['overlap']} "
+                   f"(train_over_env {r['train_over_env']})")
+
+
+def _fastest(results: list[dict]) -> list[dict]:
+    """Per method, the row of the highest training rate."""
+    best: dict[str, dict] = {}
+    for r in results:
+        if r["method"] not in best or (r["train_agent_steps_per_s"]
+                                       > best[r["method"]]["train_agent_steps_per_s"]):
+            best[r["method"]] = r
+    return list(best.values())
 
 
 def _train_nav(method: str, workers: int, seed: int, as_json: bool) -> None:

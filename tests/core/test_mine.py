@@ -7,7 +7,8 @@ import math
 import pytest
 import torch
 
-from algos.mine import MINE, estimate_mi, mi_lower_bound, shuffled, train_mine
+from algos.mine import (MINE, estimate_mi, mi_lower_bound, shuffled, train_mine,
+                        train_mine_sampled)
 from algos.nepo import CrossEmpowerment, NePOConfig, acting_policy_sampler
 from algos.policy import ActorCritic
 
@@ -262,13 +263,14 @@ def test_estimate_mi_equals_the_plain_formula(marginal):
 # is a bijection, so I(a; SA_j | o) = ½ log(1 + c²σ²/s²): 0 for c = 0 (case A, SA_j ⟂ a | o)
 # and ½ log 4 = 0.693 for cσ = √3·s (case B). I(a; o) = 2 · ½ log(1 + 0.6²/0.3²) = log 5
 # = 1.609: what the shuffled marginal adds. Production settings (NePOConfig defaults:
-# hidden 128, Adam 3e-4, 5 epochs of 512 per update, 16384-pair replay), 16 updates of
-# 4096 pairs, then the estimate NePO logs ("mi": fresh pairs before T trains on them).
-# Measured over seeds 0–2: case A −0.0007 to −0.0003 nats; case B 0.520–0.526 (24
-# updates: 0.537–0.561, converging from below, as a lower bound does); the shuffled
-# marginal on case A 1.39–1.44 (the bias of I(a; o)). About 5 s per run.
+# hidden 128, Adam 3e-4, each pair visited 5 times in minibatches of 512 drawn from a
+# 16384-pair replay), 48 updates of 4096 pairs (1,920 MINE steps; a 3M-step NePO run
+# takes about 30,000), then the estimate NePO logs ("mi": fresh pairs before T trains on
+# them). Measured over seeds 0–2: case A −0.0004 to −0.0001 nats; case B 0.48–0.52 (16
+# updates: 0.18–0.19, 96: 0.53–0.55, converging from below, as a lower bound does); the
+# shuffled marginal on case A 1.48 (the bias of I(a; o)). About 3.5 s per run.
 OBS, ACT, SIGMA, NOISE = 6, 2, 0.3, 0.2
-ROUNDS, PAIRS = 16, 4096
+ROUNDS, PAIRS = 48, 4096
 
 
 def _empowerment_pairs(n, c, g, f, w):
@@ -292,8 +294,9 @@ def _nepo_estimate(c: float, seed: int = 0, shuffle: bool = False) -> float:
     for _ in range(ROUNDS):
         ce.add([_empowerment_pairs(PAIRS, c, g, f, w)])
         if shuffle:  # the former estimator: actions shuffled across the minibatch
-            train_mine(ce.mine, ce.optimizer, ce.x_of(ce.replay),
-                       torch.tanh(ce.replay["raw"]), generator=ce.gen)
+            train_mine_sampled(ce.mine, ce.optimizer, ce.x_of(ce.replay),
+                               torch.tanh(ce.replay["raw"]), 5 * PAIRS // 512,
+                               generator=ce.gen)
         else:
             ce.train()
     ce.add([_empowerment_pairs(8192, c, g, f, w)])
@@ -308,14 +311,14 @@ def test_nepo_mi_is_zero_when_neighbour_sa_ignores_the_action_given_o():
 
 
 def test_shuffled_marginal_would_measure_how_o_predicts_the_action():
-    """Case A under the former shuffled marginals: ≈ I(a; o) = 1.609 (measured 1.39–1.44), not
+    """Case A under the former shuffled marginals: ≈ I(a; o) = 1.609 (measured 1.48), not
     0. o predicts the action well, so case A tells the conditional MI from I(a; o, SA)."""
     assert _nepo_estimate(0.0, shuffle=True) > 1.0
 
 
 def test_nepo_mi_detects_neighbour_sa_that_depends_on_the_action():
     """Case B: truth ½ log 4 = 0.693 nats; a DV lower bound from a finite fit stays below
-    it (measured 0.52)."""
+    it (measured 0.48–0.52)."""
     truth = 0.5 * math.log(1 + 3.0)
     est = _nepo_estimate(math.sqrt(3.0) * NOISE / SIGMA)
     assert 0.2 <= est <= truth + 0.05
@@ -354,3 +357,18 @@ def test_replay_without_the_acting_gaussian_is_not_resumed():
     assert fresh.replay == {}
     with pytest.raises(ValueError, match="fields"):
         fresh.add([{k: v for k, v in pairs.items() if k != "std"}])
+
+
+def test_nepo_visits_each_pair_mine_epochs_times_on_average():
+    """Each update takes ceil(5 · fresh / 512) MINE steps on the whole replay (not five
+    passes over it): 2,000 fresh pairs give 20 steps, the next 2,000 another 20, although
+    the replay then holds 4,000; every minibatch is 512 pairs from the replay."""
+    g = torch.Generator().manual_seed(0)
+    f, w = torch.randn(OBS, ACT, generator=g), torch.randn(OBS, generator=g)
+    ce = CrossEmpowerment(OBS, ACT, NePOConfig(), torch.Generator().manual_seed(1))
+    first = next(ce.mine.parameters())
+    for expected in (20, 40):
+        ce.add([_empowerment_pairs(2000, 1.0, g, f, w)])
+        ce.train()
+        assert int(ce.optimizer.state[first]["step"]) == expected
+    assert ce.replay["sa"].shape[0] == 4000
