@@ -1,4 +1,5 @@
-"""Atomic training checkpoints: ``checkpoints/latest.pt`` and ``checkpoints/best.pt``.
+"""Atomic training checkpoints: ``checkpoints/latest.pt``, ``best.pt`` (navigation) and
+snapshots (driving).
 
 A checkpoint holds the model, optimiser(s), counters, the config, every RNG state the
 learner owns and the records' marks (``records``: what the run directory held, see

@@ -137,6 +137,9 @@ def train(
     mi_horizon: int = typer.Option(50, help="nepo: H, decisions from a_i(t) to the "
                                             "neighbour's SA_j(t+H)"),
     checkpoint_every: int = typer.Option(10, help="updates between latest.pt writes"),
+    snapshot_every: int = typer.Option(100, help="updates between policy snapshots, the "
+                                                 "candidates of eval --checkpoint best "
+                                                 "(0: none)"),
     overlap: bool = typer.Option(False, help="collect the next fragment while learning "
                                              "(one update of policy lag)"),
 ) -> None:
@@ -155,6 +158,7 @@ def train(
                         (checkpoint_every, "--checkpoint-every")):
         positive(value, name)
     non_negative(workers, "--workers")
+    non_negative(snapshot_every, "--snapshot-every")
     non_negative(mi_coef, "--mi-coef")
     positive(mi_horizon, "--mi-horizon")
     if agents is not None:
@@ -164,7 +168,8 @@ def train(
     cfg = TrainConfig(scenario=scenario, method=method, seed=seed, steps=steps, workers=workers,
                       batch_size=batch, num_agents=agents, horizon=horizon,
                       end_factor=end_factor, central_critic=central_critic,
-                      checkpoint_every=checkpoint_every, overlap=overlap, ppo=PPOConfig(lr=lr),
+                      checkpoint_every=checkpoint_every, snapshot_every=snapshot_every,
+                      overlap=overlap, ppo=PPOConfig(lr=lr),
                       nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef,
                                                mi_horizon=mi_horizon))
 
@@ -196,7 +201,11 @@ def eval_(
     emotion: str = typer.Option("off", help="off | obs | act | both"),
     out: Path = typer.Option(None, help="eval run directory (default RUN_DIR/eval/EMOTION)"),
     seed: int = typer.Option(10_000, help="seed of episode 0 (episode k uses seed + k)"),
-    checkpoint: str = typer.Option("latest", help="latest | best"),
+    checkpoint: str = typer.Option("latest", help="latest | best: the snapshot or latest.pt "
+                                                  "with the highest success rate on a "
+                                                  "validation run"),
+    validation_episodes: int = typer.Option(3, help="best: validation episodes per "
+                                                    "candidate (seeds 20000, 20001, ...)"),
     workers: int = typer.Option(1, help="processes running episodes (0: in this process)"),
     irrational: float = typer.Option(None, help="fraction of irrational agents "
                                                  "(default: the training env's)"),
@@ -217,6 +226,7 @@ def eval_(
     choice(emotion, EMOTION_MODES, "emotion mode")
     choice(checkpoint, CHECKPOINTS, "checkpoint")
     positive(episodes, "--episodes")
+    positive(validation_episodes, "--validation-episodes")
     non_negative(seed, "--seed")
     non_negative(workers, "--workers")
     for value, name in ((horizon, "--horizon"), (end_factor, "--end-factor"),
@@ -228,7 +238,7 @@ def eval_(
     cfg = EvalConfig(episodes=episodes, emotion=emotion, irrational_fraction=irrational,
                      seed=seed, checkpoint=checkpoint, workers=workers,
                      deterministic=not stochastic, horizon=horizon, end_factor=end_factor,
-                     num_agents=agents)
+                     num_agents=agents, validation_episodes=validation_episodes)
     run = evaluate(run_dir, cfg, out, force=force,
                    on_episode=lambda k: typer.echo(f"episode {k + 1}/{episodes} done"))
     m = run_metrics(run.read_table("episodes.csv"), int(run.config["horizon"]))

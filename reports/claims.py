@@ -36,7 +36,7 @@ DIRECTIONS = {"less": "<", "greater": ">"}
 # emotion, are what differ).
 CONTEXT = ("scenario", *ENV_SETTINGS)
 ENV_TEXT = {"scenario": "scenario", "horizon": "horizon", "cut": "cut", "agents": "agents",
-            "irrational": "irrational", "life_cap": "life cap"}
+            "irrational": "irrational", "life_cap": "life cap", "checkpoint": "checkpoint"}
 
 
 def thesis_claims() -> dict:

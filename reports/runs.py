@@ -30,10 +30,11 @@ from reports.records import RunDir, RunDirError
 # training runs, whose progress.csv makes curves.
 TABLE_COMMANDS = {"drive": ("drive eval", "drive rollout"), "nav": ("nav eval", "nav rollout")}
 TRAIN_COMMANDS = {"drive": "drive train", "nav": "nav train"}
-# The env settings of a drive run that make two runs incomparable (`DriveRun.env_settings`):
+# The settings of a drive run that make two runs incomparable (`DriveRun.env_settings`):
 # the horizon, the episode cut (end_factor x horizon, in decisions), the agents on the road,
-# the irrational fraction and the per-agent life cap.
-ENV_SETTINGS = ("horizon", "cut", "agents", "irrational", "life_cap")
+# the irrational fraction, the per-agent life cap, and the checkpoint an evaluation ran
+# (latest | best: one training run evaluated both ways is one seed, not two).
+ENV_SETTINGS = ("horizon", "cut", "agents", "irrational", "life_cap", "checkpoint")
 # The episodes.csv columns the nav tables need (drive's are `reports.metrics.REQUIRED_COLUMNS`).
 NAV_EPISODE_COLUMNS = ("room_type", "success", "spl", "shortest_path")
 
@@ -110,7 +111,9 @@ class DriveRun(EpisodeRun):
                   "cut": None if factor is None else int(factor) * int(horizon),
                   "agents": find("num_agents"),
                   "irrational": find("irrational_fraction"),
-                  "life_cap": find("life_cap")}
+                  "life_cap": find("life_cap"),
+                  # an eval's own key (its env_options never hold one)
+                  "checkpoint": self.config.get("checkpoint")}
         return {k: "-" if v is None else str(v) for k, v in values.items()}
 
 

@@ -15,8 +15,8 @@ One update, top to bottom (``train._one_update``):
 3. **update**: ``train.Trainer.learn``: NePO first trains MINE and adds the
    cross-empowerment term (``algos.nepo``), then ``algos.ppo.ppo_update`` (epochs ×
    minibatches), then CoPO's LCF meta-gradient step.
-4. **log**: episodes.csv (training episodes), progress.csv, TensorBoard, best.pt and
-   latest.pt.
+4. **log**: episodes.csv (training episodes), progress.csv, TensorBoard, latest.pt and
+   snapshots (``checkpoints/snapshots/``, for a validation-picked checkpoint at eval).
 
 Modules: ``workers`` (the collector in a rollout process), ``pool`` (the processes),
 ``batch``, ``train`` (``oih drive train``), ``eval`` (``oih drive eval``), ``rollout``

@@ -27,10 +27,16 @@ from algos.drive.workers import PolicySpec
 from reports.records import RunDir, RunDirError
 
 CHECKPOINTS = ("latest", "best")
-# What picked each checkpoint, recorded with the eval: best.pt is written by training when
-# its recent training return improves; there is no separate validation run yet.
-CHECKPOINT_BASIS = {"latest": "the last checkpoint written by training",
-                    "best": "the best recent training return (not a validation run)"}
+
+
+def checkpoint_basis(cfg: "EvalConfig") -> str:
+    """What picked the evaluated checkpoint, recorded with the eval."""
+    if cfg.checkpoint == "latest":
+        return "the last checkpoint written by training"
+    last = cfg.validation_seed + cfg.validation_episodes - 1
+    return (f"validation: the highest success rate of the snapshots and latest.pt over "
+            f"{cfg.validation_episodes} episodes (seeds {cfg.validation_seed}..{last}, "
+            f"emotion off, this eval's env settings); ties go to the later update")
 
 
 @dataclass
@@ -46,7 +52,13 @@ class EvalConfig:
     seed: int = 10_000
     """Seed of episode 0 (episode k uses seed + k); apart from training seeds."""
     checkpoint: str = "latest"
-    """latest | best (best.pt: the best recent training return, `CHECKPOINT_BASIS`)."""
+    """latest | best: the training run's snapshot (or latest.pt) with the highest success
+    rate on a validation run (``validation_episodes`` episodes from ``validation_seed``,
+    apart from the evaluation and training seeds; never the training return)."""
+    validation_episodes: int = 3
+    """Episodes per candidate of the validation run that picks ``best``."""
+    validation_seed: int = 20_000
+    """Seed of the validation run's episode 0 (episode k uses seed + k)."""
     horizon: int | None = None
     """Decisions during which agents respawn (None: the training env's)."""
     end_factor: int | None = None
@@ -77,12 +89,13 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
     if cfg.checkpoint not in CHECKPOINTS:
         raise ValueError(f"unknown checkpoint {cfg.checkpoint!r}; valid choices: "
                          f"{', '.join(CHECKPOINTS)}")
-    if cfg.episodes <= 0:
-        raise ValueError(f"episodes must be a positive number, got {cfg.episodes}")
+    for name in ("episodes", "validation_episodes"):
+        if getattr(cfg, name) <= 0:
+            raise ValueError(f"{name} must be a positive number, got {getattr(cfg, name)}")
     source = RunDir.open(run_dir)
     if source.meta.get("command") != "drive train":
         raise RunDirError(f"{run_dir} is not a drive training run")
-    payload = load_checkpoint(source.path / "checkpoints" / f"{cfg.checkpoint}.pt")
+    payload = load_checkpoint(source.path / "checkpoints" / "latest.pt")
     spec = PolicySpec(**{**payload["spec"], "hidden": tuple(payload["spec"]["hidden"])})
     train_cfg = payload["config"]
     # share_sa: the option of runs trained before the critic features moved to infos
@@ -92,14 +105,18 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
                  "end_factor": cfg.end_factor, "num_agents": cfg.num_agents}
     env_options.update({k: v for k, v in overrides.items() if v is not None})
     env_cfg = resolve_config(train_cfg["scenario"], **env_options)
-    lcf = _lcf_of(payload, spec)
     out = Path(out) if out is not None else default_out(source.path, cfg)
+    validation: list[dict] = []
+    if cfg.checkpoint == "best":
+        payload, validation = _validated(source.path, payload, spec, train_cfg["scenario"],
+                                         env_options, cfg)
+    lcf = _lcf_of(payload, spec)
     config = {"scenario": train_cfg["scenario"], "method": train_cfg["method"],
               "emotion": cfg.emotion, "source_run": str(source.path),
               "train_seed": train_cfg["seed"],
               "checkpoint_update": payload["counters"]["update"],
               "checkpoint_steps": payload["counters"]["steps"],
-              "checkpoint_basis": CHECKPOINT_BASIS[cfg.checkpoint], **asdict(cfg),
+              "checkpoint_basis": checkpoint_basis(cfg), **asdict(cfg),
               # after asdict: its horizon is the override (None when the training env's)
               "horizon": env_cfg.horizon, "env_options": env_options,
               # the settings in force, resolved: what a table's rows are grouped by
@@ -112,33 +129,85 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
         config["lcf"] = lcf[0]  # the φ every agent observes (the trained mean)
     run = RunDir.create(out, world="drive", command="drive eval", config=config,
                         seed=cfg.seed, force=force)
-    n_workers = min(cfg.workers, cfg.episodes)
+    if validation:
+        run.append_rows("validation.csv", validation)
+    with run.tracking():
+        def record(k: int, rows: list[dict], traj: list[dict]) -> None:
+            run.append_rows("episodes.csv", [{"episode": k, **r} for r in rows])
+            run.append_rows("trajectories.csv", [{"episode": k, **t} for t in traj])
+            if on_episode is not None:
+                on_episode(k)
+
+        _run_episodes(train_cfg["scenario"], env_options, spec, payload, lcf,
+                      [cfg.seed + k for k in range(cfg.episodes)], cfg, record,
+                      cfg.trajectory_every)
+    return run
+
+
+def _run_episodes(scenario: str, env_options: dict[str, Any], spec: PolicySpec,
+                  payload: dict[str, Any], lcf: tuple[float, float], seeds: list[int],
+                  cfg: EvalConfig, record: Callable[[int, list[dict], list[dict]], None],
+                  trajectory_every: int) -> None:
+    """Episodes at ``seeds`` (``cfg.workers`` processes); ``record(k, rows, trajectory)``
+    receives episode k's records, in order."""
+    n_workers = min(cfg.workers, len(seeds))
 
     def kwargs_of(w: int) -> dict[str, Any]:
-        return {"scenario": train_cfg["scenario"], "env_options": env_options, "spec": spec,
+        return {"scenario": scenario, "env_options": env_options, "spec": spec,
                 "seed": cfg.seed, "worker": w}
 
     params = {k: v.numpy() for k, v in payload["model"].items()}
-    pool = None
+    pool = WorkerPool(n_workers, kwargs_of)
     try:
-        with run.tracking():
-            pool = WorkerPool(n_workers, kwargs_of)
-            width = pool.size
-            for start in range(0, cfg.episodes, width):
-                ks = list(range(start, min(start + width, cfg.episodes)))
-                seeds_of = [[cfg.seed + k] for k in ks] + [[] for _ in range(width - len(ks))]
-                results = pool.episodes(params, seeds_of, cfg.deterministic, cfg.trajectory_every,
-                                        lcf)
-                for k, res in zip(ks, results, strict=False):
-                    rows, traj = res[0]
-                    run.append_rows("episodes.csv", [{"episode": k, **r} for r in rows])
-                    run.append_rows("trajectories.csv", [{"episode": k, **t} for t in traj])
-                    if on_episode is not None:
-                        on_episode(k)
+        width = pool.size
+        for start in range(0, len(seeds), width):
+            ks = list(range(start, min(start + width, len(seeds))))
+            seeds_of = [[seeds[k]] for k in ks] + [[] for _ in range(width - len(ks))]
+            results = pool.episodes(params, seeds_of, cfg.deterministic, trajectory_every, lcf)
+            for k, res in zip(ks, results, strict=False):
+                record(k, *res[0])
     finally:
-        if pool is not None:
-            pool.close()
-    return run
+        pool.close()
+
+
+def candidates(run_dir: Path, latest: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """(name, payload) of the snapshots and latest.pt, by update; a snapshot of the same
+    update as latest.pt is the same policy and is left out."""
+    out = []
+    for path in sorted((run_dir / "checkpoints" / "snapshots").glob("update-*.pt")):
+        snap = load_checkpoint(path)
+        if snap["counters"]["update"] != latest["counters"]["update"]:
+            out.append((f"snapshots/{path.name}", snap))
+    out.append(("latest.pt", latest))
+    return sorted(out, key=lambda c: c[1]["counters"]["update"])
+
+
+def _validated(run_dir: Path, latest: dict[str, Any], spec: PolicySpec, scenario: str,
+               env_options: dict[str, Any], cfg: EvalConfig
+               ) -> tuple[dict[str, Any], list[dict]]:
+    """The candidate with the highest validation success rate (pooled over the agents of
+    ``cfg.validation_episodes`` episodes, emotion off), and one validation.csv row per
+    candidate."""
+    options = {**env_options, "emotion": "off"}
+    seeds = [cfg.validation_seed + k for k in range(cfg.validation_episodes)]
+    rows, best, best_score = [], latest, -1.0
+    for name, payload in candidates(run_dir, latest):
+        agents: list[dict] = []
+        _run_episodes(scenario, options, spec, payload, _lcf_of(payload, spec), seeds, cfg,
+                      lambda _k, r, _t: agents.extend(r), 0)
+        outcomes = [a["outcome"] for a in agents]
+        score = outcomes.count("success") / len(outcomes) if outcomes else 0.0
+        rows.append({"checkpoint": name, "update": payload["counters"]["update"],
+                     "steps": payload["counters"]["steps"], "agents": len(outcomes),
+                     "success_rate": score,
+                     "crash_rate": outcomes.count("crash") / max(len(outcomes), 1),
+                     "mean_return": (sum(a["return"] for a in agents) / len(agents)
+                                     if agents else float("nan"))})
+        if score >= best_score:  # candidates go by update: ties go to the later one
+            best, best_score = payload, score
+    for row in rows:
+        row["chosen"] = row["update"] == best["counters"]["update"]
+    return best, rows
 
 
 def _lcf_of(payload: dict[str, Any], spec: PolicySpec) -> tuple[float, float]:

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -96,6 +95,10 @@ class TrainConfig:
     """IPPO/IPPO-shaped: add the neighbourhood's mean observation to the critic input."""
     checkpoint_every: int = 10
     """Write checkpoints/latest.pt every this many updates (and at the end)."""
+    snapshot_every: int = 100
+    """Write checkpoints/snapshots/update-N.pt (what evaluation reads: the policy, the
+    LCF, the counters) every this many updates; ``oih drive eval --checkpoint best``
+    picks among them and latest.pt by a validation run. 0: none."""
     overlap: bool = False
     """Workers collect the next fragment (with the parameters before this update) while the
     learner updates: one update of policy lag, PPO's ratio is taken against the policy that
@@ -183,6 +186,8 @@ def validate(cfg: TrainConfig) -> None:
     for name in ("steps", "batch_size", "checkpoint_every", "lcf_iterations"):
         if getattr(cfg, name) <= 0:
             raise ValueError(f"{name} must be a positive number, got {getattr(cfg, name)}")
+    if cfg.snapshot_every < 0:
+        raise ValueError(f"snapshot_every must be zero or positive, got {cfg.snapshot_every}")
     if cfg.workers < 0:
         raise ValueError(f"workers must be zero or positive, got {cfg.workers}")
     if cfg.algorithm == "nepo" and cfg.nepo.mi_horizon < 1:
@@ -232,9 +237,8 @@ class Trainer:
         self.ce = (CrossEmpowerment(self.spec.obs_dim, self.spec.act_dim, cfg.nepo, self.gen)
                    if cfg.algorithm == "nepo" else None)
         self.counters: dict[str, Any] = {"update": 0, "steps": 0, "env_steps": 0,
-                                         "episodes": 0, "wall_s": 0.0, "best": -math.inf,
+                                         "episodes": 0, "wall_s": 0.0,
                                          "worker_episodes": [0] * max(cfg.workers, 1)}
-        self.recent: deque[float] = deque(maxlen=5)
 
     # ---- checkpoints --------------------------------------------------------------
     def state(self) -> dict[str, Any]:
@@ -242,7 +246,7 @@ class Trainer:
                 "lcf": None if self.lcf is None else self.lcf.state_dict(),
                 "lcf_optimizer": None if self.lcf_opt is None else self.lcf_opt.state_dict(),
                 "nepo": None if self.ce is None else self.ce.state_dict(),
-                "counters": dict(self.counters), "recent": list(self.recent),
+                "counters": dict(self.counters),
                 "rng": rng_states(self.gen), "config": asdict(self.cfg),
                 "spec": asdict(self.spec), "env_options": self.env_options}
 
@@ -255,7 +259,6 @@ class Trainer:
         if self.ce is not None:
             self.ce.load_state_dict(payload["nepo"])
         self.counters.update(payload["counters"])
-        self.recent.extend(payload.get("recent", []))
         set_rng_states(payload["rng"], self.gen)
 
     def lcf_params(self) -> tuple[float, float]:
@@ -438,8 +441,6 @@ def _one_update(trainer: Trainer, pool: WorkerPool, steps_each: int, run: RunDir
     run.append_rows("episodes.csv", records)
     returns = [r for f in frags for r in f.finished_returns]
     agent_return = float(np.mean(returns)) if returns else float("nan")
-    if returns:
-        trainer.recent.append(agent_return)
     row = {"update": ctr["update"], "steps": ctr["steps"], "env_steps": ctr["env_steps"],
            "wall_s": round(ctr["wall_s"], 3), "fps": n / (t2 - t0),
            "episodes": ctr["episodes"], **_episode_stats(episodes),
@@ -447,10 +448,22 @@ def _one_update(trainer: Trainer, pool: WorkerPool, steps_each: int, run: RunDir
     row = {k: row.get(k, float("nan")) for k in PROGRESS_COLUMNS}
     run.append_rows("progress.csv", [row])
     row["_requested"] = again
-    if len(trainer.recent) and np.mean(trainer.recent) > ctr["best"]:
-        ctr["best"] = float(np.mean(trainer.recent))
-        _save(trainer, run, "best.pt")
+    every = trainer.cfg.snapshot_every
+    if every and ctr["update"] % every == 0:
+        _snapshot(trainer, run)
     return row
+
+
+SNAPSHOT_KEYS = ("model", "lcf", "counters", "config", "spec", "env_options")
+"""What a snapshot keeps of a checkpoint: what evaluation reads (no optimiser, replay or
+RNG: a snapshot is not resumed from)."""
+
+
+def _snapshot(trainer: Trainer, run: RunDir) -> None:
+    state = trainer.state()
+    save_checkpoint(run.path / "checkpoints" / "snapshots" /
+                    f"update-{trainer.counters['update']:06d}.pt",
+                    {k: state[k] for k in SNAPSHOT_KEYS})
 
 
 _TB = {"episode_return": "charts/episode_return", "agent_return": "charts/agent_return",

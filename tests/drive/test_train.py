@@ -9,10 +9,10 @@ import pandas as pd
 import pytest
 import torch
 
-from algos.checkpoint import load_checkpoint
+from algos.checkpoint import load_checkpoint, save_checkpoint
 from algos.copo import LCFDistribution, lcf_input
 from algos.drive.batch import build_batch
-from algos.drive.eval import EvalConfig, evaluate
+from algos.drive.eval import EvalConfig, default_out, evaluate
 from algos.drive.train import (
     REWARDS,
     TrainConfig,
@@ -70,7 +70,8 @@ def test_fragment_segments_and_bootstrap():
 
 def test_ippo_two_workers_checkpoint_and_resume(tmp_path):
     out = tmp_path / "ippo"
-    cfg = TrainConfig(method="ippo", steps=1024, workers=2, seed=1, **SMALL)
+    cfg = TrainConfig(method="ippo", steps=1024, workers=2, seed=1, snapshot_every=1,
+                      **SMALL)
     run = train(cfg, out)
     assert run.status == "complete"
     prog = _progress(out)
@@ -86,7 +87,12 @@ def test_ippo_two_workers_checkpoint_and_resume(tmp_path):
     for k, v in trainer.policy.state_dict().items():
         torch.testing.assert_close(v, payload["model"][k])
     assert any(not torch.equal(before[k], payload["model"][k]) for k in before)
-    assert (out / "checkpoints" / "best.pt").is_file()
+    snaps = sorted(p.name for p in (out / "checkpoints" / "snapshots").iterdir())
+    assert snaps == ["update-000001.pt", "update-000002.pt"]
+    snap = load_checkpoint(out / "checkpoints" / "snapshots" / snaps[-1])
+    assert "optimizer" not in snap and snap["counters"] == payload["counters"]
+    assert all(torch.equal(snap["model"][k], v) for k, v in payload["model"].items())
+    assert not (out / "checkpoints" / "best.pt").exists()  # no pick by training return
     assert any(p.name.startswith("events") for p in (out / "tb").iterdir())
     # --resume continues counters and appends to progress.csv
     run = train(TrainConfig(method="ippo", steps=2048, workers=2, seed=1, **SMALL), out,
@@ -411,11 +417,10 @@ def test_eval_records_for_report(tmp_path):
     assert list(table["Emotion"]) == ["off", "act"]
     # a table's protocol overrides the training env's, and the eval records what it ran
     ev = evaluate(out, EvalConfig(episodes=1, workers=0, horizon=20, end_factor=3,
-                                  num_agents=2, checkpoint="best"))
+                                  num_agents=2), out / "eval" / "short")
     env = ev.config["env"]
     assert (env["horizon"], env["end_factor"], env["num_agents"]) == (20, 3, 2)
-    assert ev.config["horizon"] == 20 and ev.config["checkpoint"] == "best"
-    assert "not a validation run" in ev.config["checkpoint_basis"]
+    assert ev.config["horizon"] == 20 and ev.config["checkpoint"] == "latest"
     table = drive_table([runs[0], ev.path])
     assert list(table["Horizon"]) == ["30", "20"] and list(table["Agents"]) == ["4", "2"]
 
@@ -493,3 +498,39 @@ def test_same_seed_same_records(tmp_path):
     pd.testing.assert_frame_equal(_progress(a.path)[cols], _progress(b.path)[cols])
     pd.testing.assert_frame_equal(pd.read_csv(a.path / "episodes.csv"),
                                   pd.read_csv(b.path / "episodes.csv"))
+
+
+def _fixed_throttle(payload, throttle: float) -> dict:
+    """The checkpoint with an actor whose mean action is (throttle, 0) everywhere."""
+    model = {k: v.clone() for k, v in payload["model"].items()}
+    last = max(int(k.split(".")[1]) for k in model if k.startswith("actor."))
+    model[f"actor.{last}.weight"].zero_()
+    model[f"actor.{last}.bias"].copy_(torch.tensor([math.atanh(throttle), 0.0]))
+    return {**payload, "model": model}
+
+
+def test_best_checkpoint_is_picked_by_a_validation_run(tmp_path):
+    """Snapshots that brake for ever (success 0) against one that drives on: --checkpoint
+    best evaluates the driving one, whatever its place, records every candidate's
+    validation success in validation.csv, and says what picked it."""
+    out = tmp_path / "run"
+    train(TrainConfig(method="ippo", steps=1536, workers=0, seed=0, snapshot_every=1,
+                      **SMALL), out)
+    snaps = sorted((out / "checkpoints" / "snapshots").glob("update-*.pt"))
+    latest_path = out / "checkpoints" / "latest.pt"
+    latest = load_checkpoint(latest_path)
+    assert [load_checkpoint(p)["counters"]["update"] for p in snaps] == [1, 2, 3]
+    for path, throttle in zip(snaps[:2], (-0.9, 0.6), strict=True):
+        save_checkpoint(path, _fixed_throttle(load_checkpoint(path), throttle))
+    save_checkpoint(latest_path, _fixed_throttle(latest, -0.9))
+    ev = evaluate(out, EvalConfig(episodes=1, workers=0, checkpoint="best", horizon=20,
+                                  end_factor=12, validation_episodes=1))
+    val = ev.read_table("validation.csv")
+    # the snapshot of latest.pt's update is latest.pt itself: three candidates
+    assert list(val["checkpoint"]) == ["snapshots/update-000001.pt",
+                                       "snapshots/update-000002.pt", "latest.pt"]
+    assert list(val["success_rate"] > 0) == [False, True, False]
+    assert list(val["chosen"]) == [False, True, False]
+    assert ev.config["checkpoint"] == "best" and ev.config["checkpoint_update"] == 2
+    assert "validation" in ev.config["checkpoint_basis"]
+    assert default_out(out, EvalConfig(checkpoint="best")) == out / "eval" / "off-best"

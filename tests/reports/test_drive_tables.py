@@ -23,8 +23,9 @@ from reports.records import RunDir, RunDirError
 
 HORIZON = 100
 # The env settings of `make_run`'s runs as the summary's index holds them: horizon, cut
-# (end_factor not recorded), agents, irrational fraction and life cap (not recorded).
-ENV = ("100", "-", "4", "-", "-")
+# (end_factor not recorded), agents, irrational fraction, life cap (not recorded) and the
+# checkpoint evaluated (not recorded).
+ENV = ("100", "-", "4", "-", "-", "-")  # horizon, cut, agents, irrational, life cap, checkpoint
 # t_{0.975} quantiles with 1 and 2 degrees of freedom (two and three runs), from a t table.
 T1, T2 = 12.706204736174698, 4.302652729911275
 
@@ -199,6 +200,12 @@ def test_runs_with_other_env_settings_never_share_a_row(tmp_path):
     e = make_run(tmp_path / "h100-again", ROWS_B, end_factor=5)
     t = drive_table([a, b, e])
     assert t["Runs"].tolist() == [2, 1] and t["Horizon"].tolist() == ["100", "1000"]
+    # one training run evaluated from latest.pt and from the validation-picked one is one
+    # seed twice, not two seeds: two rows
+    f = make_run(tmp_path / "latest", ROWS_A, end_factor=5, checkpoint="latest")
+    g = make_run(tmp_path / "best", ROWS_B, end_factor=5, checkpoint="best")
+    t = drive_table([f, g])
+    assert t["Runs"].tolist() == [1, 1] and t["Checkpoint"].tolist() == ["latest", "best"]
 
 
 def test_noise_lines_compare_episode_noise_with_seed_spread(runs, tmp_path):

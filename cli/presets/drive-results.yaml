@@ -1,0 +1,28 @@
+# The driving results (docs/results/drive.md): IPPO, CoPO, NePO ("Ours") and ippo-shaped
+# (the reward-shaping ablation, beta = 10) on the T-intersection, emotion off, so tables
+# 6.1 and 6.2 come from one set of runs; `drive-results-noise` then evaluates the IPPO and
+# NePO policies of the same ROOT under observation and action noise (table 6.3).
+# full: 5 seeds, 3M agent-steps per run (3x the CoPO reference's 1M environment steps in
+# agent-steps terms would be more; this is what the machine allows), horizon 1000, every
+# policy evaluated on the same 10 episodes (env seeds 10000-10009).
+# One grid block per seed, so a stopped sweep has whole seeds done (all four methods).
+description: Driving results - T-intersection, IPPO / CoPO / NePO / ippo-shaped, emotion off
+world: drive
+thesis: table-6-1
+grid:
+  - {scenario: [t-intersection], method: [ippo, copo, nepo, ippo-shaped], seed: [0]}
+  - {scenario: [t-intersection], method: [ippo, copo, nepo, ippo-shaped], seed: [1]}
+  - {scenario: [t-intersection], method: [ippo, copo, nepo, ippo-shaped], seed: [2]}
+  - {scenario: [t-intersection], method: [ippo, copo, nepo, ippo-shaped], seed: [3]}
+  - {scenario: [t-intersection], method: [ippo, copo, nepo, ippo-shaped], seed: [4]}
+budget: 3000000
+emotion: ["off"]
+train: {workers: 1, overlap: true}
+eval: {episodes: 10, workers: 1}
+scales:
+  mini:
+    grid: {seed: [0]}
+    budget: 20000
+    train: {horizon: 100, end-factor: 11, batch: 1024}
+    eval: {episodes: 2}
+  full: {}
