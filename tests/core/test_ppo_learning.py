@@ -6,7 +6,6 @@ import pytest
 import torch
 
 from algos.gae import compute_gae
-from algos.mine import MINE, mi_lower_bound
 from algos.policy import ActorCritic
 from algos.ppo import PPOBatch, PPOConfig, ppo_update
 
@@ -66,24 +65,33 @@ def test_ppo_update_learns_a_contextual_bandit():
     assert set(stats) >= {"policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction"}
 
 
-def test_extra_loss_hook_adds_a_term_with_gradient_to_the_actor():
+def test_extra_loss_hook_is_added_to_each_minibatch_loss():
+    """With plain SGD and no clipping, a hook loss ½‖W‖² on the actor's first weight W
+    (gradient W) changes that step's update by exactly −lr·W: the term enters the loss
+    with weight one, before the step, once per minibatch, and its value is logged."""
     torch.manual_seed(0)
     g = torch.Generator().manual_seed(0)
+    cfg = PPOConfig(minibatch_size=N, epochs=1, max_grad_norm=1e9)
     policy = ActorCritic(2, 1, hidden=(8,))
-    mine = MINE(x_dim=2 + 1, z_dim=1, hidden=8)
-    cfg = PPOConfig(minibatch_size=256, epochs=1)
     batch, _ = _batch(policy, g, cfg)
-    neighbour_sa = torch.rand(N, 1, generator=g)
-    seen: list[float] = []
+    lr = 0.1
+    start = {k: v.clone() for k, v in policy.state_dict().items()}
+    w0 = policy.actor[0].weight.detach().clone()
 
-    def mi_term(idx: torch.Tensor) -> torch.Tensor:
-        action, _, _ = policy.rsample(batch.obs[idx], generator=g)
-        x = torch.cat([batch.obs[idx], neighbour_sa[idx]], dim=-1)
-        loss = -0.1 * mi_lower_bound(mine, x, action, generator=g)
-        grads = torch.autograd.grad(loss, policy.actor[0].weight, retain_graph=True)
-        seen.append(grads[0].abs().sum().item())
-        return loss
+    def updated(hook):
+        policy.load_state_dict(start)
+        opt = torch.optim.SGD(policy.parameters(), lr=lr)
+        stats = ppo_update(policy, opt, batch, cfg, torch.Generator().manual_seed(1), hook)
+        return policy.actor[0].weight.detach().clone(), stats
 
-    stats = ppo_update(policy, torch.optim.Adam(policy.parameters()), batch, cfg, g, mi_term)
-    assert len(seen) == N // 256 and all(s > 0 for s in seen)
-    assert "extra_loss" in stats
+    calls = []
+
+    def half_square(idx):
+        calls.append(idx)
+        return 0.5 * (policy.actor[0].weight ** 2).sum()
+
+    plain, _ = updated(None)
+    hooked, stats = updated(half_square)
+    torch.testing.assert_close(hooked - plain, -lr * w0, rtol=1e-5, atol=1e-7)
+    assert len(calls) == 1 and sorted(calls[0].tolist()) == list(range(N))
+    assert stats["extra_loss"] == pytest.approx(0.5 * float((w0 ** 2).sum()), rel=1e-6)

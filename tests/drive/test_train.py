@@ -118,8 +118,12 @@ def test_copo_updates_lcf(tmp_path):
     lcf.load_state_dict(payload["lcf"])
     mu = float(lcf.mean.detach())
     assert mu == pytest.approx(math.tanh(float(payload["lcf"]["mean_param"])))
-    moved = abs(mu) + abs(float(lcf.std.detach()) - 0.1)
-    assert moved > 0, "the meta-update should move the LCF distribution"
+    # the reference's schedule: lcf_iterations (5) passes over each batch in minibatches of
+    # PPO's size, one Adam step each (not one step per update)
+    rows = prog["steps"].diff().fillna(prog["steps"].iloc[0]).astype(int)
+    expected = sum(5 * math.ceil(n / 512) for n in rows)
+    steps = {int(v["step"]) for v in payload["lcf_optimizer"]["state"].values()}
+    assert steps == {expected} and expected >= 10
     # evaluation gives every agent the trained mean LCF
     ev = evaluate(out, EvalConfig(episodes=1, workers=0, trajectory_every=0), force=True)
     assert ev.config["lcf"] == pytest.approx(mu)
@@ -462,18 +466,28 @@ def test_resume_without_checkpoint_is_an_error(oih, tmp_path):
     assert res.returncode == 2 and "not a run directory" in res.stderr
 
 
-def test_bench_train_smoke():
-    from algos.drive.bench import bench_train
+def test_bench_train_compares_settings_and_names_the_fastest(oih):
+    """One run measures each setting (here overlap off and on) and, per method, names the
+    setting of the highest training rate."""
+    import json
 
-    cfg = TrainConfig(method="ippo", workers=1, overlap=True, **{**SMALL, "batch_size": 256})
-    res = bench_train(cfg, updates=3)
-    assert res["updates_timed"] == 2
-    assert res["train_agent_steps_per_s"] > 0 and res["env_agent_steps_per_s"] > 0
-    assert res["train_over_env"] == pytest.approx(
-        res["train_agent_steps_per_s"] / res["env_agent_steps_per_s"], rel=1e-2)
+    res = oih("bench", "train", "--scenario", "bottleneck", "--method", "ippo",
+              "--workers", "1", "--overlap", "both", "--agents", "4", "--batch", "256",
+              "--updates", "3", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert [(r["method"], r["workers"], r["overlap"]) for r in out["rows"]] == [
+        ("ippo", 1, False), ("ippo", 1, True)]
+    assert all(r["updates_timed"] == 2 for r in out["rows"])
+    fastest = max(out["rows"], key=lambda r: r["train_agent_steps_per_s"])
+    assert out["best"] == [fastest]
 
 
-def test_training_curves_figure(tmp_path):
+def test_training_curves_figure(tmp_path, monkeypatch):
+    """Each method's line is the mean over its seeds on a common step grid (a missing value
+    is interpolated within its run), labelled with the seed count; one seed has no band."""
+    from matplotlib.figure import Figure
+
     from reports.curves import load_curves, plot_curves
     from reports.records import RunDir
 
@@ -487,8 +501,23 @@ def test_training_curves_figure(tmp_path):
         dirs.append(run.path)
     data = load_curves(dirs)
     assert len(data) == 12 and set(data["method"]) == {"ippo", "nepo"}
-    out = plot_curves(dirs, tmp_path / "curves.png")
-    assert out.stat().st_size > 1000
+    drawn = []
+    real_savefig = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig",
+                        lambda fig, *a, **k: (drawn.append(fig), real_savefig(fig, *a, **k)))
+    out = plot_curves(dirs, tmp_path / "curves.png", smooth=1, points=5)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (ax,) = drawn[0].axes
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    assert set(lines) == {"ippo (2 seeds)", "nepo (1 seed)"}
+    # seeds 0 and 1 give k and k + 1 at step 100 k; step 200 is missing and interpolated
+    np.testing.assert_allclose(lines["ippo (2 seeds)"].get_ydata(), [1.5, 2.5, 3.5, 4.5, 5.5])
+    np.testing.assert_allclose(lines["nepo (1 seed)"].get_xdata(), [100, 200, 300, 400, 500])
+    np.testing.assert_allclose(lines["nepo (1 seed)"].get_ydata(), [1, 2, 3, 4, 5])
+    ippo_band, nepo_band = ax.collections
+    assert ippo_band.get_paths()[0].vertices[:, 1].max() == pytest.approx(5.5 + 0.5)  # std 0.5
+    x, y = nepo_band.get_paths()[0].vertices.T
+    np.testing.assert_allclose(y, x / 100)  # one seed: a band of zero width on its line
 
 
 def test_same_seed_same_records(tmp_path):
