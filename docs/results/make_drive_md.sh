@@ -1,33 +1,34 @@
 #!/usr/bin/env bash
-# Assemble docs/results/drive.md from the sweep of run_drive.sh with `oih report drive`
-# and `oih drive curves`. The hand-written notes live in drive_notes.md.
+# Assemble docs/results/drive.md from the records of the drive-results sweep:
+#   oih sweep drive-results --scale full --out runs/drive-results
+#   oih sweep drive-results-noise --scale full --out runs/drive-results
+#   bash docs/results/export_drive_records.sh      # the CSVs into docs/results/drive-records
+# Tables: `oih report table` (mean ± 95 % t-interval over seeds, the thesis' numbers beside
+# ours, and each claimed ordering tested); curves: `oih drive curves`. The page is built from
+# the committed records (RECORDS), so it can be remade without the checkpoints.
+# Hand-written notes: drive_notes.md; the emotion section: drive_emotion.md.
 set -euo pipefail
-RUNS=${RUNS:-runs/drive}
+RECORDS=${RECORDS:-docs/results/drive-records}
 DOC=docs/results/drive.md
-ti="$RUNS/t-intersection"
-existing() { for d in "$@"; do [ -f "$d/episodes.csv" ] && echo "$d"; done; }
+evals() { for d in "$RECORDS"/t-intersection-$1-s*/eval/$2; do [ -f "$d/episodes.csv" ] && echo "$d"; done; }
 {
   cat docs/results/drive_notes.md
   echo
-  echo "## Table 6.1: T-intersection, emotion off (3 seeds)"
+  echo "## Table 6.1: IPPO, CoPO and NePO, T-intersection, emotion off"
   echo
-  oih report drive $(existing $ti/{ippo,copo,nepo}/s*/eval/off)
+  oih report table $(evals ippo off) $(evals copo off) $(evals nepo off) --thesis table-6-1
   echo
-  echo "## Bottleneck and roundabout, emotion off (1 seed)"
+  echo "## Table 6.2: reward shaping (ippo-shaped, β = 10) against IPPO and NePO"
   echo
-  oih report drive $(existing $RUNS/{bottleneck,roundabout}/{ippo,copo,nepo}/s0/eval/off)
+  echo "ippo-shaped trains with the shaped reward; its returns are on that scale."
   echo
-  echo "## Table 6.2: reward-shaping ablation, T-intersection, emotion off"
+  oih report table $(evals ippo-shaped off) $(evals ippo off) $(evals nepo off) --thesis table-6-2
   echo
-  echo "ippo-shaped trains with β = 10 (distance_coef); its returns are on that scale."
+  echo "## Table 6.3: irrational drivers (observation and action noise), IPPO against NePO"
   echo
-  oih report drive $(existing $ti/{ippo-shaped,nepo,ippo}/s*/eval/off)
+  oih report table $(evals ippo '{off,obs,act}') $(evals nepo '{off,obs,act}') --thesis table-6-3
   echo
-  echo "## Table 6.3: robustness to irrational drivers, T-intersection"
-  echo
-  oih report drive $(existing $ti/{ippo,nepo,copo}/s*/eval/{obs,act})
-  echo
-  cat docs/results/drive_emotion.md  # the emotion picture's section (how to remake it inside)
+  cat docs/results/drive_emotion.md
   echo
   echo "## Training curves"
   echo
@@ -35,5 +36,5 @@ existing() { for d in "$@"; do [ -f "$d/episodes.csv" ] && echo "$d"; done; }
   echo
   echo "![training curves](drive_curves.png)"
 } > "$DOC"
-oih drive curves $(ls -d $RUNS/*/*/s* | grep -v ippo-shaped) --out docs/results/drive_curves.png
+oih drive curves $(ls -d "$RECORDS"/t-intersection-*-s*) --out docs/results/drive_curves.png
 echo "wrote $DOC"

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Copy the records a results page is made from out of a sweep root into the repository:
+# sweep.json, each training run's run.json and progress.csv (training curves; only the
+# columns the page and a reader of the curves need, 5 significant digits), and per
+# evaluation its run.json, episodes.csv and validation.csv. Checkpoints, TensorBoard
+# events, training episodes and trajectories stay behind (large; the page does not need
+# them).
+set -euo pipefail
+ROOT=${1:-runs/drive-results}
+DEST=${2:-docs/results/drive-records}
+python - "$ROOT" "$DEST" <<'PY'
+import shutil, sys
+from pathlib import Path
+
+import pandas as pd
+
+KEEP = ["update", "steps", "env_steps", "wall_s", "episodes", "episode_return",
+        "agent_return", "success_rate", "crash_rate", "safety", "cv", "entropy", "mi",
+        "mine_bound", "lcf_mean", "lcf_std"]
+
+root, dest = Path(sys.argv[1]), Path(sys.argv[2])
+patterns = ["sweep.json", "*/run.json", "*/progress.csv", "*/eval/*/run.json",
+            "*/eval/*/episodes.csv", "*/eval/*/validation.csv"]
+copied = 0
+for pattern in patterns:
+    for src in sorted(root.glob(pattern)):
+        out = dest / src.relative_to(root)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        if src.name == "progress.csv" and src.parent.parent == root:
+            frame = pd.read_csv(src)
+            frame[[c for c in KEEP if c in frame]].to_csv(out, index=False, float_format="%.5g")
+        else:
+            shutil.copy2(src, out)
+        copied += 1
+size = sum(p.stat().st_size for p in dest.rglob("*") if p.is_file())
+print(f"copied {copied} files into {dest} ({size / 1e6:.1f} MB in all)")
+PY
