@@ -38,6 +38,16 @@ def _rooms(rooms: str | None) -> tuple[str, ...]:
     return parse_rooms(rooms)
 
 
+START_RULE_HELP = ("where episodes start: uniform (SAVN's: any state, horizon 0) | far "
+                   "(farther than the success distance from every target instance)")
+
+
+def _start_rule(rule: str | None) -> str | None:
+    from navsim.episodes import START_RULES
+
+    return rule if rule is None else choice(rule, START_RULES, "start rule")
+
+
 @scenes_app.command("list")
 def scenes_list(
     rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
@@ -118,6 +128,7 @@ def rollout(
     out: Path = typer.Option(..., help="run directory to write"),
     rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
     setup: int = typer.Option(1, help="1: success within 1.0 m; 2: within 1.5 m"),
+    start_rule: str = typer.Option("uniform", help=START_RULE_HELP),
     resolution: int = typer.Option(128, help="observation size (px)"),
     max_steps: int = typer.Option(None, help="step limit (default 50 train, 200 val/test)"),
     cached: bool = typer.Option(False, help="use the offline cache"),
@@ -134,10 +145,11 @@ def rollout(
     from reports.records import RunDir
 
     choice(policy, POLICIES, "policy")
+    _start_rule(start_rule)
     positive(episodes, "episodes")
     positive(video_episodes, "video episodes")
-    env_cfg = NavConfig(split=split, rooms=_rooms(rooms), setup=setup, resolution=resolution,
-                        max_steps=max_steps, cached=cached,
+    env_cfg = NavConfig(split=split, rooms=_rooms(rooms), setup=setup, start_rule=start_rule,
+                        resolution=resolution, max_steps=max_steps, cached=cached,
                         cache_dir=str(cache_dir) if cache_dir else None)
     cfg = RolloutConfig(policy=policy, episodes=episodes, seed=seed,
                         video=video_episodes if video else 0)
@@ -357,6 +369,7 @@ def train(
     resume: bool = typer.Option(False, help="continue the run in --out from its latest.pt"),
     rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
     setup: int = typer.Option(1, help="1: success within 1.0 m; 2: within 1.5 m"),
+    start_rule: str = typer.Option("uniform", help=START_RULE_HELP),
     scenes: str = typer.Option(None, help="training scene indices (default: all 20)"),
     targets: str = typer.Option(None, help="target categories, comma-separated (default: all)"),
     resolution: int = typer.Option(128, help="view size of the cache (px)"),
@@ -379,6 +392,7 @@ def train(
     from algos.nav.train import train as run_train
 
     choice(method, METHODS, "method")
+    _start_rule(start_rule)
     if seed < 0:
         raise UserError(f"seed must not be negative, got {seed}")
     non_negative(workers, "workers")
@@ -386,7 +400,8 @@ def train(
     positive(log_every, "log every")
     value, unit = parse_budget(budget)
     cfg = NavTrainConfig(method=method, seed=seed, budget=budget, workers=workers,
-                         rooms=_rooms(rooms), setup=setup, scenes=_scene_ints(scenes, "--scenes"),
+                         rooms=_rooms(rooms), setup=setup, start_rule=start_rule,
+                         scenes=_scene_ints(scenes, "--scenes"),
                          targets=tuple(targets.split(",")) if targets else None,
                          resolution=resolution,
                          val_scenes=_scene_ints(val_scenes, "--val-scenes"), val_every=val_every,
@@ -419,6 +434,8 @@ def evaluate(
     seed: int = typer.Option(None, help="seed of the action sampling (default: the run's)"),
     greedy: bool = typer.Option(False, help="take the most probable action"),
     scenes: str = typer.Option(None, help="scene indices of the split (default: all five)"),
+    start_rule: str = typer.Option(None, help="fixed list of this start rule: uniform | far "
+                                              "(default: the training run's)"),
     out: Path = typer.Option(None, help="run directory to write (default RUN_DIR/eval/SPLIT)"),
     force: bool = typer.Option(False, help="overwrite a complete evaluation"),
 ) -> None:
@@ -429,9 +446,11 @@ def evaluate(
     from algos.nav.eval import evaluate as run_eval
 
     choice(split, ("val", "test"), "split")
+    _start_rule(start_rule)
     positive(episodes, "episodes")
     cfg = NavEvalConfig(split=split, episodes=episodes, checkpoint=checkpoint, seed=seed,
-                        greedy=greedy, scenes=_scene_ints(scenes, "--scenes"))
+                        greedy=greedy, scenes=_scene_ints(scenes, "--scenes"),
+                        start_rule=start_rule)
     with Progress(transient=True) as bar:
         task = bar.add_task(f"eval on {split}", total=None)
         run = run_eval(run_dir, cfg, out, force=force, on_episode=lambda i: bar.advance(task))

@@ -6,11 +6,15 @@ RotateLeft, RotateRight, LookDown, LookUp, Stop. Reward +5 for a successful Stop
 for every other step. Stop always ends the episode; so does the step limit (50 in
 training, 200 in evaluation), as a truncation.
 
+Starts follow `NavConfig.start_rule` (`navsim.episodes`): ``uniform`` over the scene's
+states with horizon 0° as SAVN draws them (some starts already succeed), or ``far`` from
+every instance of the target (the earlier rule, for ablations).
+
 `info["shortest_path"]` is L*: the fewest actions from the start state to a state where
 Stop succeeds, *counting that final Stop* (the same way `steps` counts it), so an oracle
-scores SPL = 1. `info["visible_objects"]` lists the categories in view, from the
-observation's own segmentation mask; success uses the resolution-independent rule of
-`navsim.visibility`.
+scores SPL = 1, and a start that already succeeds has L* = 1. `info["visible_objects"]`
+lists the categories in view, from the observation's own segmentation mask; success uses
+the resolution-independent rule of `navsim.visibility`.
 """
 
 from __future__ import annotations
@@ -34,7 +38,13 @@ from navsim.catalog import (
     check_split,
     parse_rooms,
 )
-from navsim.episodes import Episode, fixed_episodes, sample_episode
+from navsim.episodes import (
+    DEFAULT_START_RULE,
+    Episode,
+    check_start_rule,
+    fixed_episodes,
+    sample_episode,
+)
 from navsim.grid import ACTIONS, STOP
 from navsim.views import LiveViews
 
@@ -67,9 +77,13 @@ class NavConfig:
     """Restrict to these scene indices of the split."""
     targets: tuple[str, ...] | None = None
     """Restrict to these target categories."""
+    start_rule: str = DEFAULT_START_RULE
+    """Where episodes start: uniform (SAVN's: any state, horizon 0°) | far (farther than the
+    success distance from every target instance)."""
 
     def __post_init__(self) -> None:
         check_split(self.split)
+        check_start_rule(self.start_rule)
         self.rooms = parse_rooms(self.rooms)
         truth.setup_distance(self.setup)
         if not 16 <= int(self.resolution) <= 300:
@@ -151,7 +165,7 @@ class ObjectNavEnv(gym.Env):
             self.eval_episodes = tuple(
                 e
                 for r in self._rooms
-                for e in fixed_episodes(cfg.split, r, cfg.distance)
+                for e in fixed_episodes(cfg.split, r, cfg.distance, cfg.start_rule)
                 if e.target in self._room_targets[r] and e.scene in cfg.scene_indices
             )
         self.episode: Episode | None = None
@@ -181,6 +195,7 @@ class ObjectNavEnv(gym.Env):
             self.config.scene_indices,
             self._room_targets,
             self.config.distance,
+            self.config.start_rule,
         )
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):

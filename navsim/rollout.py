@@ -49,7 +49,8 @@ def episode_list(env_cfg: NavConfig, n: int, seed: int) -> list[Episode]:
         for room in rooms:
             eps = [
                 e
-                for e in fixed_episodes(env_cfg.split, room, env_cfg.distance)
+                for e in fixed_episodes(env_cfg.split, room, env_cfg.distance,
+                                        env_cfg.start_rule)
                 if e.target in rooms[room] and e.scene in env_cfg.scene_indices
             ]
             out += eps[:n]
@@ -57,7 +58,7 @@ def episode_list(env_cfg: NavConfig, n: int, seed: int) -> list[Episode]:
     rng = np.random.default_rng([seed, TRAIN_LIST_SALT])
     scenes = env_cfg.scene_indices
     return [
-        sample_episode(rng, (room,), scenes, rooms, env_cfg.distance)
+        sample_episode(rng, (room,), scenes, rooms, env_cfg.distance, env_cfg.start_rule)
         for room in rooms
         for _ in range(n)
     ]

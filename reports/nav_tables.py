@@ -27,10 +27,12 @@ NAV_METRIC_KEYS = ("SPL", "SR", "SPL>5", "SR>5")
 NAV_METRICS = [Metric(k, k, 2, True) for k in NAV_METRIC_KEYS]
 # A group's key columns (`nav_group`) in the summary table; the per-room table has all but
 # "rooms", and `oih report table` heads them capitalised.
-GROUP_COLUMNS = ("method", "split", "setup", "rooms")
-ROOM_TABLE_KEYS = ["method", "split", "setup"]
-RESULT_KEYS = ["Method", "Split", "Setup", "Rooms"]
-RESULT_CONTEXT = ["Split", "Setup", "Rooms"]  # rows sharing these compete for "best"
+GROUP_COLUMNS = ("method", "split", "setup", "starts", "rooms")
+ROOM_TABLE_KEYS = ["method", "split", "setup", "starts"]
+RESULT_KEYS = ["Method", "Split", "Setup", "Starts", "Rooms"]
+RESULT_CONTEXT = ["Split", "Setup", "Starts", "Rooms"]  # rows sharing these compete for "best"
+# The start rule of a run recorded before the rule was (every start was far then).
+LEGACY_STARTS = "far"
 DECIMALS = 2
 
 
@@ -57,14 +59,14 @@ def per_room(df: pd.DataFrame) -> dict[str, tuple[float, float]]:
     return out
 
 
-def nav_group(config: dict) -> tuple[str, str, str, str]:
-    """(method, split, setup, rooms) of a run's config. Runs are averaged together only when
-    they measure the same thing: the same method on the same split, success setup and room
-    types."""
+def nav_group(config: dict) -> tuple[str, str, str, str, str]:
+    """(method, split, setup, starts, rooms) of a run's config. Runs are averaged together
+    only when they measure the same thing: the same method on the same split's fixed list
+    (success setup and start rule) and room types."""
     env = config.get("env", {})
     rooms = env.get("rooms") or []
     return (str(config.get("method", "?")), str(env.get("split", "-")),
-            str(env.get("setup", "-")),
+            str(env.get("setup", "-")), str(env.get("start_rule", LEGACY_STARTS)),
             "all" if not rooms or len(rooms) == len(ROOM_ORDER) else "+".join(rooms))
 
 

@@ -14,6 +14,7 @@ from typing import Any
 
 from algos.nav.model import check_method, needs_prior
 from navsim.catalog import parse_rooms
+from navsim.env import DEFAULT_START_RULE, check_start_rule
 from navsim.truth import nav_cache_dir
 
 BUDGET_UNITS = ("episodes", "frames", "minutes")
@@ -76,6 +77,9 @@ class NavTrainConfig:
     """Training scenes (None: all 20 of the split)."""
     targets: tuple[str, ...] | None = None
     """Restrict to these target categories."""
+    start_rule: str = DEFAULT_START_RULE
+    """Where training and validation episodes start: uniform (SAVN's) | far
+    (`navsim.episodes`)."""
     resolution: int = 128
     """The cache's view size (picks the default cache folder)."""
     cache_dir: str | None = None
@@ -101,6 +105,7 @@ class NavTrainConfig:
 
     def __post_init__(self) -> None:
         check_method(self.method)
+        check_start_rule(self.start_rule)
         parse_budget(self.budget)
         self.rooms = parse_rooms(self.rooms)
         for name in ("workers", "val_every", "val_episodes", "log_every", "checkpoint_every"):
@@ -117,7 +122,7 @@ class NavTrainConfig:
         scenes = self.scenes if split == "train" else self.val_scenes
         return {"split": split, "rooms": tuple(self.rooms), "setup": self.setup, "cached": True,
                 "cache_dir": self.cache_dir, "scenes": scenes, "targets": self.targets,
-                "resolution": self.resolution}
+                "resolution": self.resolution, "start_rule": self.start_rule}
 
     def prior_path(self) -> str | None:
         if not needs_prior(self.method):
@@ -125,10 +130,15 @@ class NavTrainConfig:
         return self.prior or str(nav_cache_dir() / "prior.npz")
 
 
+# What a run.json written before the start rule was recorded had: every start was far.
+LEGACY_START_RULE = "far"
+
+
 def config_from_dict(d: dict[str, Any]) -> NavTrainConfig:
-    """The config of a run.json (unknown keys ignored, lists back to tuples)."""
+    """The config of a run.json (unknown keys ignored, lists back to tuples; a run recorded
+    before the start rule existed ran the far rule)."""
     known = NavTrainConfig.__dataclass_fields__
-    d = {k: v for k, v in d.items() if k in known}
+    d = {"start_rule": LEGACY_START_RULE, **{k: v for k, v in d.items() if k in known}}
     for k in ("rooms", "scenes", "val_scenes", "targets"):
         if d.get(k) is not None:
             d[k] = tuple(d[k])
@@ -151,3 +161,9 @@ class NavEvalConfig:
     """Act with the most probable action instead of sampling."""
     scenes: tuple[int, ...] | None = None
     """Scenes of the split (None: all five)."""
+    start_rule: str | None = None
+    """Which fixed list: uniform | far (None: the training run's rule)."""
+
+    def __post_init__(self) -> None:
+        if self.start_rule is not None:
+            check_start_rule(self.start_rule)

@@ -117,7 +117,8 @@ def evaluate(run_dir: str | Path, cfg: NavEvalConfig, out: str | Path | None = N
     model, tcfg, used = load_run_model(run_dir, cfg.checkpoint)
     if cfg.seed is None:  # seeds of a method differ in their actions, random ones included
         cfg = replace(cfg, seed=tcfg.seed)
-    env_options = {**tcfg.env_options(cfg.split), "scenes": cfg.scenes}
+    env_options = {**tcfg.env_options(cfg.split), "scenes": cfg.scenes,
+                   "start_rule": cfg.start_rule or tcfg.start_rule}
     env, eps = _env_and_episodes(env_options, cfg.episodes)
     out = Path(out) if out else Path(run_dir) / "eval" / cfg.split
     run = RunDir.create(out, world="nav", command="nav eval", seed=cfg.seed, force=force,

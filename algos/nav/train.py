@@ -81,10 +81,11 @@ def _resume(cfg: NavTrainConfig, out: Path) -> tuple[NavTrainConfig, RunDir, dic
         raise RunDirError(f"cannot resume {out}: it is not a nav training run")
     payload = load_checkpoint(out / "checkpoints" / "latest.pt")
     old = run.config
-    for key in ("method", "seed", "setup"):
-        if old.get(key) != getattr(cfg, key):
+    prev = config_from_dict(old)  # a run.json older than the start rule: far starts
+    for key in ("method", "seed", "setup", "start_rule"):
+        if getattr(prev, key) != getattr(cfg, key):
             raise RunDirError(f"cannot resume {out}: it was trained with {key} "
-                              f"{old.get(key)!r}, not {getattr(cfg, key)!r}")
+                              f"{getattr(prev, key)!r}, not {getattr(cfg, key)!r}")
     return config_from_dict({**old, "budget": cfg.budget, "workers": cfg.workers}), run, payload
 
 

@@ -2,8 +2,8 @@
 # Learning"), transcribed verbatim: cells are the thesis' text ("mean ± std" where it
 # gives one). `oih report table` shows them beside ours, headed "(thesis)", for rows
 # whose `match` keys equal a row of ours (the thesis' navigation numbers are test-split
-# ones, so only our test-split rows match). Rows with `match: null` have no counterpart
-# in oih and are listed under the table.
+# ones under SAVN's start protocol, so only our test-split rows with uniform starts
+# match). Rows with `match: null` have no counterpart in oih and are listed under the table.
 # `columns` maps the thesis' column names to our metric keys; `unit: percent` marks
 # tables whose numbers are percentages where ours are fractions.
 
@@ -12,21 +12,21 @@ table-4-1:
   world: nav
   columns: {SPL: SPL, Success: SR, "SPL >5": "SPL>5", "Success >5": "SR>5"}
   rows:
-    - {label: Random, match: {method: random, split: test, setup: "1", rooms: all},
+    - {label: Random, match: {method: random, split: test, setup: "1", starts: uniform, rooms: all},
        values: {SPL: "3.64", Success: "8.01", "SPL >5": "0.1", "Success >5": "0.28"}}
-    - {label: A3C, match: {method: a3c, split: test, setup: "1", rooms: all},
+    - {label: A3C, match: {method: a3c, split: test, setup: "1", starts: uniform, rooms: all},
        values: {SPL: "14.68 ± 1.8", Success: "33.04 ± 3.5", "SPL >5": "11.69 ± 1.9", "Success >5": "21.44 ± 3.0"}}
-    - {label: "A3C+Graph [119]", match: {method: a3c-graph, split: test, setup: "1", rooms: all},
+    - {label: "A3C+Graph [119]", match: {method: a3c-graph, split: test, setup: "1", starts: uniform, rooms: all},
        values: {SPL: "15.47 ± 1.1", Success: "35.13 ± 1.3", "SPL >5": "11.37 ± 1.6", "Success >5": "22.25 ± 2.7"}}
-    - {label: "A3C+MAML(SAVN) [115]", match: {method: savn, split: test, setup: "1", rooms: all},
+    - {label: "A3C+MAML(SAVN) [115]", match: {method: savn, split: test, setup: "1", starts: uniform, rooms: all},
        values: {SPL: "16.15 ± 0.5", Success: "40.86 ± 1.2", "SPL >5": "13.91 ± 0.5", "Success >5": "28.70 ± 1.5"}}
-    - {label: "A3C+Graph+GVE-ours", match: {method: gve, split: test, setup: "1", rooms: all},
+    - {label: "A3C+Graph+GVE-ours", match: {method: gve, split: test, setup: "1", starts: uniform, rooms: all},
        values: {SPL: "16.02", Success: "38.22", "SPL >5": "13.23", "Success >5": "27.47"}}
     - {label: "A3C+Graph+MAML-SS-ours (w/o. GVE)", match: null,
        values: {SPL: "15.13", Success: "38.8", "SPL >5": "13.68", "Success >5": "29.64"}}
     - {label: "A3C+Graph+MAML-Action-ours (w/o. GVE)", match: null,
        values: {SPL: "13.88", Success: "43.3", "SPL >5": "12.93", "Success >5": "33.53"}}
-    - {label: "A3C+Graph+MAML+GVE-ours", match: {method: savn-gve, split: test, setup: "1", rooms: all},
+    - {label: "A3C+Graph+MAML+GVE-ours", match: {method: savn-gve, split: test, setup: "1", starts: uniform, rooms: all},
        values: {SPL: "17.27 ± 0.3", Success: "43.8 ± 1.1", "SPL >5": "15.39 ± 0.2", "Success >5": "33.68 ± 0.9"}}
 
 table-5-1:
@@ -34,13 +34,13 @@ table-5-1:
   world: nav
   columns: {SPL: SPL, SR: SR, "SPL>5": "SPL>5", "SR>5": "SR>5"}
   rows:
-    - {label: "A3C [115] (first setup)", match: {method: a3c, split: test, setup: "1", rooms: all},
+    - {label: "A3C [115] (first setup)", match: {method: a3c, split: test, setup: "1", starts: uniform, rooms: all},
        values: {SPL: "14.68", SR: "33.04", "SPL>5": "11.69", "SR>5": "21.44"}}
-    - {label: "A3C+MAML [115] (first setup)", match: {method: savn, split: test, setup: "1", rooms: all},
+    - {label: "A3C+MAML [115] (first setup)", match: {method: savn, split: test, setup: "1", starts: uniform, rooms: all},
        values: {SPL: "16.15 ± 0.5", SR: "40.86 ± 1.2", "SPL>5": "13.91 ± 0.5", "SR>5": "28.70 ± 1.5"}}
-    - {label: "A3C+ForeSI (first setup)", match: {method: foresi, split: test, setup: "1", rooms: all},
+    - {label: "A3C+ForeSI (first setup)", match: {method: foresi, split: test, setup: "1", starts: uniform, rooms: all},
        values: {SPL: "15.23 ± 0.4", SR: "36.80 ± 1.1", "SPL>5": "13.14 ± 0.3", "SR>5": "27.55 ± 1.4"}}
-    - {label: "A3C+MAML+ForeSI (first setup)", match: {method: savn-foresi, split: test, setup: "1", rooms: all},
+    - {label: "A3C+MAML+ForeSI (first setup)", match: {method: savn-foresi, split: test, setup: "1", starts: uniform, rooms: all},
        values: {SPL: "16.75 ± 0.5", SR: "45.5 ± 1.0", "SPL>5": "15.8 ± 0.6", "SR>5": "34.7 ± 1.1"}}
     - {label: "A3C+ORG [23] (second setup)", match: null,
        values: {SPL: "37.5", SR: "65.3", "SPL>5": "36.1", "SR>5": "54.8"}}

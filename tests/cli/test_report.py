@@ -97,10 +97,15 @@ def test_bold_is_decided_within_a_scenario_and_emotion(drive_root):
 
 
 def test_nav_table_with_thesis_table_4_1(tmp_path):
-    for method, won in (("a3c", 1), ("savn-gve", 2)):
-        run = RunDir.create(tmp_path / method / "eval" / "test", world="nav",
+    # the thesis' cells sit beside rows of its protocol only: a3c-far (the earlier start
+    # rule) gets none, though its method, split and setup match the thesis' A3C row
+    for name, method, won, starts in (("a3c", "a3c", 1, "uniform"),
+                                      ("savn-gve", "savn-gve", 2, "uniform"),
+                                      ("a3c-far", "a3c", 3, "far")):
+        run = RunDir.create(tmp_path / name / "eval" / "test", world="nav",
                             command="nav eval", seed=0,
-                            config={"method": method, "env": {"split": "test", "setup": 1}})
+                            config={"method": method, "env": {"split": "test", "setup": 1,
+                                                              "start_rule": starts}})
         run.append_rows("episodes.csv", [
             {"episode": i, "room_type": "kitchen", "success": int(i < won),
              "spl": 0.5 * (i < won), "shortest_path": 6} for i in range(4)])
@@ -110,6 +115,10 @@ def test_nav_table_with_thesis_table_4_1(tmp_path):
     assert "SPL (thesis)" in md and "**17.27 ± 0.3**" in md and "14.68 ± 1.8" in md
     assert "**50.00 ± n/a**" in md  # savn-gve's SR (one run: no interval), the best of ours
     assert "Random" in table.note  # thesis rows we have no run of are named
+    thesis_spl = dict(zip(table.keys["Starts"] + " " + table.keys["Method"],
+                          table.thesis["SPL (thesis)"], strict=True))
+    assert thesis_spl == {"uniform a3c": "14.68 ± 1.8", "uniform savn-gve": "17.27 ± 0.3",
+                          "far a3c": ""}
 
 
 def _chromium() -> str | None:

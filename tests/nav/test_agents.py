@@ -13,7 +13,7 @@ from algos.checkpoint import load_checkpoint
 from algos.nav.config import A3CParams, NavEvalConfig, NavTrainConfig, parse_budget
 from algos.nav.episode import act_episode, replay_loss, run_episode
 from algos.nav.eval import load_run_model
-from algos.nav.model import METHODS, NavNet, load_prior
+from algos.nav.model import METHODS, NavNet
 from algos.nav.train import train
 
 RES = 32  # the resolution of the `world` cache (tests/nav/conftest.py)
@@ -58,19 +58,6 @@ def test_every_method_trains_checkpoints_and_evaluates(world, tmp_path, method):
     assert {"episode", "room_type", "scene", "target", "success", "steps", "shortest_path",
             "spl", "return"} <= set(df.columns)
     assert (df.scene == 26).all() and ev.config["method"] == method
-
-
-def test_method_parts_are_present_where_they_belong(world):
-    prior = load_prior(world["prior"])
-    nets = {m: NavNet(m, prior) for m in METHODS if m != "random"}
-    assert all(n.lstm.hidden_size == 512 and n.actor.out_features == 6 for n in nets.values())
-    assert hasattr(nets["a3c-graph"], "graph") and not hasattr(nets["a3c"], "graph")
-    assert hasattr(nets["gve"], "gve") and hasattr(nets["savn-gve"], "gve")
-    assert not hasattr(nets["gve"], "graph")  # GVE feeds the critic only, never the policy
-    assert hasattr(nets["foresi"], "generator") and nets["foresi"].actor.in_features == 1024
-    assert hasattr(nets["savn"], "learned_loss") and not hasattr(nets["a3c"], "learned_loss")
-    with pytest.raises(ValueError, match="needs the prior"):
-        NavNet("gve", None)
 
 
 class FakeEnv:

@@ -121,13 +121,11 @@ def test_fixed_eval_lists():
 
 
 @pytest.mark.parametrize("split", ["val", "test"])
-def test_every_target_of_every_episode_is_reachable(split):
-    """L* is finite for all 1000 episodes of the split; the start never satisfies success."""
+def test_every_target_of_every_scene_is_reachable(split):
+    """Every target of every scene has success states (the starts of the fixed lists:
+    tests/nav/test_episodes.py)."""
     for room in ROOM_TYPES:
-        for ep in fixed_episodes(split, room, 1.0):
-            dist = truth.distances(room, ep.scene, ep.target, 1.0)
-            assert dist[ep.start_state] >= 1, (room, ep)
-        for index in navsim.SPLITS[split]:  # and every target of every scene
+        for index in navsim.SPLITS[split]:
             sets = truth.scene_success(room, index, 1.0)
             assert all(len(sets[t]) for t in TARGETS[room]), generate_scene(room, index).name
 
@@ -142,13 +140,13 @@ def test_every_target_of_every_training_scene_is_reachable():
 
 
 def test_second_setup_only_widens_success():
-    """Setup 2 (1.5 m) keeps every setup-1 success state, and its starts lie farther out,
-    so the setup-1 reachability test covers it too."""
+    """Setup 2 (1.5 m) keeps every setup-1 success state, and its far starts lie farther
+    out, so the setup-1 reachability test covers it too."""
     for room, index in (("kitchen", 21), ("bathroom", 26)):
         near, far = truth.scene_success(room, index, 1.0), truth.scene_success(room, index, 1.5)
         for t in TARGETS[room]:
             assert set(near[t]) <= set(far[t]) and len(far[t]) > len(near[t])
-    eps = [e for e in fixed_episodes("val", "kitchen", 1.5) if e.scene == 21]
+    eps = [e for e in fixed_episodes("val", "kitchen", 1.5, "far") if e.scene == 21]
     assert len(eps) == 50
     assert all(truth.distances("kitchen", 21, e.target, 1.5)[e.start_state] >= 1 for e in eps)
 

@@ -13,11 +13,14 @@ from reports.runs import load_nav_run
 
 
 def nav_run(path, episodes, *, method="gve", split="test", rooms=("bathroom",),
-            status="complete", world="nav"):
-    """`episodes`: (room_type, success, spl, shortest_path) per episode."""
+            status="complete", world="nav", starts="uniform"):
+    """`episodes`: (room_type, success, spl, shortest_path) per episode; `starts` None
+    writes a run.json from before the start rule was recorded."""
+    env = {"split": split, "setup": 1, "rooms": list(rooms)}
+    if starts is not None:
+        env["start_rule"] = starts
     run = RunDir.create(path, world=world, command="nav eval", seed=0,
-                        config={"method": method, "env": {"split": split, "setup": 1,
-                                                          "rooms": list(rooms)}})
+                        config={"method": method, "env": env})
     run.append_rows("episodes.csv", [
         {"episode": i, "room_type": room, "scene": 26, "target": "towel", "success": s,
          "steps": 9, "shortest_path": length, "spl": spl}
@@ -52,11 +55,24 @@ def test_summary_is_mean_and_sample_std_over_runs(runs):
     a3c = summary[summary.method == "a3c"].iloc[0]
     assert a3c["SPL"] == "0.00" and a3c["SPL>5"] == MISSING and a3c["SR>5"] == MISSING
     # per room: gve's bathroom over both runs; a3c ran no kitchen episode
-    assert list(rooms.columns) == ["method", "split", "setup", "bathroom", "kitchen"]
+    assert list(rooms.columns) == ["method", "split", "setup", "starts", "bathroom", "kitchen"]
     gve_rooms = rooms[rooms.method == "gve"].iloc[0]
     assert gve_rooms["bathroom"] == "62.50 ± 17.68 / 100.00 ± 0.00"  # SPL 50, 75; SR 100
     assert gve_rooms["kitchen"] == "0.00 / 0.00"
     assert rooms[rooms.method == "a3c"].iloc[0]["kitchen"] == MISSING
+
+
+def test_runs_of_other_start_rules_are_never_averaged_together(tmp_path):
+    # the same method, split, setup and rooms: only the fixed list's start rule differs; a
+    # run.json without the rule predates it, when every start was far
+    uniform = nav_run(tmp_path / "u", [("bathroom", 1, 1.0, 1)])
+    far = nav_run(tmp_path / "f", [("bathroom", 0, 0.0, 6)], starts="far")
+    legacy = nav_run(tmp_path / "l", [("bathroom", 1, 0.5, 6)], starts=None)
+    summary, rooms = nav_tables([uniform, far, legacy])
+    assert summary["starts"].tolist() == ["uniform", "far"]
+    assert summary["runs"].tolist() == [1, 2]
+    assert summary["SR"].tolist() == ["100.00", "50.00 ± 70.71"]
+    assert rooms["starts"].tolist() == ["uniform", "far"]
 
 
 T1 = 12.706204736174698  # t_{0.975} with 1 degree of freedom (two runs)
