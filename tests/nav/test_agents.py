@@ -286,7 +286,8 @@ def test_a3c_learns_to_find_the_sink_well_above_random(tmp_path_factory):
     target sink, success within 1.5 m, with an encoder trained on 40 views of every training
     scene for 2 epochs. Measured on this machine: A3C 83 % / 82 % SR (seeds 0 / 1) against
     random 1 % on the same 100 training episodes after 3000 episodes; the test asks for 30
-    points above random."""
+    points above random. Far starts, the rule those figures were measured with: under
+    uniform starts (seed 0) A3C reached 47 % against random's 23 %."""
     from algos.nav.eval import evaluate_model
     from navsim.cache import CacheSettings, build
     from navsim.perception import PerceptionConfig, encoder_fingerprint, train_encoder
@@ -299,7 +300,7 @@ def test_a3c_learns_to_find_the_sink_well_above_random(tmp_path_factory):
           [("bathroom", 1)], images=False, encoder_path=str(enc), workers=1)
     cfg = NavTrainConfig(method="a3c", seed=0, budget="3000episodes", workers=0,
                          rooms=("bathroom",), scenes=(1,), targets=("sink",), setup=2,
-                         val_every=0, log_every=500, checkpoint_every=3000,
+                         start_rule="far", val_every=0, log_every=500, checkpoint_every=3000,
                          cache_dir=str(root / "cache"))
     run = train(cfg, root / "run")
     model, tcfg, _ = load_run_model(run.path, "latest")
