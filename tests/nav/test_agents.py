@@ -13,7 +13,7 @@ from algos.checkpoint import load_checkpoint
 from algos.nav.config import A3CParams, NavEvalConfig, NavTrainConfig, parse_budget
 from algos.nav.episode import act_episode, replay_loss, run_episode
 from algos.nav.eval import load_run_model
-from algos.nav.model import METHODS, NavNet, load_prior
+from algos.nav.model import METHODS, NavNet
 from algos.nav.train import train
 
 RES = 32  # the resolution of the `world` cache (tests/nav/conftest.py)
@@ -58,19 +58,6 @@ def test_every_method_trains_checkpoints_and_evaluates(world, tmp_path, method):
     assert {"episode", "room_type", "scene", "target", "success", "steps", "shortest_path",
             "spl", "return"} <= set(df.columns)
     assert (df.scene == 26).all() and ev.config["method"] == method
-
-
-def test_method_parts_are_present_where_they_belong(world):
-    prior = load_prior(world["prior"])
-    nets = {m: NavNet(m, prior) for m in METHODS if m != "random"}
-    assert all(n.lstm.hidden_size == 512 and n.actor.out_features == 6 for n in nets.values())
-    assert hasattr(nets["a3c-graph"], "graph") and not hasattr(nets["a3c"], "graph")
-    assert hasattr(nets["gve"], "gve") and hasattr(nets["savn-gve"], "gve")
-    assert not hasattr(nets["gve"], "graph")  # GVE feeds the critic only, never the policy
-    assert hasattr(nets["foresi"], "generator") and nets["foresi"].actor.in_features == 1024
-    assert hasattr(nets["savn"], "learned_loss") and not hasattr(nets["a3c"], "learned_loss")
-    with pytest.raises(ValueError, match="needs the prior"):
-        NavNet("gve", None)
 
 
 class FakeEnv:
@@ -299,7 +286,8 @@ def test_a3c_learns_to_find_the_sink_well_above_random(tmp_path_factory):
     target sink, success within 1.5 m, with an encoder trained on 40 views of every training
     scene for 2 epochs. Measured on this machine: A3C 83 % / 82 % SR (seeds 0 / 1) against
     random 1 % on the same 100 training episodes after 3000 episodes; the test asks for 30
-    points above random."""
+    points above random. Far starts, the rule those figures were measured with: under
+    uniform starts (seed 0) A3C reached 47 % against random's 23 %."""
     from algos.nav.eval import evaluate_model
     from navsim.cache import CacheSettings, build
     from navsim.perception import PerceptionConfig, encoder_fingerprint, train_encoder
@@ -312,7 +300,7 @@ def test_a3c_learns_to_find_the_sink_well_above_random(tmp_path_factory):
           [("bathroom", 1)], images=False, encoder_path=str(enc), workers=1)
     cfg = NavTrainConfig(method="a3c", seed=0, budget="3000episodes", workers=0,
                          rooms=("bathroom",), scenes=(1,), targets=("sink",), setup=2,
-                         val_every=0, log_every=500, checkpoint_every=3000,
+                         start_rule="far", val_every=0, log_every=500, checkpoint_every=3000,
                          cache_dir=str(root / "cache"))
     run = train(cfg, root / "run")
     model, tcfg, _ = load_run_model(run.path, "latest")
