@@ -53,6 +53,7 @@ from sumo_nets.scenarios import get_spec, load_geometry
 
 _FREE_RADIUS = 8.0  # a spawn slot is free when no vehicle centre is this close (m)
 _LANE_END_MARGIN = 1.0  # at the end of a dead-end lane within this margin -> off route (m)
+_TERMINAL = ("success", "crash", "off_route")  # outcomes that terminate; "timeout" truncates
 
 
 def resolve_config(scenario: str, **options) -> DriveConfig:
@@ -66,6 +67,24 @@ def resolve_config(scenario: str, **options) -> DriveConfig:
         cfg.spawn_length = spec.spawn_length
     cfg.max_spawns = cfg.max_spawns or 20 * cfg.num_agents
     return cfg
+
+
+def _action_array(given: list) -> np.ndarray:
+    """(n, 2) float actions from one entry per agent (None: no action, zeros)."""
+    if all(a is None for a in given):  # SUMO drivers, or a policy that sent nothing
+        return np.zeros((len(given), 2))
+    zero = np.zeros(2)
+    rows = [zero if a is None else a for a in given]
+    try:  # one conversion for the usual (2,) arrays; anything else is reshaped one by one
+        raw = np.array(rows, dtype=float)
+        if raw.shape == (len(given), 2):
+            return raw
+    except (TypeError, ValueError):
+        pass
+    try:
+        return np.array([np.asarray(a, dtype=float).reshape(2) for a in rows])
+    except (TypeError, ValueError):
+        raise ValueError("each action must be 2 numbers (longitudinal, lateral)") from None
 
 
 class DrivingEnv(ParallelEnv):
@@ -262,12 +281,7 @@ class DrivingEnv(ParallelEnv):
         if not acting:
             return noise
         cfg = self.cfg
-        zero = np.zeros(2)
-        try:
-            raw = np.array([np.asarray(zero if actions.get(a) is None else actions[a],
-                                       dtype=float).reshape(2) for a in acting])
-        except (TypeError, ValueError):
-            raise ValueError("each action must be 2 numbers (longitudinal, lateral)") from None
+        raw = _action_array([actions.get(a) for a in acting])
         if not np.isfinite(raw).all():
             bad = [a for a, row in zip(acting, raw, strict=True) if not np.isfinite(row).all()]
             raise ValueError(f"actions must be finite; got NaN or inf for {', '.join(bad)}")
@@ -278,8 +292,8 @@ class DrivingEnv(ParallelEnv):
                 if rec.irrational:
                     acts[i], noise[aid] = noisy_action(acts[i], rec.mood.emotion, self._rng,
                                                        cfg.act_noise_std)
-        for i, aid in enumerate(acting):
-            self._recs[aid].last_action = acts[i]
+        for aid, act in zip(acting, acts, strict=True):
+            self._recs[aid].last_action = act
         if cfg.driver != "learning":
             return noise
         st = self._state
@@ -342,27 +356,28 @@ class DrivingEnv(ParallelEnv):
         # plain lists: indexing them per agent is much cheaper than numpy scalars
         speeds, odos = state.speed.tolist(), state.odometer.tolist()
         lane_pos, lane_len = state.lane_pos.tolist(), self._lane_length
-        learning = self.cfg.driver == "learning"
+        kin = self._kinematics()
+        recs, index, lanes, cfg = self._recs, state.index, state.lane, self.cfg
+        learning = cfg.driver == "learning"
         for aid in acting:
-            rec = self._recs[aid]
-            row = state.index.get(aid)
+            rec = recs[aid]
+            row = index.get(aid)
             if rec.outcome is None and row is None:
                 rec.outcome = "crash"  # removed by SUMO without a recorded reason
             if rec.outcome is None:
-                self._update_kinematics(rec, row)
-                lane = state.lane[row]
+                self._update_kinematics(rec, row, kin)
+                lane = lanes[row]
                 if learning and not rec.on_route and not lane.startswith(":") and \
                         lane_len.get(lane, 0.0) - lane_pos[row] <= _LANE_END_MARGIN:
                     rec.outcome = "off_route"
-                r = rec.step_reward(speeds[row], odos[row], self.cfg)
+                r = rec.step_reward(speeds[row], odos[row], cfg)
             else:
-                r = rec.step_reward(0.0, 0.0, self.cfg)
+                r = rec.step_reward(0.0, 0.0, cfg)
             rec.ret += r
             rewards[aid] = r
-            terms[aid] = rec.outcome in ("success", "crash", "off_route")
-            timed_out = cut or self._t - rec.spawn_step >= self._life
-            truncs[aid] = timed_out and not terms[aid]
-            if truncs[aid]:
+            term = terms[aid] = rec.outcome in _TERMINAL
+            trunc = truncs[aid] = not term and (cut or self._t - rec.spawn_step >= self._life)
+            if trunc:
                 rec.outcome = "timeout"
             if rec.outcome is None:
                 alive.append(aid)
@@ -397,18 +412,22 @@ class DrivingEnv(ParallelEnv):
             cfg = self.cfg
             nrows, nmask, dist = observe.nearest(st, rows, cfg.neighbour_radius,
                                                  cfg.num_neighbours)
-            parts = [observe.ego_block(st, rows, self.geo, recs, cfg),
-                     observe.lidar(st, rows, dist, cfg.lidar_beams, cfg.lidar_range),
-                     observe.neighbour_block(st, rows, nrows, nmask, cfg.neighbour_radius,
-                                             cfg.max_speed).reshape(len(rows), -1),
-                     np.array([[r.mood.sa] for r in recs])]
+            # each block is written into its columns (float32: the same rounding as one
+            # cast of the whole float64 row)
+            full = np.empty((len(rows), self._view_dim), np.float32)
+            full[:, :self._lidar.start] = observe.ego_block(st, rows, self.geo, recs, cfg)
+            full[:, self._lidar] = observe.lidar(st, rows, dist, cfg.lidar_beams,
+                                                 cfg.lidar_range)
+            full[:, self._nbrs] = observe.neighbour_block(
+                st, rows, nrows, nmask, cfg.neighbour_radius, cfg.max_speed
+            ).reshape(len(rows), -1)
+            full[:, self._obs_dim - 1] = [r.mood.sa for r in recs]
             if self._nbr_sa is not None:
                 ids = st.ids
-                parts.append(np.array([[self._recs[ids[j]].mood.sa if ok and ids[j] in
-                                        self._recs else 0.0 for j, ok in zip(rr, mm,
-                                                                             strict=True)]
-                                       for rr, mm in zip(nrows, nmask, strict=True)]))
-            full = np.concatenate(parts, axis=1).astype(np.float32)
+                full[:, self._nbr_sa] = [[self._recs[ids[j]].mood.sa if ok and ids[j] in
+                                          self._recs else 0.0 for j, ok in zip(rr, mm,
+                                                                               strict=True)]
+                                         for rr, mm in zip(nrows, nmask, strict=True)]
             views = dict(zip(present, full, strict=True))
             if cfg.emotion in ("obs", "both"):
                 for aid, rec in zip(present, recs, strict=True):
@@ -420,20 +439,21 @@ class DrivingEnv(ParallelEnv):
                             std=cfg.obs_noise_std, drop_prob=cfg.obs_drop_prob,
                             neighbour_sa=self._nbr_sa)
                         views[aid] = o.astype(np.float32)
+            for rec, view in zip(recs, views.values(), strict=True):
+                rec.last_view = view
             # agent neighbours within the radius, for infos (CoPO, NePO): one nonzero for all
             is_agent = np.fromiter((v in self._recs for v in st.ids), bool, len(st.ids))
             pi, pj = np.nonzero((dist <= cfg.neighbour_radius) & is_agent)
-            names = [st.ids[j] for j in pj.tolist()]
+            names = list(map(st.ids.__getitem__, pj.tolist()))
             cuts = np.searchsorted(pi, np.arange(len(present) + 1)).tolist()
-            for i, rec in enumerate(recs):
-                rec.neighbours = names[cuts[i]:cuts[i + 1]]
-        for aid in aids:
-            rec = self._recs[aid]
-            if aid in views:
-                rec.last_view = views[aid]
-            else:  # gone from SUMO this step: its last view
-                views[aid] = rec.last_view if rec.last_view is not None else \
-                    np.zeros(self._view_dim, np.float32)
+            for rec, lo, hi in zip(recs, cuts, cuts[1:]):
+                rec.neighbours = names[lo:hi]
+        if len(views) < len(aids):
+            for aid in aids:
+                if aid not in views:  # gone from SUMO this step: its last view
+                    last = self._recs[aid].last_view
+                    views[aid] = last if last is not None else np.zeros(self._view_dim,
+                                                                        np.float32)
         d = self._obs_dim
         obs = {aid: v[:d] for aid, v in views.items()} if self._nbr_sa is not None else views
         central: dict[str, np.ndarray] = {}
@@ -490,8 +510,10 @@ class DrivingEnv(ParallelEnv):
     def _free_slots(self) -> list[int]:
         centres = self._state.centre
         if len(centres):
-            gap = np.linalg.norm(self._slot_xy[:, None, :] - centres[None, :, :], axis=-1)
-            ok = gap.min(axis=1) >= _FREE_RADIUS
+            # x and y apart: the norm's sqrt(dx^2 + dy^2) without (slots, m, 2) temporaries
+            dx = self._slot_xy[:, :1] - centres[:, 0]
+            dy = self._slot_xy[:, 1:] - centres[:, 1]
+            ok = np.sqrt(dx * dx + dy * dy).min(axis=1) >= _FREE_RADIUS
         else:
             ok = np.ones(len(self._slot_xy), dtype=bool)
         return [i for i in np.flatnonzero(ok).tolist() if i not in self._taken]
@@ -531,6 +553,7 @@ class DrivingEnv(ParallelEnv):
     def _confirm_departures(self, new: list[str]) -> list[str]:
         """Drop agents SUMO could not insert (blocked slot): their ids were never exposed."""
         ok = []
+        kin = self._kinematics() if new else None
         for aid in new:
             row = self._state.index.get(aid)
             if row is None and self._recs[aid].outcome is None:
@@ -540,14 +563,20 @@ class DrivingEnv(ParallelEnv):
             rec = self._recs[aid]
             if row is not None:
                 rec.odometer0 = rec.odometer = float(self._state.odometer[row])
-                self._update_kinematics(rec, row)
+                self._update_kinematics(rec, row, kin)
             ok.append(aid)
         return ok
 
-    def _update_kinematics(self, rec: AgentRecord, row: int) -> None:
+    def _kinematics(self) -> tuple[list[float], list[float], list[int]]:
+        """Centre x, y and route index of every vehicle, as lists for per-agent reads."""
         st = self._state
-        rec.xy = (float(st.centre[row, 0]), float(st.centre[row, 1]))
-        rec.on_route = self.geo.leads_on(st.lane[row], rec.route, int(st.route_index[row]))
+        return st.centre[:, 0].tolist(), st.centre[:, 1].tolist(), st.route_index.tolist()
+
+    def _update_kinematics(self, rec: AgentRecord, row: int,
+                           kin: tuple[list[float], list[float], list[int]]) -> None:
+        xs, ys, route_index = kin
+        rec.xy = (xs[row], ys[row])
+        rec.on_route = self.geo.leads_on(self._state.lane[row], rec.route, route_index[row])
 
     def _finish(self, rec: AgentRecord, row: int | None) -> dict:
         """Take an ended agent out of SUMO if it is still there; returns its record."""

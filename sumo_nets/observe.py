@@ -29,6 +29,9 @@ EGO_FEATURES = (
 NEIGHBOUR_FEATURES = ("dx / radius", "dy / radius", "dvx / (2 max_speed)",
                       "dvy / (2 max_speed)", "present")
 _CIRCLES = 3  # each vehicle body is three discs along its length for the lidar
+_DISC_OFFSETS = np.linspace(-(VEHICLE_LENGTH / 2 - VEHICLE_WIDTH / 2),
+                            VEHICLE_LENGTH / 2 - VEHICLE_WIDTH / 2, _CIRCLES)
+"""Disc centres along the body from its centre (m): the end discs touch the bumpers."""
 NEIGHBOUR_COUNT_SCALE = 10.0
 """nbr_mean central features: the neighbour count is divided by this."""
 
@@ -65,8 +68,14 @@ def _rotate(vec: np.ndarray, direction: np.ndarray) -> np.ndarray:
 
 
 def nearest(state, agent_rows: np.ndarray, radius: float, k: int):
-    """K nearest other vehicles within `radius` of each agent: (rows (n, k), mask (n, k))."""
-    d = np.linalg.norm(state.centre[agent_rows][:, None, :] - state.centre[None, :, :], axis=-1)
+    """K nearest other vehicles within `radius` of each agent: (rows (n, k), mask (n, k),
+    distances (n, m) with inf at each agent's own row)."""
+    # x and y apart: the same sqrt(dx^2 + dy^2) as a norm over (n, m, 2), without the
+    # 3-d temporaries and the reduction over an axis of two
+    cx, cy = state.centre[:, 0], state.centre[:, 1]
+    dx = cx[agent_rows][:, None] - cx
+    dy = cy[agent_rows][:, None] - cy
+    d = np.sqrt(dx * dx + dy * dy)
     d[np.arange(len(agent_rows)), agent_rows] = np.inf
     m = d.shape[1]
     kk = min(k, max(m - 1, 0))
@@ -88,7 +97,9 @@ def lidar(state, agent_rows: np.ndarray, dist: np.ndarray, beams: int, rng_m: fl
     Bodies are three discs of the vehicle's half width along its length; beam 0 points
     forward and beams go counter-clockwise. Each (agent, disc) pair only visits the few
     beams inside the disc's angular span, so the cost grows with pairs in range, not with
-    agents x vehicles x beams.
+    agents x vehicles x beams. The arrays are small (a few thousand entries), so the cost
+    is the number of numpy calls: x and y are kept apart (no (., 2) stacks) and each
+    vehicle's discs are placed once, not once per agent that sees it.
     """
     n, m = len(agent_rows), len(state.ids)
     out = np.full(n * beams, np.inf)
@@ -97,50 +108,63 @@ def lidar(state, agent_rows: np.ndarray, dist: np.ndarray, beams: int, rng_m: fl
     r = VEHICLE_WIDTH / 2
     ai, vj = np.nonzero(dist <= rng_m + VEHICLE_LENGTH / 2)  # pairs in range (self excluded)
     if len(ai):
-        offs = np.linspace(-(VEHICLE_LENGTH / 2 - r), VEHICLE_LENGTH / 2 - r, _CIRCLES)
-        fwd = state.direction[vj]
-        disc = state.centre[vj][:, None, :] + offs[None, :, None] * fwd[:, None, :]
-        rel = (disc - state.centre[agent_rows[ai]][:, None, :]).reshape(-1, 2)
-        ai = np.repeat(ai, _CIRCLES)
-        d = np.hypot(rel[:, 0], rel[:, 1])
-        keep = (d > r) & (d - r <= rng_m)  # a disc around the ego's own centre is a crash
-        rel, ai, d = rel[keep], ai[keep], d[keep]
+        cx, cy = state.centre[:, 0], state.centre[:, 1]
+        disc_x = cx[:, None] + _DISC_OFFSETS * state.direction[:, :1]  # (m, discs)
+        disc_y = cy[:, None] + _DISC_OFFSETS * state.direction[:, 1:]
+        ego = agent_rows[ai][:, None]
+        rel_x = (disc_x[vj] - cx[ego]).ravel()  # (pairs x discs), pair-major
+        rel_y = (disc_y[vj] - cy[ego]).ravel()
+        d = np.hypot(rel_x, rel_y)
+        # a disc around the ego's own centre is a crash
+        keep = np.flatnonzero((d > r) & (d - r <= rng_m))
+        rel_x, rel_y, d = rel_x[keep], rel_y[keep], d[keep]
+        ai = ai[keep // _CIRCLES]
         step = 2 * np.pi / beams
-        bearing = np.arctan2(rel[:, 1], rel[:, 0]) - state.heading[agent_rows[ai]]
+        bearing = np.arctan2(rel_y, rel_x) - state.heading[agent_rows][ai]
         half = np.arcsin(np.clip(r / d, 0.0, 1.0))
         k0 = np.ceil((bearing - half) / step).astype(np.int64)
         k1 = np.floor((bearing + half) / step).astype(np.int64)
         count = np.maximum(k1 - k0 + 1, 0)
-        pair = np.repeat(np.arange(len(d)), count)
-        k = k0[pair] + (np.arange(len(pair)) - np.repeat(np.cumsum(count) - count, count))
+        # beam k0, k0 + 1, ..., k1 of each disc, discs one after another
+        k = np.arange(count.sum()) + np.repeat(k0 - (np.cumsum(count) - count), count)
+        d, bearing = np.repeat(d, count), np.repeat(bearing, count)
         # exact ray-disc distance along beam k: t - sqrt(r^2 - d_perp^2)
-        delta = k * step - bearing[pair]
-        t = d[pair] * np.cos(delta)
-        perp2 = np.maximum(r * r - (d[pair] * np.sin(delta)) ** 2, 0.0)
-        np.minimum.at(out, ai[pair] * beams + np.mod(k, beams), t - np.sqrt(perp2))
+        delta = k * step - bearing
+        t = d * np.cos(delta)
+        perp2 = np.maximum(r * r - (d * np.sin(delta)) ** 2, 0.0)
+        np.minimum.at(out, np.repeat(ai, count) * beams + np.mod(k, beams), t - np.sqrt(perp2))
     return np.clip(out.reshape(n, beams) / rng_m, 0.0, 1.0)
 
 
 def neighbour_block(state, agent_rows, rows, mask, radius, max_speed) -> np.ndarray:
     """(n, K, 5): relative position and velocity of the K nearest, in the ego frame."""
     n, k = rows.shape
+    block = np.zeros((n, k, len(NEIGHBOUR_FEATURES)))
     if n == 0:
-        return np.zeros((0, k, len(NEIGHBOUR_FEATURES)))
-    vel = state.speed[:, None] * state.direction
-    ego_h = state.direction[agent_rows]
-    dpos = _rotate(state.centre[rows] - state.centre[agent_rows][:, None, :], ego_h)
-    dvel = _rotate(vel[rows] - vel[agent_rows][:, None, :], ego_h)
-    block = np.concatenate([dpos / radius, dvel / (2 * max_speed), np.ones((n, k, 1))], axis=-1)
+        return block
+    # x and y apart, as in `_rotate`: (n, K) arrays instead of (n, K, 2) stacks
+    cx, cy = state.centre[:, 0], state.centre[:, 1]
+    ux, uy = state.direction[:, 0], state.direction[:, 1]
+    vx, vy = state.speed * ux, state.speed * uy
+    c, s = ux[agent_rows][:, None], uy[agent_rows][:, None]
+    ego = agent_rows[:, None]
+    for col, (x, y, scale) in enumerate(((cx, cy, radius), (vx, vy, 2 * max_speed))):
+        dx, dy = x[rows] - x[ego], y[rows] - y[ego]
+        block[..., 2 * col] = (c * dx + s * dy) / scale
+        block[..., 2 * col + 1] = (-s * dx + c * dy) / scale
+    block[..., 4] = 1.0
     block[~mask] = 0.0
-    return np.clip(block, -1.0, 1.0)
+    return np.clip(block, -1.0, 1.0, out=block)
 
 
 def ego_block(state, agent_rows, geo, agents, cfg) -> np.ndarray:
     """(n, len(EGO_FEATURES)) ego and route features; `agents` are the AgentRecords in order."""
     n = len(agent_rows)
+    out = np.empty((n, len(EGO_FEATURES)))
     if n == 0:
-        return np.zeros((0, len(EGO_FEATURES)))
-    lr = np.array([geo.lane_index.get(state.lane[r], -1) for r in agent_rows])
+        return out
+    lanes, lane_row = state.lane, geo.lane_index.get
+    lr = np.array([lane_row(lanes[r], -1) for r in agent_rows.tolist()])
     per = np.array([(a.odometer0, a.route_length, a.dest_xy[0], a.dest_xy[1], a.last_action[0],
                      a.last_action[1], a.on_route) for a in agents], dtype=float)
     lat = state.lat_pos[agent_rows]
@@ -149,17 +173,25 @@ def ego_block(state, agent_rows, geo, agents, cfg) -> np.ndarray:
     half_w = VEHICLE_WIDTH / 2
     lane_err = state.heading[agent_rows] - geo.lane_angles(lr, pos)
     driven = state.odometer[agent_rows] - per[:, 0]
-    goal = _rotate(per[:, 2:4] - state.centre[agent_rows], state.direction[agent_rows])
-    goal /= np.maximum(np.hypot(goal[:, :1], goal[:, 1:]), 1e-6)
-    out = np.column_stack([
-        state.speed[agent_rows] / cfg.max_speed, per[:, 4], per[:, 5],
-        np.sin(lane_err), np.cos(lane_err),
-        lat / (geo.lane_width[lr] / 2),
-        (right_off + lat - half_w) / 10.0,
-        (geo.edge_width[lr] - right_off - lat - half_w) / 10.0,
-        per[:, 6],
-        (geo.lane_length[lr] - pos) / 100.0,
-        driven / per[:, 1], (per[:, 1] - driven) / 300.0, goal])
+    # the destination in the ego frame (as `_rotate`), as a unit vector
+    c, s = state.direction[agent_rows, 0], state.direction[agent_rows, 1]
+    gx, gy = per[:, 2] - state.centre[agent_rows, 0], per[:, 3] - state.centre[agent_rows, 1]
+    gx, gy = c * gx + s * gy, -s * gx + c * gy
+    norm = np.maximum(np.hypot(gx, gy), 1e-6)
+    # one column per feature, in EGO_FEATURES order
+    out[:, 0] = state.speed[agent_rows] / cfg.max_speed
+    out[:, 1:3] = per[:, 4:6]
+    out[:, 3] = np.sin(lane_err)
+    out[:, 4] = np.cos(lane_err)
+    out[:, 5] = lat / (geo.lane_width[lr] / 2)
+    out[:, 6] = (right_off + lat - half_w) / 10.0
+    out[:, 7] = (geo.edge_width[lr] - right_off - lat - half_w) / 10.0
+    out[:, 8] = per[:, 6]
+    out[:, 9] = (geo.lane_length[lr] - pos) / 100.0
+    out[:, 10] = driven / per[:, 1]
+    out[:, 11] = (per[:, 1] - driven) / 300.0
+    out[:, 12] = gx / norm
+    out[:, 13] = gy / norm
     unknown = lr < 0  # a lane the network tables do not know: neutral lane features
     if unknown.any():
         out[unknown, 3:8] = (0.0, 1.0, 0.0, 1.0, 1.0)

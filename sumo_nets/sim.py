@@ -6,6 +6,7 @@ process must close the first (parallel envs are processes).
 
 from __future__ import annotations
 
+import operator
 import weakref
 from dataclasses import dataclass
 
@@ -21,6 +22,7 @@ VEHICLE_WIDTH = 1.8
 # Read once per decision for every vehicle through subscriptions (not one getter per value).
 SUBSCRIBED = (tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_LANE_ID,
               tc.VAR_LANEPOSITION, tc.VAR_LANEPOSITION_LAT, tc.VAR_DISTANCE, tc.VAR_ROUTE_INDEX)
+_subscribed = operator.itemgetter(*SUBSCRIBED)
 AGENT_TYPE = "oih_agent"
 BACKGROUND_TYPE = "oih_background"
 # SUMO's defaults: all safety checks on, strategic/cooperative/speed-gain changes on.
@@ -147,19 +149,18 @@ def read_state() -> State:
     ids = list(res)
     if not ids:
         return empty_state()
-    vals = list(res.values())
-    front = np.array([r[tc.VAR_POSITION] for r in vals], dtype=float)
-    angle = np.array([r[tc.VAR_ANGLE] for r in vals], dtype=float)
-    heading = np.radians(90.0 - angle)  # SUMO: degrees, 0 = north, clockwise
-    direction = np.stack([np.cos(heading), np.sin(heading)], axis=-1)
-    return State(ids, {v: i for i, v in enumerate(ids)}, front,
-                 front - 0.5 * VEHICLE_LENGTH * direction, heading,
-                 np.array([r[tc.VAR_SPEED] for r in vals], dtype=float),
-                 [r[tc.VAR_LANE_ID] for r in vals],
-                 np.array([r[tc.VAR_LANEPOSITION] for r in vals], dtype=float),
-                 np.array([r[tc.VAR_LANEPOSITION_LAT] for r in vals], dtype=float),
-                 np.array([r[tc.VAR_DISTANCE] for r in vals], dtype=float),
-                 np.array([r[tc.VAR_ROUTE_INDEX] for r in vals], dtype=np.int64), direction)
+    # one pass over the results, then one array per variable (SUBSCRIBED order)
+    pos, angle, speed, lane, lane_pos, lat, dist, route_index = zip(*map(_subscribed, res.values()))
+    front = np.array(pos, dtype=float)
+    floats = np.array((angle, speed, lane_pos, lat, dist), dtype=float)
+    heading = np.radians(90.0 - floats[0])  # SUMO: degrees, 0 = north, clockwise
+    direction = np.empty((len(ids), 2))
+    np.cos(heading, out=direction[:, 0])
+    np.sin(heading, out=direction[:, 1])
+    return State(ids, dict(zip(ids, range(len(ids)))), front,
+                 front - 0.5 * VEHICLE_LENGTH * direction, heading, floats[1], list(lane),
+                 floats[2], floats[3], floats[4], np.array(route_index, dtype=np.int64),
+                 direction)
 
 
 def step_and_collect() -> tuple[list[str], list[str], list[tuple[str, str, str]]]:
