@@ -5,7 +5,8 @@
 - ``plot``: the network with one episode's trajectories and crash points;
 - ``train``: IPPO, CoPO, NePO or IPPO with reward shaping into a run directory;
 - ``eval``: a training run's checkpoint, records for ``oih report drive``;
-- ``curves``: training curves of several runs, mean ± std over seeds per method.
+- ``curves``: training curves of several runs, mean ± std over seeds per method;
+- ``emotion``: the emotion of a run's irrational agents over time, waiting vs moving.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from cli.errors import choice, non_negative, out_file, positive
 
 app = typer.Typer(no_args_is_help=True,
                   help="The driving world: reference-policy rollouts, trajectory maps, "
-                       "training, evaluation and training curves.")
+                       "training, evaluation, training curves and emotion pictures.")
 
 
 def scenario_names() -> list[str]:
@@ -261,4 +262,21 @@ def curves(run_dirs: list[Path] = typer.Argument(..., help="drive training run d
 
     out_file(out, FIGURE_SUFFIXES, "figure")  # refused before reading any run
     plot_curves(run_dirs, out, metric)
+    typer.echo(f"wrote {out}")
+
+
+@app.command()
+def emotion(run_dir: Path = typer.Argument(..., help="a drive rollout or eval directory "
+                                                     "recorded with --emotion"),
+            out: Path = typer.Option(Path("emotion.png"), help="output image"),
+            ) -> None:
+    """The emotion of the run's irrational agents over their lives, for agents that waited
+    at least 10 s and agents that never waited 2 s, and emotion per decision while waiting
+    and moving (from trajectories.csv)."""
+    from reports.emotion import plot_emotion
+    from reports.maps import FIGURE_SUFFIXES
+
+    out_file(out, FIGURE_SUFFIXES, "figure")
+    for line in plot_emotion(run_dir, out).lines():
+        typer.echo(line)
     typer.echo(f"wrote {out}")

@@ -16,6 +16,7 @@ spent waiting and moving. ``python -m reports.emotion RUN_DIR OUT.png`` writes i
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -54,13 +55,46 @@ def longest_wait(speeds, dt: float) -> float:
     return best * dt
 
 
-def plot_emotion(run_dir, out: str | Path) -> Path:
-    """The emotion of the run's irrational agents over time, waiting vs moving (a PNG)."""
-    import matplotlib
+GROUPS = ("waited ≥ 10 s", "between", "never waited 2 s")
+"""Agents by their longest wait: at least `LONG_WAIT_S`, in between, under `SHORT_WAIT_S`."""
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+@dataclass
+class EmotionSummary:
+    """The emotion of a run's irrational agents, by how long they waited."""
+
+    dt: float
+    """Seconds between trajectory samples."""
+    series: dict[str, list[np.ndarray]]
+    """Per group (`GROUPS`): each agent's emotion over its life, one value per sample."""
+    waiting_e: np.ndarray
+    """Emotion at every sample at which an agent waited."""
+    moving_e: np.ndarray
+    """Emotion at every other sample."""
+
+    def angry_share(self, group: str) -> float:
+        """Share of the group's agents whose emotion exceeded 0.5 (nan for no agents)."""
+        series = self.series[group]
+        return float(np.mean([e.max() > 0.5 for e in series])) if series else float("nan")
+
+    def lines(self) -> list[str]:
+        """One line per group and one for waiting against moving (for pages and logs)."""
+        out = [f"{g.replace('between', 'waited 2-10 s')}: {len(self.series[g])} agents, "
+               f"{100 * self.angry_share(g):.0f} % reach e > 0.5" for g in GROUPS]
+        out.append(f"emotion per sample: mean {self.waiting_e.mean() if self.waiting_e.size else 0:.2f}"
+                   f" while waiting ({self.waiting_e.size} samples), "
+                   f"{self.moving_e.mean() if self.moving_e.size else 0:.2f} while moving "
+                   f"({self.moving_e.size} samples)")
+        return out
+
+
+def _run_config(run) -> dict:
+    return {**run.config, **(run.config.get("env") or {})}  # eval: the env in force
+
+
+def summarise_emotion(run_dir) -> EmotionSummary:
+    """The irrational agents of a run whose trajectories.csv has ``speed`` and ``emotion``,
+    grouped by their longest wait."""
     run = open_run(run_dir, "drive")
     traj = run.read_table("trajectories.csv")
     need = {"episode", "agent", "step", "speed", "emotion", "irrational"}
@@ -68,12 +102,12 @@ def plot_emotion(run_dir, out: str | Path) -> Path:
         raise RunDirError(f"{run.path / 'trajectories.csv'} lacks column(s) "
                           f"{', '.join(sorted(need - set(traj.columns)))}; record it again "
                           f"with this version")
-    cfg = {**run.config, **(run.config.get("env") or {})}  # eval: the env in force
+    cfg = _run_config(run)
     dt = cfg["step_length"] * cfg["decision_repeat"] * cfg.get("trajectory_every", 5)
     traj = traj[traj["irrational"] == 1]
     if traj.empty:
         raise RunDirError(f"{run.path} has no irrational agents (run with --emotion)")
-    groups = {"waited ≥ 10 s": [], "never waited 2 s": [], "between": []}
+    series: dict[str, list[np.ndarray]] = {g: [] for g in GROUPS}
     wait_e, move_e = [], []
     for _, g in traj.sort_values("step").groupby(["episode", "agent"]):
         v, e = g["speed"].to_numpy(), g["emotion"].to_numpy()
@@ -81,9 +115,22 @@ def plot_emotion(run_dir, out: str | Path) -> Path:
         wait_e.append(e[w])
         move_e.append(e[~w])
         lw = longest_wait(v, dt)
-        key = "waited ≥ 10 s" if lw >= LONG_WAIT_S else \
-            "never waited 2 s" if lw < SHORT_WAIT_S else "between"
-        groups[key].append(e)
+        key = GROUPS[0] if lw >= LONG_WAIT_S else GROUPS[2] if lw < SHORT_WAIT_S else GROUPS[1]
+        series[key].append(e)
+    return EmotionSummary(dt, series, np.concatenate(wait_e), np.concatenate(move_e))
+
+
+def plot_emotion(run_dir, out: str | Path) -> EmotionSummary:
+    """The emotion of the run's irrational agents over time, waiting vs moving (a PNG at
+    `out`); returns the summary it drew."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    summary = summarise_emotion(run_dir)
+    cfg = _run_config(open_run(run_dir, "drive"))
+    dt, groups = summary.dt, summary.series
     fig, (ax, hx) = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [3, 2]})
     # drawn in this order: the calm agents' lines on top
     colours = {"waited ≥ 10 s": "#c53030", "between": "#a0aec0", "never waited 2 s": "#2b6cb0"}
@@ -91,7 +138,7 @@ def plot_emotion(run_dir, out: str | Path) -> Path:
         series = groups[key]
         for e in series:
             ax.plot(np.arange(len(e)) * dt, e, color=colour, lw=0.8, alpha=0.5)
-        angry = np.mean([e.max() > 0.5 for e in series]) if series else float("nan")
+        angry = summary.angry_share(key)
         ax.plot([], [], color=colour, lw=2,
                 label=f"{key.replace('between', 'waited 2-10 s')}: {len(series)} agents, "
                       f"{100 * angry:.0f} % reach e > 0.5")
@@ -102,7 +149,7 @@ def plot_emotion(run_dir, out: str | Path) -> Path:
     ax.set_ylim(-0.03, 1.35)
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title("irrational agents: emotion over their lives", fontsize=10)
-    we, me = np.concatenate(wait_e), np.concatenate(move_e)
+    we, me = summary.waiting_e, summary.moving_e
     bins = np.linspace(0, 1, 21)
     hx.hist([me, we], bins=bins, color=["#2b6cb0", "#c53030"], density=True,
             label=[f"moving ({len(me)} samples, mean e {me.mean():.2f})",
@@ -120,10 +167,10 @@ def plot_emotion(run_dir, out: str | Path) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
     plt.close(fig)
-    return out
+    return summary
 
 
 if __name__ == "__main__":
     if len(sys.argv) != 3:
         sys.exit("usage: python -m reports.emotion RUN_DIR OUT.png")
-    print(plot_emotion(sys.argv[1], sys.argv[2]))
+    print("\n".join(plot_emotion(sys.argv[1], sys.argv[2]).lines()))
