@@ -79,13 +79,17 @@ class EmotionSummary:
 
     def lines(self) -> list[str]:
         """One line per group and one for waiting against moving (for pages and logs)."""
-        out = [f"{g.replace('between', 'waited 2-10 s')}: {len(self.series[g])} agents, "
-               f"{100 * self.angry_share(g):.0f} % reach e > 0.5" for g in GROUPS]
+        out = [_group_line(g, len(self.series[g]), self.angry_share(g)) for g in GROUPS]
         out.append(f"emotion per sample: mean {self.waiting_e.mean() if self.waiting_e.size else 0:.2f}"
                    f" while waiting ({self.waiting_e.size} samples), "
                    f"{self.moving_e.mean() if self.moving_e.size else 0:.2f} while moving "
                    f"({self.moving_e.size} samples)")
         return out
+
+
+def _group_line(group: str, agents: int, angry: float) -> str:
+    share = f"{100 * angry:.0f} % reach e > 0.5" if agents else "none to measure"
+    return f"{group.replace('between', 'waited 2-10 s')}: {agents} agents, {share}"
 
 
 def _run_config(run) -> dict:
@@ -138,10 +142,8 @@ def plot_emotion(run_dir, out: str | Path) -> EmotionSummary:
         series = groups[key]
         for e in series:
             ax.plot(np.arange(len(e)) * dt, e, color=colour, lw=0.8, alpha=0.5)
-        angry = summary.angry_share(key)
         ax.plot([], [], color=colour, lw=2,
-                label=f"{key.replace('between', 'waited 2-10 s')}: {len(series)} agents, "
-                      f"{100 * angry:.0f} % reach e > 0.5")
+                label=_group_line(key, len(series), summary.angry_share(key)))
     longest = max(len(e) for es in groups.values() for e in es) * dt
     ax.set_xlim(0, min(longest, 120.0))
     ax.set_xlabel("time since spawn (s)" + (", first 120 s" if longest > 120 else ""))
@@ -160,7 +162,8 @@ def plot_emotion(run_dir, out: str | Path) -> EmotionSummary:
     hx.legend(fontsize=8)
     hx.set_title("emotion per decision, waiting vs moving", fontsize=10)
     fig.suptitle(f"{cfg.get('scenario', '')} · {cfg.get('policy', cfg.get('method', ''))} · "
-                 f"emotion {cfg.get('emotion', '')} · model {cfg.get('emotion_model', '')}",
+                 f"emotion {cfg.get('emotion', '')}"
+                 + (f" · model {cfg['emotion_model']}" if cfg.get("emotion_model") else ""),
                  fontsize=10)
     fig.tight_layout()
     out = Path(out)
