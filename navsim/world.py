@@ -155,5 +155,17 @@ class World:
         rgb = np.asarray(rgba, np.uint8).reshape(size, size, 4)[:, :, :3].copy()
         if not seg:
             return rgb, None
+        return rgb, self._items(mask, size)
+
+    def _items(self, mask, size: int) -> np.ndarray:
         mask = np.asarray(mask, np.int64).reshape(size, size)
-        return rgb, self.item_of_body[np.clip(mask, -1, len(self.item_of_body) - 2) + 1]
+        return self.item_of_body[np.clip(mask, -1, len(self.item_of_body) - 2) + 1]
+
+    def render_depth(
+        self, x: float, y: float, yaw_deg: float, horizon_deg: float, size: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """RGB, item index per pixel and the raw depth buffer (in [0, 1]; metres via
+        `navsim.labels.metric_depth`) of one render: the same call as `render`."""
+        _, _, rgba, depth, mask = self.raw(self.view_matrix(x, y, yaw_deg, horizon_deg), size)
+        rgb = np.asarray(rgba, np.uint8).reshape(size, size, 4)[:, :, :3].copy()
+        return rgb, self._items(mask, size), np.asarray(depth, np.float32).reshape(size, size)
