@@ -207,17 +207,23 @@ prior_app = typer.Typer(no_args_is_help=True, help="The object co-location prior
 app.add_typer(prior_app, name="prior")
 
 
-def _scene_list(split: str, rooms: str, scenes: str | None) -> list[tuple[str, int]]:
+def _split_indices(split: str, scenes: str | None) -> tuple[int, ...]:
+    """The scene indices of `split` (all, or the comma list `scenes`, checked)."""
     from navsim.catalog import SPLITS, check_index, check_split
 
     check_split(split)
-    indices = list(SPLITS[split])
-    if scenes:
-        indices = [check_index(i) for i in int_list(scenes, "scenes")]
-        bad = [i for i in indices if i not in SPLITS[split]]
-        if bad:
-            r = SPLITS[split]
-            raise UserError(f"scene {bad[0]} is not in the {split} split ({r.start}..{r.stop - 1})")
+    if not scenes:
+        return tuple(SPLITS[split])
+    indices = [check_index(i) for i in int_list(scenes, "scenes")]
+    bad = [i for i in indices if i not in SPLITS[split]]
+    if bad:
+        r = SPLITS[split]
+        raise UserError(f"scene {bad[0]} is not in the {split} split ({r.start}..{r.stop - 1})")
+    return tuple(indices)
+
+
+def _scene_list(split: str, rooms: str, scenes: str | None) -> list[tuple[str, int]]:
+    indices = _split_indices(split, scenes)
     return [(room, i) for room in _rooms(rooms) for i in indices]
 
 
@@ -240,8 +246,8 @@ def cache_build(
 
     from rich.progress import Progress
 
-    from navsim.cache import CacheSettings, build, default_dir
-    from navsim.perception import default_encoder_path, encoder_fingerprint
+    from navsim.cache import build, default_dir, settings_for
+    from navsim.encoder import default_encoder_path
 
     jobs = _scene_list(split, rooms, scenes)
     if not 16 <= resolution <= 300:
@@ -253,8 +259,7 @@ def cache_build(
     if enc_path is not None and not Path(enc_path).is_file():
         raise UserError(f"encoder {enc_path} does not exist; train one with "
                         "`oih nav perception train` or pass --encoder none")
-    settings = CacheSettings(resolution=resolution,
-                             encoder=encoder_fingerprint(enc_path) if enc_path else "none")
+    settings = settings_for(resolution, enc_path)
     folder = cache_dir or default_dir(resolution)
     workers = workers or os.cpu_count() or 1
     t0 = time.perf_counter()
@@ -270,44 +275,176 @@ def cache_build(
                f"{'none' if enc_path is None else enc_path})")
 
 
+def _stage_bar(bar):
+    """progress(stage, done, total) onto one rich task per stage."""
+    tasks: dict[str, int] = {}
+
+    def progress(stage, n, total):
+        if stage not in tasks:
+            tasks[stage] = bar.add_task(stage, total=total)
+        bar.update(tasks[stage], completed=n)
+
+    return progress
+
+
 @perception_app.command("train")
 def perception_train(
-    views_per_scene: int = typer.Option(100, help="training views per training scene"),
+    views_per_scene: int = typer.Option(150, help="training views per training scene"),
     val_views_per_scene: int = typer.Option(40, help="held-out views per val scene"),
-    epochs: int = typer.Option(6, help="training epochs"),
+    epochs: int = typer.Option(8, help="training epochs"),
+    rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
     seed: int = typer.Option(0, help="seed"),
-    threads: int = typer.Option(1, help="torch CPU threads"),
+    threads: int = typer.Option(0, help="torch CPU threads (0: one per core)"),
+    workers: int = typer.Option(0, help="processes rendering views (0: one per core)"),
     render_resolution: int = typer.Option(128, help="views are rendered at this size, then "
                                           "resized to the encoder input (match the cache)"),
     out: Path = typer.Option(None, help="encoder file (default under the oih cache)"),
 ) -> None:
-    """Pretrain the encoder on training-scene views (multi-label visibility); print val mAP."""
+    """Train the encoder on training-scene views (per-cell categories, distances and depth);
+    print held-out figures on val scenes (goal: mAP >= 80 %)."""
     from rich.progress import Progress
 
-    from navsim.perception import PerceptionConfig, default_encoder_path, train_encoder
+    from navsim.encoder import default_encoder_path
+    from navsim.perception import PerceptionConfig, train_encoder
 
     for v, what in ((views_per_scene, "views per scene"), (val_views_per_scene,
-                    "val views per scene"), (epochs, "epochs"), (threads, "threads")):
+                    "val views per scene"), (epochs, "epochs")):
         positive(v, what)
+    non_negative(threads, "threads")
+    non_negative(workers, "workers")
     if not 16 <= render_resolution <= 300:
         raise UserError(f"render resolution must be within 16..300, got {render_resolution}")
     out = out or default_encoder_path()
     writable_folder(out.parent)
     cfg = PerceptionConfig(views_per_scene=views_per_scene, val_views_per_scene=val_views_per_scene,
-                           epochs=epochs, seed=seed, threads=threads,
-                           render_resolution=render_resolution)
+                           epochs=epochs, seed=seed, threads=threads, workers=workers,
+                           rooms=_rooms(rooms), render_resolution=render_resolution)
     with Progress() as bar:
-        tasks: dict[str, int] = {}
+        result = train_encoder(cfg, out, _stage_bar(bar))
+    typer.echo(perception_summary(result, out))
 
-        def progress(stage, n, total):
-            if stage not in tasks:
-                tasks[stage] = bar.add_task(stage, total=total)
-            bar.update(tasks[stage], completed=n)
 
-        result = train_encoder(cfg, out, progress)
-    typer.echo(f"held-out mAP on val scenes: {100 * result['val_map']:.1f} % over "
-               f"{len(result['ap'])} categories ({result['train_views']} training views, "
-               f"{result['val_views']} val views) -> {out}")
+def perception_summary(result: dict, out: Path) -> str:
+    goal = "met" if result["val_map"] >= 0.8 else "NOT met"
+    worst = sorted(result["ap"].items(), key=lambda kv: kv[1])[:3]
+    succ = result["success_ap"]
+    secs = result["seconds"]
+    return (f"held-out mAP on val scenes: {100 * result['val_map']:.1f} % over "
+            f"{len(result['ap'])} categories (goal >= 80 %: {goal}; lowest "
+            + ", ".join(f"{k} {100 * v:.0f}" for k, v in worst)
+            + f"); per-cell mAP {100 * result['cell_map']:.1f} %; success AP over "
+            f"{len(succ)} targets {100 * sum(succ.values()) / max(len(succ), 1):.1f} %; depth "
+            f"error {result['depth_mae_m']:.2f} m ({result['train_views']} training views, "
+            f"{result['val_views']} val views; render {secs['render']:.0f} s, train "
+            f"{secs['train']:.0f} s) -> {out}")
+
+
+@perception_app.command("probe")
+def perception_probe(
+    rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
+    setup: int = typer.Option(1, help="1: success within 1.0 m; 2: within 1.5 m"),
+    resolution: int = typer.Option(128, help="view size of the cache (px)"),
+    cache_dir: Path = typer.Option(None, help="cache folder (default under the oih cache)"),
+    out: Path = typer.Option(None, help="also write the per-target table (.csv)"),
+) -> None:
+    """Fit a linear probe of "Stop would succeed here for target t" on the cached features
+    of the training scenes; print its AUC on the val scenes (goal >= 0.9)."""
+    from rich.progress import Progress
+
+    from navsim.probe import ProbeConfig, run_probe
+    from navsim.truth import setup_distance
+
+    setup_distance(setup)
+    out = out_file(out, (".csv",), "table")
+    cfg = ProbeConfig(rooms=_rooms(rooms), setup=setup, resolution=resolution,
+                      cache_dir=str(cache_dir) if cache_dir else None)
+    with Progress(transient=True) as bar:
+        task = bar.add_task("fit probes", total=None)
+        result = run_probe(cfg, lambda n, total: bar.update(task, completed=n, total=total))
+    typer.echo(f"{'target':14s} {'rooms':20s} {'train AUC':>9s} {'val AUC':>8s} "
+               f"{'val pos %':>9s}")
+    for r in result["rows"]:
+        typer.echo(f"{r['target']:14s} {r['rooms']:20s} {r['train_auc']:9.3f} "
+                   f"{r['val_auc']:8.3f} {100 * r['val_positive']:9.2f}")
+    goal = "met" if result["mean_val_auc"] >= 0.9 else "NOT met"
+    typer.echo(f"probe on {tuple(result['feature_shape'])} maps, setup {setup}: mean val AUC "
+               f"{result['mean_val_auc']:.3f} (lowest {result['min_val_auc']:.3f}; goal >= "
+               f"0.9: {goal}), mean train AUC {result['mean_train_auc']:.3f}")
+    if out is not None:
+        import pandas as pd
+
+        from reports.records import atomic_write_text
+
+        atomic_write_text(out, pd.DataFrame(result["rows"]).to_csv(index=False))
+        typer.echo(f"wrote {out}")
+
+
+@app.command("prepare")
+def prepare(
+    rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
+    resolution: int = typer.Option(128, help="cache and encoder view size (px)"),
+    views_per_scene: int = typer.Option(150, help="encoder training views per training scene"),
+    epochs: int = typer.Option(8, help="encoder training epochs"),
+    prior_views: int = typer.Option(200, help="prior: sampled views per training scene"),
+    train_scenes: str = typer.Option(None, help="training scene indices (default: all 20)"),
+    val_scenes: str = typer.Option(None, help="val scene indices (default: all 5)"),
+    test_scenes: str = typer.Option(None, help="test scene indices (default: all 5)"),
+    workers: int = typer.Option(0, help="processes (0: one per core)"),
+    seed: int = typer.Option(0, help="seed of the encoder's views and initialisation"),
+    images: bool = typer.Option(False, help="also store the RGB views in the cache (large)"),
+    cache_dir: Path = typer.Option(None, help="cache folder (default under the oih cache)"),
+    encoder_out: Path = typer.Option(None, help="encoder file (default under the oih cache)"),
+    prior_out: Path = typer.Option(None, help="prior .npz (default under the oih cache)"),
+    force: bool = typer.Option(False, help="rebuild cached scenes; wipe a cache built with "
+                                           "other settings"),
+) -> None:
+    """Prepare the house world in one go: train the encoder, then build the caches of every
+    split and the co-location prior, on every core; prints the figures and stage times."""
+    from rich.progress import Progress
+
+    from navsim.perception import PerceptionConfig
+    from navsim.prepare import PrepareConfig
+    from navsim.prepare import prepare as run_prepare
+    from navsim.prior import PriorConfig
+
+    for v, what in ((views_per_scene, "views per scene"), (epochs, "epochs"),
+                    (prior_views, "prior views")):
+        positive(v, what)
+    non_negative(workers, "workers")
+    if not 16 <= resolution <= 300:
+        raise UserError(f"resolution must be within 16..300, got {resolution}")
+    chosen = {}
+    for split, text in (("train", train_scenes), ("val", val_scenes), ("test", test_scenes)):
+        chosen[split] = _split_indices(split, text)
+    if prior_out is not None:
+        check_suffix(prior_out, (".npz",), "prior", label=f"--prior-out {prior_out}",
+                     error=UserError)
+    for path in (encoder_out, prior_out):
+        if path is not None:
+            writable_folder(path.parent)
+    cfg = PrepareConfig(
+        rooms=_rooms(rooms), resolution=resolution,
+        perception=PerceptionConfig(views_per_scene=views_per_scene, epochs=epochs, seed=seed,
+                                    train_scenes=chosen["train"], val_scenes=chosen["val"]),
+        prior=PriorConfig(views_per_scene=prior_views, train_scenes=chosen["train"]),
+        scenes=chosen, workers=workers, images=images, force=force,
+        cache_dir=str(cache_dir) if cache_dir else None,
+        encoder_out=str(encoder_out) if encoder_out else None,
+        prior_out=str(prior_out) if prior_out else None)
+    with Progress() as bar:
+        result = run_prepare(cfg, _stage_bar(bar))
+    enc = result["encoder"]
+    typer.echo(perception_summary(enc, Path(result["encoder_path"])))
+    edges = ", ".join(f"{r} {n}" for r, n in result["prior"]["edges"].items())
+    typer.echo(f"prior from {result['prior']['views']} training views: edges {edges} -> "
+               f"{result['prior']['path']}")
+    typer.echo(f"cache: {result['scenes']} scenes, {result['states']} states, "
+               f"{tuple(result['feature_shape'])} float16 maps = "
+               f"{result['feature_bytes'] / 1e9:.2f} GB -> {result['cache_dir']}")
+    s = result["seconds"]
+    typer.echo(f"stages on {result['workers']} processes: views {s['views']:.0f} s, encoder "
+               f"{s['encoder']:.0f} s, caches + prior {s['caches_and_prior']:.0f} s; total "
+               f"{s['total']:.0f} s ({s['total'] / 60:.1f} min)")
 
 
 @prior_app.command("build")

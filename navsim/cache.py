@@ -6,11 +6,16 @@ Layout of a cache folder::
     scenes/<scene>/graph.npz      state graph, poses, per-state visible categories (CSR),
                                   success states per target for both setups
     scenes/<scene>/rgb.npy        uint8 (n_states, R, R, 3)  -- only when built with images
-    scenes/<scene>/features.npy   float16 (n_states, 512)   -- only when built with an encoder
+    scenes/<scene>/features.npy   float16 (n_states, C, H, W) -- only when built with an
+                                  encoder: its spatial feature map, (128, 4, 4) by default
 
 The fingerprint covers everything that changes what a state looks like (resolution, grid,
-camera, renderer, visibility rule, encoder weights). A cache whose fingerprint or scene
-hash differs from what is asked for is refused, never silently used.
+camera, renderer, visibility rule, encoder weights, the feature map's shape, the file
+layout). A cache whose fingerprint or scene hash differs from what is asked for is refused,
+never silently used.
+
+Size: ``n_states x prod(feature_shape) x 2`` bytes of features plus the graph
+(`cache_bytes`); the 120 scenes hold 396,768 states, so (128, 4, 4) maps take 1.63 GB.
 """
 
 from __future__ import annotations
@@ -34,7 +39,10 @@ from navsim.visibility import VisibilityConfig
 from navsim.world import EYE_HEIGHT, FOV, World
 from reports.records import atomic_write
 
-FORMAT = 1
+FEATURE_VIEWS = ("map", "pooled")
+"""How a cached env serves `features`: the (C, H, W) map, or (`pooled`) the map averaged
+to 2 x 2 cells and flattened (C * 4 values), the input of the model before the map."""
+FORMAT = 2  # 2: features are (C, H, W) maps, their shape in the settings
 
 
 class CacheError(ValueError):
@@ -67,6 +75,8 @@ class CacheSettings:
     visibility: tuple[int, int] = (VisibilityConfig().resolution, VisibilityConfig().min_pixels)
     """(segmentation side in px, pixels an item needs to count as visible) of the success
     rule."""
+    feature_shape: tuple[int, ...] = ()
+    """(C, H, W) of the cached feature maps; () without an encoder."""
     format: int = FORMAT
     """Cache file layout version."""
 
@@ -75,6 +85,30 @@ class CacheSettings:
 
         text = json.dumps(asdict(self), sort_keys=True, default=list)
         return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def settings_for(resolution: int, encoder_path: str | None) -> CacheSettings:
+    """The settings of a cache at `resolution` with the encoder at `encoder_path` (or none)."""
+    if encoder_path is None:
+        return CacheSettings(resolution=int(resolution))
+    from navsim.encoder import encoder_feature_shape, encoder_fingerprint
+
+    return CacheSettings(resolution=int(resolution), encoder=encoder_fingerprint(encoder_path),
+                         feature_shape=encoder_feature_shape(encoder_path))
+
+
+def feature_bytes(n_states: int, feature_shape: tuple[int, ...]) -> int:
+    """Bytes of the float16 feature maps of `n_states` states."""
+    return 2 * int(n_states) * int(np.prod(feature_shape)) if feature_shape else 0
+
+
+def pooled_vector(feature_map: np.ndarray) -> np.ndarray:
+    """The map average-pooled to 2 x 2 cells and flattened: (..., C, G, G) -> (..., C * 4),
+    512 values for the default encoder, the size the pre-map navigation model reads."""
+    *lead, c, g, _ = feature_map.shape
+    h = g // 2
+    m = feature_map.reshape(*lead, c, 2, h, 2, h).mean(axis=(-3, -1))
+    return m.reshape(*lead, c * 4)
 
 
 def default_dir(resolution: int) -> Path:
@@ -108,35 +142,54 @@ def build_scene(room: str, index: int, settings: CacheSettings, folder: Path, im
     res = settings.resolution
     thr = pixel_threshold(res)
     n = grid.n_states
-    rgb = np.zeros((n, res, res, 3), np.uint8)
+    encode = _encoder(encoder_path)
+    feats = np.zeros((n, *settings.feature_shape), np.float16) if encode else None
+    # without --images the views are encoded chunk by chunk and never all held at once
+    rgb = np.zeros((n if images else min(n, _CHUNK), res, res, 3), np.uint8)
     offsets, cats = np.zeros(n + 1, np.int64), []
-    for s in range(n):
-        x, y, yaw, hor = grid.pose(s)
-        rgb[s], seg = world.render(x, y, yaw, hor, res)
-        c = visible_categories(seg, world.category_of_item, thr)
-        cats.append(c)
-        offsets[s + 1] = offsets[s] + len(c)
+    for lo in range(0, n, _CHUNK):
+        hi = min(n, lo + _CHUNK)
+        views = rgb[lo:hi] if images else rgb[:hi - lo]
+        for k, s in enumerate(range(lo, hi)):
+            x, y, yaw, hor = grid.pose(s)
+            views[k], seg = world.render(x, y, yaw, hor, res)
+            c = visible_categories(seg, world.category_of_item, thr)
+            cats.append(c)
+            offsets[s + 1] = offsets[s] + len(c)
+        if encode:
+            feats[lo:hi] = encode(views)
     world.close()
     out = Path(folder) / "scenes" / scene.name
     out.mkdir(parents=True, exist_ok=True)
     arrays = {"transitions": grid.transitions, "xy": grid.xy, "vis_offsets": offsets,
               "vis_categories": np.concatenate(cats) if cats else np.zeros(0, np.int16)}
+    truth.precompute_success(room, index)
     for setup, dist in truth.SETUP_DISTANCE.items():
         for target, states in truth.scene_success(room, index, dist).items():
             arrays[f"success{setup}_{target}"] = states
     _save(out / "graph.npz", lambda f: np.savez(f, **arrays))
     if images:
         _save(out / "rgb.npy", lambda f: np.save(f, rgb))
-    if encoder_path:
-        import torch
-
-        from navsim.perception import encode_images, load_encoder
-
-        torch.set_num_threads(1)  # one build process per core
-        feats = encode_images(load_encoder(encoder_path), rgb).astype(np.float16)
+    if feats is not None:
         _save(out / "features.npy", lambda f: np.save(f, feats))
     return {"room_type": room, "index": index, "scene_hash": truth.scene_hash(scene),
             "n_states": n, "seconds": round(time.perf_counter() - t0, 2)}
+
+
+_CHUNK = 256  # views rendered, then encoded at once
+
+
+def _encoder(path: str | None):
+    """views -> float16 maps with the frozen encoder at `path` (None without one)."""
+    if not path:
+        return None
+    import torch
+
+    from navsim.encoder import encode_images, load_encoder
+
+    torch.set_num_threads(1)  # one build process per core
+    model = load_encoder(path)
+    return lambda views: encode_images(model, views).astype(np.float16)
 
 
 def _save(path: Path, write: Callable[[BinaryIO], object]) -> None:
@@ -150,13 +203,17 @@ def _save(path: Path, write: Callable[[BinaryIO], object]) -> None:
     atomic_write(path, to)
 
 
-def _build_one(args) -> dict:
+def build_job(args) -> dict:
+    """`build_scene(*args)`: a picklable job for a process pool."""
     return build_scene(*args)
 
 
 def open_for_build(folder: Path, settings: CacheSettings, images: bool, force: bool,
                    encoder_path: str | None = None) -> dict:
     """The manifest to add scenes to; refuses a folder built with other settings."""
+    if (encoder_path is not None) != bool(settings.feature_shape):
+        raise CacheError("a cache with encoder features needs their shape in its settings, "
+                         "and one without none (make them with navsim.cache.settings_for)")
     folder = Path(folder)
     man = _manifest(folder)
     want = {"settings": asdict(settings), "fingerprint": settings.fingerprint(),
@@ -188,12 +245,14 @@ def write_manifest(folder: Path, man: dict) -> None:
     _save(Path(folder) / "manifest.json", lambda f: f.write(text))
 
 
-def build(folder: Path, settings: CacheSettings, scenes: list[tuple[str, int]], images: bool,
-          encoder_path: str | None, workers: int, force: bool = False, progress=None) -> dict:
-    """Build `scenes` into `folder` with `workers` processes; returns the manifest."""
+def build_jobs(folder: Path, settings: CacheSettings, scenes: list[tuple[str, int]],
+               images: bool, encoder_path: str | None, force: bool = False, progress=None):
+    """The jobs of a build (arguments of `build_job`, largest scenes first so that a pool
+    ends evenly) and `done(entry)`, which records a finished scene in the manifest."""
     man = open_for_build(folder, settings, images, force, encoder_path)
+    size = {s: generate_scene(*s).grid().n_states for s in scenes}
     jobs = [(room, index, settings, Path(folder), images, encoder_path)
-            for room, index in scenes]
+            for room, index in sorted(scenes, key=lambda s: -size[s])]
 
     def done(entry: dict) -> None:
         # re-read before writing: another build may be adding scenes to the same folder
@@ -205,15 +264,23 @@ def build(folder: Path, settings: CacheSettings, scenes: list[tuple[str, int]], 
         if progress:
             progress(entry)
 
+    return jobs, done, man
+
+
+def build(folder: Path, settings: CacheSettings, scenes: list[tuple[str, int]], images: bool,
+          encoder_path: str | None, workers: int, force: bool = False, progress=None) -> dict:
+    """Build `scenes` into `folder` with `workers` processes; returns the manifest."""
+    jobs, done, man = build_jobs(folder, settings, scenes, images, encoder_path, force,
+                                 progress)
     if workers <= 1 or len(jobs) <= 1:
         for job in jobs:
-            done(_build_one(job))
+            done(build_job(job))
     else:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
-            for fut in as_completed([ex.submit(_build_one, j) for j in jobs]):
+            for fut in as_completed([ex.submit(build_job, j) for j in jobs]):
                 done(fut.result())
     return man
 
@@ -223,7 +290,10 @@ class CachedViews:
     """The table-look-up twin of `navsim.views.LiveViews`."""
 
     def __init__(self, resolution: int, cache_dir: str | Path | None = None,
-                 encoder: str | None = None):
+                 encoder: str | None = None, features: str = "map"):
+        if features not in FEATURE_VIEWS:
+            raise ValueError(f"unknown features {features!r}; valid choices: "
+                             f"{', '.join(FEATURE_VIEWS)}")
         self.folder = Path(cache_dir) if cache_dir else default_dir(resolution)
         man = _manifest(self.folder)
         if man is None:
@@ -232,25 +302,39 @@ class CachedViews:
         self.manifest = man
         have = man.get("settings", {})
         enc = have.get("encoder", "none")
+        shape = tuple(have.get("feature_shape") or ())
         if encoder is not None:
-            from navsim.perception import encoder_fingerprint
+            from navsim.encoder import encoder_feature_shape, encoder_fingerprint
 
-            enc = encoder_fingerprint(encoder)
+            enc, shape = encoder_fingerprint(encoder), encoder_feature_shape(encoder)
         else:
             path = man.get("encoder_path")
             if path and enc != "none":
-                from navsim.perception import encoder_fingerprint
+                from navsim.encoder import encoder_fingerprint
 
                 if not Path(path).is_file() or encoder_fingerprint(path) != enc:
                     raise CacheError(f"cache {self.folder} was built with encoder {path} "
                                      "which has changed or gone since; rebuild the cache")
-        want = CacheSettings(resolution=int(resolution), encoder=enc)
+        want = CacheSettings(resolution=int(resolution), encoder=enc,
+                             feature_shape=shape if enc != "none" else ())
         if man.get("fingerprint") != want.fingerprint():
             raise CacheError(f"cache {self.folder} was built with other settings "
                              f"({_diff(have, json.loads(json.dumps(asdict(want))))}); "
                              "rebuild it or pass the matching options")
         self.has_rgb = bool(man.get("images"))
         self.has_features = enc != "none"
+        self.feature_map_shape = want.feature_shape
+        """(C, H, W) of the cached maps."""
+        self.features = features
+        if self.has_features and features == "pooled":
+            c, h, w = shape
+            if h != w or h % 2:
+                raise CacheError(f"pooled features need an even square map, the cache has "
+                                 f"{shape}")
+            self.feature_shape: tuple[int, ...] = (c * 4,)
+        else:
+            self.feature_shape = want.feature_shape
+        """Shape of the `features` observation."""
         self._scenes: dict[str, dict] = {}
 
     def require(self, scenes: list[tuple[str, int]], split: str) -> None:
@@ -300,6 +384,14 @@ class CachedViews:
         d["targets"] = TARGETS[room]
         return d
 
+    def scene_features(self) -> np.ndarray:
+        """The loaded scene's float16 (n_states, C, H, W) maps (memory-mapped)."""
+        return self._d["features"]
+
+    def success_states(self, target: str, setup: int) -> np.ndarray:
+        """The loaded scene's states where Stop succeeds for `target` (sorted)."""
+        return self._d[f"success{setup}_{target}"]
+
     def distances(self, target: str, setup: int) -> np.ndarray:
         """BFS distances to the cached success states of `target` (memoised)."""
         key = f"dist{setup}_{target}"
@@ -312,7 +404,8 @@ class CachedViews:
         if self.has_rgb:
             obs["rgb"] = np.array(self._d["rgb"][state])
         if self.has_features:
-            obs["features"] = self._d["features"][state].astype(np.float32)
+            f = self._d["features"][state].astype(np.float32)
+            obs["features"] = pooled_vector(f) if self.features == "pooled" else f
         return obs
 
     def rgb(self, state: int) -> np.ndarray | None:

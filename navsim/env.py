@@ -1,7 +1,9 @@
 """`ObjectNavEnv`: object-goal navigation in the procedural rooms, as a Gymnasium env.
 
 Observation: ``{"rgb": uint8 HxWx3, "target": category index}`` plus ``"features"``
-(float32, the frozen encoder's 512-d vector) when `cached`. Actions: MoveAhead,
+when `cached` with an encoder: float32, the frozen encoder's (C, H, W) map (`features="map"`,
+(128, 4, 4) by default; its shape is the observation space's) or that map pooled to 2 x 2
+cells and flattened (`features="pooled"`, 512 values). Actions: MoveAhead,
 RotateLeft, RotateRight, LookDown, LookUp, Stop. Reward +5 for a successful Stop, -0.01
 for every other step. Stop always ends the episode; so does the step limit (50 in
 training, 200 in evaluation), as a truncation.
@@ -22,7 +24,7 @@ import numpy as np
 from gymnasium import spaces
 
 from navsim import truth
-from navsim.cache import CachedViews
+from navsim.cache import FEATURE_VIEWS, CachedViews
 from navsim.catalog import (
     CATEGORIES,
     CATEGORY_INDEX,
@@ -40,7 +42,6 @@ from navsim.views import LiveViews
 
 SUCCESS_REWARD = 5.0
 STEP_PENALTY = -0.01
-FEATURE_DIM = 512
 
 
 @dataclass
@@ -63,6 +64,9 @@ class NavConfig:
     """Cache folder; None -> the default under the oih cache."""
     encoder: str | None = None
     """Cached: insist on this encoder file (None: the cache's own)."""
+    features: str = "pooled"
+    """Cached: the `features` observation, "map" (C, H, W) or "pooled" (the map averaged to
+    2 x 2 cells, flattened: the 512-d input of the navigation model before the map)."""
     scenes: tuple[int, ...] | None = None
     """Restrict to these scene indices of the split."""
     targets: tuple[str, ...] | None = None
@@ -76,6 +80,9 @@ class NavConfig:
             raise ValueError(f"resolution must be within 16..300, got {self.resolution}")
         if self.max_steps is None:
             self.max_steps = 50 if self.split == "train" else 200
+        if self.features not in FEATURE_VIEWS:
+            raise ValueError(f"unknown features {self.features!r}; valid choices: "
+                             f"{', '.join(FEATURE_VIEWS)}")
         if int(self.max_steps) <= 0:
             raise ValueError(f"max steps must be a positive number, got {self.max_steps}")
         if self.scenes is not None:
@@ -133,7 +140,7 @@ class ObjectNavEnv(gym.Env):
             raise CatalogError("no room type has any of the requested targets")
         self._rooms = tuple(self._room_targets)
         if cfg.cached:
-            self.views = CachedViews(cfg.resolution, cfg.cache_dir, cfg.encoder)
+            self.views = CachedViews(cfg.resolution, cfg.cache_dir, cfg.encoder, cfg.features)
             self.views.require([(r, i) for r in self._rooms for i in cfg.scene_indices],
                                cfg.split)
         else:
@@ -143,7 +150,7 @@ class ObjectNavEnv(gym.Env):
         if self.views.has_rgb:
             obs["rgb"] = spaces.Box(0, 255, (res, res, 3), np.uint8)
         if getattr(self.views, "has_features", False):
-            obs["features"] = spaces.Box(-np.inf, np.inf, (FEATURE_DIM,), np.float32)
+            obs["features"] = spaces.Box(-np.inf, np.inf, self.views.feature_shape, np.float32)
         self.observation_space = spaces.Dict(obs)
         self.action_space = spaces.Discrete(len(ACTIONS))
         self.eval_episodes: tuple[Episode, ...] = ()

@@ -11,7 +11,8 @@ PyBullet returns it). For a view rendered at (x, y, yaw, horizon):
   `min_pixels` pixels in the 64 px mask) and has a pixel in the cell; +inf when none. So
   ``distance[c] <= d`` somewhere exactly when Stop for target c succeeds within d;
 - ``depth[i, j]``: the mean z-depth (m, along the optical axis) of the cell's pixels, from
-  the depth buffer;
+  the depth buffer (TinyRenderer leaves NaN in some pixels of some walls seen at grazing
+  angles: those are left out, and a cell with nothing else is NaN, no label);
 - ``visible[c]``: the view-level label of today's mAP, category c visible by the success
   rule's mask.
 """
@@ -53,10 +54,15 @@ def cell_counts(values: np.ndarray, n_values: int, grid: int) -> np.ndarray:
 
 
 def cell_mean(values: np.ndarray, grid: int) -> np.ndarray:
-    """(G, G) mean of a per-pixel float image over each cell."""
+    """(G, G) mean of a per-pixel float image over each cell, NaN pixels left out (NaN for a
+    cell without any other)."""
     cells = cell_of_pixel(values.shape[0], grid).ravel()
-    sums = np.bincount(cells, weights=values.ravel(), minlength=grid * grid)
-    return (sums / np.bincount(cells, minlength=grid * grid)).reshape(grid, grid)
+    v = values.ravel()
+    ok = np.isfinite(v)
+    sums = np.bincount(cells[ok], weights=v[ok], minlength=grid * grid)
+    n = np.bincount(cells[ok], minlength=grid * grid)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, sums / np.maximum(n, 1), np.nan).reshape(grid, grid)
 
 
 def cell_min_distance(seg: np.ndarray, item_distance: np.ndarray, eligible: np.ndarray,

@@ -86,13 +86,29 @@ def success_sets(
     scene: Scene, grid: NavGrid, world: World, targets, distance: float, vis: VisibilityConfig
 ) -> dict[str, np.ndarray]:
     """target -> every state where Stop succeeds (sorted state ids); one render per state."""
+    return success_sets_within(scene, grid, world, targets, (distance,), vis)[distance]
+
+
+def success_sets_within(
+    scene: Scene, grid: NavGrid, world: World, targets, distances, vis: VisibilityConfig
+) -> dict[float, dict[str, np.ndarray]]:
+    """`success_sets` for several distances at once: the candidates of the largest include
+    every other's, so each state is rendered once."""
     world.load(scene)
-    found: dict[str, list[int]] = {t: [] for t in targets}
-    for s, items in sorted(candidate_states(scene, grid, targets, distance).items()):
+    far = max(distances)
+    found = {d: {t: [] for t in targets} for d in distances}
+    px, py = grid.xy[:, 0], grid.xy[:, 1]
+    for s, items in sorted(candidate_states(scene, grid, targets, far).items()):
         x, y, yaw, hor = grid.pose(s)
         _, seg = world.render(x, y, yaw, hor, vis.resolution)
         counts = pixel_counts(seg)
+        cell = grid.unpack(s)[0]
         for k in items:
             if counts.get(k, 0) >= vis.min_pixels:
-                found[scene.items[k].category].append(s)
-    return {t: np.unique(np.asarray(v, np.int64)) for t, v in found.items()}
+                item = scene.items[k]
+                gap = float(rect_distance(px[cell], py[cell], item.footprint))
+                for d in distances:
+                    if gap <= d:
+                        found[d][item.category].append(s)
+    return {d: {t: np.unique(np.asarray(v, np.int64)) for t, v in f.items()}
+            for d, f in found.items()}

@@ -10,8 +10,8 @@ RES = 32
 @pytest.fixture(scope="session")
 def world(tmp_path_factory):
     """A tiny encoder, a cache of one train, val and test bathroom and a small prior."""
-    from navsim.cache import CacheSettings, build
-    from navsim.perception import PerceptionConfig, encoder_fingerprint, train_encoder
+    from navsim.cache import build, settings_for
+    from navsim.perception import PerceptionConfig, train_encoder
     from navsim.prior import PriorConfig, build_prior
 
     root = tmp_path_factory.mktemp("navworld")
@@ -20,7 +20,7 @@ def world(tmp_path_factory):
                                    rooms=("bathroom",), train_scenes=(1,), val_scenes=(21,)),
                   enc)
     cache = root / "cache"
-    build(cache, CacheSettings(RES, encoder=encoder_fingerprint(str(enc))),
+    build(cache, settings_for(RES, str(enc)),
           [("bathroom", 1), ("bathroom", 21), ("bathroom", 26)], images=False,
           encoder_path=str(enc), workers=1)
     prior = root / "prior.npz"

@@ -301,14 +301,14 @@ def test_a3c_learns_to_find_the_sink_well_above_random(tmp_path_factory):
     random 1 % on the same 100 training episodes after 3000 episodes; the test asks for 30
     points above random."""
     from algos.nav.eval import evaluate_model
-    from navsim.cache import CacheSettings, build
-    from navsim.perception import PerceptionConfig, encoder_fingerprint, train_encoder
+    from navsim.cache import build, settings_for
+    from navsim.perception import PerceptionConfig, train_encoder
 
     root = tmp_path_factory.mktemp("learn")
     enc = root / "encoder.pt"
     train_encoder(PerceptionConfig(views_per_scene=40, val_views_per_scene=5, epochs=2,
                                    val_scenes=(21,)), enc)
-    build(root / "cache", CacheSettings(128, encoder=encoder_fingerprint(str(enc))),
+    build(root / "cache", settings_for(128, str(enc)),
           [("bathroom", 1)], images=False, encoder_path=str(enc), workers=1)
     cfg = NavTrainConfig(method="a3c", seed=0, budget="3000episodes", workers=0,
                          rooms=("bathroom",), scenes=(1,), targets=("sink",), setup=2,

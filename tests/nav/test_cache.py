@@ -115,16 +115,28 @@ def test_cli_cache_build_and_refusal(oih, tmp_path):
     assert res.returncode == 2 and res.stderr.startswith("error:") and "cache" in res.stderr
 
 
-def test_bench_reports_the_issue_figures():
-    from navsim.bench import bench_nav
+def test_bench_counts_the_renders_the_env_needed():
+    """The benchmark's render count is the number of state changes of its action sequence
+    (replayed here on the state graph, independently of the env); its cached part covers
+    every state of the scene."""
+    from navsim.bench import _actions, bench_nav
 
-    res = bench_nav(resolution=16, steps=40, cached_steps=2000, room=ROOM, index=INDEX)
-    # a smoke test of the benchmark's bookkeeping, not of its speed
-    for key in ("live_over_raw", "cached_steps_per_s", "cache_build_s_per_scene",
-                "live_steps_per_s", "raw_renders_per_s", "peak_memory_mb"):
-        assert res[key] > 0, key
-    assert res["live_over_raw_min"] <= res["live_over_raw_max"] and res["repeats"] == 3
-    assert 0 < res["renders_per_step"] <= 1
+    steps = 40
+    res = bench_nav(resolution=16, steps=steps, cached_steps=2000, room=ROOM, index=INDEX,
+                    repeats=1)
+    env = ObjectNavEnv(split="val", rooms=ROOM, scenes=(INDEX,), resolution=16,
+                       max_steps=10**9)
+    env.reset(seed=0)
+    state, visited = env.unwrapped._state, []
+    grid = generate_scene(ROOM, INDEX).grid()
+    for a in _actions(steps):
+        state = int(grid.transitions[state, a])
+        visited.append(state)
+    env.close()
+    # the first view after the first step, then one render per change of state
+    renders = 1 + sum(b != a for a, b in zip(visited, visited[1:], strict=False))
+    assert res["renders_per_step"] == round(renders / steps, 3)
+    assert res["cache_states"] == grid.n_states
 
 
 def test_force_keeps_other_scenes_and_wipes_other_settings(tmp_path):

@@ -170,3 +170,18 @@ def test_bad_input_is_a_value_error(options, message):
     with pytest.raises(ValueError, match=message):
         navsim.ObjectNavEnv(**options)
     assert issubclass(CatalogError, ValueError)
+
+
+def test_success_sets_of_both_setups_in_one_pass_equal_each_alone():
+    from navsim.visibility import VisibilityConfig, success_sets, success_sets_within
+    from navsim.world import World
+
+    scene = generate_scene("bathroom", 21)
+    world, vis = World(), VisibilityConfig()
+    both = success_sets_within(scene, scene.grid(), world, TARGETS["bathroom"], (1.0, 1.5), vis)
+    for d in (1.0, 1.5):
+        alone = success_sets(scene, scene.grid(), world, TARGETS["bathroom"], d, vis)
+        assert {t: v.tolist() for t, v in alone.items()} == \
+            {t: v.tolist() for t, v in both[d].items()}
+    world.close()
+    assert len(both[1.5]["sink"]) > len(both[1.0]["sink"]) > 0

@@ -118,3 +118,12 @@ def test_cell_helpers_on_hand_made_images():
     assert np.isinf(dist[9]).all()
     with pytest.raises(ValueError, match="cannot be cut"):
         cell_of_pixel(4, 5)
+
+
+def test_cell_mean_leaves_out_nan_pixels():
+    # TinyRenderer's depth buffer holds NaN in some pixels of walls seen at grazing angles
+    img = np.ones((4, 4))
+    img[0, 0] = np.nan
+    img[2:, 2:] = np.nan
+    out = cell_mean(img, 2)
+    assert out[0, 0] == 1.0 and out[0, 1] == 1.0 and np.isnan(out[1, 1])

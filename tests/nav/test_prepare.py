@@ -1,0 +1,37 @@
+"""`oih nav prepare`: encoder, prior and the caches of every split from one command."""
+
+import json
+
+import numpy as np
+
+from navsim.cache import CachedViews, feature_bytes
+from navsim.encoder import FEATURE_SHAPE
+from navsim.generator import generate_scene
+
+SCENES = {"train": 1, "val": 21, "test": 26}
+
+
+def test_prepare_builds_everything_and_refuses_to_overwrite(oih, tmp_path):
+    cache, enc, prior = tmp_path / "cache", tmp_path / "enc.pt", tmp_path / "prior.npz"
+    args = ["nav", "prepare", "--rooms", "bathroom", "--train-scenes", "1", "--val-scenes",
+            "21", "--test-scenes", "26", "--views-per-scene", "8", "--epochs", "1",
+            "--prior-views", "3", "--resolution", "32", "--workers", "2",
+            "--cache-dir", cache, "--encoder-out", enc, "--prior-out", prior]
+    res = oih(*args)
+    assert res.returncode == 0, res.stderr
+    assert enc.is_file() and prior.is_file() and prior.with_suffix(".png").is_file()
+    man = json.loads((cache / "manifest.json").read_text())
+    assert sorted(man["scenes"]) == [f"bathroom_{i:02d}" for i in sorted(SCENES.values())]
+    states = sum(generate_scene("bathroom", i).grid().n_states for i in SCENES.values())
+    gb = feature_bytes(states, FEATURE_SHAPE) / 1e9
+    assert f"3 scenes, {states} states, {FEATURE_SHAPE} float16 maps = {gb:.2f} GB" in res.stdout
+    assert "stages on 2 processes: views" in res.stdout and "held-out mAP" in res.stdout
+    views = CachedViews(32, cache, features="map")
+    views.load("bathroom", 26)
+    n26 = generate_scene("bathroom", 26).grid().n_states
+    assert views.scene_features().shape == (n26, *FEATURE_SHAPE)
+    with np.load(prior) as data:
+        assert data["adjacency"].shape[2] == 5
+    again = oih(*args)
+    assert again.returncode == 2 and "a cache exists" in again.stderr
+    assert len(again.stderr.strip().splitlines()) == 1
