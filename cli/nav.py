@@ -2,8 +2,9 @@
 
 - `scenes list | show`: the procedural rooms;
 - `rollout`: reference policies (random, oracle) into a run directory, `--video` GIFs;
-- `cache build`, `perception train`, `prior build`: the offline cache, the encoder, the
-  co-location prior;
+- `prepare`: the encoder, the caches of every split and the prior in one go;
+- `cache build`, `perception train | probe`, `prior build`: the offline cache, the encoder
+  and its success probe, the co-location prior;
 - `train`, `eval`, `value-error`: the learning agents (`algos.nav`).
 """
 
@@ -291,7 +292,7 @@ def _stage_bar(bar):
 def perception_train(
     views_per_scene: int = typer.Option(150, help="training views per training scene"),
     val_views_per_scene: int = typer.Option(40, help="held-out views per val scene"),
-    epochs: int = typer.Option(8, help="training epochs"),
+    epochs: int = typer.Option(12, help="training epochs"),
     rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
     seed: int = typer.Option(0, help="seed"),
     threads: int = typer.Option(0, help="torch CPU threads (0: one per core)"),
@@ -384,7 +385,7 @@ def prepare(
     rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
     resolution: int = typer.Option(128, help="cache and encoder view size (px)"),
     views_per_scene: int = typer.Option(150, help="encoder training views per training scene"),
-    epochs: int = typer.Option(8, help="encoder training epochs"),
+    epochs: int = typer.Option(12, help="encoder training epochs"),
     prior_views: int = typer.Option(200, help="prior: sampled views per training scene"),
     train_scenes: str = typer.Option(None, help="training scene indices (default: all 20)"),
     val_scenes: str = typer.Option(None, help="val scene indices (default: all 5)"),

@@ -45,8 +45,9 @@ def _conv(cin: int, cout: int, k: int = 3, stride: int = 1) -> nn.Sequential:
 
 class Encoder(nn.Module):
     """4 x 4 patch stem (128 -> 32 px, so a small object's pixels are seen at full
-    resolution), then 3 x 3 convolutions down to 4 x 4 cells whose receptive field (92 px)
-    spans most of the view. About 23 M multiply-adds per view."""
+    resolution), then 3 x 3 convolutions down to 4 x 4 cells; the last three at 4 x 4 give
+    every cell the whole view as context (receptive field 220 px). About 28 M
+    multiply-adds per view."""
 
     def __init__(self, n_categories: int = N_CATEGORIES, channels: int = CHANNELS):
         super().__init__()
@@ -55,7 +56,8 @@ class Encoder(nn.Module):
             _conv(3, 32, 4, 4),
             _conv(32, 64, stride=2),
             _conv(64, 128, stride=2), _conv(128, 128),
-            _conv(128, channels, stride=2),
+            _conv(128, 128, stride=2), _conv(128, 128),
+            _conv(128, channels),
         )
         n = n_categories
         self.presence = nn.Conv2d(channels, n, 1)

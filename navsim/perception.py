@@ -59,7 +59,7 @@ class PerceptionConfig:
     """Sampled training views per training scene."""
     val_views_per_scene: int = 40
     """Held-out views per val scene (for mAP)."""
-    epochs: int = 8
+    epochs: int = 12
     """Passes over the training views (each view also seen mirrored, at random)."""
     batch: int = 64
     """Minibatch size."""
@@ -86,6 +86,9 @@ class PerceptionConfig:
     """Share of the training views drawn from states within 1.5 m of a visible target."""
     depth_weight: float = 1.0
     """Weight of the per-cell log-depth loss."""
+    colour_jitter: float = 0.15
+    """Per view, brightness and each channel's gain are scaled by U(1 - j, 1 + j): instances
+    of new scenes differ in colour."""
     bf16: bool = True
     """Train with bfloat16 convolutions where the CPU has them (about 2.5x faster here)."""
 
@@ -250,6 +253,15 @@ def _flip(t: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return {k: (v.flip(-1) if v.dim() >= 3 else v) for k, v in t.items()}
 
 
+def _jitter(x: torch.Tensor, amount: float, gen: torch.Generator) -> torch.Tensor:
+    """Scale each view's brightness and channel gains by U(1 - amount, 1 + amount), in the
+    normalised space of `prep` (x_n = (x - 0.5) / 0.25, so x * g becomes g x_n + 2 (g - 1))."""
+    B = x.shape[0]
+    g = 1 + amount * (2 * torch.rand(B, 1, 1, 1, generator=gen) - 1)
+    g = g * (1 + amount * (2 * torch.rand(B, 3, 1, 1, generator=gen) - 1))
+    return g * x + 2 * (g - 1)
+
+
 def losses(out: dict[str, torch.Tensor], tgt: dict[str, torch.Tensor],
            depth_weight: float = 1.0) -> dict[str, torch.Tensor]:
     """Each BCE is summed over categories (rare positives keep their weight) and averaged
@@ -385,6 +397,8 @@ def fit(views: ViewSet, cfg: PerceptionConfig, progress=None) -> tuple[Encoder, 
                 tgt = {k: v[idx] for k, v in t_all.items()}
                 if torch.rand(1, generator=gen).item() < 0.5:
                     x, tgt = x.flip(-1), _flip(tgt)
+                if cfg.colour_jitter > 0:
+                    x = _jitter(x, cfg.colour_jitter, gen)
                 with torch.autocast("cpu", dtype=torch.bfloat16, enabled=fast):
                     out = model(x)
                 parts = losses({k: v.float() for k, v in out.items()}, tgt, cfg.depth_weight)
