@@ -18,7 +18,7 @@ from typing import Any
 
 import typer
 
-from cli.errors import choice, int_list, out_file, positive
+from cli.errors import UserError, choice, int_list, out_file, positive
 
 app = typer.Typer(no_args_is_help=True, help="Benchmarks (figures printed, never asserted).")
 
@@ -88,6 +88,11 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
                 overlap: str = typer.Option("off", help="on | off | both: train with "
                                                         "--overlap (collect the next "
                                                         "fragment while learning)"),
+                envs: int = typer.Option(32, help="nav: envs per learner process"),
+                rollout: int = typer.Option(20, help="nav: steps per env between updates"),
+                threads: str = typer.Option("1", help="nav: torch threads per process; "
+                                                      "comma-separated to compare"),
+                seconds: float = typer.Option(60.0, help="nav: training seconds per setting"),
                 as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
                 ) -> None:
     """Training agent-steps/s against env-only agent-steps/s (random actions), same
@@ -95,11 +100,14 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
     worker counts or both overlap settings are measured one after another in this run,
     one row each, and the fastest setting of each method is printed (goals: ippo >= 8000,
     nepo >= 5000 agent-steps/s). With --world nav: A3C training frames/s on the cached
-    env (goal for a3c >= 1000 with 2 workers)."""
+    env, with the env-only rate beside it (goals on a 2-core machine: a3c >= 10,000,
+    gve >= 5,000, savn >= 3,000 frames/s); several methods, worker or thread counts are
+    measured one after another."""
     choice(world, ["drive", "nav"], "world")
     counts = int_list(workers, "--workers")
     if world == "nav":
-        _train_nav(method or "a3c", counts[0], seed, as_json)
+        _train_nav(method or "a3c", counts, int_list(threads, "--threads"), envs, rollout,
+                   seconds, seed, as_json)
         return
     from algos.drive.bench import bench_train
     from algos.drive.train import METHODS, TrainConfig
@@ -151,17 +159,45 @@ def _fastest(results: list[dict]) -> list[dict]:
     return list(best.values())
 
 
-def _train_nav(method: str, workers: int, seed: int, as_json: bool) -> None:
+def _train_nav(methods: str, workers: list[int], threads: list[int], envs: int, rollout: int,
+               seconds: float, seed: int, as_json: bool) -> None:
     from algos.nav.bench import bench_train_nav
     from algos.nav.config import NavTrainConfig
     from algos.nav.model import METHODS
 
-    choice(method, METHODS, "method")
-    if method == "random":
-        raise ValueError("random does not train; bench a learning method")
-    res = bench_train_nav(NavTrainConfig(method=method, seed=seed, workers=workers,
-                                         rooms=("bathroom", "kitchen")))
-    _print(res, as_json)
+    names = [m.strip() for m in methods.split(",") if m.strip()]
+    for m in names:
+        choice(m, METHODS, "method")
+        if m == "random":
+            raise UserError("random does not train; bench a learning method")
+    positive(seconds, "--seconds")
+    results = []
+    for m in names:
+        for w in workers:
+            for t in threads:
+                if len(names) * len(workers) * len(threads) > 1:
+                    typer.echo(f"bench train: {m}, {w} workers, {t} threads ...", err=True)
+                cfg = NavTrainConfig(method=m, seed=seed, workers=w, envs=envs, rollout=rollout,
+                                     threads=t, rooms=("bathroom", "kitchen"))
+                results.append(bench_train_nav(cfg, seconds))
+    if len(results) == 1:
+        _print(results[0], as_json)
+        return
+    best: dict[str, dict] = {}
+    for r in results:
+        if r["method"] not in best or r["train_frames_per_s"] > best[r["method"]][
+                "train_frames_per_s"]:
+            best[r["method"]] = r
+    if as_json:
+        typer.echo(json.dumps({"rows": results, "best": list(best.values())}))
+        return
+    import pandas as pd
+
+    typer.echo(pd.DataFrame(results).to_markdown(index=False))
+    for r in best.values():
+        typer.echo(f"fastest {r['method']}: {r['train_frames_per_s']} frames/s with "
+                   f"{r['workers']} workers x {r['threads']} threads "
+                   f"(env only {r['env_frames_per_s']})")
 
 
 def _print(res: dict, as_json: bool) -> None:

@@ -351,8 +351,13 @@ def train(
     seed: int = typer.Option(0, help="seed of the model, episode draws and action sampling"),
     budget: str = typer.Option("2000episodes", help="N followed by episodes, frames or minutes "
                                                    "(e.g. 5000episodes, 1e6frames, 30minutes)"),
-    workers: int = typer.Option(2, help="A3C worker processes (0: one, inside this process: "
-                                        "deterministic)"),
+    workers: int = typer.Option(2, help="learner processes, their gradients averaged each "
+                                        "update (0 or 1: this process only)"),
+    envs: int = typer.Option(32, help="envs per learner process, stepped together"),
+    rollout: int = typer.Option(20, help="steps per env between updates (at most 50)"),
+    algorithm: str = typer.Option("a2c", help="a2c (A3C's loss, synchronous) | ppo"),
+    device: str = typer.Option("cpu", help="cpu | cuda: where the learner runs"),
+    threads: int = typer.Option(1, help="torch CPU threads per learner process"),
     out: Path = typer.Option(..., help="run directory to write"),
     resume: bool = typer.Option(False, help="continue the run in --out from its latest.pt"),
     rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
@@ -374,18 +379,24 @@ def train(
     checkpoints/ (latest.pt, best.pt by val SR)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from algos.nav.config import NavTrainConfig, parse_budget
+    from algos.nav.config import ALGORITHMS, DEVICES, NavTrainConfig, parse_budget
     from algos.nav.model import METHODS
     from algos.nav.train import train as run_train
 
     choice(method, METHODS, "method")
+    choice(algorithm, ALGORITHMS, "algorithm")
+    choice(device, DEVICES, "device")
     if seed < 0:
         raise UserError(f"seed must not be negative, got {seed}")
     non_negative(workers, "workers")
+    positive(envs, "envs")
+    positive(rollout, "rollout")
+    positive(threads, "threads")
     positive(val_episodes, "val episodes")
     positive(log_every, "log every")
     value, unit = parse_budget(budget)
-    cfg = NavTrainConfig(method=method, seed=seed, budget=budget, workers=workers,
+    cfg = NavTrainConfig(method=method, seed=seed, budget=budget, workers=workers, envs=envs,
+                         rollout=rollout, algorithm=algorithm, device=device, threads=threads,
                          rooms=_rooms(rooms), setup=setup, scenes=_scene_ints(scenes, "--scenes"),
                          targets=tuple(targets.split(",")) if targets else None,
                          resolution=resolution,

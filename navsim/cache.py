@@ -219,6 +219,13 @@ def build(folder: Path, settings: CacheSettings, scenes: list[tuple[str, int]], 
 
 
 # ---- reading --------------------------------------------------------------------------
+# Scene tables read once per process: every CachedViews of one cache shares them (a batched
+# trainer opens tens of envs on the same cache; each reading every scene was most of its
+# start-up and memory). Keyed by folder, fingerprint and scene hash, so a rebuilt cache is
+# read anew.
+_TABLES: dict[tuple[str, str, str, str], dict] = {}
+
+
 class CachedViews:
     """The table-look-up twin of `navsim.views.LiveViews`."""
 
@@ -273,7 +280,11 @@ class CachedViews:
             if entry["scene_hash"] != truth.scene_hash(scene):
                 raise CacheError(f"cache entry of {scene.name} is stale (the generator "
                                  "changed); rebuild the cache")
-            self._scenes[scene.name] = self._read(scene.name, room)
+            key = (str(self.folder.resolve()), self.manifest["fingerprint"], scene.name,
+                   entry["scene_hash"])
+            if key not in _TABLES:
+                _TABLES[key] = self._read(scene.name, room)
+            self._scenes[scene.name] = _TABLES[key]
         d = self._scenes[scene.name]
         self.__dict__.update(transitions=d["transitions"], _d=d)
         return scene

@@ -1,9 +1,11 @@
-"""Navigation training throughput (`oih bench train --world nav`): training frames/s with
-W A3C workers on the cached env, against env-only frames/s (uniform random actions, the
-same W processes, no model).
+"""Navigation training throughput (`oih bench train --world nav`): training frames/s of the
+batched trainer on the cached env, against env-only frames/s (uniform random actions, the
+same processes and envs, no model).
 
 Training frames/s counts the frames of the progress rows after the first (start-up of the
-worker processes and the first updates are warm-up), over their wall time.
+processes and the first updates are warm-up), over their wall time. Each process also
+reports its CPU time, so a figure measured on a shared machine can be read beside the CPU
+the run actually got.
 """
 
 from __future__ import annotations
@@ -19,46 +21,51 @@ import pandas as pd
 
 from algos.nav.config import NavTrainConfig
 from algos.nav.train import train
-from algos.nav.workers import make_env
+from algos.nav.vecenv import VecNavEnv
 
 
-def _env_only(args) -> tuple[int, float]:
-    env_options, seconds, seed = args
-
-    env = make_env(env_options)
+def _env_only(args) -> tuple[int, float, float]:
+    """Random actions in one process's envs for `seconds`: (frames, wall s, CPU s)."""
+    env_options, n, seconds, seed = args
+    vec = VecNavEnv(env_options, n, list(range(seed, seed + n)))
     rng = np.random.default_rng(seed)
-    env.reset(seed=seed)
-    frames, t0 = 0, time.perf_counter()
+    frames, t0, c0 = 0, time.perf_counter(), time.process_time()
     while time.perf_counter() - t0 < seconds:
-        done = False
-        while not done:
-            _, _, term, trunc, _ = env.step(int(rng.integers(6)))
-            frames += 1
-            done = term or trunc
-        env.reset()
-    return frames, time.perf_counter() - t0
+        vec.step(rng.integers(6, size=n))
+        frames += n
+    out = frames, time.perf_counter() - t0, time.process_time() - c0
+    vec.close()
+    return out
 
 
 def bench_train_nav(cfg: NavTrainConfig, seconds: float = 60.0) -> dict[str, Any]:
     """Figures for ``oih bench train --world nav``; budget and validation are overridden."""
     n = max(cfg.workers, 1)
-    cfg = replace(cfg, budget=f"{seconds / 60:.4f}minutes", val_every=0, log_every=100,
-                  checkpoint_every=10**9)
+    cfg = replace(cfg, budget=f"{seconds / 60:.4f}minutes", val_every=0,
+                  log_every=max(50, cfg.envs * n), checkpoint_every=10**9)
     with mp.get_context("spawn").Pool(n) as pool:
-        res = pool.map(_env_only, [(cfg.env_options("train"), seconds / 3, cfg.seed + w)
-                                   for w in range(n)])
-    env_fps = sum(f for f, _ in res) / max(t for _, t in res)
+        res = pool.map(_env_only, [(cfg.env_options("train"), cfg.envs, seconds / 4,
+                                    cfg.seed + 1000 * w) for w in range(n)])
+    env_fps = sum(f for f, _, _ in res) / max(t for _, t, _ in res)
+    env_cpu = sum(f for f, _, _ in res) / sum(c for _, _, c in res)
     with tempfile.TemporaryDirectory() as tmp:
+        c0 = time.process_time()
         run = train(cfg, tmp)
+        cpu0 = time.process_time() - c0
         prog = pd.read_csv(run.path / "progress.csv")
     if len(prog) < 3:
         raise ValueError("the run was too short to measure; raise --seconds")
     after = prog.iloc[1:]
-    train_fps = float((after.frames.iloc[-1] - prog.frames.iloc[0])
-                      / (after.wall_s.iloc[-1] - prog.wall_s.iloc[0]))
-    return {"method": cfg.method, "workers": cfg.workers, "rooms": ",".join(cfg.rooms),
+    frames = after.frames.iloc[-1] - prog.frames.iloc[0]
+    wall = after.wall_s.iloc[-1] - prog.wall_s.iloc[0]
+    train_fps = float(frames / wall)
+    return {"method": cfg.method, "algorithm": cfg.algorithm, "workers": cfg.workers,
+            "envs": cfg.envs, "rollout": cfg.rollout, "threads": cfg.threads,
+            "rooms": ",".join(cfg.rooms),
             "train_frames_per_s": round(train_fps, 1), "env_frames_per_s": round(env_fps, 1),
             "train_over_env": round(train_fps / env_fps, 4),
-            "frames_timed": int(after.frames.iloc[-1] - prog.frames.iloc[0]),
-            "episodes": int(prog.episodes.iloc[-1]),
+            "env_frames_per_cpu_s": round(env_cpu, 1),
+            "rank0_cpu_share": round(cpu0 / float(prog.wall_s.iloc[-1]), 3),
+            "frames_timed": int(frames), "episodes": int(prog.episodes.iloc[-1]),
+            "updates": int(prog.updates.iloc[-1]),
             "mean_episode_steps": round(float(prog.steps.mean()), 2)}

@@ -17,6 +17,8 @@ from navsim.catalog import parse_rooms
 from navsim.truth import nav_cache_dir
 
 BUDGET_UNITS = ("episodes", "frames", "minutes")
+ALGORITHMS = ("a2c", "ppo")
+DEVICES = ("cpu", "cuda")
 
 
 @dataclass
@@ -39,6 +41,15 @@ class A3CParams:
     """Inner SGD learning rate."""
     sigma2_max: float = 0.9
     """ForeSI: noise variance when nothing succeeds (eq. 5.7)."""
+    buffer_size: int = 32
+    """ForeSI: sub-goal tuples per generator training (M_max of Algorithm 1)."""
+    generator_epochs: int = 5
+    """ForeSI: passes over a full buffer, one optimiser step per tuple (Algorithm 1)."""
+    generator_lr: float = 1e-3
+    """ForeSI: learning rate β of f_w's own Adam."""
+    dropout: float = 0.0
+    """Dropout on the visual embedding while training (the SAVN reference's backbone uses
+    0.25 for A3C and SAVN alike; 0 keeps the thesis text's backbone)."""
 
 
 def parse_budget(text: str) -> tuple[float, str]:
@@ -67,7 +78,27 @@ class NavTrainConfig:
     budget: str = "2000episodes"
     """How long to train: N followed by episodes, frames or minutes (`parse_budget`)."""
     workers: int = 2
-    """Worker processes (0: one worker inside the learner, deterministic)."""
+    """Learner processes, each with `envs` envs (0 or 1: one, in this process). Their
+    gradients are averaged into one synchronous update, so any count is deterministic
+    for a seed."""
+    envs: int = 32
+    """Envs per learner process, stepped together (one batched forward per step)."""
+    rollout: int = 20
+    """Steps per env between updates (at most 50, SAVN's: an update at least every
+    episode or 50 steps of each env)."""
+    algorithm: str = "a2c"
+    """a2c: synchronous A2C with the A3C loss (one update per rollout); ppo: PPO's clipped
+    surrogate, `ppo_epochs` × `ppo_minibatches` updates per rollout (not for SAVN)."""
+    ppo_epochs: int = 4
+    """PPO: passes over each rollout."""
+    ppo_minibatches: int = 4
+    """PPO: minibatches (of whole env sequences) per pass."""
+    ppo_clip: float = 0.2
+    """PPO: clip range of the probability ratio."""
+    device: str = "cpu"
+    """Where the learner runs: cpu | cuda (one learner process)."""
+    threads: int = 1
+    """Torch CPU threads per learner process."""
     rooms: tuple[str, ...] = ("kitchen", "living_room", "bedroom", "bathroom")
     """Room types to train on."""
     setup: int = 1
@@ -106,12 +137,33 @@ class NavTrainConfig:
         for name in ("workers", "val_every", "val_episodes", "log_every", "checkpoint_every"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"{name.replace('_', ' ')} must not be negative")
+        for name in ("envs", "rollout", "ppo_epochs", "ppo_minibatches", "threads"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name.replace('_', ' ')} must be positive, got "
+                                 f"{getattr(self, name)}")
+        if self.rollout > 50:
+            raise ValueError(f"rollout must be at most 50 steps (an update at least every 50 "
+                             f"steps of each env), got {self.rollout}")
+        if self.algorithm not in ALGORITHMS:
+            raise ValueError(f"unknown algorithm {self.algorithm!r}; valid choices: "
+                             f"{', '.join(ALGORITHMS)}")
+        if self.algorithm == "ppo" and "savn" in self.method:
+            raise ValueError("PPO replays minibatches of the rollout, SAVN's second-order inner "
+                             "steps are not replayed: train savn methods with --algorithm a2c")
+        if self.device not in DEVICES:
+            raise ValueError(f"unknown device {self.device!r}; valid choices: "
+                             f"{', '.join(DEVICES)}")
+        if self.device == "cuda" and self.workers > 1:
+            raise ValueError("--device cuda trains in one learner process: use --workers 1 "
+                             "(and more --envs)")
         if self.log_every == 0 or self.checkpoint_every == 0:
             raise ValueError("log every and checkpoint every must be positive")
         if not self.lr > 0:
             raise ValueError(f"learning rate must be positive, got {self.lr}")
         if isinstance(self.hp, dict):
             self.hp = A3CParams(**self.hp)
+        if not 0 <= self.hp.dropout < 1:
+            raise ValueError(f"dropout must be within [0, 1), got {self.hp.dropout}")
 
     def env_options(self, split: str = "train") -> dict[str, Any]:
         scenes = self.scenes if split == "train" else self.val_scenes

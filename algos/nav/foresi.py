@@ -3,9 +3,13 @@
 Hindsight (5.2.1): the critic values the attended state s*_t = Σ_j α_j v(s_j) + s_t
 (eq 5.3) with α = softmax(q(s_t) k(s_0:t)ᵀ / √(t+1)) (eq 5.4); at the end of a successful
 episode the state of maximal attention is the sub-goal (Algorithm 1).
-Foresight (5.2.2): f_w([s_0 : g]) is trained on a per-worker buffer of 32 such tuples with a
-smooth L1 loss (eq 5.5). Integration (5.2.3): the policy sees I = f_w(·) + η,
-η ~ N(0, σ² I) (eq 5.6), σ² = max(σ²_max − ρ, 0) (eq 5.7) from the last 100 episodes.
+Foresight (5.2.2): f_w([s_0 : g]) is trained on a buffer of 32 such tuples with a smooth
+L1 loss (eq 5.5): when the buffer is full, `train_generator` runs the epochs of Algorithm 1,
+one gradient step per tuple, and the buffer is emptied. Integration (5.2.3): the policy
+sees I = f_w(·) + η, η ~ N(0, σ² I) (eq 5.6), σ² = max(σ²_max − ρ, 0) (eq 5.7) from the
+success rate ρ of the last 100 episodes. Eq 5.6 and the text ("adding Gaussian noise to the
+imagined states") put η on f_w's output; Algorithm 1's line writes it inside the bracket,
+which we read as a typesetting slip.
 """
 
 from __future__ import annotations
@@ -60,18 +64,42 @@ class AttentionCritic(nn.Module):
         return self.value(s_star), s_star, alpha
 
     def forward_all(self, history: Tensor) -> tuple[Tensor, Tensor]:
-        """Every prefix at once with a causal mask: (values (T,), α (T, T)).
+        """Every prefix of one episode at once: (values (T,), α (T, T)).
 
         Row t of α is the attention of step t over s_0..s_t, zero after t; it equals
-        ``forward(history[:t+1])[2]`` padded with zeros. One call per episode.
-        """
-        x = self._embed(history)
-        T = x.shape[0]
-        scale = torch.arange(1, T + 1, dtype=x.dtype, device=x.device).sqrt()[:, None]
-        scores = self.q(x) @ self.k(x).T / scale
-        future = torch.ones(T, T, dtype=torch.bool, device=x.device).triu(1)
-        alpha = torch.softmax(scores.masked_fill(future, float("-inf")), dim=-1)
-        s_star = alpha @ self.v(x) + history
+        ``forward(history[:t+1])[2]`` padded with zeros."""
+        T = history.shape[0]
+        self._embed(history)  # checks the shape
+        dev = history.device
+        zeros = torch.zeros(1, T, dtype=torch.long, device=dev)
+        values, alpha = self.attend(history.unsqueeze(0), torch.arange(T, device=dev)[None],
+                                    zeros, torch.ones(1, T, dtype=torch.bool, device=dev), 0)
+        return values[0], alpha[0]
+
+    def attend(self, states: Tensor, pos: Tensor, episode: Tensor, valid: Tensor,
+               first_query: int) -> tuple[Tensor, Tensor]:
+        """Batched eqs 5.3-5.4 over E sequences of L states that may hold several episodes:
+        states (E, L, dim), pos (E, L) each state's step in its episode, episode (E, L) an
+        episode label, valid (E, L). The queries are the states from `first_query` on;
+        each attends over the valid states of its own episode at or before it (index order
+        is time order). Returns (values (E, Q), α (E, Q, L)), Q = L − first_query."""
+        if states.shape[-1] != self.dim:
+            raise ValueError(f"states must be (E, L, {self.dim}), got {tuple(states.shape)}")
+        if int(pos.max()) >= self.max_len:
+            raise ValueError(f"episode step {int(pos.max())} outside 0..{self.max_len - 1}")
+        x = states + self.positions[pos]
+        xq = x[:, first_query:]
+        L = x.shape[1]
+        scale = (pos[:, first_query:].to(x.dtype) + 1).sqrt().unsqueeze(2)  # √(t+1), eq 5.4
+        scores = self.q(xq) @ self.k(x).transpose(1, 2) / scale
+        index = torch.arange(L, device=x.device)
+        qi = index[first_query:]
+        allowed = (episode[:, first_query:, None] == episode[:, None, :]) \
+            & (index[None, None, :] <= qi[None, :, None]) & valid[:, None, :]
+        allowed |= index[None, None, :] == qi[None, :, None]  # itself: no empty row
+        alpha = torch.softmax(scores.masked_fill(~allowed, float("-inf")), dim=-1)
+        # Residual on the raw state s_t (eq 5.3); positions only steer the attention.
+        s_star = alpha @ self.v(x) + states[:, first_query:]
         return self.value(s_star).squeeze(-1), alpha
 
 
@@ -102,7 +130,8 @@ def generator_loss(gen: SubgoalGenerator, s0: Tensor, g: Tensor, target: Tensor)
 
 
 class SubgoalBuffer:
-    """Per-worker replay buffer M of (s_0, g, ŝ) (Algorithm 1); trained on when full, emptied."""
+    """Replay buffer M of (s_0, g, ŝ) of one learner (Algorithm 1); trained on when full,
+    then emptied."""
 
     def __init__(self, capacity: int = 32):
         self.capacity = capacity
@@ -153,22 +182,42 @@ def noise_variance(rho: float, sigma2_max: float = 0.9) -> float:
 
 
 def imagine(gen: SubgoalGenerator, s0: Tensor, g: Tensor, sigma2: float,
-            generator: torch.Generator | None = None) -> Tensor:
+            generator: torch.Generator | None = None, noise: Tensor | None = None) -> Tensor:
     """I = f_w([s_0 : g]) + η, η ~ N(0, σ² I) (eq 5.6), detached.
 
-    The noise is added to the output as in eq 5.6 (Algorithm 1 writes it inside f_w's
-    argument). Detached because f_w learns only from its buffer (eq 5.5), never from the
-    policy loss.
+    `noise` (standard normal, the shape of the output) is drawn from `generator` unless
+    given (evaluation gives each episode its own stream). Detached because f_w learns only
+    from its buffer (eq 5.5), never from the policy loss.
     """
     if sigma2 < 0:
         raise ValueError("sigma2 must be >= 0")
     with torch.no_grad():
         out = gen(s0, g)
         if sigma2 > 0:
-            noise = torch.randn(out.shape, generator=generator, dtype=out.dtype,
-                                device=out.device)
-            out = out + math.sqrt(sigma2) * noise
+            if noise is None:
+                noise = torch.randn(out.shape, generator=generator, dtype=out.dtype,
+                                    device="cpu" if generator is not None else out.device)
+            out = out + math.sqrt(sigma2) * noise.to(out.device, out.dtype)
     return out.detach()
+
+
+def train_generator(gen: SubgoalGenerator, optimizer: torch.optim.Optimizer,
+                    batch: tuple[Tensor, Tensor, Tensor], epochs: int) -> tuple[float, float]:
+    """Algorithm 1 on a full buffer: `epochs` passes, each one optimiser step per tuple
+    (w ← w − β ∇_w smooth-L1(ŝ, f_w([s_0 : g]))), in buffer order. Returns the buffer's mean
+    loss before (f_w has never seen these tuples: its prediction error on new successes)
+    and after training."""
+    s0, g, sub = (x.to(next(gen.parameters()).device) for x in batch)
+    with torch.no_grad():
+        before = float(generator_loss(gen, s0, g, sub))
+    for _ in range(epochs):
+        for i in range(len(s0)):
+            optimizer.zero_grad(set_to_none=True)
+            generator_loss(gen, s0[i:i + 1], g[i:i + 1], sub[i:i + 1]).backward()
+            optimizer.step()
+    with torch.no_grad():
+        after = float(generator_loss(gen, s0, g, sub))
+    return before, after
 
 
 def select_subgoal(history: Tensor, alpha: Tensor) -> Tensor:

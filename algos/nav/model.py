@@ -1,9 +1,14 @@
 """The navigation actor-critic: one network class, its parts switched on per method.
 
-Backbone (every method, thesis 4.3.1 / 5.3.1): the frozen encoder's 512-d features and the
-target's word vector, plus the previous action, feed an LSTMCell(512); the actor is one
+Backbone (every method, thesis 4.3.1 / 5.3.1): the frozen encoder's features and the
+target's word vector, plus the previous action, feed an LSTM cell (512); the actor is one
 linear layer over 6 actions (softmax). GloVe cannot be downloaded here, so word vectors
 are learned (an embedding of every category name, mapped 300 -> 512 as in the thesis).
+
+The visual input reads the feature shape of the cache: a flat vector goes through one
+linear layer; a (C, H, W) map through a 1×1 convolution to `MAP_CHANNELS` channels (a
+linear layer over each cell's channels, as SAVN's ``conv1``), ReLU, flattened, then one
+linear layer. Graph parts see the map's mean over its cells.
 
 Method parts:
 
@@ -15,8 +20,11 @@ Method parts:
 - ``savn``: a learned loss drives inner SGD steps on the backbone and actor during the
   episode (eq. 4.1); the critic and the learned loss are never adapted.
 
-``forward`` dispatches on ``part`` so that `torch.func.functional_call` can run the
-acting path with SAVN's adapted parameters.
+Every piece works on a batch of envs. SAVN's per-env adapted weights enter as `ctx`
+(`savn.Deltas`): each linear map of the acting path is ``ctx.apply(name, x, base(x))``,
+the shared weights' output plus that env's inner-step updates. `forward` dispatches on
+``part`` so that `torch.func.functional_call` can run the acting path with a whole set
+of (adapted) parameters, the dense one-env form of the same thing.
 """
 
 from __future__ import annotations
@@ -46,9 +54,11 @@ PARTS = {
     "savn-foresi": frozenset({"savn", "foresi"}),
 }
 N_ACTIONS = len(ACTIONS)
+NO_ACTION = N_ACTIONS  # the previous action at an episode's first step
 HIDDEN = 512
-FEATURES = 512
+FEATURES = 512  # the flat feature vector of today's caches (the default shape)
 WORD_DIM = 300
+MAP_CHANNELS = 32  # a spatial feature map is reduced to this many channels per cell
 # names of parameters SAVN's inner loop leaves alone: the critic side and the learned loss
 CRITIC_PREFIXES = ("critic", "gve", "attention", "learned_loss", "generator")
 
@@ -81,27 +91,42 @@ def load_prior(path: str | Path) -> tuple[np.ndarray, list[int]]:
     return A, [CATEGORY_INDEX[n] for n in names]
 
 
+def check_feature_shape(shape) -> tuple[int, ...]:
+    shape = tuple(int(s) for s in shape)
+    if len(shape) not in (1, 3) or min(shape) < 1:
+        raise ValueError(f"features must be a vector (D,) or a map (C, H, W), got {shape}")
+    return shape
+
+
 class NavNet(nn.Module):
     """Actor-critic for one method (see the module docstring)."""
 
-    def __init__(self, method: str, prior: tuple[np.ndarray, list[int]] | None = None):
+    def __init__(self, method: str, prior: tuple[np.ndarray, list[int]] | None = None,
+                 feature_shape: tuple[int, ...] = (FEATURES,)):
         super().__init__()
         self.method = check_method(method)
         self.parts = PARTS[method]
+        self.feature_shape = check_feature_shape(feature_shape)
         if needs_prior(method) and prior is None:
             raise ValueError(f"method {method} needs the prior graph")
+        channels = self.feature_shape[0]  # the graph parts' view of the features
         self.words = nn.Embedding(len(CATEGORIES), WORD_DIM)
         self.word_proj = nn.Linear(WORD_DIM, 512)
-        self.visual = nn.Linear(FEATURES, 256)
+        if len(self.feature_shape) == 3:
+            C, H, W = self.feature_shape
+            self.visual_conv = nn.Linear(C, MAP_CHANNELS)  # a 1×1 conv over each cell
+            self.visual = nn.Linear(MAP_CHANNELS * H * W, 256)
+        else:
+            self.visual = nn.Linear(channels, 256)
         self.goal = nn.Linear(512, 256)
-        self.prev_action = nn.Embedding(N_ACTIONS + 1, 10)  # index N_ACTIONS: no action yet
+        self.prev_action = nn.Embedding(N_ACTIONS + 1, 10)  # index NO_ACTION: none yet
         width = 256 + 256 + 10
         if prior is not None:
             self.register_buffer("nodes", torch.as_tensor(prior[1], dtype=torch.long))
         if "graph" in self.parts:
-            self.graph = PriorGCN(prior[0], feat_dim=FEATURES, word_dim=512, out_dim=256)
+            self.graph = PriorGCN(prior[0], feat_dim=channels, word_dim=512, out_dim=256)
             width += 256
-        self.lstm = nn.LSTM(width, HIDDEN)  # stepped one cell at a time, replayed whole
+        self.lstm = nn.LSTMCell(width, HIDDEN)
         actor_in = HIDDEN
         if "foresi" in self.parts:
             self.attention = AttentionCritic(HIDDEN)
@@ -110,76 +135,141 @@ class NavNet(nn.Module):
         else:
             self.critic = nn.Linear(HIDDEN, 1)
         if "gve" in self.parts:
-            self.gve = GVEHead(prior[0], feat_dim=FEATURES, word_dim=512, out_dim=512)
+            self.gve = GVEHead(prior[0], feat_dim=channels, word_dim=512, out_dim=512)
             self.gve_value = nn.Linear(512, 1, bias=False)  # W1 of eq. 4.5 (W2 = critic)
         self.actor = nn.Linear(actor_in, N_ACTIONS)
         if "savn" in self.parts:
             self.learned_loss = LearnedLoss(HIDDEN, N_ACTIONS)
 
-    # ---- pieces ---------------------------------------------------------------------
-    def word_vectors(self, categories: torch.Tensor) -> torch.Tensor:
-        return F.relu(self.word_proj(self.words(categories)))
+    @property
+    def device(self) -> torch.device:
+        return self.actor.weight.device
 
-    def initial_state(self, batch: int = 1) -> tuple[torch.Tensor, torch.Tensor]:
-        z = torch.zeros(batch, HIDDEN)
-        return z, z.clone()
-
-    def forward(self, *args, part: str = "encode"):
-        if part == "encode":
-            return self._encode(*args)
-        if part == "act":
-            return self._act(*args)
-        if part == "values":
-            return self._values(*args)
-        raise ValueError(f"unknown part {part!r}")
-
-    def _inputs(self, features, target, prev_action, goal=None):
-        if goal is None:  # acting passes the episode's goal input, computed once
-            goal = self.goal_input(target)
-        x = [F.relu(self.visual(features)), goal, self.prev_action(prev_action)]
+    # ---- the linear maps SAVN adapts ----------------------------------------------------
+    def adapted_maps(self) -> dict[str, tuple[str, str | None, int, int]]:
+        """name -> (weight, bias or None, in, out) of every map of the acting path, in the
+        ``x @ W`` orientation (`savn.Deltas` keeps per-env updates of each)."""
+        maps = {"words": ("words.weight", None, len(CATEGORIES), WORD_DIM),
+                "word_proj": ("word_proj.weight", "word_proj.bias", WORD_DIM, 512),
+                "goal": ("goal.weight", "goal.bias", 512, 256),
+                "visual": ("visual.weight", "visual.bias", self.visual.in_features, 256),
+                "prev_action": ("prev_action.weight", None, N_ACTIONS + 1, 10),
+                "lstm_ih": ("lstm.weight_ih", "lstm.bias_ih", self.lstm.input_size, 4 * HIDDEN),
+                "lstm_hh": ("lstm.weight_hh", "lstm.bias_hh", HIDDEN, 4 * HIDDEN),
+                "actor": ("actor.weight", "actor.bias", self.actor.in_features, N_ACTIONS)}
+        if len(self.feature_shape) == 3:
+            maps["visual_conv"] = ("visual_conv.weight", "visual_conv.bias",
+                                   self.feature_shape[0], MAP_CHANNELS)
         if "graph" in self.parts:
-            x.append(self.graph(features, self.word_vectors(self.nodes)))
+            raise NotImplementedError("SAVN does not adapt the graph branch")
+        return maps
+
+    def _lin(self, name, layer: nn.Linear, x, ctx):
+        y = layer(x)
+        return y if ctx is None else ctx.apply(name, x, y)
+
+    def _emb(self, name, table: nn.Embedding, index, ctx):
+        y = table(index)
+        if ctx is None:
+            return y
+        return ctx.apply(name, F.one_hot(index, table.num_embeddings).to(y.dtype), y)
+
+    # ---- pieces ---------------------------------------------------------------------
+    def word_vectors(self, categories: torch.Tensor, ctx=None) -> torch.Tensor:
+        return F.relu(self._lin("word_proj", self.word_proj,
+                                self._emb("words", self.words, categories, ctx), ctx))
+
+    def goal_input(self, target: torch.Tensor, ctx=None) -> torch.Tensor:
+        """The target's part of the LSTM input [B, 256] (constant over an episode)."""
+        return F.relu(self._lin("goal", self.goal, self.word_vectors(target, ctx), ctx))
+
+    def goal_table(self) -> torch.Tensor:
+        """`goal_input` of every category [n_categories, 256]: one call per rollout instead
+        of one per step (without SAVN's per-env weights the input depends on the target
+        only)."""
+        return self.goal_input(torch.arange(len(CATEGORIES), device=self.device))
+
+    def pooled(self, features: torch.Tensor) -> torch.Tensor:
+        """The features as one vector per sample (a map's mean over its cells)."""
+        return features.mean((2, 3)) if features.ndim == 4 else features
+
+    def visual_input(self, features, ctx=None, drop=None):
+        """relu(visual(features)) [B, 256], times the dropout mask `drop` in training."""
+        x = features
+        if len(self.feature_shape) == 3:  # (B, C, H, W) -> per cell (B, HW, C) -> C'
+            cells = x.flatten(2).transpose(1, 2)
+            x = F.relu(self._lin("visual_conv", self.visual_conv, cells, ctx)).flatten(1)
+        v = F.relu(self._lin("visual", self.visual, x, ctx))
+        return v if drop is None else v * drop
+
+    def lstm_input(self, features, target, prev_action, goal=None, ctx=None, drop=None):
+        if goal is None:
+            goal = self.goal_input(target, ctx)
+        x = [self.visual_input(features, ctx, drop), goal,
+             self._emb("prev_action", self.prev_action, prev_action, ctx)]
+        if "graph" in self.parts:
+            x.append(self.graph(self.pooled(features), self.word_vectors(self.nodes)))
         return torch.cat(x, dim=1)
 
-    def goal_input(self, target):
-        """The target's part of the LSTM input (constant over an episode)."""
-        return F.relu(self.goal(self.word_vectors(target)))
-
-    def _encode(self, features, target, prev_action, h, c, goal=None):
-        """The recurrent state after one observation: (h, c), each [B, 512]."""
+    def cell(self, x, h, c, ctx=None):
+        """One LSTM cell step (torch's gate order i, f, g, o)."""
         m = self.lstm
-        return torch._VF.lstm_cell(self._inputs(features, target, prev_action, goal), (h, c),
-                                   m.weight_ih_l0, m.weight_hh_l0, m.bias_ih_l0, m.bias_hh_l0)
+        if ctx is None:
+            return m(x, (h, c))
+        gates = self._lin("lstm_ih", _Affine(m.weight_ih, m.bias_ih), x, ctx) \
+            + self._lin("lstm_hh", _Affine(m.weight_hh, m.bias_hh), h, ctx)
+        i, f, g, o = gates.chunk(4, 1)
+        c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
+        return torch.sigmoid(o) * torch.tanh(c), c
 
-    def replay(self, features, target, prev_action, batch: int = 1):
-        """Hidden states of whole episodes from their inputs [T*B, ...] (time-major; B episodes
-        padded at the end) in one sequence call, [T, B, 512]:
-        the same values as stepping, with the weight gradients of all steps computed at once
-        (per-step rank-1 gradients are what makes batch-1 BPTT slow on a CPU)."""
-        x = self._inputs(features, target, prev_action)
-        out, _ = self.lstm(x.reshape(-1, batch, x.shape[1]))
-        return out
+    def step(self, features, target, prev_action, h, c, goal=None, ctx=None, drop=None):
+        """The recurrent state after one observation: (h, c), each [B, 512]."""
+        return self.cell(self.lstm_input(features, target, prev_action, goal, ctx, drop),
+                         h, c, ctx)
 
-    def _act(self, h, subgoal=None):
+    def logits(self, h, subgoal=None, ctx=None):
         """Action logits [B, 6] from the state (and ForeSI's imagined sub-goal)."""
-        return self.actor(h if subgoal is None else torch.cat([h, subgoal], dim=1))
+        x = h if subgoal is None else torch.cat([h, subgoal], dim=1)
+        return self._lin("actor", self.actor, x, ctx)
 
-    def _values(self, hidden, features, target):
-        """V for every step of an episode at once: hidden [T, 512], features [T, 512]."""
-        if "foresi" in self.parts:
-            values, _ = self.attention.forward_all(hidden)
-            return values.reshape(-1)
+    def values(self, hidden, features):
+        """V of states [N] from their hidden states [N, 512] and features [N, ...]
+        (not ForeSI's: its critic attends over the episode, `foresi.episode_values`)."""
         v = self.critic(hidden).reshape(-1)
         if "gve" in self.parts:
-            q = self.gve(features, self.word_vectors(self.nodes))
+            q = self.gve(self.pooled(features), self.word_vectors(self.nodes))
             v = v + self.gve_value(q).reshape(-1)
         return v
 
+    def forward(self, *args, part: str = "step"):
+        if part == "step":
+            return self.step(*args)
+        if part == "logits":
+            return self.logits(*args)
+        if part == "values":
+            return self.values(*args)
+        raise ValueError(f"unknown part {part!r}")
 
-def build_model(method: str, prior_path: str | Path | None, seed: int) -> NavNet | None:
+    def initial_state(self, batch: int = 1) -> tuple[torch.Tensor, torch.Tensor]:
+        z = torch.zeros(batch, HIDDEN, device=self.device)
+        return z, z.clone()
+
+
+class _Affine:
+    """A weight and bias used like an `nn.Linear` (the LSTM cell's two halves)."""
+
+    def __init__(self, weight, bias):
+        self.weight, self.bias = weight, bias
+
+    def __call__(self, x):
+        return F.linear(x, self.weight, self.bias)
+
+
+def build_model(method: str, prior_path: str | Path | None, seed: int,
+                feature_shape: tuple[int, ...] = (FEATURES,)) -> NavNet | None:
     """The model of `method` initialised from `seed` (None for `random`)."""
     if check_method(method) == "random":
         return None
     prior = load_prior(prior_path) if needs_prior(method) else None
     torch.manual_seed(seed)
-    return NavNet(method, prior)
+    return NavNet(method, prior, feature_shape)

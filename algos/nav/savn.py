@@ -1,9 +1,18 @@
-"""SAVN parts (Wortsman et al. 2019) for the thesis's adaptation rule (eq 4.1).
+"""SAVN parts (Wortsman et al. 2019) for the thesis's adaptation rule (eq 4.1), batched.
 
 The inner step adapts θ_total = {θ, θ_π} with a learned loss L_Adapt(·; φ):
 θ' = θ − α ∇_θ L_Adapt (first line of eq 4.1). The outer step back-propagates the policy
-loss at θ' into θ (second order, through ∇_θ L_Adapt) and into φ (third line). Use with
-``torch.func.functional_call(model, params, args)`` so the model runs on θ'.
+loss at θ' into θ (second order, through ∇_θ L_Adapt) and into φ (third line).
+
+Batched form (`Deltas`): each env's adapted weights are the shared weights plus its own
+inner-step updates. For a linear map y = x W + b used on the window's steps s, the
+update is ΔW = −α Σ_s x_sᵀ g_s and Δb = −α Σ_s g_s with g_s = ∂L_Adapt/∂y_s: a sum of
+outer products of vectors the forward pass already has. So the adapted map is
+y' = x W + b + x ΔW + Δb, kept per env either as the factors of ΔW (rank ≤ inner steps ×
+window, for the big maps: the LSTM, the visual and goal layers) or dense (small maps, and
+the 1×1 convolution, which sees every cell of a feature map). This is exact, not an
+approximation: `tests/nav/test_methods_parts.py` checks it against `inner_step` on the
+dense parameters with `torch.func.functional_call`, one env at a time.
 """
 
 from __future__ import annotations
@@ -16,35 +25,43 @@ from torch import Tensor, nn
 
 
 class LearnedLoss(nn.Module):
-    """L_Adapt(φ): ‖TCN([h_t ⊕ π(x_t)]_t)‖₂, a causal temporal conv net as in SAVN.
+    """L_Adapt(φ) of the SAVN reference: the window's rows [h_t ⊕ π(x_t)] stacked with the
+    time steps as the channels of a temporal conv net that runs along the feature axis
+    (channels steps → 10 → 1, kernel 2, dilations 1 and 2, causal padding, leaky ReLU after
+    both layers), then the L2 norm of its output. The window is always `steps` long (the
+    inner step comes every `steps` actions). The reference's TCN has no dropout (its
+    dropout argument is 0); its 0.25 dropout is the backbone's (`A3CParams.dropout`)."""
 
-    Channels (10, 1), kernel 2, dilation 2^i (as SAVN's TemporalConvNet), left padding so
-    every output step sees only its past and any T >= 1 works; ReLU between the layers.
-    """
-
-    def __init__(self, hidden: int = 512, n_actions: int = 6,
+    def __init__(self, hidden: int = 512, n_actions: int = 6, steps: int = 6,
                  channels: tuple[int, ...] = (10, 1), kernel: int = 2):
         super().__init__()
-        self.kernel = kernel
-        sizes = [hidden + n_actions, *channels]
+        self.kernel, self.steps, self.width = kernel, steps, hidden + n_actions
+        sizes = [steps, *channels]
         self.convs = nn.ModuleList(
             nn.Conv1d(a, b, kernel, dilation=2 ** i)
             for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True))
         )
 
     def forward(self, hidden_seq: Tensor, probs_seq: Tensor) -> Tensor:
-        """hidden_seq (T, hidden), probs_seq (T, n_actions) -> non-negative scalar."""
-        x = torch.cat([hidden_seq, probs_seq], dim=-1).T.unsqueeze(0)  # (1, channels, T)
-        for i, conv in enumerate(self.convs):
-            x = conv(F.pad(x, ((self.kernel - 1) * conv.dilation[0], 0)))
-            if i < len(self.convs) - 1:
-                x = F.relu(x)
-        return torch.linalg.vector_norm(x)
+        """hidden_seq (B, steps, hidden), probs_seq (B, steps, n_actions) -> (B,) >= 0;
+        one window without the batch axis gives a scalar."""
+        x = torch.cat([hidden_seq, probs_seq], dim=-1)
+        single = x.ndim == 2
+        if single:
+            x = x.unsqueeze(0)
+        if x.shape[1:] != (self.steps, self.width):
+            raise ValueError(f"learned loss needs windows of ({self.steps}, {self.width}), "
+                             f"got {tuple(x.shape[1:])}")
+        for conv in self.convs:
+            x = F.leaky_relu(conv(F.pad(x, ((self.kernel - 1) * conv.dilation[0], 0))))
+        out = torch.linalg.vector_norm(x.flatten(1), dim=1)
+        return out[0] if single else out
 
 
 def inner_step(loss: Tensor, params: dict[str, Tensor], adapted: Iterable[str], lr: float,
                create_graph: bool) -> dict[str, Tensor]:
-    """One SGD step θ' = θ − lr ∇_θ loss on the ``adapted`` names (eq 4.1, first line).
+    """One SGD step θ' = θ − lr ∇_θ loss on the ``adapted`` names (eq 4.1, first line), on
+    dense parameters (one env; the reference `Deltas` is checked against).
 
     Other entries are passed through as the same tensor objects. With create_graph=True the
     gradient itself is differentiable, so θ' is a function of θ through ∇_θ loss (the
@@ -73,3 +90,137 @@ def adapted_names(model: nn.Module, exclude_prefixes: tuple[str, ...]) -> list[s
     """
     return [name for name, p in model.named_parameters()
             if p.requires_grad and not name.startswith(tuple(exclude_prefixes))]
+
+
+class Deltas:
+    """The inner-step updates of E envs for every adapted map (see the module docstring).
+
+    `apply(name, x, y)` adds env e's update to row e of the shared map's output y = x W + b;
+    `recording` (a dict) collects each map's (input, output) pairs for `update`. Tensors
+    are replaced, never written in place, so the graph of a second-order step survives.
+    """
+
+    def __init__(self, maps: dict[str, tuple[int, int, bool]], n: int, rank: int,
+                 device=None, dtype=torch.float32, *, _empty: bool = False):
+        """maps: name -> (in, out, has_bias); rank: the inner steps × window a low-rank
+        map can hold."""
+        self.maps, self.n, self.rank = maps, n, rank
+        self.recording: dict[str, list] | None = None
+        self.dense: dict[str, bool] = {}
+        self.t: dict[str, dict[str, Tensor]] = {}
+        if _empty:
+            return
+        def z(*shape):
+            return torch.zeros(*shape, device=device, dtype=dtype)
+
+        for name, (d_in, d_out, bias) in maps.items():
+            # a per-cell map (the 1×1 conv) gets rank-(cells × window) updates: dense
+            self.dense[name] = d_in * d_out <= rank * (d_in + d_out) or name == "visual_conv"
+            t = ({"D": z(n, d_in, d_out)} if self.dense[name]
+                 else {"A": z(n, d_in, rank), "B": z(n, rank, d_out)})
+            if bias:
+                t["b"] = z(n, d_out)
+            self.t[name] = t
+
+    @classmethod
+    def for_model(cls, model, n: int, steps: int, window: int,
+                  exclude_prefixes: tuple[str, ...]) -> Deltas:
+        """Zero updates for the maps whose weights the inner loop adapts (the production
+        exclusion: `adapted_names` without `exclude_prefixes`)."""
+        adapted = set(adapted_names(model, exclude_prefixes))
+        maps = {name: (d_in, d_out, bias is not None)
+                for name, (w, bias, d_in, d_out) in model.adapted_maps().items() if w in adapted}
+        p = model.actor.weight
+        return cls(maps, n, steps * window, p.device, p.dtype)
+
+    def _like(self, tensors: dict[str, dict[str, Tensor]], n: int) -> Deltas:
+        out = Deltas(self.maps, n, self.rank, _empty=True)
+        out.dense, out.t = self.dense, tensors
+        return out
+
+    # ---- use -----------------------------------------------------------------------
+    def apply(self, name: str, x: Tensor, y: Tensor) -> Tensor:
+        """y + x ΔW_e + Δb_e for each row e; x (E, in) or (E, cells, in)."""
+        t = self.t.get(name)
+        if t is None:
+            return y
+        cells = x.ndim == 3
+        xs = x if cells else x.unsqueeze(1)
+        corr = xs @ t["D"] if "D" in t else (xs @ t["A"]) @ t["B"]
+        if "b" in t:
+            corr = corr + t["b"].unsqueeze(1)
+        out = y + (corr if cells else corr.squeeze(1))
+        if self.recording is not None:
+            self.recording.setdefault(name, []).append((x, out))
+        return out
+
+    def weight_delta(self, name: str) -> Tensor:
+        """ΔW of every env (E, in, out), materialised (for checks)."""
+        t = self.t[name]
+        return t["D"] if "D" in t else t["A"] @ t["B"]
+
+    # ---- rows ------------------------------------------------------------------------
+    def rows(self, index: Tensor) -> Deltas:
+        """The updates of the envs `index` (a new object; gradients flow back)."""
+        return self._like({m: {k: v.index_select(0, index) for k, v in t.items()}
+                           for m, t in self.t.items()}, len(index))
+
+    def put(self, index: Tensor, part: Deltas) -> None:
+        """Replace the rows `index` by `part`'s (out of place)."""
+        self.t = {m: {k: v.index_copy(0, index, part.t[m][k]) for k, v in t.items()}
+                  for m, t in self.t.items()}
+
+    def reset(self, mask: Tensor) -> None:
+        """Zero the updates of the envs where `mask` (a new episode starts there)."""
+        if not bool(mask.any()):
+            return
+        keep = (~mask).to(next(iter(next(iter(self.t.values())).values())).dtype)
+        self.t = {m: {k: v * keep.view(-1, *([1] * (v.ndim - 1))) for k, v in t.items()}
+                  for m, t in self.t.items()}
+
+    def detach(self) -> None:
+        self.t = {m: {k: v.detach() for k, v in t.items()} for m, t in self.t.items()}
+
+    # ---- the inner step ----------------------------------------------------------------
+    def update(self, loss: Tensor, slot: Tensor, lr: float, create_graph: bool) -> None:
+        """One inner SGD step on `loss` over the maps' recorded window (w pairs each):
+        ΔW += −lr Σ_s x_sᵀ g_s, Δb += −lr Σ_s g_s. `slot` (E,) is each env's inner-step
+        index: a low-rank map writes its w new factor columns there."""
+        rec = self.recording
+        self.recording = None
+        names = [m for m in self.t if rec.get(m)]
+        outs = [y for m in names for _, y in rec[m]]
+        grads = torch.autograd.grad(loss, outs, create_graph=create_graph, allow_unused=True)
+        i = 0
+        new = dict(self.t)
+        for m in names:
+            pairs = rec[m]
+            xs = [x for x, _ in pairs]
+            gs = [torch.zeros_like(y) if g is None else g
+                  for (_, y), g in zip(pairs, grads[i:i + len(pairs)], strict=True)]
+            i += len(pairs)
+            new[m] = self._updated(m, xs, gs, slot, lr)
+        self.t = new
+
+    def _updated(self, name, xs, gs, slot, lr) -> dict[str, Tensor]:
+        t = dict(self.t[name])
+        w = len(xs)
+        if "b" in t:
+            t["b"] = t["b"] - lr * sum(g.sum(1) if g.ndim == 3 else g for g in gs)
+        if "D" in t:
+            step = sum(x.transpose(-1, -2) @ g if x.ndim == 3 else x.unsqueeze(2) * g.unsqueeze(1)
+                       for x, g in zip(xs, gs, strict=True))
+            t["D"] = t["D"] - lr * step
+            return t
+        n, d_in, R = t["A"].shape
+        K = R // w
+        if w * K != R:
+            raise ValueError(f"window {w} does not divide the rank {R}")
+        sel = F.one_hot(slot.clamp(max=K - 1), K).to(t["A"].dtype)  # (E, K)
+        X = torch.stack(xs, dim=2)  # (E, in, w)
+        G = torch.stack(gs, dim=1)  # (E, w, out)
+        t["A"] = (t["A"].view(n, d_in, K, w) + X.unsqueeze(2) * sel.view(n, 1, K, 1)).view(
+            n, d_in, R)
+        t["B"] = (t["B"].view(n, K, w, -1) - lr * G.unsqueeze(1) * sel.view(n, K, 1, 1)).view(
+            n, R, -1)
+        return t

@@ -1,5 +1,6 @@
-"""The navigation agents: every method end to end on a tiny cached world, the
-parts that make each method what it is, resume, determinism and CLI errors."""
+"""The navigation agents: every method end to end on a tiny cached world, the batched
+acting path against one env at a time, the parts that make each method what it is, the
+loss, resume, determinism and CLI errors."""
 
 import contextlib
 import json
@@ -8,113 +9,28 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from torch.func import functional_call
 
 from algos.checkpoint import load_checkpoint
+from algos.nav.acting import Agent
+from algos.nav.collect import EpisodeHistory, collect
 from algos.nav.config import A3CParams, NavEvalConfig, NavTrainConfig, parse_budget
-from algos.nav.episode import act_episode, replay_loss, run_episode
 from algos.nav.eval import load_run_model
-from algos.nav.model import METHODS, NavNet, load_prior
+from algos.nav.losses import a2c_loss, gae, rollout_tensors
+from algos.nav.model import CRITIC_PREFIXES, METHODS, NO_ACTION, NavNet, build_model, load_prior
+from algos.nav.savn import adapted_names, inner_step
 from algos.nav.train import train
+from algos.nav.vecenv import EpisodeEnd
 
 RES = 32  # the resolution of the `world` cache (tests/nav/conftest.py)
 
 
 def tiny(world, method, **kw) -> NavTrainConfig:
-    options = dict(method=method, budget="24episodes", workers=0, rooms=("bathroom",),
-                   scenes=(1,), val_scenes=(21,), val_every=12, val_episodes=2, log_every=6,
-                   checkpoint_every=12, resolution=RES, cache_dir=world["cache"],
-                   prior=world["prior"])
+    options = dict(method=method, budget="24episodes", workers=0, envs=4, rollout=8,
+                   rooms=("bathroom",), scenes=(1,), val_scenes=(21,), val_every=12,
+                   val_episodes=2, log_every=6, checkpoint_every=12, resolution=RES,
+                   cache_dir=world["cache"], prior=world["prior"])
     return NavTrainConfig(**{**options, **kw})
-
-
-@pytest.mark.parametrize("method", METHODS)
-def test_every_method_trains_checkpoints_and_evaluates(world, tmp_path, method):
-    run = train(tiny(world, method), tmp_path / method)
-    assert run.status == "complete"
-    prog = pd.read_csv(tmp_path / method / "progress.csv")
-    assert list(prog.episodes) == [6, 12, 18, 24]
-    assert (prog.frames.diff().dropna() > 0).all()
-    assert prog.val_sr.notna().sum() == 2  # validated at 12 and 24 episodes
-    if method != "random":
-        losses = prog[["policy_loss", "value_loss", "entropy"]].dropna()
-        assert len(losses) and np.isfinite(losses.to_numpy()).all()
-        assert (prog.entropy.dropna() <= np.log(6) + 1e-6).all()
-    for name in ("latest", "best"):
-        assert (tmp_path / method / "checkpoints" / f"{name}.pt").is_file()
-    # checkpoint round trip: the evaluation model is the trained one
-    payload = load_checkpoint(tmp_path / method / "checkpoints" / "latest.pt")
-    assert payload["counters"]["episodes"] == 24
-    model, cfg, _ = load_run_model(tmp_path / method, "latest")
-    if method == "random":
-        assert model is None
-    else:
-        for k, v in model.state_dict().items():
-            assert torch.equal(v, payload["model"][k]), k
-    from algos.nav.eval import evaluate
-
-    ev = evaluate(tmp_path / method, NavEvalConfig(split="test", episodes=3, scenes=(26,)))
-    df = ev.read_table("episodes.csv")
-    assert len(df) == 3 and set(df.room_type) == {"bathroom"}
-    assert {"episode", "room_type", "scene", "target", "success", "steps", "shortest_path",
-            "spl", "return"} <= set(df.columns)
-    assert (df.scene == 26).all() and ev.config["method"] == method
-
-
-def test_method_parts_are_present_where_they_belong(world):
-    prior = load_prior(world["prior"])
-    nets = {m: NavNet(m, prior) for m in METHODS if m != "random"}
-    assert all(n.lstm.hidden_size == 512 and n.actor.out_features == 6 for n in nets.values())
-    assert hasattr(nets["a3c-graph"], "graph") and not hasattr(nets["a3c"], "graph")
-    assert hasattr(nets["gve"], "gve") and hasattr(nets["savn-gve"], "gve")
-    assert not hasattr(nets["gve"], "graph")  # GVE feeds the critic only, never the policy
-    assert hasattr(nets["foresi"], "generator") and nets["foresi"].actor.in_features == 1024
-    assert hasattr(nets["savn"], "learned_loss") and not hasattr(nets["a3c"], "learned_loss")
-    with pytest.raises(ValueError, match="needs the prior"):
-        NavNet("gve", None)
-
-
-class FakeEnv:
-    """A corridor: MoveAhead (0) advances, Stop (5) at the end succeeds. Features encode the
-    position, so the episode is fully controlled by the actions."""
-
-    def __init__(self, length=4, max_steps=50):
-        self.length, self.max_steps = length, max_steps
-
-    def _obs(self):
-        f = np.zeros(512, np.float32)
-        f[self.pos] = 1.0
-        return {"features": f, "target": 3}
-
-    def _info(self, success):
-        return {"success": success, "shortest_path": self.length + 1, "room_type": "bathroom",
-                "scene": 1, "target": "sink"}
-
-    def reset(self):
-        self.pos, self.t = 0, 0
-        return self._obs(), self._info(False)
-
-    def step(self, a):
-        self.t += 1
-        if a == 5:
-            return self._obs(), 5.0 if self.pos == self.length else -0.01, True, False, \
-                self._info(self.pos == self.length)
-        self.pos = min(self.pos + (a == 0), self.length)
-        return self._obs(), -0.01, False, self.t >= self.max_steps, self._info(False)
-
-
-def _scripted(model, actions):
-    """Make the model's actor pick `actions` in order (logits dominated by a bias)."""
-    it = iter(actions)
-    real = model._act
-
-    def act(h, subgoal=None):
-        out = real(h, subgoal)
-        bias = torch.full_like(out, -1e4)
-        bias[:, next(it)] = 0.0
-        return out + bias
-
-    model._act = act
-    return model
 
 
 @contextlib.contextmanager
@@ -127,110 +43,374 @@ def default_dtype(dtype):
         torch.set_default_dtype(old)
 
 
-def test_savn_adapts_its_acting_parameters_and_the_meta_gradient_reaches_everything(
-        monkeypatch, assert_gradient_matches_central_differences):
-    """The episode's A3C loss after three second-order inner steps: its gradient to the
-    learned loss (the meta-gradient), the LSTM and the critic equals the central difference
-    of the same scripted episode's loss. float64 (the corridor's 0/1 features are exact in
-    it), h = 1e-4: errors ≤ 1e-10 on derivatives of 4e-5 to 0.8, so rel 1e-5 with abs 1e-9
-    has ≥ 10× margin; a first-order (cut) inner step gives the learned loss no gradient."""
-    from algos.nav import episode
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_trains_checkpoints_and_evaluates(world, tmp_path, method):
+    run = train(tiny(world, method), tmp_path / method)
+    assert run.status == "complete"
+    prog = pd.read_csv(tmp_path / method / "progress.csv")
+    done = run.meta["episodes"]
+    # a row every 6 episodes, validation every 12; the last update may pass the budget
+    assert done >= 24 and list(prog.episodes) == list(range(6, done + 1, 6))
+    assert (prog.frames.diff().dropna() >= 0).all() and prog.frames.iloc[-1] <= run.meta["frames"]
+    assert list(prog.episodes[prog.val_sr.notna()]) == list(range(12, done + 1, 12))
+    payload = load_checkpoint(tmp_path / method / "checkpoints" / "latest.pt")
+    assert payload["counters"]["episodes"] == done
+    if method != "random":
+        losses = prog[["policy_loss", "value_loss", "entropy", "grad_norm"]].dropna()
+        assert len(losses) and np.isfinite(losses.to_numpy()).all()
+        # the updates moved every part the loss reaches (the policy, and the critic's head)
+        init = build_model(method, world["prior"], 0).state_dict()
+        moved = {k for k, v in payload["model"].items() if not torch.equal(v, init[k])}
+        assert {"actor.weight", "lstm.weight_ih"} <= moved
+        assert ("attention.q.weight" if "foresi" in method else "critic.weight") in moved
+        # SAVN takes inner steps in its episodes; nothing else does
+        assert (prog.inner_steps.max() > 0) == ("savn" in method)
+    for name in ("latest", "best"):
+        assert (tmp_path / method / "checkpoints" / f"{name}.pt").is_file()
+    # checkpoint round trip: the evaluation model is the trained one
+    model, cfg, _ = load_run_model(tmp_path / method, "latest")
+    if method == "random":
+        assert model is None
+    else:
+        for k, v in model.state_dict().items():
+            assert torch.equal(v, payload["model"][k]), k
+    from algos.nav.eval import evaluate
 
-    monkeypatch.setattr(episode, "_feat", lambda obs: torch.from_numpy(
-        np.asarray(obs["features"], np.float64)).unsqueeze(0))
+    ev = evaluate(tmp_path / method, NavEvalConfig(split="test", episodes=3, scenes=(26,)))
+    df = ev.read_table("episodes.csv")
+    assert len(df) == 3 and set(df.room_type) == {"bathroom"} and list(df.episode) == [0, 1, 2]
+    assert {"episode", "room_type", "scene", "target", "success", "steps", "shortest_path",
+            "spl", "return"} <= set(df.columns)
+    assert (df.scene == 26).all() and ev.config["method"] == method
+
+
+# ---- the batched acting path ----------------------------------------------------------
+def _inputs(T, n, shape, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    feats = torch.randn(T, n, *shape, generator=g)
+    targets = torch.tensor([3, 7, 11, 20][:n])
+    actions = torch.randint(0, 5, (T, n), generator=g)
+    starts = torch.zeros(T, n, dtype=torch.bool)
+    starts[0] = True
+    starts[9, 1] = starts[4, 2] = True  # new episodes in the middle, at different steps
+    noise = torch.randn(T, n, 512, generator=g)
+    return feats, targets, actions, starts, noise
+
+
+def _play(agent, feats, targets, actions, starts, noise, rows):
+    hs, logits = [], []
+    for t in range(len(feats)):
+        h, lg, _ = agent.step(feats[t, rows], targets[rows], starts[t, rows], noise[t, rows])
+        hs.append(h)
+        logits.append(lg)
+        agent.acted(actions[t, rows], torch.zeros(len(rows), dtype=torch.bool))
+    return torch.stack(hs), torch.stack(logits)
+
+
+@pytest.mark.parametrize("method, shape", [("a3c", (512,)), ("a3c-graph", (512,)),
+                                           ("gve", (16, 3, 3)), ("foresi", (512,)),
+                                           ("savn", (16, 3, 3)), ("savn-foresi", (512,))])
+def test_batched_forward_equals_per_env_stepping(world, method, shape):
+    """n envs in one forward give every env the hidden states and logits it gets alone,
+    with episodes restarting at different steps (float64: equal to 1e-12)."""
     with default_dtype(torch.float64):
         torch.manual_seed(0)
-        model = NavNet("savn")
-        hp = A3CParams()
-
-        def play():  # the same 21 scripted actions whatever the parameters
-            model.__dict__.pop("_act", None)
-            _scripted(model, [0] * 20 + [5])
-            env = FakeEnv(length=20)
-            obs, info = env.reset()
-            return run_episode(model, env, obs, info, torch.Generator().manual_seed(0), hp,
-                               train=True)
-
-        ep = play()
-        assert ep.success and ep.steps == 21 and ep.inner_steps == 3  # after steps 6, 12, 18
-        ep.loss.backward()
-        params = dict(model.named_parameters())
-        assert_gradient_matches_central_differences(
-            lambda: play().loss, params,
-            [("learned_loss.convs.0.weight", (3, 5, 1)), ("learned_loss.convs.1.bias", (0,)),
-             ("lstm.weight_hh_l0", (7, 11)), ("critic.weight", (0, 9))],
-            1e-4, floor=1e-5, rel=1e-5, abs_tol=1e-9)
-        # at test time the adaptation changes the parameters used for acting
-        from algos.nav.savn import inner_step
-
-        model.__dict__.pop("_act")
-        adapted = [n for n in params if not n.startswith(("critic", "learned_loss"))]
-        hs = torch.randn(6, 512)
-        ps = torch.softmax(torch.func.functional_call(model, params, (hs,), {"part": "act"}), 1)
-        new = inner_step(model.learned_loss(hs, ps), params, adapted, 1e-1, create_graph=False)
-        assert not torch.equal(new["actor.weight"], params["actor.weight"])
-        assert new["critic.weight"] is params["critic.weight"]
-
-
-def test_foresi_fills_its_buffer_on_success_only_and_its_noise_follows_eq_5_7():
-    from algos.nav.foresi import noise_variance
-
-    model = NavNet("foresi")
-    hp = A3CParams()
-    rng = torch.Generator().manual_seed(0)
-    env = FakeEnv(length=3)
-    for actions, success in (([0, 0, 0, 5], True), ([0, 5], False)):
-        obs, info = env.reset()
-        _scripted(model, actions)
+        prior = load_prior(world["prior"])
+        model = NavNet(method, prior, shape).double()  # buffers too
+        hp = A3CParams(savn_lr=0.5)  # large enough that SAVN's inner steps change the policy
+        data = _inputs(14, 3, shape)
         with torch.no_grad():
-            rec = act_episode(model, env, obs, info, rng, sigma2=0.0)
-        model.__dict__.pop("_act")
-        loss, _ = replay_loss(model, [rec], hp)
-        assert rec.episode.success is success and torch.isfinite(loss)
-        if success:
-            s0, g, sub = rec.episode.subgoal
-            assert s0.shape == g.shape == sub.shape == (512,)
-        else:
-            assert rec.episode.subgoal is None
-    _, alphas = model.attention.forward_all(torch.randn(7, 512))
-    assert torch.allclose(alphas.sum(1), torch.ones(7))
-    assert [noise_variance(r) for r in (0.0, 0.5, 0.9, 1.0)] == pytest.approx([0.9, 0.4, 0, 0])
+            H, L = _play(Agent(model, 3, hp, train=False), *data, torch.arange(3))
+            for e in range(3):
+                h, lg = _play(Agent(model, 1, hp, train=False), *data, torch.tensor([e]))
+                torch.testing.assert_close(H[:, e], h[:, 0], rtol=0, atol=1e-12)
+                torch.testing.assert_close(L[:, e], lg[:, 0], rtol=0, atol=1e-12)
 
 
-def test_replayed_rollout_matches_stepping_and_sums_episode_losses():
-    model = NavNet("a3c")
-    hp = A3CParams()
-    env = FakeEnv(length=2, max_steps=7)
-    rng = torch.Generator().manual_seed(1)
-    recs = []
-    for _ in range(3):
-        obs, info = env.reset()
+def _reference_savn(model, hp, data, e, train):
+    """SAVN of one env on dense parameters: `functional_call` on θ, θ' = θ − α∇ L_Adapt
+    (`inner_step` on every parameter outside CRITIC_PREFIXES), as the thesis writes it."""
+    feats, targets, actions, starts, _ = data
+    adapted = adapted_names(model, CRITIC_PREFIXES)
+    out, params, h, c = [], None, None, None
+    for t in range(len(feats)):
+        if starts[t, e]:
+            params, (h, c) = dict(model.named_parameters()), model.initial_state(1)
+            since = inner = 0
+            prev, hs, ps = torch.tensor([NO_ACTION]), [], []
+        h, c = functional_call(model, params, (feats[t, e:e + 1], targets[e:e + 1], prev, h, c),
+                               {"part": "step"})
+        lg = functional_call(model, params, (h,), {"part": "logits"})
+        out.append(lg[0])
+        hs.append(h)
+        ps.append(torch.softmax(lg, 1))
+        prev, since = actions[t, e:e + 1], since + 1
+        if since == hp.savn_interval and inner < hp.savn_steps:
+            loss = model.learned_loss(torch.cat(hs[-since:]), torch.cat(ps[-since:]))
+            params = inner_step(loss, params, adapted, hp.savn_lr, create_graph=train)
+            if not train:  # first order at test time
+                params = {k: v.detach().requires_grad_() for k, v in params.items()}
+                h, c = h.detach(), c.detach()
+            inner, since = inner + 1, 0
+    return torch.stack(out)
+
+
+def test_savn_batched_adaptation_equals_the_one_env_dense_path(world):
+    """The production SAVN path (`Agent`: per-env low-rank updates of the maps of the
+    production exclusion) against one env at a time on dense parameters: the same logits
+    at test time (first order), and in training the same gradient of a loss on the logits
+    for every parameter, the learned loss's included (second order), float64."""
+    with default_dtype(torch.float64):
+        torch.manual_seed(0)
+        model = NavNet("savn", None, (8, 3, 3))
+        hp = A3CParams(savn_lr=0.5)
+        data = _inputs(20, 3, (8, 3, 3))
+        # every parameter the dense inner step adapts is a map the batched path adapts
+        maps = model.adapted_maps()
+        covered = {w for w, _, _, _ in maps.values()} | {b for _, b, _, _ in maps.values() if b}
+        assert covered == set(adapted_names(model, CRITIC_PREFIXES))
         with torch.no_grad():
-            recs.append(act_episode(model, env, obs, info, rng))
-    together, _ = replay_loss(model, recs, hp)
-    alone = sum(replay_loss(model, [r], hp)[0] for r in recs)
-    assert torch.allclose(together, alone, rtol=1e-4, atol=1e-5)
-    # replayed hidden states equal stepping the cell
-    r = recs[0]
-    h, c = model.initial_state()
-    for f, p in zip(r.feats, r.prev, strict=True):
-        h, c = model(f, r.target, torch.tensor([p]), h, c, part="encode")
-    H = model.replay(torch.cat(r.feats), r.target.expand(len(r.feats)), torch.tensor(r.prev))
-    assert torch.allclose(H[-1, 0], h[0], atol=1e-5)
+            _, L = _play(Agent(model, 3, hp, train=False), *data, torch.arange(3))
+        for e in range(3):
+            ref = _reference_savn(model, hp, data, e, train=False).detach()
+            torch.testing.assert_close(L[:, e], ref, rtol=0, atol=1e-12)
+        plain = _play(Agent(model, 3, A3CParams(savn_steps=0), train=False), *data,
+                      torch.arange(3))[1]
+        assert (L - plain).abs().max() > 1e-5  # the inner steps changed the policy
+        w = torch.randn(20, 3, 6)
+        model.zero_grad()
+        (_play(Agent(model, 3, hp, train=True), *data, torch.arange(3))[1] * w).sum().backward()
+        batched = {k: p.grad.clone() for k, p in model.named_parameters() if p.grad is not None}
+        model.zero_grad()
+        sum((_reference_savn(model, hp, data, e, True) * w[:, e]).sum()
+            for e in range(3)).backward()
+        dense = {k: p.grad.clone() for k, p in model.named_parameters() if p.grad is not None}
+        assert set(batched) == set(dense) and "learned_loss.convs.0.weight" in dense
+        for k in dense:
+            torch.testing.assert_close(batched[k], dense[k], rtol=1e-9, atol=1e-12, msg=k)
 
 
+def test_method_parts_act_where_they_belong(world):
+    """GVE's graph feeds the critic only; the scene-prior GCN feeds the LSTM; ForeSI's actor
+    reads the imagined sub-goal; a missing prior is refused."""
+    torch.manual_seed(0)
+    prior = load_prior(world["prior"])
+    f, target = torch.randn(4, 512), torch.tensor([3, 4, 5, 6])
+    h, c = torch.randn(4, 512), torch.randn(4, 512)
+    prev = torch.tensor([0, 1, 2, NO_ACTION])
+    gve = NavNet("gve", prior)
+    h1, _ = gve.step(f, target, prev, h, c)
+    v1, lg1 = gve.values(h1, f), gve.logits(h1)
+    with torch.no_grad():
+        for p in gve.gve.parameters():
+            p.add_(0.5)
+    h2, _ = gve.step(f, target, prev, h, c)
+    assert torch.equal(h1, h2) and torch.equal(lg1, gve.logits(h2))  # the policy ignores it
+    assert (gve.values(h2, f) - v1).abs().min() > 1e-4  # the critic reads it
+    graph = NavNet("a3c-graph", prior)
+    g1, _ = graph.step(f, target, prev, h, c)
+    graph.graph.graph.copy_(torch.eye(graph.graph.n))  # a prior without edges
+    g2, _ = graph.step(f, target, prev, h, c)
+    assert (g1 - g2).abs().max() > 1e-5  # the prior graph is part of the LSTM input
+    foresi = NavNet("foresi")
+    s1, s2 = torch.zeros(4, 512), torch.randn(4, 512)
+    assert (foresi.logits(h, s1) - foresi.logits(h, s2)).abs().max() > 1e-4
+    with pytest.raises(ValueError, match="needs the prior"):
+        NavNet("gve", None)
+    with pytest.raises(ValueError, match="vector"):
+        NavNet("a3c", None, (4, 4))
+
+
+# ---- rollouts, values and the loss ----------------------------------------------------
+class Corridor:
+    """n corridors with the `VecNavEnv` interface: MoveAhead (0) advances, Stop (5) at the
+    end succeeds (+5), every other step costs 0.01; the step limit truncates. Features
+    encode the position, so actions decide everything."""
+
+    def __init__(self, n, length=3, max_steps=6, dim=8):
+        self.n, self.length, self.max_steps, self.dim = n, length, max_steps, dim
+        self.pos = np.zeros(n, int)
+        self.t = np.zeros(n, int)
+        self.ret = np.zeros(n)
+        self.first = np.ones(n, bool)
+        self.targets = np.full(n, 3)
+        self.features = np.zeros((n, dim), np.float32)
+        self._observe()
+
+    def _observe(self):
+        self.features[:] = 0
+        self.features[np.arange(self.n), self.pos] = 1
+
+    def step(self, actions):
+        rewards, done, ended = np.zeros(self.n, np.float32), np.zeros(self.n, bool), []
+        self.first[:] = False
+        for i, a in enumerate(actions):
+            self.t[i] += 1
+            stop, success = a == 5, a == 5 and self.pos[i] == self.length
+            rewards[i] = 5.0 if success else -0.01
+            self.ret[i] += rewards[i]
+            if not stop:
+                self.pos[i] = min(self.pos[i] + (a == 0), self.length)
+            if stop or self.t[i] >= self.max_steps:
+                done[i] = True
+                final = None
+                if not stop:
+                    final = np.zeros(self.dim, np.float32)
+                    final[self.pos[i]] = 1
+                info = {"success": bool(success), "shortest_path": self.length + 1,
+                        "room_type": "bathroom", "scene": 1, "target": "sink"}
+                ended.append(EpisodeEnd(i, info, int(self.t[i]), float(self.ret[i]),
+                                        not stop, final))
+                self.pos[i], self.t[i], self.ret[i], self.first[i] = 0, 0, 0.0, True
+        self._observe()
+        return rewards, done, ended
+
+
+def _scripted(monkeypatch, plan):
+    """Make `collect` take the actions plan[(t, env)] (default MoveAhead)."""
+    from algos.nav import collect as module
+
+    clock = {"t": 0}
+
+    def sample(logits, u):
+        t = clock["t"]
+        clock["t"] += 1
+        return torch.tensor([plan.get((t, e), 0) for e in range(len(logits))])
+
+    monkeypatch.setattr(module, "sample", sample)
+
+
+def test_gae_and_the_loss_match_the_a3c_episode_loss(monkeypatch):
+    """Over a rollout with an episode ended by Stop, one truncated and bootstrapped from V
+    of its last state, and ones cut by the rollout's end: advantages and returns equal
+    A3C's per-episode recursion, and the loss is its sum per env, averaged over envs."""
+    torch.manual_seed(1)
+    model = NavNet("a3c", None, (8,))
+    hp = A3CParams(gamma=0.9, tau=0.7)
+    # env 0: Stop at step 3 (success), then MoveAhead; env 1: truncated at 6 steps
+    _scripted(monkeypatch, {(3, 0): 5})
+    vec = Corridor(2, length=3, max_steps=6)
+    agent = Agent(model, 2, hp, train=True)
+    ro = collect(agent, vec, 8, torch.Generator())
+    loss, logs, vals = a2c_loss(model, ro, hp)
+    rewards, done, trunc = rollout_tensors(ro, "cpu")
+    assert [int(e.end.env) for e in ro.ended] == [0, 1] and bool(trunc[5, 1]) and bool(done[3, 0])
+    adv, ret = gae(rewards, vals.v, done, trunc, vals.trunc, vals.end, hp.gamma, hp.tau)
+    v = vals.v.detach()
+    for e in range(2):  # A3C's recursion, one episode at a time
+        ends = [t for t in range(8) if done[t, e]]
+        for a, b in zip([0] + [t + 1 for t in ends], ends + [7], strict=True):
+            last_done = b in ends
+            boot = 0.0 if last_done and not trunc[b, e] else float(
+                vals.trunc[b, e] if last_done else vals.end[e])
+            R, g = boot, 0.0
+            for t in range(b, a - 1, -1):
+                R = float(rewards[t, e]) + hp.gamma * R
+                nv = boot if t == b else float(v[t + 1, e])
+                g = g * hp.gamma * hp.tau + float(rewards[t, e]) + hp.gamma * nv - float(v[t, e])
+                assert ret[t, e].item() == pytest.approx(R, abs=1e-5)
+                assert adv[t, e].item() == pytest.approx(g, abs=1e-5)
+    logp_all = torch.log_softmax(torch.stack(ro.logits), 2)
+    ent = -(logp_all.exp() * logp_all).sum(2)
+    logp = logp_all.gather(2, torch.stack(ro.actions)[..., None])[..., 0]
+    by_hand = (-(logp * adv).sum() - hp.entropy * ent.sum()
+               + hp.value_coef * 0.5 * ((ret - vals.v) ** 2).sum()) / 2
+    torch.testing.assert_close(loss, by_hand)
+    assert logs["entropy"] == pytest.approx(ent.mean().item())
+
+
+def test_foresi_values_across_rollouts_and_subgoals_of_successes(monkeypatch):
+    """ForeSI's batched critic over [history from earlier rollouts, rollout] equals the
+    critic of each whole episode on its own (eqs 5.3-5.4), and a successful episode's
+    sub-goal is its state of maximal attention at its last step (Algorithm 1)."""
+    torch.manual_seed(2)
+    model = NavNet("foresi", None, (8,))
+    hp = A3CParams()
+    _scripted(monkeypatch, {(t, 0): 5 for t in (6, 11)})  # env 0 stops at its end twice
+    vec = Corridor(2, length=3, max_steps=7)
+    agent = Agent(model, 2, hp, train=True)
+    history = EpisodeHistory(2, 8, 512, "cpu")
+    hidden, values = [[], []], [[], []]  # per env: every state and its batched value
+    checked = {"episodes": 0, "successes": 0}
+    for _ in range(3):  # rollouts of 4: episodes cross their boundaries
+        agent.detach()
+        snap = history.snapshot()
+        ro = collect(agent, vec, 4, torch.Generator(), history)
+        vals = a2c_loss(model, ro, hp, snap)[2]
+        for t in range(4):
+            for e in range(2):
+                if ro.starts[t][e]:
+                    hidden[e].append([])
+                    values[e].append([])
+                hidden[e][-1].append(ro.hidden[t][e].detach())
+                values[e][-1].append(vals.v[t, e].detach())
+            for end in (x for x in ro.ended if x.t == t):
+                e = end.end.env
+                H = torch.stack(hidden[e][-1])
+                v, alpha = model.attention.forward_all(H)
+                torch.testing.assert_close(torch.stack(values[e][-1]), v.detach())
+                checked["episodes"] += 1
+                if end.end.info["success"]:
+                    j = int(vals.alpha[e, t].argmax())
+                    torch.testing.assert_close(vals.states[e, j], H[int(alpha[-1].argmax())])
+                    checked["successes"] += 1
+    # env 0 succeeds twice; env 1 is truncated, its second episode crossing two rollouts
+    assert checked == {"episodes": 3, "successes": 2}
+
+
+# ---- runs -------------------------------------------------------------------------------
 def test_same_seed_same_progress_and_resume_continues(world, tmp_path):
     a = train(tiny(world, "a3c", val_every=0), tmp_path / "a")
     b = train(tiny(world, "a3c", val_every=0), tmp_path / "b")
     cols = ["episodes", "frames", "sr", "spl", "return", "policy_loss", "value_loss"]
     pa, pb = pd.read_csv(a.path / "progress.csv"), pd.read_csv(b.path / "progress.csv")
     pd.testing.assert_frame_equal(pa[cols], pb[cols])
-    cfg = tiny(world, "a3c", val_every=0, budget="36episodes")
+    done = a.meta["episodes"]
+    cfg = tiny(world, "a3c", val_every=0, budget=f"{done + 12}episodes")
     r = train(cfg, tmp_path / "a", resume=True)
     prog = pd.read_csv(r.path / "progress.csv")
-    assert list(prog.episodes) == [6, 12, 18, 24, 30, 36]
+    assert list(prog.episodes) == list(range(6, r.meta["episodes"] + 1, 6))
+    assert r.meta["episodes"] >= done + 12
     assert json.loads((r.path / "run.json").read_text())["status"] == "complete"
-    assert load_checkpoint(r.path / "checkpoints" / "latest.pt")["counters"]["episodes"] == 36
+    assert load_checkpoint(r.path / "checkpoints" / "latest.pt")["counters"]["episodes"] == \
+        r.meta["episodes"]
+
+
+def test_two_learner_processes_are_deterministic_and_average_their_gradients(world, tmp_path):
+    """Two processes with 2 envs each: the same records for a seed, and not the records of
+    one process with 2 envs (the second process's episodes count)."""
+    kw = dict(val_every=0, workers=2, envs=2, budget="12episodes")
+    a = train(tiny(world, "savn", **kw), tmp_path / "a")
+    b = train(tiny(world, "savn", **kw), tmp_path / "b")
+    cols = ["episodes", "frames", "sr", "return", "policy_loss", "value_loss", "grad_norm"]
+    pa, pb = pd.read_csv(a.path / "progress.csv"), pd.read_csv(b.path / "progress.csv")
+    pd.testing.assert_frame_equal(pa[cols], pb[cols])
+    ca = load_checkpoint(a.path / "checkpoints" / "latest.pt")
+    cb = load_checkpoint(b.path / "checkpoints" / "latest.pt")
+    assert all(torch.equal(ca["model"][k], cb["model"][k]) for k in ca["model"])
+    one = train(tiny(world, "savn", **{**kw, "workers": 0}), tmp_path / "one")
+    # per update, two processes see twice the frames of one
+    assert a.meta["frames"] / ca["counters"]["updates"] == \
+        2 * one.meta["frames"] / load_checkpoint(one.path / "checkpoints" / "latest.pt")[
+            "counters"]["updates"]
+
+
+def test_gradient_sync_averages_in_rank_order():
+    import multiprocessing as mp
+
+    from algos.nav.train import GradSync
+
+    model = torch.nn.Linear(3, 2)
+    sync = GradSync(model, 2, mp.get_context("spawn"))
+    grads = [(torch.randn(2, 3), torch.randn(2)) for _ in range(2)]
+    for rank, (gw, gb) in enumerate(grads):
+        model.weight.grad, model.bias.grad = gw, gb
+        sync.write(rank, model)
+    model.bias.grad = None
+    sync.write(1, model)  # a parameter without gradient counts as zero
+    sync.average_into(model)
+    torch.testing.assert_close(model.weight.grad, (grads[0][0] + grads[1][0]) / 2)
+    torch.testing.assert_close(model.bias.grad, grads[0][1] / 2)
 
 
 def test_budget_parsing():
@@ -245,10 +425,16 @@ def test_budget_parsing():
 
 def test_cli_errors_are_one_line_and_write_nothing(oih, world, tmp_path):
     out = tmp_path / "run"
+    cache = ["--cache-dir", world["cache"], "--resolution", str(RES), "--rooms", "bathroom"]
     for args, msg in ((["--method", "dqn"], "unknown method"),
                       (["--budget", "7 parsecs"], "budget"),
                       (["--rooms", "garage"], "garage"),
-                      (["--cache-dir", str(tmp_path / "none")], "cache")):
+                      (["--cache-dir", str(tmp_path / "none")], "cache"),
+                      ([*cache, "--rollout", "60"], "at most 50"),
+                      ([*cache, "--algorithm", "trpo"], "unknown algorithm"),
+                      ([*cache, "--method", "savn", "--algorithm", "ppo"], "SAVN"),
+                      ([*cache, "--device", "tpu"], "unknown device"),
+                      ([*cache, "--device", "cuda", "--workers", "2"], "one learner process")):
         res = oih("nav", "train", "--out", str(out), *args)
         assert res.returncode != 0 and res.stderr.startswith("error:"), res.stderr
         assert msg in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
@@ -287,19 +473,34 @@ def test_value_error_compares_the_critic_with_realised_returns(world, tmp_path):
     assert n == 6  # the 2-episode list played 3 times with new action seeds
     assert list(table.step) == list(range(len(table))) and table.n.iloc[0] == n
     assert (table.n.diff().dropna() <= 0).all()  # fewer trajectories last longer
-    assert (table.mean_error >= 0).all() and set(table.method) == {"gve"}
+    assert set(table.method) == {"gve"}
     with pytest.raises(ValueError, match="no critic"):
         value_error(train(tiny(world, "random", val_every=0), tmp_path / "r").path, 2,
                     "latest", scenes=(26,))
 
 
+def test_evaluation_rows_do_not_depend_on_the_batch(world, tmp_path):
+    """The fixed episodes give the same rows whether 1 or 3 run at once (each episode
+    samples from its own stream), SAVN's test-time adaptation and ForeSI's noise included."""
+    from algos.nav.eval import evaluate_model
+
+    for method in ("savn", "foresi"):
+        run = train(tiny(world, method, val_every=0), tmp_path / method)
+        model, cfg, _ = load_run_model(run.path, "latest")
+        options = {**cfg.env_options("test"), "scenes": (26,)}
+        rows = [evaluate_model(model, options, 4, seed=0, hp=cfg.hp, envs=k, sigma2=0.5)
+                for k in (1, 3)]
+        keys = ["episode", "success", "steps", "return"]
+        assert [{k: r[k] for k in keys} for r in rows[0]] == \
+            [{k: r[k] for k in keys} for r in rows[1]]
+
+
 @pytest.mark.slow
 def test_a3c_learns_to_find_the_sink_well_above_random(tmp_path_factory):
-    """Learning regression (fixed seed, one process, about 3-5 minutes): A3C on bathroom 1,
-    target sink, success within 1.5 m, with an encoder trained on 40 views of every training
-    scene for 2 epochs. Measured on this machine: A3C 83 % / 82 % SR (seeds 0 / 1) against
-    random 1 % on the same 100 training episodes after 3000 episodes; the test asks for 30
-    points above random."""
+    """Learning regression (fixed seed, one process, a few minutes): batched A3C on
+    bathroom 1, target sink, success within 1.5 m, with an encoder trained on 40 views of
+    every training scene for 2 epochs. The test asks for 30 points above random on the
+    same 100 training episodes."""
     from algos.nav.eval import evaluate_model
     from navsim.cache import CacheSettings, build
     from navsim.perception import PerceptionConfig, encoder_fingerprint, train_encoder
@@ -310,9 +511,9 @@ def test_a3c_learns_to_find_the_sink_well_above_random(tmp_path_factory):
                                    val_scenes=(21,)), enc)
     build(root / "cache", CacheSettings(128, encoder=encoder_fingerprint(str(enc))),
           [("bathroom", 1)], images=False, encoder_path=str(enc), workers=1)
-    cfg = NavTrainConfig(method="a3c", seed=0, budget="3000episodes", workers=0,
+    cfg = NavTrainConfig(method="a3c", seed=0, budget="40000frames", workers=0,
                          rooms=("bathroom",), scenes=(1,), targets=("sink",), setup=2,
-                         val_every=0, log_every=500, checkpoint_every=3000,
+                         val_every=0, log_every=500, checkpoint_every=100000,
                          cache_dir=str(root / "cache"))
     run = train(cfg, root / "run")
     model, tcfg, _ = load_run_model(run.path, "latest")

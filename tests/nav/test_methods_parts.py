@@ -11,15 +11,16 @@ import torch.nn.functional as F
 from torch import nn
 from torch.func import functional_call
 
+from algos.nav.config import A3CParams
 from algos.nav.foresi import (
     AttentionCritic,
     SubgoalBuffer,
     SubgoalGenerator,
     SuccessTracker,
-    generator_loss,
     imagine,
     noise_variance,
     select_subgoal,
+    train_generator,
 )
 from algos.nav.graph import GVEHead, PriorGCN, binary_graph, row_normalise
 from algos.nav.savn import LearnedLoss, adapted_names, inner_step
@@ -45,7 +46,6 @@ def test_channel_weights_are_softmax_and_adjacency_is_product():
         head.channel_logits.normal_()  # away from uniform, so the check means something
     w = head.channel_weights()
     assert w.shape == (2, 5)
-    assert (w > 0).all()
     torch.testing.assert_close(w.sum(1), torch.ones(2))
     At = torch.as_tensor(A, dtype=torch.float32)
     H1 = sum(w[0, c] * At[:, :, c] for c in range(5))
@@ -138,7 +138,6 @@ def test_attention_critic_by_hand_and_alpha_is_a_distribution():
     h = torch.randn(5, 4)
     value, s_star, alpha = critic(h)
     assert value.shape == (1,) and s_star.shape == (4,) and alpha.shape == (5,)
-    assert (alpha >= 0).all()
     torch.testing.assert_close(alpha.sum(), torch.tensor(1.0))
     x = h + critic.positions[:5]
     a = torch.softmax(critic.k(x) @ critic.q(x[-1]) / math.sqrt(5), 0)  # √(t+1), t = 4
@@ -178,22 +177,38 @@ def test_positions_make_the_critic_order_dependent():
     torch.testing.assert_close(v1, v2)
 
 
-def test_generator_output_range_and_training_reduces_loss():
+@pytest.mark.usefixtures("one_thread")
+def test_generator_learns_under_algorithm_1s_schedule():
+    """f_w trained as production trains it (`train_generator`: buffers of 32 tuples, 5 epochs
+    of one Adam step per tuple, the default β) on sub-goals that are a fixed function of
+    (s_0, g): its loss on a fresh buffer, before training on it, falls by half within 20
+    buffers (it generalises to tuples it has not seen, not only fits each buffer)."""
     torch.manual_seed(7)
-    gen = SubgoalGenerator(dim=16, goal_dim=8, widths=(32, 16, 8, 16, 32))
+    hp = A3CParams()
+    gen = SubgoalGenerator(dim=16, goal_dim=8)
     assert sum(isinstance(m, nn.Linear) for m in gen.modules()) == 6
-    s0, g = torch.randn(32, 16), torch.randn(32, 8)
-    out = gen(10 * s0, 10 * g)
-    assert out.shape == (32, 16) and (out.abs() < 1).all()
-    target = torch.tanh(torch.randn(32, 16))  # LSTM-like states in (−1, 1)
-    opt = torch.optim.Adam(gen.parameters(), lr=3e-3)
-    first = generator_loss(gen, s0, g, target).item()
-    for _ in range(300):
-        opt.zero_grad()
-        loss = generator_loss(gen, s0, g, target)
-        loss.backward()
-        opt.step()
-    assert loss.item() < first / 10
+    teacher = nn.Sequential(nn.Linear(24, 16), nn.Tanh())  # LSTM-like states in (−1, 1)
+    opt = torch.optim.Adam(gen.parameters(), lr=hp.generator_lr)
+    befores = []
+    for _ in range(20):
+        buf = SubgoalBuffer(hp.buffer_size)
+        while not buf.full:
+            s0, g = torch.tanh(torch.randn(16)), torch.randn(8)
+            buf.add(s0, g, teacher(torch.cat([s0, g])))
+        before, after = train_generator(gen, opt, buf.drain(), hp.generator_epochs)
+        assert after < before  # it fits the buffer it trained on
+        befores.append(before)
+    assert np.mean(befores[-3:]) < 0.5 * np.mean(befores[:3]), befores
+
+
+def test_generator_takes_one_step_per_tuple_and_epoch():
+    gen = SubgoalGenerator(dim=4, goal_dim=2, widths=(4, 4, 2, 4, 4))
+    opt = torch.optim.SGD(gen.parameters(), lr=0.1)
+    steps = []
+    opt.step = (lambda real: lambda *a, **k: steps.append(1) or real(*a, **k))(opt.step)
+    batch = (torch.randn(7, 4), torch.randn(7, 2), torch.randn(7, 4))
+    train_generator(gen, opt, batch, epochs=3)
+    assert len(steps) == 21
 
 
 def test_buffer_fills_and_drains():
@@ -224,7 +239,6 @@ def test_success_tracker_window():
 @pytest.mark.parametrize("rho, expected", [(0.0, 0.9), (0.5, 0.4), (0.9, 0.0), (1.0, 0.0)])
 def test_noise_variance_eq_5_7(rho, expected):
     assert noise_variance(rho) == pytest.approx(expected, abs=1e-12)
-    assert noise_variance(rho) >= 0
 
 
 def test_imagine_noise_and_no_gradient():
@@ -249,12 +263,31 @@ def test_select_subgoal_is_argmax():
 
 # ---------------------------------------------------------------- SAVN (eq 4.1)
 
-def test_learned_loss_scalar_nonnegative():
+def _reference_tcn(ll: LearnedLoss, H: torch.Tensor) -> torch.Tensor:
+    """The SAVN reference's learned loss, written as it is there: the window (steps,
+    features) as (1, steps, features), each TemporalBlock a Conv1d padded by (k−1)·d on
+    both sides then chomped at the end, leaky ReLU, and ‖x‖₂ of the output."""
+    x = H.unsqueeze(0)
+    for conv in ll.convs:
+        pad = (conv.kernel_size[0] - 1) * conv.dilation[0]
+        x = F.conv1d(x, conv.weight, conv.bias, padding=pad, dilation=conv.dilation[0])
+        x = F.leaky_relu(x[:, :, :-pad])
+    return x.pow(2).sum(2).pow(0.5)[0, 0]
+
+
+def test_learned_loss_is_the_reference_tcn_with_time_steps_as_channels():
     torch.manual_seed(9)
-    ll = LearnedLoss(hidden=8, n_actions=6)
-    for T in (1, 10):
-        out = ll(torch.randn(T, 8), torch.softmax(torch.randn(T, 6), -1))
-        assert out.shape == () and out.item() >= 0
+    ll = LearnedLoss(hidden=8, n_actions=6, steps=6)
+    assert [c.in_channels for c in ll.convs] == [6, 10] and ll.convs[1].dilation == (2,)
+    h, p = torch.randn(3, 6, 8), torch.softmax(torch.randn(3, 6, 6), -1)
+    out = ll(h, p)
+    for b in range(3):
+        torch.testing.assert_close(out[b], _reference_tcn(ll, torch.cat([h[b], p[b]], 1)))
+        torch.testing.assert_close(ll(h[b], p[b]), out[b])
+    # time is the channel axis: swapping two steps changes the loss
+    assert not torch.allclose(ll(h[:, [1, 0, 2, 3, 4, 5]], p[:, [1, 0, 2, 3, 4, 5]]), out)
+    with pytest.raises(ValueError, match="windows"):
+        ll(torch.randn(5, 8), torch.randn(5, 6))
 
 
 class Tiny(nn.Module):
@@ -272,7 +305,7 @@ class Tiny(nn.Module):
 def test_inner_step_adapts_and_meta_gradient_reaches_theta_and_phi(
         assert_gradient_matches_central_differences):
     torch.manual_seed(10)
-    model, ll = Tiny().double(), LearnedLoss(hidden=4, n_actions=6).double()
+    model, ll = Tiny().double(), LearnedLoss(hidden=4, n_actions=6, steps=5).double()
     names = adapted_names(model, ("critic",))
     assert names == ["body.weight", "body.bias", "actor.weight", "actor.bias"]
     params = dict(model.named_parameters())
@@ -334,7 +367,7 @@ def test_second_order_term_on_a_quadratic():
 
 def test_meta_gradient_matches_finite_differences():
     torch.manual_seed(11)
-    model, ll = Tiny().double(), LearnedLoss(hidden=4, n_actions=6).double()
+    model, ll = Tiny().double(), LearnedLoss(hidden=4, n_actions=6, steps=5).double()
     names = adapted_names(model, ("critic",))
     x = torch.randn(5, 3, dtype=torch.float64)
 

@@ -2,9 +2,11 @@
 last checkpoint did not see, then resumed with --resume, has the records of a run that
 stopped at that checkpoint and was resumed: no progress row or TensorBoard step twice.
 
-A resumed run does not equal an uninterrupted one (workers draw new episode seeds and the
-rollout in progress is dropped, see `algos.nav.train`), so the reference is the clean stop
-at the checkpoint, built in this process from the killed run's own config."""
+A resumed run does not equal an uninterrupted one (the envs draw new episode seeds and the
+LSTM states start afresh, see `algos.nav.train`), so the reference is the clean stop at the
+checkpoint, built in this process from the killed run's own config. latest.pt is written
+after the update that passes a multiple of 24 episodes; 2 envs and 5-step rollouts keep
+updates small, so rows fall between checkpoints."""
 
 from __future__ import annotations
 
@@ -23,7 +25,8 @@ TIMING = ["wall_s", "fps"]
 
 def _args(world, out, budget):
     return ("nav", "train", "--method", "a3c", "--seed", "3", "--budget", f"{budget}episodes",
-            "--workers", "0", "--rooms", "bathroom", "--scenes", "1", "--val-scenes", "21",
+            "--workers", "0", "--envs", "2", "--rollout", "5", "--rooms", "bathroom",
+            "--scenes", "1", "--val-scenes", "21",
             "--val-every", VAL, "--val-episodes", "2", "--log-every", LOG, "--resolution", "32",
             "--cache-dir", world["cache"], "--prior", world["prior"], "--out", out)
 
@@ -38,7 +41,7 @@ def test_sigkill_then_resume_leaves_every_record_once(oih, oih_killed, tb_events
                       and rows % ROWS_PER_CHECKPOINT == 2)
     ckpt = load_checkpoint(out / "checkpoints" / "latest.pt")
     done, frames = ckpt["counters"]["episodes"], ckpt["counters"]["frames"]
-    assert done % VAL == 0 and seen > done // LOG == ckpt["records"]["rows"]["progress.csv"]
+    assert done >= VAL and seen > done // LOG == ckpt["records"]["rows"]["progress.csv"]
     tag = "charts/return"  # logged on every row (losses only after a gradient step)
     assert max(tb_events.steps_on_disk(out / "tb", tag)) > frames, "the kill left events to purge"
     assert RunDir.open(out).status == "running", "nothing ran after SIGKILL"
@@ -50,7 +53,8 @@ def test_sigkill_then_resume_leaves_every_record_once(oih, oih_killed, tb_events
     res = oih(*_args(world, out, total), "--resume")
     assert res.returncode == 0, res.stderr
     prog = pd.read_csv(out / "progress.csv")
-    assert list(prog["episodes"]) == list(range(LOG, total + 1, LOG))
+    final = RunDir.open(out).meta["episodes"]
+    assert final >= total and list(prog["episodes"]) == list(range(LOG, final + 1, LOG))
     assert prog["frames"].is_monotonic_increasing and prog["frames"].is_unique
     tb = tb_events.scalars(out / "tb", tag)
     assert [s for s, _ in tb] == list(prog["frames"])

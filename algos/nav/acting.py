@@ -1,0 +1,195 @@
+"""`Agent`: a `NavNet` acting in n envs at once, one batched forward per env step.
+
+It holds every env's recurrent state and resets a row where a new episode starts: the
+LSTM state, the previous action, SAVN's inner-step updates (`savn.Deltas`) and ForeSI's
+imagined sub-goal, made from the first state of the episode and its target (eq 5.6).
+
+SAVN: every `savn_interval` steps of an episode, at most `savn_steps` times, the envs due
+take an inner step on the learned loss of their last `savn_interval` steps. Those steps
+are replayed for just those envs from the state that entered the window (the ring of
+the last steps' inputs), recording every adapted map's inputs and outputs, so the update
+is the gradient of the learned loss with respect to the weights those steps used, as
+eq 4.1. In training the replay stays in the graph (second order: the policy loss of
+later steps reaches the learned loss and the shared weights through the update); at test
+time the replay starts from a detached state and the update is detached (first order).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+
+from algos.nav.config import A3CParams
+from algos.nav.foresi import imagine
+from algos.nav.model import CRITIC_PREFIXES, NO_ACTION, NavNet
+from algos.nav.savn import Deltas
+
+
+@dataclass
+class _Entered:
+    """One step's inputs and the state that entered it (SAVN's window replay)."""
+
+    features: torch.Tensor
+    prev: torch.Tensor
+    drop: torch.Tensor | None
+    h: torch.Tensor
+    c: torch.Tensor
+
+
+class Agent:
+    """The acting state of n envs (see the module docstring)."""
+
+    def __init__(self, model: NavNet, n: int, hp: A3CParams, *, train: bool,
+                 sigma2: float = 0.0):
+        self.model, self.n, self.hp, self.train = model, n, hp, train
+        self.device = model.device
+        self.h, self.c = model.initial_state(n)
+        self.prev = torch.full((n,), NO_ACTION, dtype=torch.long, device=self.device)
+        self.savn = "savn" in model.parts
+        self.foresi = "foresi" in model.parts
+        self.sigma2 = sigma2
+        """ForeSI: the noise variance of new episodes' imagined sub-goals (eq 5.7)."""
+        self.dropout = hp.dropout if train else 0.0
+        self.goal_table = None  # without SAVN, the target input of every category
+        if self.foresi:
+            self.subgoal = torch.zeros(n, model.actor.in_features - self.h.shape[1],
+                                       device=self.device)
+            self.s0 = torch.zeros_like(self.h)
+            self.g = torch.zeros(n, 512, device=self.device)
+        else:
+            self.subgoal = None
+        if self.savn:
+            self.deltas = Deltas.for_model(model, n, hp.savn_steps, hp.savn_interval,
+                                           CRITIC_PREFIXES)
+            self.since = torch.zeros(n, dtype=torch.long, device=self.device)
+            self.inner = torch.zeros(n, dtype=torch.long, device=self.device)
+            self.ring: deque[_Entered] = deque(maxlen=hp.savn_interval)
+        else:
+            self.deltas = None
+
+    # ---- rollout boundaries -------------------------------------------------------------
+    def detach(self) -> None:
+        """Cut the graph at a rollout boundary (truncated BPTT; SAVN's pending updates
+        become constants for the rest of their episode)."""
+        self.h, self.c = self.h.detach(), self.c.detach()
+        self.goal_table = None
+        if self.savn:
+            self.deltas.detach()
+            self.ring = deque((_Entered(e.features, e.prev, e.drop, e.h.detach(), e.c.detach())
+                               for e in self.ring), maxlen=self.ring.maxlen)
+
+    def snapshot(self) -> dict[str, torch.Tensor]:
+        """The state entering a rollout (detached), for a replay (`restore`); not SAVN's."""
+        snap = {"h": self.h.detach().clone(), "c": self.c.detach().clone(),
+                "prev": self.prev.clone()}
+        if self.foresi:
+            snap.update(subgoal=self.subgoal.clone(), s0=self.s0.clone(), g=self.g.clone())
+        return snap
+
+    def restore(self, snap: dict[str, torch.Tensor], rows: torch.Tensor) -> None:
+        """Take the rows `rows` of a `snapshot` (this agent has len(rows) envs)."""
+        if self.savn:
+            raise NotImplementedError("SAVN's inner-step state is not replayed")
+        for key, value in snap.items():
+            setattr(self, key, value[rows].clone())
+
+    # ---- one step -----------------------------------------------------------------------
+    def step(self, features: torch.Tensor, target: torch.Tensor, starts: torch.Tensor,
+             noise: torch.Tensor | None = None, drop: torch.Tensor | None = None,
+             subgoal: torch.Tensor | None = None):
+        """The state, action logits and dropout mask after this observation: (h [n, 512],
+        logits [n, 6], mask). `starts` marks the envs whose observation begins an
+        episode; `noise` (standard normal [n, 512]) is ForeSI's η for those rows (None:
+        drawn from torch's RNG); `drop` a dropout mask and `subgoal` ForeSI's sub-goals to
+        reuse (a replay of a rollout; None: drawn when training, imagined)."""
+        m = self.model
+        self.target = target
+        if bool(starts.any()):
+            self._reset(starts)
+        if drop is None and self.dropout > 0:
+            keep = 1.0 - self.dropout
+            drop = torch.bernoulli(torch.full((self.n, 256), keep, device=self.device)) / keep
+        if self.savn:
+            self.ring.append(_Entered(features, self.prev, drop, self.h, self.c))
+            goal = None
+        else:
+            if self.goal_table is None:
+                self.goal_table = m.goal_table()
+            goal = self.goal_table[target]
+        self.h, self.c = m.step(features, target, self.prev, self.h, self.c, goal,
+                                self.deltas, drop)
+        if subgoal is not None:
+            self.subgoal = subgoal
+        elif self.foresi and bool(starts.any()):
+            self._imagine(starts, target, noise)
+        return self.h, m.logits(self.h, self.subgoal, self.deltas), drop
+
+    @torch.no_grad()
+    def peek(self, features: torch.Tensor, prev: torch.Tensor,
+             rows: torch.Tensor | None = None) -> torch.Tensor:
+        """h after one more observation of the envs `rows` (all: None) from their current
+        state, without changing it (a value bootstrap's state)."""
+        m = self.model
+        if rows is None:
+            rows = torch.arange(self.n, device=self.device)
+        ctx = None if self.deltas is None else self.deltas.rows(rows)
+        h, _ = m.step(features, self.target[rows], prev[rows], self.h[rows], self.c[rows],
+                      None, ctx, None)
+        return h
+
+    def _reset(self, starts: torch.Tensor) -> None:
+        keep = (~starts).to(self.h.dtype).unsqueeze(1)
+        self.h, self.c = self.h * keep, self.c * keep
+        self.prev = torch.where(starts, torch.full_like(self.prev, NO_ACTION), self.prev)
+        if self.savn:
+            self.deltas.reset(starts)
+            self.since = self.since.masked_fill(starts, 0)
+            self.inner = self.inner.masked_fill(starts, 0)
+
+    def _imagine(self, starts, target, noise) -> None:
+        """ForeSI: I = f_w([s_0 : g]) + η for the envs starting an episode (eq 5.6)."""
+        m, rows = self.model, starts.nonzero().squeeze(1)
+        s0 = self.h[rows].detach()
+        with torch.no_grad():
+            g = m.word_vectors(target[rows])
+        eta = torch.randn(s0.shape, device=self.device) if noise is None else noise[rows]
+        sub = imagine(m.generator, s0, g, self.sigma2, noise=eta)
+        self.subgoal = self.subgoal.index_copy(0, rows, sub)
+        self.s0 = self.s0.index_copy(0, rows, s0)
+        self.g = self.g.index_copy(0, rows, g)
+
+    def acted(self, actions: torch.Tensor, done: torch.Tensor) -> None:
+        """Record the actions taken; SAVN's due envs (not at their episode's end) take an
+        inner step."""
+        self.prev = actions
+        if not self.savn:
+            return
+        self.since = self.since + 1
+        due = (self.since == self.hp.savn_interval) & (self.inner < self.hp.savn_steps) & ~done
+        if bool(due.any()):
+            self._inner_step(due.nonzero().squeeze(1))
+
+    def _inner_step(self, rows: torch.Tensor) -> None:
+        m, hp = self.model, self.hp
+        sub = self.deltas.rows(rows)
+        sub.recording = {}
+        first = self.ring[0]
+        h, c = first.h[rows], first.c[rows]
+        if not self.train:
+            h, c = h.detach(), c.detach()
+        subgoal = None if self.subgoal is None else self.subgoal[rows]
+        hs, ps = [], []
+        with torch.enable_grad():
+            for e in self.ring:
+                h, c = m.step(e.features[rows], self.target[rows], e.prev[rows], h, c, None,
+                              sub, None if e.drop is None else e.drop[rows])
+                hs.append(h)
+                ps.append(F.softmax(m.logits(h, subgoal, sub), dim=1))
+            loss = m.learned_loss(torch.stack(hs, 1), torch.stack(ps, 1)).sum()
+            sub.update(loss, self.inner[rows], hp.savn_lr, create_graph=self.train)
+        self.deltas.put(rows, sub)
+        self.inner = self.inner.index_add(0, rows, torch.ones_like(rows))
+        self.since = self.since.index_fill(0, rows, 0)
