@@ -358,6 +358,8 @@ def train(
     algorithm: str = typer.Option("a2c", help="a2c (A3C's loss, synchronous) | ppo"),
     device: str = typer.Option("cpu", help="cpu | cuda: where the learner runs"),
     threads: int = typer.Option(1, help="torch CPU threads per learner process"),
+    precision: str = typer.Option("fp32", help="fp32 | bf16 (bfloat16 autocast of the "
+                                               "rollout's forward; fast with AMX)"),
     out: Path = typer.Option(..., help="run directory to write"),
     resume: bool = typer.Option(False, help="continue the run in --out from its latest.pt"),
     rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
@@ -379,13 +381,14 @@ def train(
     checkpoints/ (latest.pt, best.pt by val SR)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from algos.nav.config import ALGORITHMS, DEVICES, NavTrainConfig, parse_budget
+    from algos.nav.config import ALGORITHMS, DEVICES, PRECISIONS, NavTrainConfig, parse_budget
     from algos.nav.model import METHODS
     from algos.nav.train import train as run_train
 
     choice(method, METHODS, "method")
     choice(algorithm, ALGORITHMS, "algorithm")
     choice(device, DEVICES, "device")
+    choice(precision, PRECISIONS, "precision")
     if seed < 0:
         raise UserError(f"seed must not be negative, got {seed}")
     non_negative(workers, "workers")
@@ -397,6 +400,7 @@ def train(
     value, unit = parse_budget(budget)
     cfg = NavTrainConfig(method=method, seed=seed, budget=budget, workers=workers, envs=envs,
                          rollout=rollout, algorithm=algorithm, device=device, threads=threads,
+                         precision=precision,
                          rooms=_rooms(rooms), setup=setup, scenes=_scene_ints(scenes, "--scenes"),
                          targets=tuple(targets.split(",")) if targets else None,
                          resolution=resolution,

@@ -157,9 +157,10 @@ class Agent:
             g = m.word_vectors(target[rows])
         eta = torch.randn(s0.shape, device=self.device) if noise is None else noise[rows]
         sub = imagine(m.generator, s0, g, self.sigma2, noise=eta)
-        self.subgoal = self.subgoal.index_copy(0, rows, sub)
-        self.s0 = self.s0.index_copy(0, rows, s0)
-        self.g = self.g.index_copy(0, rows, g)
+        dt = self.subgoal.dtype
+        self.subgoal = self.subgoal.index_copy(0, rows, sub.to(dt))
+        self.s0 = self.s0.index_copy(0, rows, s0.to(dt))
+        self.g = self.g.index_copy(0, rows, g.to(dt))
 
     def acted(self, actions: torch.Tensor, done: torch.Tensor) -> None:
         """Record the actions taken; SAVN's due envs (not at their episode's end) take an

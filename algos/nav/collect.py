@@ -93,7 +93,7 @@ class EpisodeHistory:
 
     def push(self, h: torch.Tensor, pos: torch.Tensor) -> None:
         rows = torch.arange(len(pos), device=pos.device)
-        self.states[rows, pos] = h.detach()
+        self.states[rows, pos] = h.detach().to(self.states.dtype)
         self.length = pos + 1
 
 

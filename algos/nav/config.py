@@ -19,6 +19,7 @@ from navsim.truth import nav_cache_dir
 BUDGET_UNITS = ("episodes", "frames", "minutes")
 ALGORITHMS = ("a2c", "ppo")
 DEVICES = ("cpu", "cuda")
+PRECISIONS = ("fp32", "bf16")
 
 
 @dataclass
@@ -99,6 +100,10 @@ class NavTrainConfig:
     """Where the learner runs: cpu | cuda (one learner process)."""
     threads: int = 1
     """Torch CPU threads per learner process."""
+    precision: str = "fp32"
+    """fp32, or bf16: the rollout's forward (and so its backward) under bfloat16 autocast,
+    float32 weights, optimiser and loss terms (2x the matrix throughput on CPUs with AMX;
+    slower on CPUs without bfloat16 units). Evaluation is always float32."""
     rooms: tuple[str, ...] = ("kitchen", "living_room", "bedroom", "bathroom")
     """Room types to train on."""
     setup: int = 1
@@ -150,6 +155,9 @@ class NavTrainConfig:
         if self.algorithm == "ppo" and "savn" in self.method:
             raise ValueError("PPO replays minibatches of the rollout, SAVN's second-order inner "
                              "steps are not replayed: train savn methods with --algorithm a2c")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"unknown precision {self.precision!r}; valid choices: "
+                             f"{', '.join(PRECISIONS)}")
         if self.device not in DEVICES:
             raise ValueError(f"unknown device {self.device!r}; valid choices: "
                              f"{', '.join(DEVICES)}")

@@ -7,7 +7,7 @@ rank of the episode in that room's list), so two evaluations of one checkpoint a
 whatever the batch, and methods see the same episodes. SAVN adapts during evaluation too
 (first order), as at test time in the thesis. ForeSI imagines its sub-goal with the
 noise its policy was trained with at the checkpoint (σ² of eq 5.7 from the training
-success rate, stored in the checkpoint): the thesis applies eq 5.6 whenever the policy
+success rate, the model's ``noise_sigma2``): the thesis applies eq 5.6 whenever the policy
 acts and gives no noise-free test mode, and a policy trained on noisy sub-goals would see
 inputs at test time it never saw in training.
 """
@@ -199,13 +199,12 @@ def load_run_model(run_dir: str | Path, checkpoint: str = "best"):
         except (RuntimeError, KeyError) as exc:
             raise CheckpointError(f"checkpoint {folder / name}.pt does not fit method "
                                   f"{cfg.method}: {exc}") from None
-        model.eval_sigma2 = float(payload.get("sigma2", 0.0))
     return model, cfg, name
 
 
 def _sigma2(model) -> float:
     """ForeSI: the σ² the policy was trained with at its checkpoint (0 otherwise)."""
-    return getattr(model, "eval_sigma2", 0.0) if model is not None else 0.0
+    return float(model.noise_sigma2) if model is not None and "foresi" in model.parts else 0.0
 
 
 def evaluate(run_dir: str | Path, cfg: NavEvalConfig, out: str | Path | None = None, *,

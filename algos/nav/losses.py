@@ -75,6 +75,7 @@ def _foresi_values(model, ro: Rollout, H, history) -> Values:
                        (trunc_label >= 0)[:, None], torch.ones(n, 1, dtype=torch.bool,
                                                                 device=dev)], 1)
     values, alpha = model.attention.attend(states, positions.clamp(min=0), labels, valid, P)
+    values = values.float()
     trunc = torch.zeros(T, n, device=dev)
     for t, (rows, _, _) in ro.trunc.items():
         trunc[t, rows] = values[rows, T].detach()
@@ -119,7 +120,7 @@ def a2c_loss(model, ro: Rollout, hp: A3CParams, history=None):
     vals = rollout_values(model, ro, history)
     rewards, done, truncated = rollout_tensors(ro, vals.v.device)
     adv, ret = gae(rewards, vals.v, done, truncated, vals.trunc, vals.end, hp.gamma, hp.tau)
-    logp_all = F.log_softmax(torch.stack(ro.logits), dim=2)
+    logp_all = F.log_softmax(torch.stack(ro.logits).float(), dim=2)
     logp = logp_all.gather(2, torch.stack(ro.actions).unsqueeze(2)).squeeze(2)
     ent = -(logp_all.exp() * logp_all).sum(2)
     n = rewards.shape[1]

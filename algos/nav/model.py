@@ -131,6 +131,9 @@ class NavNet(nn.Module):
         if "foresi" in self.parts:
             self.attention = AttentionCritic(HIDDEN)
             self.generator = SubgoalGenerator(HIDDEN, goal_dim=512)
+            # σ² of eq 5.7 the policy was trained with (set at each checkpoint): evaluation
+            # imagines with it, so the actor sees the sub-goals of its training
+            self.register_buffer("noise_sigma2", torch.tensor(0.0))
             actor_in += HIDDEN
         else:
             self.critic = nn.Linear(HIDDEN, 1)

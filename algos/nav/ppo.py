@@ -11,6 +11,8 @@ clipped surrogate, clipped value loss, entropy bonus, advantages standardised).
 
 from __future__ import annotations
 
+import contextlib
+
 import torch
 import torch.nn.functional as F
 
@@ -49,14 +51,16 @@ def replay(model, ro: Rollout, start: dict, rows: torch.Tensor, hp) -> Rollout:
     return out
 
 
-def ppo_steps(model, ro: Rollout, start: dict, history, cfg, rng: torch.Generator):
-    """Yields (logs, the acting-time values) after each minibatch's backward."""
+def ppo_steps(model, ro: Rollout, start: dict, history, cfg, rng: torch.Generator,
+              precision=contextlib.nullcontext):
+    """Yields (logs, the acting-time values) after each minibatch's backward; `precision`
+    is the forward passes' autocast context."""
     hp = cfg.hp
-    with torch.no_grad():
+    with torch.no_grad(), precision():
         old = rollout_values(model, ro, history)
         rewards, done, truncated = rollout_tensors(ro, old.v.device)
         adv, ret = gae(rewards, old.v, done, truncated, old.trunc, old.end, hp.gamma, hp.tau)
-        logits = torch.stack(ro.logits)
+        logits = torch.stack(ro.logits).float()
         actions = torch.stack(ro.actions)
         old_logp = F.log_softmax(logits, 2).gather(2, actions.unsqueeze(2)).squeeze(2)
     pcfg = PPOConfig(clip=cfg.ppo_clip, value_coef=hp.value_coef, entropy_coef=hp.entropy)
@@ -65,10 +69,11 @@ def ppo_steps(model, ro: Rollout, start: dict, history, cfg, rng: torch.Generato
         order = torch.randperm(n, generator=rng).to(actions.device)
         for rows in order.chunk(cfg.ppo_minibatches):
             model.zero_grad(set_to_none=True)
-            sub = replay(model, ro, start, rows, hp)
-            hist = None if history is None else (history[0][rows], history[1][rows])
-            v = rollout_values(model, sub, hist).v
-            logp_all = F.log_softmax(torch.stack(sub.logits), 2)
+            with precision():
+                sub = replay(model, ro, start, rows, hp)
+                hist = None if history is None else (history[0][rows], history[1][rows])
+                v = rollout_values(model, sub, hist).v
+            logp_all = F.log_softmax(torch.stack(sub.logits).float(), 2)
             logp = logp_all.gather(2, actions[:, rows].unsqueeze(2)).squeeze(2)
             ent = -(logp_all.exp() * logp_all).sum(2)
             loss = ppo_loss(logp.flatten(), old_logp[:, rows].flatten(),

@@ -106,6 +106,11 @@ class RankActor:
                 self.history = EpisodeHistory(cfg.envs, self.vec.envs[0].config.max_steps,
                                               model.lstm.hidden_size, model.device)
 
+    def _precision(self):
+        """bfloat16 autocast of the forward passes (`NavTrainConfig.precision`)."""
+        return torch.autocast(self.model.device.type, dtype=torch.bfloat16,
+                              enabled=self.cfg.precision == "bf16")
+
     def steps_per_rollout(self) -> int:
         """Gradient steps per rollout (every process takes the same)."""
         if self.model is None or self.cfg.algorithm == "a2c":
@@ -122,16 +127,17 @@ class RankActor:
         agent.detach()
         snap = self.history.snapshot() if self.history is not None else None
         start = agent.snapshot() if cfg.algorithm == "ppo" else None
-        with torch.set_grad_enabled(cfg.algorithm == "a2c"):
+        with torch.set_grad_enabled(cfg.algorithm == "a2c"), self._precision():
             ro = collect(agent, self.vec, cfg.rollout, self.rng, self.history)
         if cfg.algorithm == "ppo":
             from algos.nav.ppo import ppo_steps
 
-            steps = ppo_steps(model, ro, start, snap, cfg, self.rng)
+            steps = ppo_steps(model, ro, start, snap, cfg, self.rng, self._precision)
             logs, vals = next(steps)
         else:
             model.zero_grad(set_to_none=True)
-            loss, logs, vals = a2c_loss(model, ro, self.hp, snap)
+            with self._precision():
+                loss, logs, vals = a2c_loss(model, ro, self.hp, snap)
             loss.backward()
         report = Report(ro.frames, logs=logs)
         for e in ro.ended:
@@ -281,12 +287,14 @@ class Learner:
 
     def state(self) -> dict[str, Any]:
         opt = self.generator_optimizer
+        if self.model is not None and "foresi" in self.model.parts:
+            self.model.noise_sigma2.fill_(self.sigma2)
         return {"model": self.model.state_dict() if self.model is not None else {},
                 "optimizer": self.optimizer.state_dict() if self.optimizer else None,
                 "generator_optimizer": opt.state_dict() if opt else None,
                 "counters": dict(self.counters), "config": asdict(self.cfg),
                 "method": self.cfg.method, "rng": rng_states(),
-                "feature_shape": list(self.feature_shape), "sigma2": self.sigma2}
+                "feature_shape": list(self.feature_shape)}
 
     def load(self, payload: dict[str, Any]) -> None:
         try:

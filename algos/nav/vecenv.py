@@ -86,7 +86,8 @@ class VecNavEnv:
         self.targets[i] = obs["target"]
 
     def assign(self, i: int, episode, seed: int) -> None:
-        """Start slot i on a given episode (evaluation's fixed lists)."""
+        """Start slot i on a given episode (evaluation's fixed lists; call it after a step,
+        before the observation is read)."""
         self._start(i, self.envs[i].reset(seed=seed, options={"episode": episode}))
 
     def idle(self, i: int) -> None:
@@ -103,6 +104,8 @@ class VecNavEnv:
         return self._step(actions, auto_reset=False)
 
     def _step(self, actions, auto_reset: bool):
+        # new arrays each step: what a caller took of the last observation never changes
+        self.features, self.targets = self.features.copy(), self.targets.copy()
         rewards = np.zeros(self.n, np.float32)
         done = np.zeros(self.n, bool)
         ended: list[EpisodeEnd] = []

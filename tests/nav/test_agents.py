@@ -127,6 +127,60 @@ def test_batched_forward_equals_per_env_stepping(world, method, shape):
                 torch.testing.assert_close(L[:, e], lg[:, 0], rtol=0, atol=1e-12)
 
 
+def test_vec_env_equals_separate_envs_and_keeps_what_it_returned(world):
+    """n slots step as n separately seeded envs would, resets included, and an observation
+    taken at one step does not change at later steps (the rollout keeps them)."""
+    from algos.nav.vecenv import VecNavEnv
+    from navsim.env import NavConfig, ObjectNavEnv
+
+    options = tiny(world, "a3c").env_options("train")
+    vec = VecNavEnv(options, 3, [5, 6, 7])
+    solo = [ObjectNavEnv(NavConfig(**options)) for _ in range(3)]
+    obs = [env.reset(seed=s)[0] for env, s in zip(solo, [5, 6, 7], strict=True)]
+    rng = np.random.default_rng(0)
+    kept, expected, ends = [], [], 0
+    for _ in range(40):
+        kept.append(vec.features)
+        expected.append(np.stack([o["features"] for o in obs]))
+        assert list(vec.targets) == [o["target"] for o in obs]
+        actions = rng.integers(6, size=3)
+        _, done, ended = vec.step(actions)
+        for i, env in enumerate(solo):
+            obs[i], r, term, trunc, info = env.step(int(actions[i]))
+            assert done[i] == (term or trunc)
+            if term or trunc:
+                e = next(x for x in ended if x.env == i)
+                assert e.info["success"] == info["success"] and e.steps == info["steps"]
+                obs[i] = env.reset()[0]
+                ends += 1
+    for k, x in zip(kept, expected, strict=True):
+        np.testing.assert_array_equal(k, x)
+    assert ends >= 3
+
+
+def test_ppo_replays_the_rollout_exactly(world):
+    """PPO's minibatch replay from the rollout's entering state gives the acting logits
+    (ratio 1 before the first step), ForeSI's sub-goals and a mid-rollout reset included."""
+    from algos.nav.ppo import replay
+    from algos.nav.train import Learner, RankActor, RankSpec
+
+    for method in ("a3c", "foresi"):
+        cfg = tiny(world, method, algorithm="ppo", envs=5, rollout=12, val_every=0)
+        learner = Learner(cfg)
+        actor = RankActor(RankSpec(cfg, 0, 0), learner.model)
+        for _ in range(2):
+            actor.agent.detach()
+            start = actor.agent.snapshot()
+            with torch.no_grad():
+                ro = collect(actor.agent, actor.vec, 12, actor.rng, actor.history)
+                rows = torch.tensor([0, 3, 4])
+                sub = replay(learner.model, ro, start, rows, cfg.hp)
+            assert any(bool(s[rows].any()) for s in ro.starts[1:])  # an episode restarted
+            torch.testing.assert_close(torch.stack(sub.logits), torch.stack(ro.logits)[:, rows],
+                                       rtol=0, atol=1e-5)
+        actor.close()
+
+
 def _reference_savn(model, hp, data, e, train):
     """SAVN of one env on dense parameters: `functional_call` on θ, θ' = θ − α∇ L_Adapt
     (`inner_step` on every parameter outside CRITIC_PREFIXES), as the thesis writes it."""
