@@ -29,7 +29,8 @@ def prior(seed):
 
 
 def act_and_value(method, graph):
-    """Action probabilities and values of one fixed episode, weights from seed 0."""
+    """Action probabilities and values of one fixed episode, weights from seed 0, stepped
+    as the batched agent steps (one env)."""
     torch.manual_seed(0)
     net = NavNet(method, graph).eval()
     g = torch.Generator().manual_seed(1)
@@ -37,10 +38,18 @@ def act_and_value(method, graph):
     target = torch.full((T,), 3, dtype=torch.long)
     prev = torch.randint(0, 7, (T,), generator=g)
     with torch.no_grad():
-        h = net.replay(feats, target, prev)[:, 0]
+        h, c = net.initial_state(1)
+        hs = []
+        for t in range(T):
+            h, c = net.step(feats[t:t + 1], target[t:t + 1], prev[t:t + 1], h, c)
+            hs.append(h)
+        H = torch.cat(hs)
         sub = torch.randn(T, 512, generator=g) if "foresi" in net.parts else None
-        probs = torch.softmax(net(h, sub, part="act"), dim=1)
-        values = net(h, feats, target, part="values")
+        probs = torch.softmax(net.logits(H, sub), dim=1)
+        if "foresi" in net.parts:  # its critic attends over the episode (eqs 5.3-5.4)
+            values = net.attention.forward_all(H)[0]
+        else:
+            values = net.values(H, feats)
     params = {k: v.clone() for k, v in net.named_parameters()}
     return probs, values, params
 
