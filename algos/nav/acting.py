@@ -53,6 +53,8 @@ class Agent:
         self.sigma2 = sigma2
         """ForeSI: the noise variance of new episodes' imagined sub-goals (eq 5.7)."""
         self.dropout = hp.dropout if train else 0.0
+        self.clock = 0
+        """Steps taken (`collect`'s aligned episode starts count on it)."""
         self.goal_table = None  # without SAVN, the target input of every category
         if self.foresi:
             self.subgoal = torch.zeros(n, model.actor.in_features - self.h.shape[1],
@@ -190,7 +192,7 @@ class Agent:
                 hs.append(h)
                 ps.append(F.softmax(m.logits(h, subgoal, sub), dim=1))
             loss = m.learned_loss(torch.stack(hs, 1), torch.stack(ps, 1)).sum()
-            sub.update(loss, self.inner[rows], hp.savn_lr, create_graph=self.train)
-        self.deltas.put(rows, sub)
+            new = sub.update(loss, hp.savn_lr, create_graph=self.train)
+        self.deltas.write(rows, self.inner[rows], new)
         self.inner = self.inner.index_add(0, rows, torch.ones_like(rows))
         self.since = self.since.index_fill(0, rows, 0)

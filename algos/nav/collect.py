@@ -56,6 +56,8 @@ class Rollout:
     actions: list[torch.Tensor] = field(default_factory=list)
     rewards: list[np.ndarray] = field(default_factory=list)
     done: list[np.ndarray] = field(default_factory=list)
+    valid: list[np.ndarray] = field(default_factory=list)
+    """The env played this step (not waiting for an aligned start)."""
     starts: list[torch.Tensor] = field(default_factory=list)
     """The step's observation begins an episode."""
     pos: list[torch.Tensor] = field(default_factory=list)
@@ -78,7 +80,7 @@ class Rollout:
 
     @property
     def frames(self) -> int:
-        return int(sum(len(d) for d in self.done))
+        return int(sum(v.sum() for v in self.valid))
 
 
 class EpisodeHistory:
@@ -98,12 +100,21 @@ class EpisodeHistory:
 
 
 def collect(agent: Agent, vec: VecNavEnv, steps: int, rng: torch.Generator,
-            history: EpisodeHistory | None = None) -> Rollout:
-    """Play `steps` steps in every env (see the module docstring)."""
+            history: EpisodeHistory | None = None, align: int = 0) -> Rollout:
+    """Play `steps` steps in every env (see the module docstring). With `align` k > 0 an
+    env whose episode ended waits for the next step of the agent's clock that is a
+    multiple of k to start the next one (SAVN: then the inner steps of all envs fall on
+    the same steps and are taken together); its waiting steps are not `valid`."""
     dev = agent.device
     ro = Rollout()
     pos = history.length.clone() if history is not None else None
     for t in range(steps):
+        if align and agent.clock % align == 0:
+            for i in np.flatnonzero(~vec.active):
+                vec.restart(i)
+        agent.clock += 1
+        # without `align` every training slot plays every step (it restarts at once)
+        valid = vec.active.copy() if align else np.ones(vec.n, bool)
         f = torch.from_numpy(vec.features).to(dev)
         target = torch.from_numpy(vec.targets).to(dev)
         starts = torch.from_numpy(vec.first.copy()).to(dev)
@@ -112,13 +123,14 @@ def collect(agent: Agent, vec: VecNavEnv, steps: int, rng: torch.Generator,
         a_np = a.cpu().numpy()
         if history is not None:
             pos = torch.where(starts, torch.zeros_like(pos), pos)
+            pos = pos.clamp(max=history.states.shape[1] - 1)  # waiting slots count on
             history.push(h, pos)
             ro.pos.append(pos)
         s0g = (agent.s0.clone(), agent.g.clone()) if agent.foresi else (None, None)
         if agent.foresi:
             ro.subgoals.append(agent.subgoal)
-        rewards, done, ended = vec.step(a_np)
-        done_t = torch.from_numpy(done).to(dev)
+        rewards, done, ended = vec.step_no_reset(a_np) if align else vec.step(a_np)
+        done_t = torch.from_numpy(done | ~valid).to(dev)
         trunc = [e for e in ended if e.truncated]
         if trunc:
             rows = torch.tensor([e.env for e in trunc], device=dev)
@@ -136,6 +148,7 @@ def collect(agent: Agent, vec: VecNavEnv, steps: int, rng: torch.Generator,
         ro.actions.append(a)
         ro.rewards.append(rewards)
         ro.done.append(done)
+        ro.valid.append(valid)
         ro.starts.append(starts)
         ro.drops.append(drop)
         if pos is not None:

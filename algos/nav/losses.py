@@ -70,10 +70,9 @@ def _foresi_values(model, ro: Rollout, H, history) -> Values:
                            (pos[-1] + 1)[:, None]], 1)
     labels = torch.cat([torch.zeros(n, P, dtype=torch.long, device=dev), label.T,
                         trunc_label[:, None], label[-1][:, None]], 1)
-    valid = torch.cat([arange[None] < prev_len[:, None], torch.ones(n, T, dtype=torch.bool,
-                                                                       device=dev),
-                       (trunc_label >= 0)[:, None], torch.ones(n, 1, dtype=torch.bool,
-                                                                device=dev)], 1)
+    played = torch.from_numpy(np.stack(ro.valid)).to(dev).T  # waiting steps are no state
+    valid = torch.cat([arange[None] < prev_len[:, None], played, (trunc_label >= 0)[:, None],
+                       torch.ones(n, 1, dtype=torch.bool, device=dev)], 1)
     values, alpha = model.attention.attend(states, positions.clamp(min=0), labels, valid, P)
     values = values.float()
     trunc = torch.zeros(T, n, device=dev)
@@ -107,12 +106,19 @@ def gae(rewards: torch.Tensor, v: torch.Tensor, done: torch.Tensor, truncated: t
 
 
 def rollout_tensors(ro: Rollout, device):
+    """rewards, done, truncated [T, n] (a waiting step's reward is 0 and it is not done:
+    the episode before it ended at its last played step)."""
     rewards = torch.from_numpy(np.stack(ro.rewards)).to(device)
     done = torch.from_numpy(np.stack(ro.done)).to(device)
     truncated = torch.zeros_like(done)
     for t, (rows, _, _) in ro.trunc.items():
         truncated[t, rows] = True
     return rewards, done, truncated
+
+
+def valid_mask(ro: Rollout, device) -> torch.Tensor:
+    """1 where the env played the step (see `collect`'s `align`), [T, n]."""
+    return torch.from_numpy(np.stack(ro.valid)).to(device, torch.float32)
 
 
 def a2c_loss(model, ro: Rollout, hp: A3CParams, history=None):
@@ -124,9 +130,11 @@ def a2c_loss(model, ro: Rollout, hp: A3CParams, history=None):
     logp = logp_all.gather(2, torch.stack(ro.actions).unsqueeze(2)).squeeze(2)
     ent = -(logp_all.exp() * logp_all).sum(2)
     n = rewards.shape[1]
-    policy_loss = -(logp * adv).sum() - hp.entropy * ent.sum()
-    value_loss = 0.5 * ((ret - vals.v) ** 2).sum()
+    played = valid_mask(ro, rewards.device)
+    policy_loss = -(played * (logp * adv + hp.entropy * ent)).sum()
+    value_loss = 0.5 * (played * (ret - vals.v) ** 2).sum()
     total = (policy_loss + hp.value_coef * value_loss) / n
     logs = {"policy_loss": float(policy_loss.detach()) / n,
-            "value_loss": float(value_loss.detach()) / n, "entropy": float(ent.detach().mean())}
+            "value_loss": float(value_loss.detach()) / n,
+            "entropy": float((played * ent.detach()).sum() / played.sum())}
     return total, logs, vals

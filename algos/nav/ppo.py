@@ -39,6 +39,7 @@ def replay(model, ro: Rollout, start: dict, rows: torch.Tensor, hp) -> Rollout:
         out.features.append(ro.features[t][rows])
         out.starts.append(ro.starts[t][rows])
         out.done.append(ro.done[t][cpu_rows])
+        out.valid.append(ro.valid[t][cpu_rows])
         if ro.pos:
             out.pos.append(ro.pos[t][rows])
     index = {int(r): i for i, r in enumerate(cpu_rows)}

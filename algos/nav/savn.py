@@ -95,32 +95,43 @@ def adapted_names(model: nn.Module, exclude_prefixes: tuple[str, ...]) -> list[s
 class Deltas:
     """The inner-step updates of E envs for every adapted map (see the module docstring).
 
-    `apply(name, x, y)` adds env e's update to row e of the shared map's output y = x W + b;
-    `recording` (a dict) collects each map's (input, output) pairs for `update`. Tensors
-    are replaced, never written in place, so the graph of a second-order step survives.
+    Each env has `steps` slots, one per inner step of its episode; slot k of a map holds
+    that step's update for every env (low-rank factors A_k (E, in, w), B_k (E, w, out), or
+    a dense ΔW_k, and Δb_k), and `alive` (E, steps) says which slots belong to the env's
+    current episode. `apply(name, x, y)` adds row e's live updates to the shared map's
+    output y = x W + b. A new episode only clears its `alive` row, and an inner step
+    replaces one slot's rows: no per-step copy of every env's updates, which made the
+    second-order graph a chain of full-size copies. Tensors are replaced, never written
+    in place, so the graph of a second-order step survives. `recording` (a dict) collects
+    each map's (input, output) pairs for `update`.
     """
 
-    def __init__(self, maps: dict[str, tuple[int, int, bool]], n: int, rank: int,
-                 device=None, dtype=torch.float32, *, _empty: bool = False):
-        """maps: name -> (in, out, has_bias); rank: the inner steps × window a low-rank
-        map can hold."""
-        self.maps, self.n, self.rank = maps, n, rank
+    def __init__(self, maps: dict[str, tuple[int, int, bool]], n: int, steps: int,
+                 window: int, device=None, dtype=torch.float32, *, _empty: bool = False):
+        """maps: name -> (in, out, has_bias); steps: inner steps per episode; window: the
+        steps one inner step adapts on (the rank of a low-rank slot)."""
+        self.maps, self.n, self.steps, self.window = maps, n, steps, window
         self.recording: dict[str, list] | None = None
         self.dense: dict[str, bool] = {}
-        self.t: dict[str, dict[str, Tensor]] = {}
+        self.t: dict[str, list[dict[str, Tensor]]] = {}
+        self.alive = torch.zeros(n, steps, device=device, dtype=dtype)
         if _empty:
             return
+
         def z(*shape):
             return torch.zeros(*shape, device=device, dtype=dtype)
 
         for name, (d_in, d_out, bias) in maps.items():
             # a per-cell map (the 1×1 conv) gets rank-(cells × window) updates: dense
-            self.dense[name] = d_in * d_out <= rank * (d_in + d_out) or name == "visual_conv"
-            t = ({"D": z(n, d_in, d_out)} if self.dense[name]
-                 else {"A": z(n, d_in, rank), "B": z(n, rank, d_out)})
-            if bias:
-                t["b"] = z(n, d_out)
-            self.t[name] = t
+            self.dense[name] = d_in * d_out <= window * (d_in + d_out) or name == "visual_conv"
+            slots = []
+            for _ in range(steps):
+                t = ({"D": z(n, d_in, d_out)} if self.dense[name]
+                     else {"A": z(n, d_in, window), "B": z(n, window, d_out)})
+                if bias:
+                    t["b"] = z(n, d_out)
+                slots.append(t)
+            self.t[name] = slots
 
     @classmethod
     def for_model(cls, model, n: int, steps: int, window: int,
@@ -131,24 +142,24 @@ class Deltas:
         maps = {name: (d_in, d_out, bias is not None)
                 for name, (w, bias, d_in, d_out) in model.adapted_maps().items() if w in adapted}
         p = model.actor.weight
-        return cls(maps, n, steps * window, p.device, p.dtype)
-
-    def _like(self, tensors: dict[str, dict[str, Tensor]], n: int) -> Deltas:
-        out = Deltas(self.maps, n, self.rank, _empty=True)
-        out.dense, out.t = self.dense, tensors
-        return out
+        return cls(maps, n, steps, window, p.device, p.dtype)
 
     # ---- use -----------------------------------------------------------------------
     def apply(self, name: str, x: Tensor, y: Tensor) -> Tensor:
-        """y + x ΔW_e + Δb_e for each row e; x (E, in) or (E, cells, in)."""
-        t = self.t.get(name)
-        if t is None:
+        """y + Σ_k alive_k (x ΔW_k + Δb_k) for each row; x (E, in) or (E, cells, in)."""
+        slots = self.t.get(name)
+        if not slots:  # not adapted, or no inner steps at all (savn_steps 0)
             return y
         cells = x.ndim == 3
         xs = x if cells else x.unsqueeze(1)
-        corr = xs @ t["D"] if "D" in t else (xs @ t["A"]) @ t["B"]
-        if "b" in t:
-            corr = corr + t["b"].unsqueeze(1)
+        live = self.alive.to(y.dtype)
+        corr = None
+        for k, t in enumerate(slots):
+            c = xs @ t["D"] if "D" in t else (xs @ t["A"]) @ t["B"]
+            if "b" in t:
+                c = c + t["b"].unsqueeze(1)
+            c = c * live[:, k].view(-1, 1, 1)
+            corr = c if corr is None else corr + c
         out = y + (corr if cells else corr.squeeze(1))
         if self.recording is not None:
             self.recording.setdefault(name, []).append((x, out))
@@ -156,71 +167,72 @@ class Deltas:
 
     def weight_delta(self, name: str) -> Tensor:
         """ΔW of every env (E, in, out), materialised (for checks)."""
-        t = self.t[name]
-        return t["D"] if "D" in t else t["A"] @ t["B"]
+        out = 0
+        for k, t in enumerate(self.t[name]):
+            d = t["D"] if "D" in t else t["A"] @ t["B"]
+            out = out + d * self.alive[:, k].view(-1, 1, 1)
+        return out
 
     # ---- rows ------------------------------------------------------------------------
     def rows(self, index: Tensor) -> Deltas:
         """The updates of the envs `index` (a new object; gradients flow back)."""
-        return self._like({m: {k: v.index_select(0, index) for k, v in t.items()}
-                           for m, t in self.t.items()}, len(index))
-
-    def put(self, index: Tensor, part: Deltas) -> None:
-        """Replace the rows `index` by `part`'s (out of place)."""
-        self.t = {m: {k: v.index_copy(0, index, part.t[m][k]) for k, v in t.items()}
-                  for m, t in self.t.items()}
+        out = Deltas(self.maps, len(index), self.steps, self.window, _empty=True)
+        out.dense = self.dense
+        out.t = {m: [{k: v.index_select(0, index) for k, v in t.items()} for t in slots]
+                 for m, slots in self.t.items()}
+        out.alive = self.alive.index_select(0, index)
+        return out
 
     def reset(self, mask: Tensor) -> None:
-        """Zero the updates of the envs where `mask` (a new episode starts there)."""
-        if not bool(mask.any()):
-            return
-        keep = (~mask).to(next(iter(next(iter(self.t.values())).values())).dtype)
-        self.t = {m: {k: v * keep.view(-1, *([1] * (v.ndim - 1))) for k, v in t.items()}
-                  for m, t in self.t.items()}
+        """A new episode starts where `mask`: its updates no longer apply."""
+        if bool(mask.any()):
+            self.alive = self.alive * (~mask).to(self.alive.dtype).unsqueeze(1)
 
     def detach(self) -> None:
-        self.t = {m: {k: v.detach() for k, v in t.items()} for m, t in self.t.items()}
+        self.t = {m: [{k: v.detach() for k, v in t.items()} for t in slots]
+                  for m, slots in self.t.items()}
 
     # ---- the inner step ----------------------------------------------------------------
-    def update(self, loss: Tensor, slot: Tensor, lr: float, create_graph: bool) -> None:
-        """One inner SGD step on `loss` over the maps' recorded window (w pairs each):
-        ΔW += −lr Σ_s x_sᵀ g_s, Δb += −lr Σ_s g_s. `slot` (E,) is each env's inner-step
-        index: a low-rank map writes its w new factor columns there."""
+    def update(self, loss: Tensor, lr: float, create_graph: bool) -> dict[str, dict]:
+        """One inner SGD step on `loss` over the maps' recorded window (w pairs each): the
+        new slot of each map, ΔW = −lr Σ_s x_sᵀ g_s (as factors X = [x_s], G = [−lr g_s]
+        or dense) and Δb = −lr Σ_s g_s, g_s = ∂loss/∂y_s. For `write`."""
         rec = self.recording
         self.recording = None
         names = [m for m in self.t if rec.get(m)]
         outs = [y for m in names for _, y in rec[m]]
         grads = torch.autograd.grad(loss, outs, create_graph=create_graph, allow_unused=True)
-        i = 0
-        new = dict(self.t)
+        new, i = {}, 0
         for m in names:
             pairs = rec[m]
             xs = [x for x, _ in pairs]
             gs = [torch.zeros_like(y) if g is None else g
                   for (_, y), g in zip(pairs, grads[i:i + len(pairs)], strict=True)]
             i += len(pairs)
-            new[m] = self._updated(m, xs, gs, slot, lr)
-        self.t = new
+            if len(xs) != self.window:
+                raise ValueError(f"an inner step adapts on {self.window} steps, got {len(xs)}")
+            slot = {}
+            if "D" in self.t[m][0]:
+                slot["D"] = -lr * sum(x.transpose(-1, -2) @ g if x.ndim == 3
+                                      else x.unsqueeze(2) * g.unsqueeze(1)
+                                      for x, g in zip(xs, gs, strict=True))
+            else:
+                slot["A"] = torch.stack(xs, dim=2)  # (E, in, w)
+                slot["B"] = -lr * torch.stack(gs, dim=1)  # (E, w, out)
+            if "b" in self.t[m][0]:
+                slot["b"] = -lr * sum(g.sum(1) if g.ndim == 3 else g for g in gs)
+            new[m] = slot
+        return new
 
-    def _updated(self, name, xs, gs, slot, lr) -> dict[str, Tensor]:
-        t = dict(self.t[name])
-        w = len(xs)
-        if "b" in t:
-            t["b"] = t["b"] - lr * sum(g.sum(1) if g.ndim == 3 else g for g in gs)
-        if "D" in t:
-            step = sum(x.transpose(-1, -2) @ g if x.ndim == 3 else x.unsqueeze(2) * g.unsqueeze(1)
-                       for x, g in zip(xs, gs, strict=True))
-            t["D"] = t["D"] - lr * step
-            return t
-        n, d_in, R = t["A"].shape
-        K = R // w
-        if w * K != R:
-            raise ValueError(f"window {w} does not divide the rank {R}")
-        sel = F.one_hot(slot.clamp(max=K - 1), K).to(t["A"].dtype)  # (E, K)
-        X = torch.stack(xs, dim=2)  # (E, in, w)
-        G = torch.stack(gs, dim=1)  # (E, w, out)
-        t["A"] = (t["A"].view(n, d_in, K, w) + X.unsqueeze(2) * sel.view(n, 1, K, 1)).view(
-            n, d_in, R)
-        t["B"] = (t["B"].view(n, K, w, -1) - lr * G.unsqueeze(1) * sel.view(n, K, 1, 1)).view(
-            n, R, -1)
-        return t
+    def write(self, index: Tensor, slot: Tensor, new: dict[str, dict]) -> None:
+        """Rows `index` take the inner step `new` (from `update`) into their slot `slot`."""
+        for k in torch.unique(slot).tolist():
+            sel = (slot == k).nonzero().squeeze(1)
+            rows = index[sel]
+            for m, parts in new.items():
+                t = self.t[m][k]
+                self.t[m][k] = {p: t[p].index_copy(0, rows, parts[p][sel].to(t[p].dtype))
+                                for p in t}
+            live = torch.zeros_like(self.alive)
+            live[rows, k] = 1
+            self.alive = torch.maximum(self.alive, live)

@@ -128,7 +128,8 @@ class RankActor:
         snap = self.history.snapshot() if self.history is not None else None
         start = agent.snapshot() if cfg.algorithm == "ppo" else None
         with torch.set_grad_enabled(cfg.algorithm == "a2c"), self._precision():
-            ro = collect(agent, self.vec, cfg.rollout, self.rng, self.history)
+            ro = collect(agent, self.vec, cfg.rollout, self.rng, self.history,
+                         align=self.hp.savn_interval if agent.savn else 0)
         if cfg.algorithm == "ppo":
             from algos.nav.ppo import ppo_steps
 

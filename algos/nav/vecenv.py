@@ -90,14 +90,18 @@ class VecNavEnv:
         before the observation is read)."""
         self._start(i, self.envs[i].reset(seed=seed, options={"episode": episode}))
 
+    def restart(self, i: int) -> None:
+        """Start slot i's next training episode (after `step_no_reset` ended one)."""
+        self._start(i, self.envs[i].reset())
+
     def idle(self, i: int) -> None:
         """Slot i takes no further episodes (its actions are ignored)."""
         self.active[i] = False
 
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, list[EpisodeEnd]]:
-        """Act in every active slot: (rewards, done flags, the episodes that ended). A
-        training slot starts its next episode at once (`auto_reset`); an evaluation slot
-        waits for `assign` or `idle`."""
+        """Act in every active slot: (rewards, done flags, the episodes that ended); a slot
+        whose episode ended starts its next one at once. `step_no_reset` leaves it waiting
+        for `restart`, `assign` or `idle`."""
         return self._step(actions, auto_reset=True)
 
     def step_no_reset(self, actions):

@@ -442,11 +442,71 @@ def test_two_learner_processes_are_deterministic_and_average_their_gradients(wor
     ca = load_checkpoint(a.path / "checkpoints" / "latest.pt")
     cb = load_checkpoint(b.path / "checkpoints" / "latest.pt")
     assert all(torch.equal(ca["model"][k], cb["model"][k]) for k in ca["model"])
-    one = train(tiny(world, "savn", **{**kw, "workers": 0}), tmp_path / "one")
-    # per update, two processes see twice the frames of one
-    assert a.meta["frames"] / ca["counters"]["updates"] == \
-        2 * one.meta["frames"] / load_checkpoint(one.path / "checkpoints" / "latest.pt")[
-            "counters"]["updates"]
+    # per update, two processes see twice the frames of one (a3c: every env plays every
+    # step; SAVN's aligned starts leave waiting steps out of the frames, see
+    # test_savn_aligned_starts_wait_for_the_clock_and_adapt_together)
+    two = train(tiny(world, "a3c", **kw), tmp_path / "two")
+    one = train(tiny(world, "a3c", **{**kw, "workers": 0}), tmp_path / "one")
+    per_update = [r.meta["frames"] / load_checkpoint(r.path / "checkpoints" / "latest.pt")[
+        "counters"]["updates"] for r in (two, one)]
+    assert per_update == [2 * 2 * 8, 2 * 8]  # processes x envs x rollout
+
+
+def test_savn_aligned_starts_wait_for_the_clock_and_adapt_together(world):
+    """SAVN's rollouts align episode starts to its inner-step interval k: an env whose
+    episode ended waits, unplayed, until the agent's clock is a multiple of k, so every
+    episode starts on such a step and all envs take their inner steps on the same steps, in
+    one call. The rollout's frames are its played steps, and the loss does not read the
+    waiting steps."""
+    from algos.nav.vecenv import VecNavEnv
+
+    n, T = 4, 40
+    hp = A3CParams()
+    k = hp.savn_interval
+    vec = VecNavEnv(tiny(world, "savn").env_options("train"), n, list(range(n)))
+    model = build_model("savn", None, 0, vec.feature_shape)
+    torch.manual_seed(0)
+    agent = Agent(model, n, hp, train=True)
+    calls, real = [], agent._inner_step
+
+    def spy(rows):
+        calls.append((agent.clock, rows.tolist()))
+        real(rows)
+
+    agent._inner_step = spy
+    try:
+        ro = collect(agent, vec, T, torch.Generator().manual_seed(0), align=k)
+    finally:
+        vec.close()
+    starts = torch.stack(ro.starts).numpy()
+    valid, done = np.stack(ro.valid), np.stack(ro.done)
+    assert (np.nonzero(starts)[0] % k == 0).all()
+    expected = np.ones((T, n), bool)  # played unless ended and not yet restarted
+    waiting = np.zeros(n, bool)
+    inner = np.zeros(n, int)
+    due = {}
+    for t in range(T):
+        if t % k == 0:
+            waiting[:] = False
+        expected[t] = ~waiting
+        inner[starts[t]] = 0
+        if (t + 1) % k == 0:  # clock t + 1: the envs that played the whole window adapt
+            rows = [e for e in range(n) if expected[t, e] and not done[t, e] and inner[e] <
+                    hp.savn_steps]
+            if rows:
+                due[t + 1] = rows
+                inner[rows] += 1
+        waiting |= done[t] & expected[t]
+    np.testing.assert_array_equal(valid, expected)
+    assert (~valid).any() and ro.frames == int(valid.sum())
+    assert dict(calls) == due and len(calls) == len(due) >= 2
+    loss, logs, _ = a2c_loss(model, ro, hp)
+    ro.rewards = [np.where(v, r, 1e3).astype(np.float32)
+                  for r, v in zip(ro.rewards, ro.valid, strict=True)]
+    torch.testing.assert_close(a2c_loss(model, ro, hp)[0], loss, rtol=0, atol=0)
+    logp = torch.log_softmax(torch.stack(ro.logits), 2)
+    ent = -(logp.exp() * logp).sum(2)
+    assert logs["entropy"] == pytest.approx(ent[torch.from_numpy(valid)].mean().item())
 
 
 def test_gradient_sync_averages_in_rank_order():
