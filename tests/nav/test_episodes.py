@@ -209,3 +209,27 @@ def test_train_and_eval_record_the_rule_and_resume_keeps_it(world, tmp_path):
     del meta["config"]["start_rule"]
     (run.path / "run.json").write_text(json.dumps(meta))
     assert load_run_model(run.path, "latest")[1].start_rule == "far"
+
+
+def test_the_batched_trainers_envs_start_by_the_rule(world):
+    """The envs `oih nav train` steps (`RankActor`'s `VecNavEnv`) draw their starts by the
+    run's rule: Stop at once ends every episode on its start, which succeeds (L* = 1) for
+    some uniform starts and for no far start."""
+    from algos.nav.config import NavTrainConfig
+    from algos.nav.train import RankActor, RankSpec
+
+    near = {}
+    for rule in START_RULES:
+        cfg = NavTrainConfig(method="random", workers=0, envs=16, rooms=("bathroom",),
+                             scenes=(1,), resolution=32, cache_dir=world["cache"],
+                             start_rule=rule)
+        actor = RankActor(RankSpec(cfg, 0, 0), None)
+        try:
+            ends = [e for _ in range(20)
+                    for e in actor.vec.step(np.full(cfg.envs, STOP))[2]]
+        finally:
+            actor.close()
+        assert len(ends) == 20 * cfg.envs and all(e.steps == 1 for e in ends)
+        assert all(e.info["success"] == (e.info["shortest_path"] == 1) for e in ends)
+        near[rule] = sum(e.info["success"] for e in ends)
+    assert near["far"] == 0 and near["uniform"] > 0, near
