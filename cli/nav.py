@@ -515,6 +515,9 @@ def train(
     rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
     setup: int = typer.Option(1, help="1: success within 1.0 m; 2: within 1.5 m"),
     start_rule: str = typer.Option("uniform", help=START_RULE_HELP),
+    features: str = typer.Option("map", help="what the model reads of the cache: map (the "
+                                             "encoder's C x H x W map) | pooled (2 x 2 cells, "
+                                             "512 values)"),
     scenes: str = typer.Option(None, help="training scene indices (default: all 20)"),
     targets: str = typer.Option(None, help="target categories, comma-separated (default: all)"),
     resolution: int = typer.Option(128, help="view size of the cache (px)"),
@@ -535,12 +538,14 @@ def train(
     from algos.nav.config import ALGORITHMS, DEVICES, PRECISIONS, NavTrainConfig, parse_budget
     from algos.nav.model import METHODS
     from algos.nav.train import train as run_train
+    from navsim.cache import FEATURE_VIEWS
 
     choice(method, METHODS, "method")
     _start_rule(start_rule)
     choice(algorithm, ALGORITHMS, "algorithm")
     choice(device, DEVICES, "device")
     choice(precision, PRECISIONS, "precision")
+    choice(features, FEATURE_VIEWS, "features")
     if seed < 0:
         raise UserError(f"seed must not be negative, got {seed}")
     non_negative(workers, "workers")
@@ -553,7 +558,8 @@ def train(
     cfg = NavTrainConfig(method=method, seed=seed, budget=budget, workers=workers, envs=envs,
                          rollout=rollout, algorithm=algorithm, device=device, threads=threads,
                          precision=precision, rooms=_rooms(rooms), setup=setup,
-                         start_rule=start_rule, scenes=_scene_ints(scenes, "--scenes"),
+                         start_rule=start_rule, features=features,
+                         scenes=_scene_ints(scenes, "--scenes"),
                          targets=tuple(targets.split(",")) if targets else None,
                          resolution=resolution,
                          val_scenes=_scene_ints(val_scenes, "--val-scenes"), val_every=val_every,

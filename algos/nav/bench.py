@@ -61,7 +61,7 @@ def bench_train_nav(cfg: NavTrainConfig, seconds: float = 60.0) -> dict[str, Any
     train_fps = float(frames / wall)
     return {"method": cfg.method, "algorithm": cfg.algorithm, "workers": cfg.workers,
             "envs": cfg.envs, "rollout": cfg.rollout, "threads": cfg.threads,
-            "rooms": ",".join(cfg.rooms),
+            "rooms": ",".join(cfg.rooms), "features": cfg.features, "start_rule": cfg.start_rule,
             "train_frames_per_s": round(train_fps, 1), "env_frames_per_s": round(env_fps, 1),
             "train_over_env": round(train_fps / env_fps, 4),
             "env_frames_per_cpu_s": round(env_cpu, 1),

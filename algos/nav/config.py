@@ -14,7 +14,7 @@ from typing import Any
 
 from algos.nav.model import check_method, needs_prior
 from navsim.catalog import parse_rooms
-from navsim.env import DEFAULT_START_RULE, check_start_rule
+from navsim.env import DEFAULT_START_RULE, FEATURE_VIEWS, check_start_rule
 from navsim.truth import nav_cache_dir
 
 BUDGET_UNITS = ("episodes", "frames", "minutes")
@@ -116,6 +116,10 @@ class NavTrainConfig:
     start_rule: str = DEFAULT_START_RULE
     """Where training and validation episodes start: uniform (SAVN's) | far
     (`navsim.episodes`)."""
+    features: str = "map"
+    """What the model reads of the cache: map, the encoder's (C, H, W) feature map (through
+    a 1x1 convolution, `NavNet`), or pooled, the map averaged to 2 x 2 cells (512 values,
+    the flat input of the runs before the map)."""
     resolution: int = 128
     """The cache's view size (picks the default cache folder)."""
     cache_dir: str | None = None
@@ -142,6 +146,9 @@ class NavTrainConfig:
     def __post_init__(self) -> None:
         check_method(self.method)
         check_start_rule(self.start_rule)
+        if self.features not in FEATURE_VIEWS:
+            raise ValueError(f"unknown features {self.features!r}; valid choices: "
+                             f"{', '.join(FEATURE_VIEWS)}")
         parse_budget(self.budget)
         self.rooms = parse_rooms(self.rooms)
         for name in ("workers", "val_every", "val_episodes", "log_every", "checkpoint_every"):
@@ -182,7 +189,8 @@ class NavTrainConfig:
         scenes = self.scenes if split == "train" else self.val_scenes
         return {"split": split, "rooms": tuple(self.rooms), "setup": self.setup, "cached": True,
                 "cache_dir": self.cache_dir, "scenes": scenes, "targets": self.targets,
-                "resolution": self.resolution, "start_rule": self.start_rule}
+                "resolution": self.resolution, "start_rule": self.start_rule,
+                "features": self.features}
 
     def prior_path(self) -> str | None:
         if not needs_prior(self.method):
@@ -192,13 +200,17 @@ class NavTrainConfig:
 
 # What a run.json written before the start rule was recorded had: every start was far.
 LEGACY_START_RULE = "far"
+# ... and before the model could read the map: the 512-d vector (`features="pooled"`).
+LEGACY_FEATURES = "pooled"
 
 
 def config_from_dict(d: dict[str, Any]) -> NavTrainConfig:
     """The config of a run.json (unknown keys ignored, lists back to tuples; a run recorded
-    before the start rule existed ran the far rule)."""
+    before the start rule existed ran the far rule, one before the feature choice read the
+    512-d vector)."""
     known = NavTrainConfig.__dataclass_fields__
-    d = {"start_rule": LEGACY_START_RULE, **{k: v for k, v in d.items() if k in known}}
+    d = {"start_rule": LEGACY_START_RULE, "features": LEGACY_FEATURES,
+         **{k: v for k, v in d.items() if k in known}}
     for k in ("rooms", "scenes", "val_scenes", "targets"):
         if d.get(k) is not None:
             d[k] = tuple(d[k])

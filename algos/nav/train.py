@@ -352,7 +352,7 @@ def _resume(cfg: NavTrainConfig, out: Path) -> tuple[NavTrainConfig, RunDir, dic
     payload = load_checkpoint(out / "checkpoints" / "latest.pt")
     old = run.config
     prev = config_from_dict(old)  # a run.json older than the start rule: far starts
-    for key in ("method", "seed", "setup", "start_rule"):
+    for key in ("method", "seed", "setup", "start_rule", "features"):
         if getattr(prev, key) != getattr(cfg, key):
             raise RunDirError(f"cannot resume {out}: it was trained with {key} "
                               f"{getattr(prev, key)!r}, not {getattr(cfg, key)!r}")

@@ -59,7 +59,8 @@ def test_every_method_trains_checkpoints_and_evaluates(world, tmp_path, method):
         losses = prog[["policy_loss", "value_loss", "entropy", "grad_norm"]].dropna()
         assert len(losses) and np.isfinite(losses.to_numpy()).all()
         # the updates moved every part the loss reaches (the policy, and the critic's head)
-        init = build_model(method, world["prior"], 0).state_dict()
+        init = build_model(method, world["prior"], 0,
+                           tuple(payload["feature_shape"])).state_dict()
         moved = {k for k, v in payload["model"].items() if not torch.equal(v, init[k])}
         assert {"actor.weight", "lstm.weight_ih"} <= moved
         assert ("attention.q.weight" if "foresi" in method else "critic.weight") in moved
@@ -430,6 +431,36 @@ def test_same_seed_same_progress_and_resume_continues(world, tmp_path):
         r.meta["episodes"]
 
 
+def test_the_model_reads_the_features_the_run_asks_for(world, tmp_path):
+    """--features map gives the model the encoder's (C, H, W) map and pooled the 512-d view of
+    it; run.json records the choice, evaluation serves the same view, resume refuses the
+    other one, and a run.json from before the choice read the pooled vector."""
+    import dataclasses
+
+    from algos.nav.eval import evaluate
+    from reports.records import RunDirError
+
+    shapes = {}
+    for view in ("map", "pooled"):
+        run = train(tiny(world, "a3c", val_every=0, budget="6episodes", features=view),
+                    tmp_path / view)
+        assert json.loads((run.path / "run.json").read_text())["config"]["features"] == view
+        model, cfg, _ = load_run_model(run.path, "latest")
+        shapes[view] = model.feature_shape
+        ev = evaluate(run.path, NavEvalConfig(split="test", episodes=2, scenes=(26,)))
+        assert ev.config["env"]["features"] == view and len(ev.read_table("episodes.csv")) == 2
+    assert shapes == {"map": (128, 4, 4), "pooled": (512,)}
+    with pytest.raises(RunDirError, match="features 'map', not 'pooled'"):
+        train(dataclasses.replace(tiny(world, "a3c", val_every=0, budget="12episodes"),
+                                  features="pooled"), tmp_path / "map", resume=True)
+    meta = json.loads((tmp_path / "pooled" / "run.json").read_text())
+    del meta["config"]["features"]
+    (tmp_path / "pooled" / "run.json").write_text(json.dumps(meta))
+    assert load_run_model(tmp_path / "pooled", "latest")[1].features == "pooled"
+    with pytest.raises(ValueError, match="unknown features 'cells'"):
+        tiny(world, "a3c", features="cells")
+
+
 def test_two_learner_processes_are_deterministic_and_average_their_gradients(world, tmp_path):
     """Two processes with 2 envs each: the same records for a seed, and not the records of
     one process with 2 envs (the second process's episodes count)."""
@@ -549,6 +580,7 @@ def test_cli_errors_are_one_line_and_write_nothing(oih, world, tmp_path):
                       ([*cache, "--method", "savn", "--algorithm", "ppo"], "SAVN"),
                       ([*cache, "--device", "tpu"], "unknown device"),
                       ([*cache, "--device", "cuda", "--workers", "2"], "one learner process"),
+                      ([*cache, "--features", "cells"], "unknown features"),
                       ([*cache, "--start-rule", "near"], "unknown start rule")):
         res = oih("nav", "train", "--out", str(out), *args)
         assert res.returncode != 0 and res.stderr.startswith("error:"), res.stderr
@@ -612,12 +644,15 @@ def test_evaluation_rows_do_not_depend_on_the_batch(world, tmp_path):
 
 @pytest.mark.slow
 def test_a3c_learns_to_find_the_sink_well_above_random(tmp_path_factory):
-    """Learning regression (fixed seed, one process, a few minutes): batched A3C on
-    bathroom 1, target sink, success within 1.5 m, with an encoder trained on 40 views of
-    every training scene for 2 epochs. The test asks for 30 points above random on the
-    same 100 training episodes. Far starts, the rule the test was calibrated with (under
-    uniform starts the earlier Hogwild trainer reached 47 % against random's 23 % here,
-    seed 0, short of the bar)."""
+    """Learning regression (fixed seed, one process, a few minutes, most of it the encoder
+    and the cache): batched A3C on bathroom 1, target sink, success within 1.5 m, reading
+    the (128, 4, 4) maps of an encoder trained on 40 views of every training scene for 2
+    epochs. The test asks for 30 points above random on the same 100 training episodes.
+    Far starts, the rule the test was calibrated with (under uniform starts the earlier
+    Hogwild trainer reached 47 % against random's 23 % here, seed 0, short of the bar).
+    Measured after the spatial encoder came in (shared machine, random 1 %): the map at
+    40k / 80k / 120k / 160k frames 14 / 54 / 67 / 78 % (seed 0), at 80k / 120k 54 / 75 %
+    (seed 1); the pooled 512-d view 29 / 49 / 30 / 10 % (seed 0). Hence 120k frames."""
     from algos.nav.eval import evaluate_model
     from navsim.cache import build, settings_for
     from navsim.perception import PerceptionConfig, train_encoder
@@ -628,7 +663,7 @@ def test_a3c_learns_to_find_the_sink_well_above_random(tmp_path_factory):
                                    val_scenes=(21,)), enc)
     build(root / "cache", settings_for(128, str(enc)),
           [("bathroom", 1)], images=False, encoder_path=str(enc), workers=1)
-    cfg = NavTrainConfig(method="a3c", seed=0, budget="40000frames", workers=0,
+    cfg = NavTrainConfig(method="a3c", seed=0, budget="120000frames", workers=0,
                          rooms=("bathroom",), scenes=(1,), targets=("sink",), setup=2,
                          start_rule="far", val_every=0, log_every=500,
                          checkpoint_every=100000,
