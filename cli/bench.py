@@ -149,12 +149,11 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
                    f"(train_over_env {r['train_over_env']})")
 
 
-def _fastest(results: list[dict]) -> list[dict]:
-    """Per method, the row of the highest training rate."""
+def _fastest(results: list[dict], rate: str = "train_agent_steps_per_s") -> list[dict]:
+    """Per method, the row of the highest `rate`."""
     best: dict[str, dict] = {}
     for r in results:
-        if r["method"] not in best or (r["train_agent_steps_per_s"]
-                                       > best[r["method"]]["train_agent_steps_per_s"]):
+        if r["method"] not in best or r[rate] > best[r["method"]][rate]:
             best[r["method"]] = r
     return list(best.values())
 
@@ -183,18 +182,14 @@ def _train_nav(methods: str, workers: list[int], threads: list[int], envs: int, 
     if len(results) == 1:
         _print(results[0], as_json)
         return
-    best: dict[str, dict] = {}
-    for r in results:
-        if r["method"] not in best or r["train_frames_per_s"] > best[r["method"]][
-                "train_frames_per_s"]:
-            best[r["method"]] = r
+    best = _fastest(results, "train_frames_per_s")
     if as_json:
-        typer.echo(json.dumps({"rows": results, "best": list(best.values())}))
+        typer.echo(json.dumps({"rows": results, "best": best}))
         return
     import pandas as pd
 
     typer.echo(pd.DataFrame(results).to_markdown(index=False))
-    for r in best.values():
+    for r in best:
         typer.echo(f"fastest {r['method']}: {r['train_frames_per_s']} frames/s with "
                    f"{r['workers']} workers x {r['threads']} threads "
                    f"(env only {r['env_frames_per_s']})")
