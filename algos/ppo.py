@@ -36,7 +36,14 @@ class PPOConfig:
     entropy_coef: float = 0.0
     """Weight of the entropy bonus (CoPO's IPPO uses none; raise it to explore more)."""
     max_grad_norm: float = 0.5
-    """Global gradient-norm clip applied before each optimiser step."""
+    """Gradient-norm clip applied before each optimiser step, to each group of
+    ``grad_clip`` (0 or less: no clip)."""
+    grad_clip: str = "separate"
+    """separate: the actor's parameters (everything but ``policy.critic``) and the critic's
+    are clipped to ``max_grad_norm`` apart, so the value loss, whose scale is the returns'
+    (hundreds here: rewards are not normalised), cannot shrink the actor's step by a factor
+    that changes from minibatch to minibatch | joint: one norm over all parameters
+    (CleanRL's, which normalises rewards first)."""
     normalize_advantages: bool = True
     """Standardise advantages per minibatch (mean 0, std 1) before the surrogate."""
 
@@ -173,6 +180,30 @@ class PPOBatch:
         return self.obs.shape[0]
 
 
+GRAD_CLIPS = ("separate", "joint")
+
+
+def clip_gradients(policy: torch.nn.Module, cfg: PPOConfig) -> dict[str, float]:
+    """Clip the gradients as ``cfg.grad_clip`` says; returns the norms before clipping
+    (``actor_grad_norm`` and ``critic_grad_norm``; with ``joint`` also ``grad_norm``)."""
+    critic = getattr(policy, "critic", None)
+    critic_ids = {id(p) for p in critic.parameters()} if critic is not None else set()
+    groups = {"actor": [p for p in policy.parameters() if id(p) not in critic_ids],
+              "critic": [p for p in policy.parameters() if id(p) in critic_ids]}
+    norms = {f"{name}_grad_norm": float(torch.nn.utils.get_total_norm(
+        [p.grad for p in ps if p.grad is not None])) for name, ps in groups.items() if ps}
+    if cfg.max_grad_norm <= 0:
+        return norms
+    if cfg.grad_clip == "joint":
+        norms["grad_norm"] = float(torch.nn.utils.clip_grad_norm_(policy.parameters(),
+                                                                  cfg.max_grad_norm))
+        return norms
+    for ps in groups.values():
+        if ps:
+            torch.nn.utils.clip_grad_norm_(ps, cfg.max_grad_norm)
+    return norms
+
+
 def ppo_update(
     policy: torch.nn.Module,
     optimizer: torch.optim.Optimizer,
@@ -214,7 +245,7 @@ def ppo_update(
             stats["extra_loss"] = extra.item()
         optimizer.zero_grad(set_to_none=True)
         total.backward()
-        torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.max_grad_norm)
+        stats.update(clip_gradients(policy, cfg))
         optimizer.step()
         for k, v in stats.items():
             totals[k] = totals.get(k, 0.0) + v

@@ -134,6 +134,9 @@ def train(
     end_factor: int = typer.Option(5, help="episode cut at end_factor x horizon decisions"),
     central_critic: bool = typer.Option(False, help="ippo: neighbourhood-mean critic input"),
     lr: float = typer.Option(3e-4, help="Adam learning rate"),
+    grad_clip: str = typer.Option("separate", help="separate: clip the actor's and the "
+                                                   "critic's gradient norms apart | joint: "
+                                                   "one norm over both"),
     mi_coef: float = typer.Option(0.1, help="nepo: weight of the MI term"),
     mi_horizon: int = typer.Option(50, help="nepo: H, decisions from a_i(t) to the "
                                             "neighbour's SA_j(t+H)"),
@@ -150,10 +153,11 @@ def train(
     from algos.drive.train import METHODS, TrainConfig
     from algos.drive.train import train as run_training
     from algos.nepo import NePOConfig
-    from algos.ppo import PPOConfig
+    from algos.ppo import GRAD_CLIPS, PPOConfig
 
     choice(scenario, scenario_names(), "scenario")
     choice(method, METHODS, "method")
+    choice(grad_clip, GRAD_CLIPS, "grad clip")
     for value, name in ((steps, "--steps"), (batch, "--batch"), (horizon, "--horizon"),
                         (end_factor, "--end-factor"), (lr, "--lr"),
                         (checkpoint_every, "--checkpoint-every")):
@@ -170,7 +174,7 @@ def train(
                       batch_size=batch, num_agents=agents, horizon=horizon,
                       end_factor=end_factor, central_critic=central_critic,
                       checkpoint_every=checkpoint_every, snapshot_every=snapshot_every,
-                      overlap=overlap, ppo=PPOConfig(lr=lr),
+                      overlap=overlap, ppo=PPOConfig(lr=lr, grad_clip=grad_clip),
                       nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef,
                                                mi_horizon=mi_horizon))
 

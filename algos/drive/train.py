@@ -40,7 +40,7 @@ from algos.drive.batch import TrainBatch, build_batch
 from algos.drive.pool import WorkerPool, numpy_params
 from algos.drive.workers import Fragment, PolicySpec, build_policy
 from algos.nepo import CrossEmpowerment, NePOConfig
-from algos.ppo import PPOConfig, adam, normalize, ppo_update
+from algos.ppo import GRAD_CLIPS, PPOConfig, adam, normalize, ppo_update
 from reports.records import RunDir, RunDirError
 
 SHAPED_DISTANCE_COEF = 10.0
@@ -57,7 +57,7 @@ PROGRESS_COLUMNS = ("update", "steps", "env_steps", "wall_s", "fps", "episodes",
                     "episode_return", "agent_return", "success_rate", "crash_rate", "safety",
                     "cv", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction",
                     "extra_loss", "mi", "mine_bound", "lcf_mean", "lcf_std", "rollout_s",
-                    "learn_s")
+                    "learn_s", "actor_grad_norm", "critic_grad_norm")
 
 
 @dataclass
@@ -197,6 +197,9 @@ def validate(cfg: TrainConfig) -> None:
                          f"{cfg.lcf_minibatch_size}")
     if cfg.central_critic and cfg.algorithm != "ippo":
         raise ValueError("--central-critic applies to ippo and ippo-shaped only")
+    if cfg.ppo.grad_clip not in GRAD_CLIPS:
+        raise ValueError(f"unknown grad clip {cfg.ppo.grad_clip!r}; valid choices: "
+                         f"{', '.join(GRAD_CLIPS)}")
 
 
 def _episode_stats(episodes: list[list[dict]]) -> dict[str, float]:
@@ -308,7 +311,8 @@ def config_from_dict(d: dict[str, Any]) -> TrainConfig:
     d.pop("env_options", None)
     # lcf_batch: the meta-update's row subset of runs made before it used the whole batch
     d.pop("lcf_batch", None)
-    d["ppo"] = PPOConfig(**d.get("ppo", {}))
+    # grad_clip: runs made before it clipped one norm over actor and critic
+    d["ppo"] = PPOConfig(**{"grad_clip": "joint", **d.get("ppo", {})})
     d["nepo"] = NePOConfig(**d.get("nepo", {}))
     d["hidden"] = tuple(d.get("hidden", (256, 256)))
     return TrainConfig(**d)

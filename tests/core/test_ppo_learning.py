@@ -95,3 +95,58 @@ def test_extra_loss_hook_is_added_to_each_minibatch_loss():
     torch.testing.assert_close(hooked - plain, -lr * w0, rtol=1e-5, atol=1e-7)
     assert len(calls) == 1 and sorted(calls[0].tolist()) == list(range(N))
     assert stats["extra_loss"] == pytest.approx(0.5 * float((w0 ** 2).sum()), rel=1e-6)
+
+
+def _actor_after_update(batch: PPOBatch, grad_clip: str, return_scale: float):
+    """The actor's parameters after one SGD step from fixed weights, with the returns (the
+    critic's targets) scaled."""
+    torch.manual_seed(0)
+    policy = ActorCritic(2, 1, hidden=(8,))
+    scaled = PPOBatch(batch.obs, batch.raw, batch.log_prob, batch.advantages,
+                      batch.values * return_scale, batch.returns * return_scale)
+    cfg = PPOConfig(minibatch_size=N, epochs=1, grad_clip=grad_clip)
+    opt = torch.optim.SGD(policy.parameters(), lr=0.1)
+    stats = ppo_update(policy, opt, scaled, cfg, torch.Generator().manual_seed(1))
+    actor = [p.detach().clone() for n, p in policy.named_parameters()
+             if not n.startswith("critic.")]
+    return actor, stats
+
+
+def test_separate_clipping_keeps_the_actor_step_free_of_the_value_loss_scale():
+    """Returns 100x larger make the value loss 10^4 x larger. With one norm over actor and
+    critic (joint) the clip then shrinks the actor's step; clipped apart (separate), the
+    actor takes exactly the same step, since its gradient does not depend on the critic."""
+    g = torch.Generator().manual_seed(0)
+    torch.manual_seed(0)
+    batch, _ = _batch(ActorCritic(2, 1, hidden=(8,)), g, PPOConfig())
+    torch.manual_seed(0)
+    start = [p.detach().clone() for n, p in ActorCritic(2, 1, hidden=(8,)).named_parameters()
+             if not n.startswith("critic.")]
+
+    def moved(actor):
+        return float(sum(((a - s) ** 2).sum() for a, s in zip(actor, start)) ** 0.5)
+
+    small, stats_small = _actor_after_update(batch, "separate", 1.0)
+    large, stats_large = _actor_after_update(batch, "separate", 100.0)
+    assert moved(small) > 0
+    for a, b in zip(small, large, strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    assert stats_large["critic_grad_norm"] > 50 * stats_small["critic_grad_norm"]
+    assert stats_large["actor_grad_norm"] == pytest.approx(stats_small["actor_grad_norm"])
+    joint_small, _ = _actor_after_update(batch, "joint", 1.0)
+    joint_large, stats = _actor_after_update(batch, "joint", 100.0)
+    # the joint clip scales the whole step by max_grad_norm / joint norm
+    ratio = moved(joint_large) / moved(joint_small)
+    assert ratio < 0.1
+    assert stats["grad_norm"] == pytest.approx(
+        (stats["actor_grad_norm"] ** 2 + stats["critic_grad_norm"] ** 2) ** 0.5, rel=1e-5)
+
+
+def test_runs_made_before_grad_clip_resume_with_the_joint_clip():
+    from algos.drive.train import config_from_dict
+
+    old = config_from_dict({"scenario": "t-intersection", "method": "ippo",
+                            "ppo": {"lr": 3e-4}})
+    assert old.ppo.grad_clip == "joint"
+    assert config_from_dict({"scenario": "t-intersection", "method": "ippo",
+                             "ppo": {"grad_clip": "separate"}}).ppo.grad_clip == "separate"
