@@ -4,26 +4,37 @@
 # columns the page and a reader of the curves need, 5 significant digits), and per
 # evaluation its run.json, episodes.csv and validation.csv. Checkpoints, TensorBoard
 # events, training episodes and trajectories stay behind (large; the page does not need
-# them).
+# them). Trials whose training is not complete (an interrupted sweep) are left out.
 set -euo pipefail
 ROOT=${1:-runs/drive-results}
 DEST=${2:-docs/results/drive-records}
 python - "$ROOT" "$DEST" <<'PY'
-import shutil, sys
+import json, shutil, sys
 from pathlib import Path
 
 import pandas as pd
 
 KEEP = ["update", "steps", "env_steps", "wall_s", "episodes", "episode_return",
         "agent_return", "success_rate", "crash_rate", "safety", "cv", "entropy", "mi",
-        "mine_bound", "lcf_mean", "lcf_std"]
+        "mine_bound", "lcf_mean", "lcf_std", "approx_kl", "clip_fraction",
+        "actor_grad_norm", "critic_grad_norm"]
 
 root, dest = Path(sys.argv[1]), Path(sys.argv[2])
+
+
+def complete(trial: Path) -> bool:
+    try:
+        return json.loads((trial / "run.json").read_text())["status"] == "complete"
+    except (OSError, ValueError, KeyError):
+        return False
+
 patterns = ["sweep.json", "*/run.json", "*/progress.csv", "*/eval/*/run.json",
             "*/eval/*/episodes.csv", "*/eval/*/validation.csv"]
 copied = 0
 for pattern in patterns:
     for src in sorted(root.glob(pattern)):
+        if src.name != "sweep.json" and not complete(root / src.relative_to(root).parts[0]):
+            continue
         out = dest / src.relative_to(root)
         out.parent.mkdir(parents=True, exist_ok=True)
         if src.name == "progress.csv" and src.parent.parent == root:

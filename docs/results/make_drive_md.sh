@@ -10,7 +10,7 @@
 set -euo pipefail
 RECORDS=${RECORDS:-docs/results/drive-records}
 DOC=docs/results/drive.md
-evals() { for d in "$RECORDS"/t-intersection-$1-s*/eval/$2; do [ -f "$d/episodes.csv" ] && echo "$d"; done; }
+evals() { for d in "$RECORDS"/t-intersection-$1-s[0-9]*/eval/$2; do [ -f "$d/episodes.csv" ] && echo "$d"; done; }
 {
   cat docs/results/drive_notes.md
   echo
@@ -26,15 +26,18 @@ evals() { for d in "$RECORDS"/t-intersection-$1-s*/eval/$2; do [ -f "$d/episodes
   echo
   echo "## Table 6.3: irrational drivers (observation and action noise), IPPO against NePO"
   echo
-  oih report table $(evals ippo '{off,obs,act}') $(evals nepo '{off,obs,act}') --thesis table-6-3
+  oih report table $(for m in ippo nepo; do for e in off obs act; do evals $m $e; done; done) \
+    --thesis table-6-3
   echo
   cat docs/results/drive_emotion.md
   echo
   echo "## Training curves"
   echo
-  echo "Mean episode return of the training episodes (emotion off), mean ± std over seeds."
+  echo "Mean episode return of the training episodes (emotion off), mean ± std over seeds;"
+  echo "ippo-shaped is left out: its return is on the shaped reward's scale (β = 10)."
   echo
   echo "![training curves](drive_curves.png)"
 } > "$DOC"
-oih drive curves $(ls -d "$RECORDS"/t-intersection-*-s*) --out docs/results/drive_curves.png
+oih drive curves $(ls -d "$RECORDS"/t-intersection-{ippo,copo,nepo}-s[0-9]*) \
+  --out docs/results/drive_curves.png
 echo "wrote $DOC"
