@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -133,10 +134,20 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
                 cfg = TrainConfig(scenario=scenario, method=m, seed=seed, workers=w,
                                   batch_size=batch, num_agents=agents, overlap=ov)
                 results.append(bench_train(cfg, updates))
+    _print_settings(results, "train_agent_steps_per_s", as_json,
+                    lambda r: f"fastest {r['method']}: {r['train_agent_steps_per_s']} "
+                              f"agent-steps/s with {r['workers']} workers, overlap "
+                              f"{r['overlap']} (train_over_env {r['train_over_env']})")
+
+
+def _print_settings(results: list[dict], rate: str, as_json: bool,
+                    line: Callable[[dict], str]) -> None:
+    """One measured setting as _print does; several as a table (or JSON rows) and the
+    fastest of each method."""
     if len(results) == 1:
         _print(results[0], as_json)
         return
-    best = _fastest(results)
+    best = _fastest(results, rate)
     if as_json:
         typer.echo(json.dumps({"rows": results, "best": best}))
         return
@@ -144,9 +155,7 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
 
     typer.echo(pd.DataFrame(results).to_markdown(index=False))
     for r in best:
-        typer.echo(f"fastest {r['method']}: {r['train_agent_steps_per_s']} agent-steps/s "
-                   f"with {r['workers']} workers, overlap {r['overlap']} "
-                   f"(train_over_env {r['train_over_env']})")
+        typer.echo(line(r))
 
 
 def _fastest(results: list[dict], rate: str = "train_agent_steps_per_s") -> list[dict]:
@@ -179,20 +188,10 @@ def _train_nav(methods: str, workers: list[int], threads: list[int], envs: int, 
                 cfg = NavTrainConfig(method=m, seed=seed, workers=w, envs=envs, rollout=rollout,
                                      threads=t, rooms=("bathroom", "kitchen"))
                 results.append(bench_train_nav(cfg, seconds))
-    if len(results) == 1:
-        _print(results[0], as_json)
-        return
-    best = _fastest(results, "train_frames_per_s")
-    if as_json:
-        typer.echo(json.dumps({"rows": results, "best": best}))
-        return
-    import pandas as pd
-
-    typer.echo(pd.DataFrame(results).to_markdown(index=False))
-    for r in best:
-        typer.echo(f"fastest {r['method']}: {r['train_frames_per_s']} frames/s with "
-                   f"{r['workers']} workers x {r['threads']} threads "
-                   f"(env only {r['env_frames_per_s']})")
+    _print_settings(results, "train_frames_per_s", as_json,
+                    lambda r: f"fastest {r['method']}: {r['train_frames_per_s']} frames/s "
+                              f"with {r['workers']} workers x {r['threads']} threads "
+                              f"(env only {r['env_frames_per_s']})")
 
 
 def _print(res: dict, as_json: bool) -> None:
