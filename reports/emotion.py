@@ -80,11 +80,14 @@ class EmotionSummary:
     def lines(self) -> list[str]:
         """One line per group and one for waiting against moving (for pages and logs)."""
         out = [_group_line(g, len(self.series[g]), self.angry_share(g)) for g in GROUPS]
-        out.append(f"emotion per sample: mean {self.waiting_e.mean() if self.waiting_e.size else 0:.2f}"
-                   f" while waiting ({self.waiting_e.size} samples), "
-                   f"{self.moving_e.mean() if self.moving_e.size else 0:.2f} while moving "
+        out.append(f"emotion per sample: mean {_mean(self.waiting_e):.2f} while waiting "
+                   f"({self.waiting_e.size} samples), {_mean(self.moving_e):.2f} while moving "
                    f"({self.moving_e.size} samples)")
         return out
+
+
+def _mean(values: np.ndarray) -> float:
+    return float(values.mean()) if values.size else 0.0
 
 
 def _group_line(group: str, agents: int, angry: float) -> str:

@@ -446,7 +446,7 @@ class DrivingEnv(ParallelEnv):
             pi, pj = np.nonzero((dist <= cfg.neighbour_radius) & is_agent)
             names = list(map(st.ids.__getitem__, pj.tolist()))
             cuts = np.searchsorted(pi, np.arange(len(present) + 1)).tolist()
-            for rec, lo, hi in zip(recs, cuts, cuts[1:]):
+            for rec, lo, hi in zip(recs, cuts, cuts[1:], strict=False):
                 rec.neighbours = names[lo:hi]
         if len(views) < len(aids):
             for aid in aids:

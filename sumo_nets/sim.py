@@ -150,14 +150,15 @@ def read_state() -> State:
     if not ids:
         return empty_state()
     # one pass over the results, then one array per variable (SUBSCRIBED order)
-    pos, angle, speed, lane, lane_pos, lat, dist, route_index = zip(*map(_subscribed, res.values()))
+    pos, angle, speed, lane, lane_pos, lat, dist, route_index = zip(
+        *map(_subscribed, res.values()), strict=True)
     front = np.array(pos, dtype=float)
     floats = np.array((angle, speed, lane_pos, lat, dist), dtype=float)
     heading = np.radians(90.0 - floats[0])  # SUMO: degrees, 0 = north, clockwise
     direction = np.empty((len(ids), 2))
     np.cos(heading, out=direction[:, 0])
     np.sin(heading, out=direction[:, 1])
-    return State(ids, dict(zip(ids, range(len(ids)))), front,
+    return State(ids, dict(zip(ids, range(len(ids)), strict=True)), front,
                  front - 0.5 * VEHICLE_LENGTH * direction, heading, floats[1], list(lane),
                  floats[2], floats[3], floats[4], np.array(route_index, dtype=np.int64),
                  direction)

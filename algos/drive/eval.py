@@ -29,7 +29,7 @@ from reports.records import RunDir, RunDirError
 CHECKPOINTS = ("latest", "best")
 
 
-def checkpoint_basis(cfg: "EvalConfig") -> str:
+def checkpoint_basis(cfg: EvalConfig) -> str:
     """What picked the evaluated checkpoint, recorded with the eval."""
     if cfg.checkpoint == "latest":
         return "the last checkpoint written by training"
@@ -194,7 +194,7 @@ def _validated(run_dir: Path, latest: dict[str, Any], spec: PolicySpec, scenario
     for name, payload in candidates(run_dir, latest):
         agents: list[dict] = []
         _run_episodes(scenario, options, spec, payload, _lcf_of(payload, spec), seeds, cfg,
-                      lambda _k, r, _t: agents.extend(r), 0)
+                      lambda _k, r, _t, sink=agents.extend: sink(r), 0)
         outcomes = [a["outcome"] for a in agents]
         score = outcomes.count("success") / len(outcomes) if outcomes else 0.0
         rows.append({"checkpoint": name, "update": payload["counters"]["update"],

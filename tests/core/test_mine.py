@@ -7,8 +7,7 @@ import math
 import pytest
 import torch
 
-from algos.mine import (MINE, estimate_mi, mi_lower_bound, shuffled, train_mine,
-                        train_mine_sampled)
+from algos.mine import MINE, estimate_mi, mi_lower_bound, shuffled, train_mine, train_mine_sampled
 from algos.nepo import CrossEmpowerment, NePOConfig, acting_policy_sampler
 from algos.policy import ActorCritic
 

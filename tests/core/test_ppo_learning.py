@@ -124,7 +124,7 @@ def test_separate_clipping_keeps_the_actor_step_free_of_the_value_loss_scale():
              if not n.startswith("critic.")]
 
     def moved(actor):
-        return float(sum(((a - s) ** 2).sum() for a, s in zip(actor, start)) ** 0.5)
+        return float(sum(((a - s) ** 2).sum() for a, s in zip(actor, start, strict=True)) ** 0.5)
 
     small, stats_small = _actor_after_update(batch, "separate", 1.0)
     large, stats_large = _actor_after_update(batch, "separate", 100.0)
