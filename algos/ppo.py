@@ -190,17 +190,19 @@ def clip_gradients(policy: torch.nn.Module, cfg: PPOConfig) -> dict[str, float]:
     critic_ids = {id(p) for p in critic.parameters()} if critic is not None else set()
     groups = {"actor": [p for p in policy.parameters() if id(p) not in critic_ids],
               "critic": [p for p in policy.parameters() if id(p) in critic_ids]}
-    norms = {f"{name}_grad_norm": float(torch.nn.utils.get_total_norm(
-        [p.grad for p in ps if p.grad is not None])) for name, ps in groups.items() if ps}
+    grads = {name: [p.grad for p in ps if p.grad is not None] for name, ps in groups.items()}
+    total = {name: torch.nn.utils.get_total_norm(g) for name, g in grads.items() if g}
+    norms = {f"{name}_grad_norm": float(t) for name, t in total.items()}
     if cfg.max_grad_norm <= 0:
         return norms
+    # each norm is taken once: clipping reuses it instead of clip_grad_norm_ re-measuring
     if cfg.grad_clip == "joint":
-        norms["grad_norm"] = float(torch.nn.utils.clip_grad_norm_(policy.parameters(),
-                                                                  cfg.max_grad_norm))
+        joint = torch.linalg.vector_norm(torch.stack(list(total.values())))
+        norms["grad_norm"] = float(joint)
+        torch.nn.utils.clip_grads_with_norm_(policy.parameters(), cfg.max_grad_norm, joint)
         return norms
-    for ps in groups.values():
-        if ps:
-            torch.nn.utils.clip_grad_norm_(ps, cfg.max_grad_norm)
+    for name, t in total.items():
+        torch.nn.utils.clip_grads_with_norm_(groups[name], cfg.max_grad_norm, t)
     return norms
 
 
