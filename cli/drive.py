@@ -219,7 +219,9 @@ def eval_(
     end_factor: int = typer.Option(None, help="episode cut at end_factor x horizon decisions "
                                               "(default: the training env's)"),
     agents: int = typer.Option(None, help="agents on the road (default: the training env's)"),
-    stochastic: bool = typer.Option(False, help="sample actions instead of the mean"),
+    deterministic: bool = typer.Option(
+        False, "--deterministic/--stochastic",
+        help="act with the mean action tanh(mu) (default: sample, as the thesis evaluates)"),
     force: bool = typer.Option(False, help="overwrite a complete eval directory"),
 ) -> None:
     """Evaluate a checkpoint: episode records for `oih report drive` (group by method and
@@ -242,7 +244,7 @@ def eval_(
         raise ValueError(f"--irrational must lie in [0, 1], got {irrational}")
     cfg = EvalConfig(episodes=episodes, emotion=emotion, irrational_fraction=irrational,
                      seed=seed, checkpoint=checkpoint, workers=workers,
-                     deterministic=not stochastic, horizon=horizon, end_factor=end_factor,
+                     deterministic=deterministic, horizon=horizon, end_factor=end_factor,
                      num_agents=agents, validation_episodes=validation_episodes)
     run = evaluate(run_dir, cfg, out, force=force,
                    on_episode=lambda k: typer.echo(f"episode {k + 1}/{episodes} done"))

@@ -10,7 +10,7 @@ mean ± 95 % t-interval over runs.
 Each run directory gives one value per metric (`reports.metrics.run_metrics`: the mean
 over its env episodes). Runs share a row only when they also share their env settings
 (`reports.runs.ENV_SETTINGS`: horizon, episode cut, agents, irrational fraction, life cap,
-and the checkpoint evaluated),
+the checkpoint evaluated and whether its actions were sampled or the mean),
 since a return over a horizon of 100 and one over 1000 are not two samples of one number.
 A setting that differs between rows is a key column; one that every row shares is named in
 the note instead, to keep the table narrow. A group's cell is the mean over its runs ± the
@@ -52,10 +52,11 @@ DRIVE_METRICS = [Metric(k, *COLUMNS[k], k not in LOWER_IS_BETTER) for k in METRI
 METHOD_LABELS = ("Method", "Policy", "Method / Policy")
 TABLE_NOTE = (f"{CI_NOTE}. Safety, Crash Rate, Off-route Rate and CV: lower is better.")
 ENV_LABELS = {"horizon": "Horizon", "cut": "Cut", "agents": "Agents",
-              "irrational": "Irrational", "life_cap": "Life cap", "checkpoint": "Checkpoint"}
+              "irrational": "Irrational", "life_cap": "Life cap", "checkpoint": "Checkpoint",
+              "actions": "Actions"}
 ENV_TEXT = {"horizon": "horizon", "cut": "episode cut (end_factor x horizon)",
             "agents": "agents", "irrational": "irrational fraction", "life_cap": "life cap",
-            "checkpoint": "checkpoint"}
+            "checkpoint": "checkpoint", "actions": "actions (sample | mean)"}
 
 
 def _load_all(run_dirs: Iterable[str | Path | DriveRun]) -> list[DriveRun]:

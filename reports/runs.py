@@ -32,9 +32,11 @@ TABLE_COMMANDS = {"drive": ("drive eval", "drive rollout"), "nav": ("nav eval", 
 TRAIN_COMMANDS = {"drive": "drive train", "nav": "nav train"}
 # The settings of a drive run that make two runs incomparable (`DriveRun.env_settings`):
 # the horizon, the episode cut (end_factor x horizon, in decisions), the agents on the road,
-# the irrational fraction, the per-agent life cap, and the checkpoint an evaluation ran
-# (latest | best: one training run evaluated both ways is one seed, not two).
-ENV_SETTINGS = ("horizon", "cut", "agents", "irrational", "life_cap", "checkpoint")
+# the irrational fraction, the per-agent life cap, the checkpoint an evaluation ran
+# (latest | best: one training run evaluated both ways is one seed, not two), and how it
+# acted (sample | mean).
+ENV_SETTINGS = ("horizon", "cut", "agents", "irrational", "life_cap", "checkpoint",
+                "actions")
 # The episodes.csv columns the nav tables need (drive's are `reports.metrics.REQUIRED_COLUMNS`).
 NAV_EPISODE_COLUMNS = ("room_type", "success", "spl", "shortest_path")
 
@@ -112,9 +114,15 @@ class DriveRun(EpisodeRun):
                   "agents": find("num_agents"),
                   "irrational": find("irrational_fraction"),
                   "life_cap": find("life_cap"),
-                  # an eval's own key (its env_options never hold one)
-                  "checkpoint": self.config.get("checkpoint")}
+                  # an eval's own keys (its env_options never hold them)
+                  "checkpoint": self.config.get("checkpoint"),
+                  "actions": self._actions()}
         return {k: "-" if v is None else str(v) for k, v in values.items()}
+
+    def _actions(self) -> str | None:
+        """sample | mean for a learned policy's evaluation; None for a rollout."""
+        flag = self.config.get("deterministic")
+        return None if flag is None else ("mean" if flag else "sample")
 
 
 class NavRun(EpisodeRun):

@@ -67,8 +67,12 @@ class EvalConfig:
     """Agents on the road (None: the training env's)."""
     workers: int = 1
     """Processes running episodes in parallel (0: in the calling process)."""
-    deterministic: bool = True
-    """Act with the mean action tanh(μ) instead of sampling."""
+    deterministic: bool = False
+    """Act with the mean action tanh(μ) instead of sampling. Sampling is the default: the
+    thesis evaluates with sampled actions, as the CoPO reference does, and a policy whose
+    spread grows in training (no entropy bonus, no KL penalty) can act far from its
+    samples at its mean; runs evaluated before this default carry ``deterministic:
+    true``."""
     trajectory_every: int = 5
     """Record positions every this many decisions (trajectories.csv, for oih drive plot)."""
 

@@ -40,6 +40,9 @@ from algos.policy import ActorCritic
 ACTION_NOISE_SALT = 10**6
 """Torch generator of the action noise (rollouts, stochastic evaluation)."""
 LCF_SALT = 2 * 10**6
+# seeds an evaluation episode's action sampling from its env seed alone, so the records do
+# not depend on which worker ran the episode or how many there were
+EVAL_ACTION_SALT = 3 * 10**6
 """Numpy generator of CoPO's per-agent LCF draws, NePO's neighbour picks and the
 benchmark's random actions."""
 EPISODE_KEY_STRIDE = 10**6
@@ -371,9 +374,15 @@ class Collector:
         checkpoints: ``copo_code/copo/eval/get_policy_function.py`` appends (μ+1)/2 and
         ``evaluate_population.py`` refuses to draw φ from N(μ, σ) instead ("not using
         use_distributional_svo will be better"). The σ only serves to explore φ in
-        training."""
+        training.
+
+        Not ``deterministic``: actions are sampled, as the thesis evaluates ("agents take
+        actions sampled from their individual policies") and as the reference's
+        ``get_policy_function`` does by default, from a generator seeded by ``seed``
+        alone."""
         obs, infos = self.env.reset(seed=seed)
         self.obs = {}  # a later collect() starts a fresh episode
+        gen = torch.Generator().manual_seed(episode_seed(seed, 0, EVAL_ACTION_SALT))
         records: list[dict] = []
         traj: list[dict] = []
         t = 0
@@ -384,7 +393,7 @@ class Collector:
             x = torch.as_tensor(self._inputs(agents, obs, self.lcf[0]))
             with torch.no_grad():
                 dist = self.policy.distribution(x)
-                act = dist.mode if deterministic else dist.sample(self.gen)[0]
+                act = dist.mode if deterministic else dist.sample(gen)[0]
             obs, _r, _te, _tr, infos = self.env.step(dict(zip(agents, act.numpy(),
                                                                strict=True)))
             t += 1

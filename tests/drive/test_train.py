@@ -311,8 +311,11 @@ def test_nepo_mi_term_gradient(assert_gradient_matches_central_differences):
 
     In float64 with h = 1e-4 the differences are within 6e-13 of the gradient; the entries
     checked are 1e-8 (first layer: the output gain is 0.01) to 6e-5, so rel 1e-4 with
-    abs 1e-12 leaves ≥ 7× margin and a cut path (gradient 0) fails. A larger h moves the
-    actions across T's LeakyReLU kinks."""
+    abs 1e-12 leaves ≥ 7× margin and a cut path (gradient 0) fails. T's LeakyReLU kinks make
+    the loss piecewise smooth: the output bias and log σ shift all 256 rows' actions by
+    about h, and at h = 1e-4 some rows crossed a kink (actor.4.bias 0.2 % off on one
+    machine), so those take h = 1e-6, where their gradients (≈ 6e-5) stay far above the
+    rounding of f / h."""
     torch.manual_seed(0)
     cfg = TrainConfig(method="nepo", **SMALL)
     spec = policy_spec(cfg, env_options_for(cfg))
@@ -339,12 +342,15 @@ def test_nepo_mi_term_gradient(assert_gradient_matches_central_differences):
 
     policy.zero_grad()
     mi_loss().backward()
+    params = dict(policy.named_parameters())
     assert_gradient_matches_central_differences(
-        mi_loss, dict(policy.named_parameters()),
-        [("actor.0.weight", (2, 1)), ("actor.0.bias", (5,)), ("actor.2.weight", (3, 7)),
-         ("actor.4.weight", (1, 3)), ("actor.4.bias", (0,)), ("log_std", (0,)),
-         ("log_std", (1,))],
+        mi_loss, params, [("actor.0.weight", (2, 1)), ("actor.0.bias", (5,)),
+                          ("actor.2.weight", (3, 7)), ("actor.4.weight", (1, 3))],
         1e-4, floor=1e-9, rel=1e-4, abs_tol=1e-12)
+    # the output bias and log σ move every row's action by the whole step: a smaller one
+    assert_gradient_matches_central_differences(
+        mi_loss, params, [("actor.4.bias", (0,)), ("log_std", (0,)), ("log_std", (1,))],
+        1e-6, floor=1e-9, rel=1e-4, abs_tol=1e-12)
     assert all(p.grad is None for p in policy.critic.parameters())
     # at evaluation the actor reads o_i only; its Jacobian in o_i is the central
     # difference's (each row's largest entry ≈ 2.5e-3, far above atol: a cut fails)
@@ -427,6 +433,24 @@ def test_eval_records_for_report(tmp_path):
     assert ev.config["horizon"] == 20 and ev.config["checkpoint"] == "latest"
     table = drive_table([runs[0], ev.path])
     assert list(table["Horizon"]) == ["30", "20"] and list(table["Agents"]) == ["4", "2"]
+
+
+def test_sampled_evaluation_is_the_default_and_does_not_depend_on_the_workers(tmp_path):
+    out = tmp_path / "ippo"
+    train(TrainConfig(method="ippo", steps=512, workers=0, seed=4, **SMALL), out)
+    opts = dict(episodes=2, trajectory_every=0)
+    one = evaluate(out, EvalConfig(workers=0, **opts), tmp_path / "one")
+    two = evaluate(out, EvalConfig(workers=2, **opts), tmp_path / "two")
+    mean = evaluate(out, EvalConfig(workers=0, deterministic=True, **opts), tmp_path / "mean")
+    assert one.config["deterministic"] is False and mean.config["deterministic"] is True
+    rows = [r.read_table("episodes.csv").sort_values(["episode", "agent"], ignore_index=True)
+            for r in (one, two, mean)]
+    # each episode's action noise flows from its env seed, not from the worker that ran it
+    pd.testing.assert_frame_equal(rows[0], rows[1])
+    # an untrained policy (sigma = 1 before tanh) acts differently at its mean
+    assert not np.allclose(rows[0]["return"].to_numpy()[:3], rows[2]["return"].to_numpy()[:3])
+    table = drive_table([one.path, mean.path])
+    assert list(table["Actions"]) == ["sample", "mean"]
 
 
 def test_ippo_shaped_is_ippo_with_the_shaped_reward():
@@ -530,8 +554,10 @@ def test_same_seed_same_records(tmp_path):
 
 
 def _fixed_throttle(payload, throttle: float) -> dict:
-    """The checkpoint with an actor whose mean action is (throttle, 0) everywhere."""
+    """The checkpoint with an actor whose action is (throttle, 0) everywhere: the mean,
+    with a spread of e^-5, so that sampled actions are the mean too."""
     model = {k: v.clone() for k, v in payload["model"].items()}
+    model["log_std"].fill_(-5.0)
     last = max(int(k.split(".")[1]) for k in model if k.startswith("actor."))
     model[f"actor.{last}.weight"].zero_()
     model[f"actor.{last}.bias"].copy_(torch.tensor([math.atanh(throttle), 0.0]))

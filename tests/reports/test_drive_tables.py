@@ -24,8 +24,9 @@ from reports.records import RunDir, RunDirError
 HORIZON = 100
 # The env settings of `make_run`'s runs as the summary's index holds them: horizon, cut
 # (end_factor not recorded), agents, irrational fraction, life cap (not recorded) and the
-# checkpoint evaluated (not recorded).
-ENV = ("100", "-", "4", "-", "-", "-")  # horizon, cut, agents, irrational, life cap, checkpoint
+# checkpoint evaluated and the actions (sampled or the mean; neither recorded).
+# horizon, cut, agents, irrational, life cap, checkpoint, actions
+ENV = ("100", "-", "4", "-", "-", "-", "-")
 # t_{0.975} quantiles with 1 and 2 degrees of freedom (two and three runs), from a t table.
 T1, T2 = 12.706204736174698, 4.302652729911275
 
@@ -206,6 +207,11 @@ def test_runs_with_other_env_settings_never_share_a_row(tmp_path):
     g = make_run(tmp_path / "best", ROWS_B, end_factor=5, checkpoint="best")
     t = drive_table([f, g])
     assert t["Runs"].tolist() == [1, 1] and t["Checkpoint"].tolist() == ["latest", "best"]
+    # the same policy acting with sampled actions and with its mean action: two rows
+    h = make_run(tmp_path / "sampled", ROWS_A, end_factor=5, deterministic=False)
+    k = make_run(tmp_path / "mean", ROWS_B, end_factor=5, deterministic=True)
+    t = drive_table([h, k])
+    assert t["Runs"].tolist() == [1, 1] and t["Actions"].tolist() == ["sample", "mean"]
 
 
 def test_noise_lines_compare_episode_noise_with_seed_spread(runs, tmp_path):
