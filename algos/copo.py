@@ -215,3 +215,111 @@ def lcf_grad_dots(
     before the PPO step)."""
     g = global_surrogate_grad(policy, obs, raw, old_log_prob, adv_global)
     return grad_dots_per_sample(policy_log_prob_fn(policy, obs, raw), old_params, g)
+
+
+# ---- the reference implementation's form of the meta-gradient ---------------------------
+LCF_GRADIENTS = ("cross-fit", "per-sample", "reference")
+
+
+def lcf_cross_fit_dots(
+    policy: nn.Module,
+    old_params: Mapping[str, Tensor],
+    obs: Tensor,
+    raw: Tensor,
+    old_log_prob: Tensor,
+    adv_global: Tensor,
+    fold: Tensor,
+) -> Tensor:
+    """``lcf_grad_dots`` with g taken on the other fold: rows of fold 0 are dotted with the
+    global surrogate's gradient on fold 1's rows, and the other way round. ``fold`` (bool,
+    per row) splits by agent, so no row's c_i holds its own term g_i·∇log π_i, nor its
+    own trajectory's: that term is positive wherever the global and the neighbours'
+    advantages agree on a row, and so pushes φ up whether or not a step toward the
+    neighbours improves the global objective anywhere else (an in-sample bias)."""
+    dots = torch.zeros(obs.shape[0])
+    for side in (False, True):
+        here, there = fold == side, fold != side
+        if not here.any() or not there.any():
+            continue
+        g = global_surrogate_grad(policy, obs[there], raw[there], old_log_prob[there],
+                                  adv_global[there])
+        dots[here] = grad_dots_per_sample(policy_log_prob_fn(policy, obs[here], raw[here]),
+                                          old_params, g)
+    return dots
+
+
+def _mean_log_prob_grad(policy: nn.Module, params: Mapping[str, Tensor], obs: Tensor,
+                        raw: Tensor) -> dict[str, Tensor]:
+    """∇ of mean_i log π(raw_i | obs_i) at ``params`` (the old policy's), by name."""
+    names = [k for k, p in policy.named_parameters() if p.requires_grad]
+    primals = {k: params[k].detach().requires_grad_(True) for k in names}
+    fn = policy_log_prob_fn(policy, obs, raw)
+    grads = torch.autograd.grad(fn(primals).mean(), list(primals.values()), allow_unused=True)
+    return {k: g for k, g in zip(names, grads, strict=True) if g is not None}
+
+
+def _clipped_global_loss_grad(policy: nn.Module, obs: Tensor, raw: Tensor,
+                              old_log_prob: Tensor, adv_global: Tensor,
+                              clip: float) -> dict[str, Tensor]:
+    """∇ at the current (new) parameters of PPO's clipped surrogate *loss* on the global
+    advantage, −mean min(ρ·A_G, clip(ρ, 1 ± ε)·A_G), by name."""
+    named = [(k, p) for k, p in policy.named_parameters() if p.requires_grad]
+    ratio = torch.exp(policy.distribution(obs).log_prob(raw) - old_log_prob.detach())
+    adv = adv_global.detach()
+    loss = -torch.min(ratio * adv, torch.clamp(ratio, 1.0 - clip, 1.0 + clip) * adv).mean()
+    grads = torch.autograd.grad(loss, [p for _, p in named], allow_unused=True)
+    return {k: g for (k, _), g in zip(named, grads, strict=True) if g is not None}
+
+
+def lcf_reference_update(
+    lcf: LCFDistribution,
+    optimizer: torch.optim.Optimizer,
+    policy: nn.Module,
+    old_params: Mapping[str, Tensor],
+    batch: Mapping[str, Tensor],
+    *,
+    clip: float = 0.2,
+    passes: int = 5,
+    minibatch_size: int = 512,
+    generator: torch.Generator | None = None,
+) -> list[float]:
+    """The LCF step of the CoPO reference implementation (``CoPOPolicy.meta_update`` in
+    ``copo_code/copo/torch_copo/algo_copo.py``), after the PPO step. Per minibatch:
+
+        grad_value = ∇θ' L_G(θ') · ∇θ mean log π_θ(a|o),
+        loss       = grad_value · mean (A_φ − m) / s,
+
+    L_G the clipped surrogate loss on the batch-standardised global advantage at the new
+    parameters θ', θ the parameters that acted, A_φ = cos(φπ/2)·A_ego + sin(φπ/2)·A_nei
+    of the raw advantages with φ a fresh reparameterised draw per row, and m, s the batch
+    mean and std of the coordinated advantage the PPO step used (each row's own φ). One
+    Adam step per minibatch, ``passes`` passes. ``batch`` holds ``obs``, ``raw``,
+    ``log_prob``, ``adv_ego``, ``adv_nei``, ``adv_global`` and ``phi`` (rows).
+
+    The two gradients are of minibatch *means*, so grad_value is a scalar and the loss
+    has no per-row product c_i·A_φ,i (``lcf_meta_update``'s per-sample form): that form
+    contains each row's own term, whose gradient on a row raises its own log-probability,
+    so rows where the global and the neighbours' advantages agree push φ up whether or not
+    a step toward the neighbours helps the global objective elsewhere. Returns the loss
+    of each step."""
+    adv_g = batch["adv_global"]
+    adv_g = (adv_g - adv_g.mean()) / (adv_g.std() + 1e-8) if adv_g.numel() > 1 else adv_g
+    used = coordinated_advantage(batch["adv_ego"], batch["adv_nei"], batch["phi"])
+    m = used.mean()
+    s = torch.clamp(used.std(), min=1e-4) if used.numel() > 1 else torch.ones(())
+    losses: list[float] = []
+    n = adv_g.shape[0]
+    for idx in minibatch_indices(n, minibatch_size, passes, generator):
+        obs, raw = batch["obs"][idx], batch["raw"][idx]
+        new = _clipped_global_loss_grad(policy, obs, raw, batch["log_prob"][idx], adv_g[idx],
+                                        clip)
+        old = _mean_log_prob_grad(policy, old_params, obs, raw)
+        grad_value = sum((new[k] * old[k]).sum() for k in new if k in old)
+        phi = lcf.rsample(idx.numel(), generator)
+        adv = coordinated_advantage(batch["adv_ego"][idx], batch["adv_nei"][idx], phi)
+        loss = grad_value.detach() * ((adv - m) / s).mean()
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    return losses

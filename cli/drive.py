@@ -137,6 +137,10 @@ def train(
     grad_clip: str = typer.Option("separate", help="separate: clip the actor's and the "
                                                    "critic's gradient norms apart | joint: "
                                                    "one norm over both"),
+    lcf_gradient: str = typer.Option("cross-fit", help="copo: the LCF meta-gradient; "
+                                     "cross-fit: per-row, g from the other half of the "
+                                     "agents | per-sample: g from all rows | reference: "
+                                     "the CoPO reference's product of minibatch means"),
     mi_coef: float = typer.Option(0.1, help="nepo: weight of the MI term"),
     mi_horizon: int = typer.Option(50, help="nepo: H, decisions from a_i(t) to the "
                                             "neighbour's SA_j(t+H)"),
@@ -150,6 +154,7 @@ def train(
     """Train IPPO, CoPO, NePO or IPPO with reward shaping; writes a run directory."""
     import dataclasses
 
+    from algos.copo import LCF_GRADIENTS
     from algos.drive.train import METHODS, TrainConfig
     from algos.drive.train import train as run_training
     from algos.nepo import NePOConfig
@@ -158,6 +163,7 @@ def train(
     choice(scenario, scenario_names(), "scenario")
     choice(method, METHODS, "method")
     choice(grad_clip, GRAD_CLIPS, "grad clip")
+    choice(lcf_gradient, LCF_GRADIENTS, "LCF gradient")
     for value, name in ((steps, "--steps"), (batch, "--batch"), (horizon, "--horizon"),
                         (end_factor, "--end-factor"), (lr, "--lr"),
                         (checkpoint_every, "--checkpoint-every")):
@@ -174,7 +180,8 @@ def train(
                       batch_size=batch, num_agents=agents, horizon=horizon,
                       end_factor=end_factor, central_critic=central_critic,
                       checkpoint_every=checkpoint_every, snapshot_every=snapshot_every,
-                      overlap=overlap, ppo=PPOConfig(lr=lr, grad_clip=grad_clip),
+                      overlap=overlap, lcf_gradient=lcf_gradient,
+                      ppo=PPOConfig(lr=lr, grad_clip=grad_clip),
                       nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef,
                                                mi_horizon=mi_horizon))
 

@@ -40,6 +40,8 @@ class TrainBatch:
     """LCF φ of each row's agent."""
     eps: torch.Tensor
     """Rollout noise of each row's action (raw = mean + std·eps)."""
+    keys: torch.Tensor | None = None
+    """The agent (trajectory) key of each row, unique across workers."""
 
 
 def merge(frags: Sequence[Fragment]) -> dict[str, np.ndarray]:
@@ -86,4 +88,5 @@ def build_batch(frags: Sequence[Fragment], heads: Sequence[str], method: str, ga
         returns=torch.as_tensor(np.stack(ret_cols, axis=1), dtype=f32),
         central=None if central is None else torch.as_tensor(central, dtype=f32),
     )
-    return TrainBatch(ppo, adv, phi, torch.as_tensor(d["eps"], dtype=f32))
+    return TrainBatch(ppo, adv, phi, torch.as_tensor(d["eps"], dtype=f32),
+                      torch.as_tensor(d["keys"]))

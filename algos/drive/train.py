@@ -35,7 +35,14 @@ import numpy as np
 import torch
 
 from algos.checkpoint import load_checkpoint, rng_states, save_checkpoint, set_rng_states
-from algos.copo import LCFDistribution, lcf_grad_dots, lcf_meta_update
+from algos.copo import (
+    LCF_GRADIENTS,
+    LCFDistribution,
+    lcf_cross_fit_dots,
+    lcf_grad_dots,
+    lcf_meta_update,
+    lcf_reference_update,
+)
 from algos.drive.batch import TrainBatch, build_batch
 from algos.drive.pool import WorkerPool, numpy_params
 from algos.drive.workers import Fragment, PolicySpec, build_policy
@@ -113,6 +120,16 @@ class TrainConfig:
     lcf_minibatch_size: int | None = None
     """CoPO: rows per LCF meta-update minibatch; None: PPO's minibatch size (the
     reference's ``lcf_sgd_minibatch_size``, None, falls back to ``sgd_minibatch_size``)."""
+    lcf_gradient: str = "cross-fit"
+    """CoPO: the form of the LCF meta-gradient (``algos.copo.LCF_GRADIENTS``). cross-fit:
+    the per-row first-order meta-gradient c_i·∂A_φ,i/∂φ with g taken on the other half of
+    the agents (``lcf_cross_fit_dots``) | per-sample: the same with g on all rows, whose
+    own terms drive φ up wherever the global and neighbours' advantages agree (the LCF
+    mean reached 0.74 after 3M agent-steps on the T-intersection; the reference's
+    published checkpoints end at 0.32-0.50 after 20-40M) | reference: the CoPO reference
+    implementation's product of two minibatch-mean gradients (``lcf_reference_update``),
+    which on batches built to favour or to oppose the neighbours moves φ the same way,
+    by noise."""
     lcf_init_std: float = 0.1
     """CoPO: initial σ of the LCF distribution (the reference's ``initial_lcf_std``)."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -197,6 +214,9 @@ def validate(cfg: TrainConfig) -> None:
                          f"{cfg.lcf_minibatch_size}")
     if cfg.central_critic and cfg.algorithm != "ippo":
         raise ValueError("--central-critic applies to ippo and ippo-shaped only")
+    if cfg.lcf_gradient not in LCF_GRADIENTS:
+        raise ValueError(f"unknown LCF gradient {cfg.lcf_gradient!r}; valid choices: "
+                         f"{', '.join(LCF_GRADIENTS)}")
     if cfg.ppo.grad_clip not in GRAD_CLIPS:
         raise ValueError(f"unknown grad clip {cfg.ppo.grad_clip!r}; valid choices: "
                          f"{', '.join(GRAD_CLIPS)}")
@@ -294,12 +314,25 @@ class Trainer:
     def _meta_update(self, batch: TrainBatch, old: dict[str, torch.Tensor]) -> None:
         """The LCF meta-gradient over the whole batch, as the CoPO reference implementation
         (``copo_code/copo/torch_copo/algo_copo.py``): ``lcf_iterations`` passes in
-        minibatches, by default of PPO's minibatch size. The per-row dots c_i do not
-        depend on φ, so they are computed once, then sliced per minibatch."""
+        minibatches, by default of PPO's minibatch size, in the form ``lcf_gradient``
+        names. Per-sample: the per-row dots c_i do not depend on φ, so they are computed
+        once, then sliced per minibatch."""
         p = batch.ppo
-        dots = lcf_grad_dots(self.policy, old, p.obs, p.raw, p.log_prob,
-                             normalize(batch.adv["global"]))
         size = self.cfg.lcf_minibatch_size or self.cfg.ppo.minibatch_size
+        if self.cfg.lcf_gradient == "reference":
+            rows = {"obs": p.obs, "raw": p.raw, "log_prob": p.log_prob,
+                    "adv_ego": batch.adv["ego"], "adv_nei": batch.adv["neighbour"],
+                    "adv_global": batch.adv["global"], "phi": batch.phi}
+            lcf_reference_update(self.lcf, self.lcf_opt, self.policy, old, rows,
+                                 clip=self.cfg.ppo.clip, passes=self.cfg.lcf_iterations,
+                                 minibatch_size=size, generator=self.gen)
+            return
+        adv_global = normalize(batch.adv["global"])
+        if self.cfg.lcf_gradient == "cross-fit":
+            dots = lcf_cross_fit_dots(self.policy, old, p.obs, p.raw, p.log_prob, adv_global,
+                                      batch.keys % 2 == 1)
+        else:
+            dots = lcf_grad_dots(self.policy, old, p.obs, p.raw, p.log_prob, adv_global)
         lcf_meta_update(self.lcf, self.lcf_opt, normalize(batch.adv["ego"]),
                         normalize(batch.adv["neighbour"]), dots, self.cfg.lcf_iterations,
                         self.gen, minibatch_size=size)
@@ -311,6 +344,8 @@ def config_from_dict(d: dict[str, Any]) -> TrainConfig:
     d.pop("env_options", None)
     # lcf_batch: the meta-update's row subset of runs made before it used the whole batch
     d.pop("lcf_batch", None)
+    # lcf_gradient: runs made before the reference's form was the default
+    d.setdefault("lcf_gradient", "per-sample")
     # grad_clip: runs made before it clipped one norm over actor and critic
     d["ppo"] = PPOConfig(**{"grad_clip": "joint", **d.get("ppo", {})})
     d["nepo"] = NePOConfig(**d.get("nepo", {}))
