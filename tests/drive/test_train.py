@@ -130,12 +130,14 @@ def test_copo_updates_lcf(tmp_path):
     assert len(ev.read_table("episodes.csv"))
 
 
-def _synthetic_copo_fragment(trainer, n, gen, first_key, nei_sign):
+def _synthetic_copo_fragment(trainer, n, gen, first_key, nei_sign, blind=False):
     """n one-step agent lives (each its own segment, terminated) acted by the trainer's
     policy on random observations with φ from its LCF, observed as (φ+1)/2. Values are 0,
     so each advantage is the reward: A_ego = 0; A_G = 1 + ε₀ (the global objective gains
     with the first action's noise); A_nei = 1 + nei_sign·ε₀, clearly positive on
-    average and, for nei_sign = 1, where the global objective gains."""
+    average and, for nei_sign = 1, where the global objective gains. ``blind``: A_G =
+    A_nei = 1 + η with η drawn apart from the actions, so no policy step can raise the
+    global objective and no LCF is better than another."""
     phi = trainer.lcf.sample(n, gen)
     env_obs = torch.rand(n, trainer.spec.obs_dim - 1, generator=gen)
     obs = torch.cat([env_obs, lcf_input(phi)[:, None]], dim=1)
@@ -146,6 +148,9 @@ def _synthetic_copo_fragment(trainer, n, gen, first_key, nei_sign):
         log_prob = dist.log_prob(raw)
     e0 = eps[:, 0].double().numpy()
     rewards = np.stack([np.zeros(n), 1.0 + nei_sign * e0, 1.0 + e0], axis=1)
+    if blind:
+        eta = torch.randn(n, generator=gen).double().numpy()
+        rewards = np.stack([np.zeros(n), 1.0 + eta, 1.0 + eta], axis=1)
     zeros = np.zeros((n, 3), np.float32)
     return Fragment(obs=obs.numpy(), raw=raw.numpy(), eps=eps.numpy(),
                     log_prob=log_prob.numpy(), values=zeros, next_values=zeros,
@@ -157,7 +162,8 @@ def _synthetic_copo_fragment(trainer, n, gen, first_key, nei_sign):
 
 @pytest.mark.parametrize("nei_sign", [1.0, -1.0])
 def test_copo_lcf_mean_moves_towards_the_neighbours_when_they_help(nei_sign):
-    """The production update (``Trainer.learn``: batch, PPO, LCF meta-update) on batches
+    """The production update (``Trainer.learn``: batch, PPO, the default cross-fitted LCF
+    meta-update) on batches
     where the neighbours' advantage is high exactly where the global advantage is (and
     A_ego = 0) moves μ pro-social; anti-aligned, anti-social.
 
@@ -176,6 +182,42 @@ def test_copo_lcf_mean_moves_towards_the_neighbours_when_they_help(nei_sign):
     steps = np.diff(mus) * nei_sign
     assert (steps > 0).all(), mus
     assert nei_sign * (mus[-1] - mus[0]) >= 0.0045, mus
+
+
+def _lcf_means(form, updates, **fragment):
+    cfg = TrainConfig(method="copo", seed=0, lcf_gradient=form, **{**SMALL, "batch_size": 2048})
+    trainer = Trainer(cfg)
+    gen = torch.Generator().manual_seed(100)
+    mus = [trainer.lcf_params()[0]]
+    for k in range(updates):
+        trainer.learn([_synthetic_copo_fragment(trainer, 2048, gen, 2048 * k, **fragment)])
+        mus.append(trainer.lcf_params()[0])
+    return np.array(mus)
+
+
+def test_lcf_meta_gradient_forms_on_batches_where_no_lcf_helps():
+    """Advantages drawn apart from the actions (A_G = A_nei, A_ego = 0): no LCF is better.
+    The per-sample form still raises μ at every update, by its rows' own terms g_i·∇log π_i
+    times A_nei,i (measured: +0.008 to +0.012 over 8 updates for seeds 0-2, every update
+    up); cross-fitted, g comes from other agents and μ wanders (−0.0024 to +0.0019, steps
+    of both signs), as does the reference's product of means (−0.0022 to +0.0010)."""
+    biased = np.diff(_lcf_means("per-sample", 6, nei_sign=1.0, blind=True))
+    assert (biased > 0).all() and biased.sum() > 0.005, biased
+    for form in ("cross-fit", "reference"):
+        steps = np.diff(_lcf_means(form, 6, nei_sign=1.0, blind=True))
+        assert abs(steps.sum()) < 0.5 * biased.sum(), (form, steps)
+        assert (steps > 0).any() and (steps < 0).any(), (form, steps)
+
+
+def test_reference_lcf_gradient_does_not_tell_helping_from_harming_neighbours():
+    """The reference's loss is (∇L_G · ∇ mean log π) · mean A_φ: both factors are means,
+    so which rows the neighbours gain on is lost, and ∇ mean log π of on-policy actions is
+    zero-mean noise. On batches built to favour the neighbours and to oppose them (the same
+    seed) μ moves little and the same way: measured +0.0015 and +0.0009 for seed 0, where
+    the cross-fitted form moves +0.0093 and −0.0089 (at least 0.0045 is asserted there)."""
+    up = _lcf_means("reference", 5, nei_sign=1.0)
+    down = _lcf_means("reference", 5, nei_sign=-1.0)
+    assert max(abs(up[-1] - up[0]), abs(down[-1] - down[0])) < 0.0045, (up, down)
 
 
 def _lcf_only_params(spec, lcf_weight):
