@@ -235,12 +235,17 @@ def lcf_cross_fit_dots(
     per row) splits by agent, so no row's c_i holds its own term g_i·∇log π_i, nor its
     own trajectory's: that term is positive wherever the global and the neighbours'
     advantages agree on a row, and so pushes φ up whether or not a step toward the
-    neighbours improves the global objective anywhere else (an in-sample bias)."""
-    dots = torch.zeros(obs.shape[0])
+    neighbours improves the global objective anywhere else (an in-sample bias). A batch
+    whose agents all fall in one fold (a single agent life) has no other fold: it gets
+    ``lcf_grad_dots``' dots, g from its own rows.
+
+    As in ``lcf_grad_dots``, g is the gradient of the unclipped global surrogate (the
+    reference clips it: ``lcf_reference_update``)."""
+    if fold.all() or not fold.any():
+        return lcf_grad_dots(policy, old_params, obs, raw, old_log_prob, adv_global)
+    dots = obs.new_zeros(obs.shape[0])
     for side in (False, True):
         here, there = fold == side, fold != side
-        if not here.any() or not there.any():
-            continue
         g = global_surrogate_grad(policy, obs[there], raw[there], old_log_prob[there],
                                   adv_global[there])
         dots[here] = grad_dots_per_sample(policy_log_prob_fn(policy, obs[here], raw[here]),

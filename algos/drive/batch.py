@@ -40,7 +40,7 @@ class TrainBatch:
     """LCF φ of each row's agent."""
     eps: torch.Tensor
     """Rollout noise of each row's action (raw = mean + std·eps)."""
-    keys: torch.Tensor | None = None
+    keys: torch.Tensor
     """The agent (trajectory) key of each row, unique across workers."""
 
 

@@ -344,7 +344,7 @@ def config_from_dict(d: dict[str, Any]) -> TrainConfig:
     d.pop("env_options", None)
     # lcf_batch: the meta-update's row subset of runs made before it used the whole batch
     d.pop("lcf_batch", None)
-    # lcf_gradient: runs made before the reference's form was the default
+    # lcf_gradient: runs made before it was an option took the per-sample form
     d.setdefault("lcf_gradient", "per-sample")
     # grad_clip: runs made before it clipped one norm over actor and critic
     d["ppo"] = PPOConfig(**{"grad_clip": "joint", **d.get("ppo", {})})

@@ -38,13 +38,13 @@ from algos.policy import ActorCritic
 # Salts of a worker's seed streams (SeedSequence entropy beside the episode index), far
 # above any episode count so no stream meets an env episode's reset seed.
 ACTION_NOISE_SALT = 10**6
-"""Torch generator of the action noise (rollouts, stochastic evaluation)."""
+"""Torch generator of the action noise of training rollouts."""
 LCF_SALT = 2 * 10**6
-# seeds an evaluation episode's action sampling from its env seed alone, so the records do
-# not depend on which worker ran the episode or how many there were
-EVAL_ACTION_SALT = 3 * 10**6
 """Numpy generator of CoPO's per-agent LCF draws, NePO's neighbour picks and the
 benchmark's random actions."""
+EVAL_ACTION_SALT = 3 * 10**6
+"""Torch generator of an evaluation episode's sampled actions, seeded by the episode's env
+seed alone, so the records do not depend on which worker ran it or how many there were."""
 EPISODE_KEY_STRIDE = 10**6
 """Trajectory keys: agent index within the env episode + stride x the worker's episode
 (more agent ids than this in one env episode would collide)."""

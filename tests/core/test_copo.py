@@ -10,8 +10,10 @@ from algos.copo import (
     coordinated_advantage,
     global_surrogate_grad,
     grad_dots_per_sample,
+    lcf_cross_fit_dots,
     lcf_grad_dots,
     lcf_meta_update,
+    lcf_reference_update,
     policy_log_prob_fn,
 )
 from algos.policy import ActorCritic
@@ -129,3 +131,51 @@ def test_lcf_meta_gradient_equals_differentiating_through_one_policy_step():
     angle = phi.detach() * math.pi / 2
     d_adv = math.pi / 2 * (-torch.sin(angle) * adv_ego + torch.cos(angle) * adv_nei)
     torch.testing.assert_close(alpha / n * dots * d_adv, exact, rtol=1e-8, atol=1e-10)
+
+
+def test_cross_fit_dots_of_a_fold_depend_on_the_other_folds_global_advantage_only():
+    policy, obs, out = _policy_batch()
+    params = {k: v.detach().clone() for k, v in policy.named_parameters()}
+    fold = torch.arange(16) % 2 == 1
+    adv = torch.randn(16)
+    base = lcf_cross_fit_dots(policy, params, obs, out.raw, out.log_prob, adv, fold)
+    moved = adv.clone()
+    moved[fold] += 5.0 * torch.randn(int(fold.sum()))  # fold 1's global advantages only
+    again = lcf_cross_fit_dots(policy, params, obs, out.raw, out.log_prob, moved, fold)
+    torch.testing.assert_close(again[fold], base[fold])  # fold 1 reads g of fold 0
+    assert (again[~fold] - base[~fold]).abs().max() > 1e-3 * base.abs().max()
+    # one fold only (a single agent life): g from its own rows, the per-sample dots
+    alone = lcf_cross_fit_dots(policy, params, obs, out.raw, out.log_prob, adv,
+                               torch.zeros(16, dtype=torch.bool))
+    torch.testing.assert_close(alone, lcf_grad_dots(policy, params, obs, out.raw,
+                                                    out.log_prob, adv))
+
+
+@pytest.mark.parametrize("nei_mean", [1.0, -1.0])
+def test_reference_lcf_update_follows_the_sign_of_its_two_gradients(nei_mean):
+    """Stored actions shifted +1 above the policy's mean in dimension 0 (off-policy) make
+    ∇ mean log π point along +μ₀; A_G = ε₀ makes the global surrogate rise along +μ₀ too,
+    so grad_value = ∇L_G · ∇ mean log π < 0 (L_G is a loss). With A_ego = 0 the
+    reference's loss grad_value · mean (A_φ − m)/s falls as φ rises exactly when the
+    neighbours' advantage is positive on average: μ rises for mean A_nei = +1 and falls
+    for −1 (a sign error either way flips it)."""
+    n = 512
+    gen = torch.Generator().manual_seed(1)
+    policy = ActorCritic(obs_dim=3, act_dim=2, hidden=(8,))
+    obs = torch.randn(n, 3, generator=gen)
+    with torch.no_grad():
+        dist = policy.distribution(obs)
+        eps = torch.randn(n, 2, generator=gen)
+        raw = dist.mean + dist.std * eps
+        raw[:, 0] += 1.0
+        log_prob = dist.log_prob(raw)
+    params = {k: v.detach().clone() for k, v in policy.named_parameters()}
+    batch = {"obs": obs, "raw": raw, "log_prob": log_prob, "adv_ego": torch.zeros(n),
+             "adv_nei": nei_mean + 0.1 * torch.randn(n, generator=gen),
+             "adv_global": eps[:, 0].clone(), "phi": torch.zeros(n)}
+    lcf = LCFDistribution()
+    opt = torch.optim.Adam(lcf.parameters(), lr=1e-2)
+    losses = lcf_reference_update(lcf, opt, policy, params, batch, passes=2,
+                                  minibatch_size=128, generator=gen)
+    assert len(losses) == 2 * 4  # one Adam step per minibatch of each pass
+    assert nei_mean * lcf.mean.item() > 0.06  # 8 steps of ≈ lr, all one way
