@@ -54,6 +54,8 @@ from sumo_nets.scenarios import get_spec, load_geometry
 _FREE_RADIUS = 8.0  # a spawn slot is free when no vehicle centre is this close (m)
 _LANE_END_MARGIN = 1.0  # at the end of a dead-end lane within this margin -> off route (m)
 _TERMINAL = ("success", "crash", "off_route")  # outcomes that terminate; "timeout" truncates
+_NO_ACTION = np.zeros(2)  # the last action of an agent that sent none (shared, read-only)
+_NO_ACTION.flags.writeable = False
 
 
 def resolve_config(scenario: str, **options) -> DriveConfig:
@@ -281,6 +283,13 @@ class DrivingEnv(ParallelEnv):
         if not acting:
             return noise
         cfg = self.cfg
+        if cfg.driver == "sumo" and not any(actions.get(a) is not None for a in acting):
+            # SUMO drives and nobody sent an action (the usual SUMO-driver loop): every last
+            # action is zero and nothing goes to SUMO (`DriveConfig` refuses action noise
+            # with SUMO drivers), so skip the array round trip
+            for aid in acting:
+                self._recs[aid].last_action = _NO_ACTION
+            return noise
         raw = _action_array([actions.get(a) for a in acting])
         if not np.isfinite(raw).all():
             bad = [a for a, row in zip(acting, raw, strict=True) if not np.isfinite(row).all()]
@@ -469,14 +478,16 @@ class DrivingEnv(ParallelEnv):
                acted: Collection[str] = ()) -> dict[str, dict]:
         """``infos`` of `aids` (see the class docstring)."""
         infos = {}
+        recs = self._recs
         for aid in aids:
-            rec = self._recs[aid]
-            info = rec.info(noise.get(aid, {}))
-            nb = [rewards[j] for j in rec.neighbours if j in acted]
+            rec = recs[aid]
+            info = rec.info(noise[aid] if aid in noise else {})
+            # most agents have few or no neighbours: skip the list for those with none
+            nb = [rewards[j] for j in rec.neighbours if j in acted] if rec.neighbours else None
             info["neighbour_reward"] = sum(nb) / len(nb) if nb else 0.0
-            if aid in central:
+            if central and aid in central:
                 info["central"] = central[aid]
-            if aid in ended:
+            if ended and aid in ended:
                 info["record"] = ended[aid]
             infos[aid] = info
         return infos

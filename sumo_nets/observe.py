@@ -36,6 +36,13 @@ NEIGHBOUR_COUNT_SCALE = 10.0
 """nbr_mean central features: the neighbour count is divided by this."""
 
 
+def clip_inplace(a: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """np.clip(a, lo, hi, out=a) as two ufunc calls: the same values (NaN stays NaN), but
+    np.clip's Python dispatch costs more than the clipping on these small arrays."""
+    np.maximum(a, lo, out=a)
+    return np.minimum(a, hi, out=a)
+
+
 def obs_size(beams: int, k: int) -> int:
     """Length of an agent's observation with `beams` lidar beams and `k` neighbour slots."""
     return len(EGO_FEATURES) + beams + k * len(NEIGHBOUR_FEATURES) + 1
@@ -83,7 +90,8 @@ def nearest(state, agent_rows: np.ndarray, radius: float, k: int):
         return np.zeros((len(agent_rows), k), dtype=np.int64), np.zeros((len(agent_rows), k),
                                                                          dtype=bool), d
     rows = np.argsort(d, axis=1)[:, :kk]  # one sort beats partition + sort at these sizes
-    mask = np.take_along_axis(d, rows, axis=1) <= radius
+    # plain fancy indexing: take_along_axis builds the same index in Python on every call
+    mask = d[np.arange(len(agent_rows))[:, None], rows] <= radius
     if kk < k:
         pad = k - kk
         rows = np.pad(rows, ((0, 0), (0, pad)))
@@ -98,8 +106,9 @@ def lidar(state, agent_rows: np.ndarray, dist: np.ndarray, beams: int, rng_m: fl
     forward and beams go counter-clockwise. Each (agent, disc) pair only visits the few
     beams inside the disc's angular span, so the cost grows with pairs in range, not with
     agents x vehicles x beams. The arrays are small (a few thousand entries), so the cost
-    is the number of numpy calls: x and y are kept apart (no (., 2) stacks) and each
-    vehicle's discs are placed once, not once per agent that sees it.
+    is the number of numpy calls: x and y ride as the two rows of one (2, ...) array (one
+    call for both, no strided (., 2) pairs) and each vehicle's discs are placed once, not
+    once per agent that sees it.
     """
     n, m = len(agent_rows), len(state.ids)
     out = np.full(n * beams, np.inf)
@@ -108,12 +117,12 @@ def lidar(state, agent_rows: np.ndarray, dist: np.ndarray, beams: int, rng_m: fl
     r = VEHICLE_WIDTH / 2
     ai, vj = np.nonzero(dist <= rng_m + VEHICLE_LENGTH / 2)  # pairs in range (self excluded)
     if len(ai):
-        cx, cy = state.centre[:, 0], state.centre[:, 1]
-        disc_x = cx[:, None] + _DISC_OFFSETS * state.direction[:, :1]  # (m, discs)
-        disc_y = cy[:, None] + _DISC_OFFSETS * state.direction[:, 1:]
-        ego = agent_rows[ai][:, None]
-        rel_x = (disc_x[vj] - cx[ego]).ravel()  # (pairs x discs), pair-major
-        rel_y = (disc_y[vj] - cy[ego]).ravel()
+        # x and y as the two rows of one array: each numpy call below serves both (the
+        # same elementwise arithmetic as two separate arrays, half the calls)
+        centre = state.centre.T[:, :, None]  # (2, m, 1)
+        disc = centre + _DISC_OFFSETS * state.direction.T[:, :, None]  # (2, m, discs)
+        rel = (disc[:, vj] - centre[:, agent_rows[ai]]).reshape(2, -1)  # (2, pairs x discs)
+        rel_x, rel_y = rel  # pair-major
         d = np.hypot(rel_x, rel_y)
         # a disc around the ego's own centre is a crash
         keep = np.flatnonzero((d > r) & (d - r <= rng_m))
@@ -121,7 +130,7 @@ def lidar(state, agent_rows: np.ndarray, dist: np.ndarray, beams: int, rng_m: fl
         ai = ai[keep // _CIRCLES]
         step = 2 * np.pi / beams
         bearing = np.arctan2(rel_y, rel_x) - state.heading[agent_rows][ai]
-        half = np.arcsin(np.clip(r / d, 0.0, 1.0))
+        half = np.arcsin(r / d)  # no clip: `keep` holds d > r only, so r / d < 1
         k0 = np.ceil((bearing - half) / step).astype(np.int64)
         k1 = np.floor((bearing + half) / step).astype(np.int64)
         count = np.maximum(k1 - k0 + 1, 0)
@@ -133,7 +142,8 @@ def lidar(state, agent_rows: np.ndarray, dist: np.ndarray, beams: int, rng_m: fl
         t = d * np.cos(delta)
         perp2 = np.maximum(r * r - (d * np.sin(delta)) ** 2, 0.0)
         np.minimum.at(out, np.repeat(ai, count) * beams + np.mod(k, beams), t - np.sqrt(perp2))
-    return np.clip(out.reshape(n, beams) / rng_m, 0.0, 1.0)
+    out /= rng_m
+    return clip_inplace(out.reshape(n, beams), 0.0, 1.0)
 
 
 def neighbour_block(state, agent_rows, rows, mask, radius, max_speed) -> np.ndarray:
@@ -154,7 +164,7 @@ def neighbour_block(state, agent_rows, rows, mask, radius, max_speed) -> np.ndar
         block[..., 2 * col + 1] = (-s * dx + c * dy) / scale
     block[..., 4] = 1.0
     block[~mask] = 0.0
-    return np.clip(block, -1.0, 1.0, out=block)
+    return clip_inplace(block, -1.0, 1.0)
 
 
 def ego_block(state, agent_rows, geo, agents, cfg) -> np.ndarray:
@@ -196,4 +206,4 @@ def ego_block(state, agent_rows, geo, agents, cfg) -> np.ndarray:
     if unknown.any():
         out[unknown, 3:8] = (0.0, 1.0, 0.0, 1.0, 1.0)
         out[unknown, 9] = 1.0
-    return np.clip(out, -1.0, 1.0, out=out)
+    return clip_inplace(out, -1.0, 1.0)
