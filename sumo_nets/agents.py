@@ -68,22 +68,34 @@ class AgentRecord:
 
     def step_reward(self, speed: float, odometer: float, cfg: DriveConfig) -> float:
         """Eq. 6.7 for one decision; also advances SA and emotion of a driving agent."""
-        if self.outcome == "success":
-            return cfg.success_reward
-        if self.outcome == "crash":
-            return -cfg.crash_penalty
-        if self.outcome == "off_route":
-            return -cfg.off_route_penalty
-        progress = max(odometer - self.odometer, 0.0)
+        outcome = self.outcome
+        if outcome is not None:
+            if outcome == "success":
+                return cfg.success_reward
+            if outcome == "crash":
+                return -cfg.crash_penalty
+            if outcome == "off_route":
+                return -cfg.off_route_penalty
+        # runs for every agent at every decision: conditionals pick what max/min would,
+        # without the calls
+        progress = odometer - self.odometer
+        if progress < 0.0:
+            progress = 0.0
         self.odometer = odometer
-        on = float(self.on_route)
-        r_speed = min(speed / cfg.max_speed, 1.0) * on
+        on = 1.0 if self.on_route else 0.0
+        r_speed = speed / cfg.max_speed
+        if r_speed > 1.0:
+            r_speed = 1.0
+        r_speed *= on
         self.speed = speed
-        self.mood.update(r_speed)
+        mood = self.mood
+        mood.update(r_speed)
+        emotion = mood.emotion
         self.speed_sum += speed
         self.decisions += 1
-        self.emotion_sum += self.mood.emotion
-        self.emotion_max = max(self.emotion_max, self.mood.emotion)
+        self.emotion_sum += emotion
+        if emotion > self.emotion_max:
+            self.emotion_max = emotion
         return cfg.speed_coef * r_speed + cfg.distance_coef * progress * on
 
     def info(self, noise: dict) -> dict:

@@ -72,6 +72,10 @@ class Mood:
     history: deque = field(default_factory=deque)
     """The last window + 1 SA values."""
 
+    def __post_init__(self):
+        # bounded, so an append drops the value that has left the window
+        self.history = deque(self.history, maxlen=self.window + 1)
+
     @classmethod
     def of(cls, cfg: DriveConfig, dt: float) -> Mood:
         """The mood of a new agent under a `sumo_nets.config.DriveConfig`."""
@@ -80,32 +84,41 @@ class Mood:
                    sa_threshold=cfg.emotion_sa_threshold, drain_rate=cfg.emotion_drain_rate,
                    min_gain=cfg.emotion_min_gain, dt=dt)
 
+    # Runs for every agent at every decision: locals and conditionals rather than
+    # attribute reads and min/max calls (each conditional picks what min/max would).
     def update(self, r_speed: float) -> None:
         """One decision with speed term `r_speed` in [0, 1]: SA, then emotion."""
-        self.sa = self.gamma * self.sa + (1.0 - self.gamma) * float(r_speed)
-        self.history.append(self.sa)
-        if len(self.history) > self.window + 1:
-            self.history.popleft()
-        past = self.history[0] if len(self.history) > self.window else 0.0
+        gamma, window = self.gamma, self.window
+        sa = self.sa = gamma * self.sa + (1.0 - gamma) * float(r_speed)
+        history = self.history
+        history.append(sa)
+        held = len(history)
+        past = history[0] if held > window else 0.0
         if self.model == "peak-drop":
-            if self.sa > past:
-                self.reference = self.sa
+            if sa > past:
+                self.reference = sa
                 self.emotion = 0.0
             else:
-                drop = max(self.reference - self.sa, 0.0)
+                # (np.expm1, not math.expm1: numpy's own kernels may differ in the last bit)
+                drop = max(self.reference - sa, 0.0)
                 self.emotion = float(min(1.0, np.expm1(self.gain * drop)))
             return
         # SA before the first decision is 0: a young agent's rise is measured from there,
         # over the decisions it has had
-        span = self.window if len(self.history) > self.window else len(self.history)
-        if self.sa - past > self.min_gain * span / self.window:
-            self.stall = max(0.0, self.stall - self.drain_rate * self.dt)
-        elif self.sa < self.sa_threshold:
+        span = window if held > window else held
+        stall, stall_time = self.stall, self.stall_time
+        if sa - past > self.min_gain * span / window:
+            stall -= self.drain_rate * self.dt
+            if not stall > 0.0:
+                stall = 0.0
+        elif sa < self.sa_threshold:
+            stall += self.dt
             # capped: a long wait must not take minutes of progress to forgive
-            self.stall = min(self.stall + self.dt, self.stall_time)
+            if stall_time < stall:
+                stall = stall_time
+        self.stall = stall
         # (a clock summed from dt steps may end a hair short of T)
-        self.emotion = 1.0 if self.stall >= self.stall_time - 1e-9 else \
-            float(2.0 ** (self.stall / self.stall_time) - 1.0)
+        self.emotion = 1.0 if stall >= stall_time - 1e-9 else 2.0 ** (stall / stall_time) - 1.0
 
 
 def noisy_observation(obs: np.ndarray, emotion: float, rng: np.random.Generator, *,

@@ -358,8 +358,9 @@ class DrivingEnv(ParallelEnv):
         still driving, {agent: episodes.csv row} of the agents that ended)."""
         state = self._state
         rewards: dict[str, float] = {}
-        terms: dict[str, bool] = {}
-        truncs: dict[str, bool] = {}
+        # most agents drive on: only the ones that end are set True below
+        terms: dict[str, bool] = dict.fromkeys(acting, False)
+        truncs: dict[str, bool] = dict.fromkeys(acting, False)
         alive: list[str] = []
         ended: dict[str, dict] = {}
         # plain lists: indexing them per agent is much cheaper than numpy scalars
@@ -368,6 +369,7 @@ class DrivingEnv(ParallelEnv):
         kin = self._kinematics()
         recs, index, lanes, cfg = self._recs, state.index, state.lane, self.cfg
         learning = cfg.driver == "learning"
+        t, life = self._t, self._life
         for aid in acting:
             rec = recs[aid]
             row = index.get(aid)
@@ -375,23 +377,26 @@ class DrivingEnv(ParallelEnv):
                 rec.outcome = "crash"  # removed by SUMO without a recorded reason
             if rec.outcome is None:
                 self._update_kinematics(rec, row, kin)
-                lane = lanes[row]
-                if learning and not rec.on_route and not lane.startswith(":") and \
-                        lane_len.get(lane, 0.0) - lane_pos[row] <= _LANE_END_MARGIN:
-                    rec.outcome = "off_route"
+                if learning and not rec.on_route:
+                    lane = lanes[row]
+                    if not lane.startswith(":") and \
+                            lane_len.get(lane, 0.0) - lane_pos[row] <= _LANE_END_MARGIN:
+                        rec.outcome = "off_route"
                 r = rec.step_reward(speeds[row], odos[row], cfg)
             else:
                 r = rec.step_reward(0.0, 0.0, cfg)
             rec.ret += r
             rewards[aid] = r
-            term = terms[aid] = rec.outcome in _TERMINAL
-            trunc = truncs[aid] = not term and (cut or self._t - rec.spawn_step >= self._life)
-            if trunc:
-                rec.outcome = "timeout"
-            if rec.outcome is None:
+            if rec.outcome is None and not cut and t - rec.spawn_step < life:
                 alive.append(aid)
+                continue
+            # it ends: a terminal outcome, else a timeout (life cap or the cut)
+            if rec.outcome in _TERMINAL:
+                terms[aid] = True
             else:
-                ended[aid] = self._finish(rec, row)
+                truncs[aid] = True
+                rec.outcome = "timeout"
+            ended[aid] = self._finish(rec, row)
         for aid in spawned:
             rec = self._recs[aid]
             if rec.outcome is not None:  # crashed within the decision it departed in
@@ -578,16 +583,19 @@ class DrivingEnv(ParallelEnv):
             ok.append(aid)
         return ok
 
-    def _kinematics(self) -> tuple[list[float], list[float], list[int]]:
-        """Centre x, y and route index of every vehicle, as lists for per-agent reads."""
+    def _kinematics(self) -> tuple[list[float], list[float], list[str], list[int]]:
+        """Centre x, y, lane and route index of every vehicle, as lists for per-agent
+        reads."""
         st = self._state
-        return st.centre[:, 0].tolist(), st.centre[:, 1].tolist(), st.route_index.tolist()
+        return st.centre[:, 0].tolist(), st.centre[:, 1].tolist(), st.lane, \
+            st.route_index.tolist()
 
     def _update_kinematics(self, rec: AgentRecord, row: int,
-                           kin: tuple[list[float], list[float], list[int]]) -> None:
-        xs, ys, route_index = kin
+                           kin: tuple[list[float], list[float], list[str], list[int]]
+                           ) -> None:
+        xs, ys, lanes, route_index = kin
         rec.xy = (xs[row], ys[row])
-        rec.on_route = self.geo.leads_on(self._state.lane[row], rec.route, route_index[row])
+        rec.on_route = self.geo.leads_on(lanes[row], rec.route, route_index[row])
 
     def _finish(self, rec: AgentRecord, row: int | None) -> dict:
         """Take an ended agent out of SUMO if it is still there; returns its record."""

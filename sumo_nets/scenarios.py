@@ -15,6 +15,8 @@ import sumolib
 
 from sumo_nets.build import build_network
 
+_NO_EDGES: frozenset[str] = frozenset()  # the next edges of a lane without connections
+
 
 @dataclass(frozen=True)
 class ScenarioSpec:
@@ -133,7 +135,7 @@ class Geometry:
         """Whether `lane_id` (on route edge `edge_pos`) connects to the next route edge."""
         if lane_id.startswith(":") or edge_pos >= len(route) - 1:
             return True
-        return route[edge_pos + 1] in self.lane_next_edges.get(lane_id, frozenset())
+        return route[edge_pos + 1] in self.lane_next_edges.get(lane_id, _NO_EDGES)
 
 
 def _lane_end_xy(shape: list[tuple[float, float]]) -> tuple[float, float]:
