@@ -192,7 +192,10 @@ def test_training_grads_equal_autograd_of_training_loss(marginal):
     torch.manual_seed(1)
     x, z, g = _data(n=512)
     zm = shuffled(z, g) if marginal == "shuffled" else _conditional_draw(x, g)
-    a, b = MINE(9, 2, hidden=32), MINE(9, 2, hidden=32)
+    # float64: the two paths sum in different orders, and float32 rounding alone had one
+    # entry of 32 off by 5e-4 relative on one machine, where a formula error is O(1)
+    x, z, zm = x.double(), z.double(), zm.double()
+    a, b = MINE(9, 2, hidden=32).double(), MINE(9, 2, hidden=32).double()
     b.load_state_dict(a.state_dict())
     for _ in range(3):  # first call sets the EMA, later ones move it
         grads = a.training_grads(x, z, zm)
@@ -201,7 +204,7 @@ def test_training_grads_equal_autograd_of_training_loss(marginal):
         torch.testing.assert_close(a.ema, b.ema)
         for got, (name, p) in zip(grads, b.named_parameters(), strict=True):
             assert got.shape == p.shape, name
-            torch.testing.assert_close(got, p.grad, rtol=1e-4, atol=1e-7)
+            torch.testing.assert_close(got, p.grad, rtol=1e-9, atol=1e-12)
 
 
 def _conditional_sampler(x):
