@@ -10,13 +10,26 @@
 set -euo pipefail
 RECORDS=${RECORDS:-docs/results/drive-records}
 DOC=docs/results/drive.md
-evals() { for d in "$RECORDS"/t-intersection-$1-s[0-9]*/eval/$2; do [ -f "$d/episodes.csv" ] && echo "$d"; done; }
+evals() { for d in "$RECORDS"/t-intersection-$1-s[0-9]*/eval/$2; do [ -f "$d/episodes.csv" ] && echo "$d"; done; return 0; }
 {
   cat docs/results/drive_notes.md
   echo
   echo "## Table 6.1: IPPO, CoPO and NePO, T-intersection, emotion off"
   echo
   oih report table $(evals ippo off) $(evals copo off) $(evals nepo off) --thesis table-6-1
+  echo
+  echo "## Sampled against mean actions (the same checkpoints)"
+  echo
+  echo "The tables above and below evaluate with sampled actions. Where a run was also"
+  echo "evaluated with its mean action tanh(μ) (\`oih drive eval RUN --deterministic\`, in"
+  echo "eval/off-mean), the two rows are shown side by side."
+  echo
+  means=$(for m in ippo copo nepo ippo-shaped; do evals $m off-mean; done)
+  if [ -n "$means" ]; then
+    oih report table $(for d in $means; do echo "${d%-mean}"; done) $means
+  else
+    echo "(no mean-action evaluation among the records)"
+  fi
   echo
   echo "## Table 6.2: reward shaping (ippo-shaped, β = 10) against IPPO and NePO"
   echo
