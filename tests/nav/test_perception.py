@@ -104,7 +104,9 @@ def test_encoder_maps_are_frozen_and_deterministic(encoder_file, tmp_path):
     f = encode_images(model, rgb)
     assert f.shape == (5, *FEATURE_SHAPE) and f.dtype == np.float32
     assert np.array_equal(f, encode_images(model, rgb))
-    assert np.array_equal(f[2:3], encode_images(model, rgb[2:3]))  # batch-independent
+    # batch-independent up to float rounding: oneDNN may pick another convolution kernel
+    # for a batch of 1 than of 5 (one entry of 2,048 differed in its last bit on one CPU)
+    np.testing.assert_allclose(f[2:3], encode_images(model, rgb[2:3]), rtol=1e-6, atol=1e-8)
     with pytest.raises(ValueError, match="training scenes"):
         train_encoder(PerceptionConfig(train_scenes=(1, 22)), tmp_path / "x.pt")
     with pytest.raises(ValueError, match="missing or corrupt"):
