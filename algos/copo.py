@@ -217,7 +217,7 @@ def lcf_grad_dots(
     return grad_dots_per_sample(policy_log_prob_fn(policy, obs, raw), old_params, g)
 
 
-# ---- the reference implementation's form of the meta-gradient ---------------------------
+# ---- the forms of the LCF meta-gradient: cross-fitted, and the reference implementation's ----
 LCF_GRADIENTS = ("cross-fit", "per-sample", "reference")
 
 
