@@ -30,7 +30,7 @@ import torch
 from torch import Tensor, nn
 from torch.func import functional_call, jvp
 
-from algos.ppo import minibatch_indices
+from algos.ppo import minibatch_indices, normalize
 
 
 def coordinated_advantage(adv_ego: Tensor, adv_nei: Tensor, phi: Tensor) -> Tensor:
@@ -307,8 +307,7 @@ def lcf_reference_update(
     so rows where the global and the neighbours' advantages agree push φ up whether or not
     a step toward the neighbours helps the global objective elsewhere. Returns the loss
     of each step."""
-    adv_g = batch["adv_global"]
-    adv_g = (adv_g - adv_g.mean()) / (adv_g.std() + 1e-8) if adv_g.numel() > 1 else adv_g
+    adv_g = normalize(batch["adv_global"])
     used = coordinated_advantage(batch["adv_ego"], batch["adv_nei"], batch["phi"])
     m = used.mean()
     s = torch.clamp(used.std(), min=1e-4) if used.numel() > 1 else torch.ones(())
