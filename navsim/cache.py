@@ -248,8 +248,13 @@ def write_manifest(folder: Path, man: dict) -> None:
 def build_jobs(folder: Path, settings: CacheSettings, scenes: list[tuple[str, int]],
                images: bool, encoder_path: str | None, force: bool = False, progress=None):
     """The jobs of a build (arguments of `build_job`, largest scenes first so that a pool
-    ends evenly) and `done(entry)`, which records a finished scene in the manifest."""
+    ends evenly) and `done(entry)`, which records a finished scene in the manifest. A scene
+    the manifest already holds, with its files, is kept unless `force`: a build that was
+    stopped continues where it stopped."""
     man = open_for_build(folder, settings, images, force, encoder_path)
+    if not force:
+        scenes = [s for s in scenes if not _is_built(Path(folder), man, scene_name(*s), images,
+                                                     encoder_path)]
     size = {s: generate_scene(*s).grid().n_states for s in scenes}
     jobs = [(room, index, settings, Path(folder), images, encoder_path)
             for room, index in sorted(scenes, key=lambda s: -size[s])]
@@ -265,6 +270,14 @@ def build_jobs(folder: Path, settings: CacheSettings, scenes: list[tuple[str, in
             progress(entry)
 
     return jobs, done, man
+
+
+def _is_built(folder: Path, man: dict, name: str, images: bool,
+              encoder_path: str | None) -> bool:
+    files = ["graph.npz", *(["rgb.npy"] if images else []),
+             *(["features.npy"] if encoder_path else [])]
+    return name in man.get("scenes", {}) and all(
+        (folder / "scenes" / name / f).is_file() for f in files)
 
 
 def build(folder: Path, settings: CacheSettings, scenes: list[tuple[str, int]], images: bool,

@@ -139,6 +139,22 @@ def test_bench_counts_the_renders_the_env_needed():
     assert res["cache_states"] == grid.n_states
 
 
+def test_a_stopped_build_continues_where_it_stopped(tmp_path):
+    """Without --force a scene the manifest holds with its files is not rendered again; one
+    whose files went missing is."""
+    folder = tmp_path / "c"
+    build(folder, CacheSettings(RES), [(ROOM, INDEX)], True, None, 1)
+    first = folder / "scenes" / generate_scene(ROOM, INDEX).name
+    stamp = {f.name: f.stat().st_mtime_ns for f in first.iterdir()}
+    man = build(folder, CacheSettings(RES), [(ROOM, INDEX), (ROOM, 22)], True, None, 1)
+    assert set(man["scenes"]) == {generate_scene(ROOM, INDEX).name, generate_scene(ROOM, 22).name}
+    assert {f.name: f.stat().st_mtime_ns for f in first.iterdir()} == stamp
+    (first / "rgb.npy").unlink()
+    build(folder, CacheSettings(RES), [(ROOM, INDEX), (ROOM, 22)], True, None, 1)
+    assert (first / "rgb.npy").is_file() and (first / "graph.npz").stat().st_mtime_ns > stamp[
+        "graph.npz"]
+
+
 def test_force_keeps_other_scenes_and_wipes_other_settings(tmp_path):
     folder = tmp_path / "c"
     build(folder, CacheSettings(RES), [(ROOM, INDEX)], True, None, 1)
