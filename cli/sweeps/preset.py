@@ -17,6 +17,9 @@ A preset names a world and a grid; `scales` override parts of it per `--scale`::
       mini: {budget: 20000, grid: {seed: [0, 1]}, train: {horizon: 100}}
       full: {}
 
+A scale's `grid` mapping replaces those axes in every block; a list of blocks replaces
+the whole grid.
+
 Every key is checked here, so a typo fails before any trial starts, with one line that
 names the key (`PresetError`, a ValueError that `oih` prints as `error: ...`).
 """
@@ -218,7 +221,9 @@ def load_preset(name_or_path: str, scale: str = "mini") -> Preset:
         raise PresetError(f"{where}: 'scales.{scale}' must be a mapping")
     _unknown(where, over, SCALE_KEYS, f"scales.{scale}.")
     _check_layer(where, world, over, f"scales.{scale}.")
-    if "grid" in over:  # a scale's grid replaces axes of every block (e.g. fewer seeds)
+    if isinstance(over.get("grid"), list):  # a list of blocks replaces the grid
+        grids = _grids(where, world, over["grid"], f"scales.{scale}.grid")
+    elif "grid" in over:  # a mapping replaces axes of every block (e.g. fewer seeds)
         (patch,) = _grids(where, world, over["grid"], f"scales.{scale}.grid")
         grids = [{**g, **patch} for g in grids]
     for key in ("train", "eval", "value_error_options"):

@@ -55,6 +55,20 @@ def test_every_thesis_preset_is_shipped_at_both_scales():
     assert setups == {1, 2}
 
 
+def test_nav_results_preset_gives_every_method_the_same_budget_and_evaluation():
+    full = plan(load_preset("nav-results", "full"), "/r")
+    learned = [t for t in full if t.values["method"] != "random"]
+    assert {(t.values["method"], t.values["seed"]) for t in learned} == {
+        (m, s) for m in ("a3c", "gve", "savn", "foresi") for s in (0, 1, 2)}
+    assert {t.values["budget"] for t in learned} == {"15minutes"}
+    assert {t.steps[1].args[t.steps[1].args.index("--split") + 1] for t in full} == {"test"}
+    assert {t.values["method"] for t in full if len(t.steps) == 3} == {"a3c", "gve"}
+    # a scale's list of grid blocks replaces the grid: one seed, not three copies of seed 0
+    mini = plan(load_preset("nav-results", "mini"), "/r")
+    assert sorted(t.values["method"] for t in mini) == ["a3c", "foresi", "gve", "random", "savn"]
+    assert {t.values["seed"] for t in mini} == {0}
+
+
 def test_dry_run_lists_the_grid_and_runs_nothing(oih, tmp_path):
     root = tmp_path / "root"
     res = oih("sweep", "table-6-3", "--dry-run", "--out", root)
