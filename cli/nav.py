@@ -279,12 +279,19 @@ def cache_build(
     with Progress() as bar:
         task = bar.add_task(f"cache {split} ({len(jobs)} scenes, {workers} processes)",
                             total=len(jobs))
-        man = build(folder, settings, jobs, images, enc_path, workers, force,
-                    progress=lambda entry: bar.advance(task))
+        built: list[dict] = []
+
+        def advance(entry: dict) -> None:
+            built.append(entry)
+            bar.advance(task)
+
+        build(folder, settings, jobs, images, enc_path, workers, force, progress=advance)
     wall = time.perf_counter() - t0
-    secs = [man["scenes"][f"{r}_{i:02d}"]["seconds"] for r, i in jobs]
-    typer.echo(f"cached {len(jobs)} scenes in {folder} ({wall:.1f} s wall, "
-               f"{sum(secs) / len(secs):.1f} s per scene per process; encoder "
+    # the rate counts the scenes rendered now, not those an earlier build left in place
+    rate = (f"{sum(e['seconds'] for e in built) / len(built):.1f} s per scene per process"
+            if built else "nothing to render")
+    typer.echo(f"cached {len(jobs)} scenes in {folder}, {len(built)} rendered now, "
+               f"{len(jobs) - len(built)} already there ({wall:.1f} s wall, {rate}; encoder "
                f"{'none' if enc_path is None else enc_path})")
 
 

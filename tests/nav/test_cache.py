@@ -105,7 +105,10 @@ def test_cli_cache_build_and_refusal(oih, tmp_path):
     base.append("--images")
     res = oih(*base, "--resolution", "24")
     assert res.returncode == 0, res.stderr
-    assert "cached 1 scenes" in res.stdout
+    assert "cached 1 scenes" in res.stdout and "1 rendered now, 0 already there" in res.stdout
+    res = oih(*base, "--resolution", "24")  # a second build renders nothing
+    assert res.returncode == 0 and "0 rendered now, 1 already there" in res.stdout
+    assert "nothing to render" in res.stdout
     res = oih(*base, "--resolution", "40")
     assert res.returncode == 2 and "other settings" in res.stderr and "Traceback" not in res.stderr
     res = oih("nav", "cache", "build", "--split", "val", "--scenes", "3", "--encoder", "none")
