@@ -1,12 +1,15 @@
-"""Whether the orderings the thesis claims in its driving tables hold in our runs.
+"""Whether the orderings the thesis claims in its tables hold in our runs.
 
 - `thesis_claims`, `Claim`: the claims as data (reports/data/thesis_claims.yaml): per
   table, method A's metric less or greater than method B's, as a level or as the change
-  under emotion noise (table 6.3's "degrades less").
+  under emotion noise (table 6.3's "degrades less"). A table's `context` names the
+  columns its two sides must share (default: the driving scenario and env settings; the
+  navigation tables: split, setup, start rule and room types).
 - `holm`: Holm's step-down adjusted p-values.
 - `check_claims`, `Verdict`, `verdict_lines`: each claim tested on per-seed values (one
-  value per evaluation run, `reports.drive_tables.drive_runs_frame`), the lines printed
-  under `oih report table`'s drive table.
+  value per evaluation run: `reports.drive_tables.drive_runs_frame`,
+  `reports.nav_tables.nav_runs_frame`), the lines printed under `oih report table`'s
+  tables.
 
 A claim is tested with Welch's t-test (unequal variances), one-sided in the claimed
 direction, on the two methods' per-seed values; both sides must share the scenario and
@@ -37,7 +40,8 @@ DIRECTIONS = {"less": "<", "greater": ">"}
 CONTEXT = ("scenario", *ENV_SETTINGS)
 ENV_TEXT = {"scenario": "scenario", "horizon": "horizon", "cut": "cut", "agents": "agents",
             "irrational": "irrational", "life_cap": "life cap", "checkpoint": "checkpoint",
-            "actions": "actions"}
+            "actions": "actions", "split": "split", "setup": "setup", "starts": "starts",
+            "rooms": "rooms"}
 
 
 def thesis_claims() -> dict:
@@ -111,11 +115,10 @@ def holm(pvalues: Sequence[float]) -> list[float]:
     return adjusted
 
 
-def _samples(frame: pd.DataFrame, claim: Claim, method: str
+def _samples(frame: pd.DataFrame, claim: Claim, method: str, context: list[str]
              ) -> dict[tuple[str, ...], list[float]]:
     """Context -> the per-seed values of `method` for `claim` (levels or changes)."""
     rows = frame[frame["method"] == method]
-    context = [c for c in CONTEXT if c in frame.columns]
     out: dict[tuple[str, ...], list[float]] = {}
     if claim.degradation is None:
         for key, group in rows.groupby(context, sort=False):
@@ -131,6 +134,10 @@ def _samples(frame: pd.DataFrame, claim: Claim, method: str
     return out
 
 
+def _context(entry: dict, frame: pd.DataFrame) -> list[str]:
+    return [c for c in entry.get("context", CONTEXT) if c in frame.columns]
+
+
 def check_claims(frame: pd.DataFrame, entry: dict) -> list[Verdict]:
     """Test every claim of one table's `entry` (of `thesis_claims`) on per-run `frame`
     (one row per run: method, emotion, scenario, env settings, source, metrics);
@@ -142,7 +149,7 @@ def check_claims(frame: pd.DataFrame, entry: dict) -> list[Verdict]:
         if key in frame.columns and key != "emotion":
             frame = frame[frame[key].astype(str) == str(value)]
     level_emotion = (entry.get("match") or {}).get("emotion")
-    context = [c for c in CONTEXT if c in frame.columns]
+    context = _context(entry, frame)
     verdicts = []
     for raw in entry["claims"]:
         claim = Claim(**raw)
@@ -151,7 +158,7 @@ def check_claims(frame: pd.DataFrame, entry: dict) -> list[Verdict]:
         rows = frame
         if claim.degradation is None and level_emotion is not None:
             rows = frame[frame["emotion"].astype(str) == str(level_emotion)]
-        a, b = _samples(rows, claim, claim.a), _samples(rows, claim, claim.b)
+        a, b = (_samples(rows, claim, side, context) for side in (claim.a, claim.b))
         keys = list(dict.fromkeys([*a, *b])) or [()]
         for key in keys:
             va, vb = a.get(key, []), b.get(key, [])
@@ -188,7 +195,7 @@ def verdict_lines(thesis_id: str, frame: pd.DataFrame, data: dict | None = None)
     entry = data[thesis_id]
     verdicts = check_claims(frame, entry)
     m = sum(v.tested for v in verdicts)
-    varying = [k for k in CONTEXT
+    varying = [k for k in _context(entry, frame)
                if len({v.where.get(k) for v in verdicts if k in v.where}) > 1]
     lines = [f"Orderings claimed by the {entry['source']}: Welch's t-test over per-seed "
              f"values, one-sided in the claimed direction, Holm-corrected over the {m} "

@@ -4,6 +4,8 @@
 - `nav_tables`, `nav_markdown`, `nav_csv`: the two tables of `oih report nav`.
 - `nav_result_table`, `NAV_METRICS`: the nav table of `oih report table` (a
   `reports.result_table.ResultTable`, with bold best and thesis columns).
+- `nav_runs_frame`: one row per evaluation run (its group and metrics), the per-seed
+  values the thesis' orderings are tested on (`reports.claims`).
 
 A run's value is over its episodes; a group's cell is the mean over its runs ± their
 sample std (ddof=1), a run whose value is undefined (no episode with L* >= 5) left out.
@@ -70,13 +72,24 @@ def nav_group(config: dict) -> tuple[str, str, str, str, str]:
             "all" if not rooms or len(rooms) == len(ROOM_ORDER) else "+".join(rooms))
 
 
-def _groups(runs: Iterable[str | Path | NavRun]) -> dict[tuple, list[pd.DataFrame]]:
+def _loaded(runs: Iterable[str | Path | NavRun]) -> list[NavRun]:
+    return [item if isinstance(item, NavRun) else load_nav_run(item) for item in runs]
+
+
+def _groups(runs: Iterable[NavRun]) -> dict[tuple, list[pd.DataFrame]]:
     """Episodes of each run by `nav_group`, groups in the order of their first run."""
     groups: dict[tuple, list[pd.DataFrame]] = {}
-    for item in runs:
-        run = item if isinstance(item, NavRun) else load_nav_run(item)
+    for run in runs:
         groups.setdefault(nav_group(run.config), []).append(run.episodes)
     return groups
+
+
+def nav_runs_frame(runs: Iterable[str | Path | NavRun]) -> pd.DataFrame:
+    """One row per run: `GROUP_COLUMNS`, its metrics (`nav_metrics`) and `source` (the
+    run directory)."""
+    rows = [{**dict(zip(GROUP_COLUMNS, nav_group(run.config), strict=True)),
+             **nav_metrics(run.episodes), "source": str(run.path)} for run in _loaded(runs)]
+    return pd.DataFrame(rows, columns=[*GROUP_COLUMNS, *NAV_METRIC_KEYS, "episodes", "source"])
 
 
 def _cell(values: Iterable[float]) -> str:
@@ -86,7 +99,7 @@ def _cell(values: Iterable[float]) -> str:
 def nav_tables(runs: Iterable[str | Path | NavRun]) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The summary table (mean ± std over runs per group) and the per-room SPL / SR table."""
     summary, rooms = [], []
-    for key, dfs in _groups(runs).items():
+    for key, dfs in _groups(_loaded(runs)).items():
         ms = [nav_metrics(df) for df in dfs]
         group = dict(zip(GROUP_COLUMNS, key, strict=True))
         summary.append({**group, "runs": len(dfs),
@@ -114,7 +127,9 @@ def nav_csv(summary: pd.DataFrame, rooms: pd.DataFrame) -> str:
 
 
 def nav_result_table(runs: Iterable[str | Path | NavRun]) -> ResultTable:
-    """The nav table of `oih report table`: `nav_tables`' groups, numbers kept."""
+    """The nav table of `oih report table`: `nav_tables`' groups, numbers kept, and the
+    per-run values (`ResultTable.per_run`) the thesis' orderings are tested on."""
+    runs = _loaded(runs)
     groups = {key: [nav_metrics(df) for df in dfs] for key, dfs in _groups(runs).items()}
     keys = pd.DataFrame(list(groups), columns=RESULT_KEYS)
     means, stds, counts = {}, {}, {}
@@ -127,4 +142,4 @@ def nav_result_table(runs: Iterable[str | Path | NavRun]) -> ResultTable:
     return ResultTable(keys, pd.DataFrame(means), pd.DataFrame(stds),
                        [len(r) for r in groups.values()], NAV_METRICS, RESULT_CONTEXT,
                        note=f"SPL, SR, SPL>5, SR>5 in percent: {CI_NOTE}.",
-                       counts=pd.DataFrame(counts))
+                       counts=pd.DataFrame(counts), per_run=nav_runs_frame(runs))

@@ -1,4 +1,4 @@
-# The orderings the thesis claims in its driving tables, tested by `oih report table`
+# The orderings the thesis claims in its tables, tested by `oih report table`
 # (reports/claims.py) on the per-seed values of our evaluation runs: for each claim, is
 # method `a`'s `metric` `less` or `greater` than method `b`'s? Welch's t-test, one-sided
 # in the claimed direction, Holm-corrected across the claims of one table, alpha 0.05.
@@ -6,6 +6,36 @@
 # for `degradation`, the emotion must agree between the two sides: scenario and env
 # settings). `degradation: obs` tests the change metric(obs) - metric(off) of each
 # training run (its eval under noise minus its eval without), not the level.
+# `context`: the columns both sides must share (default: scenario and env settings).
+
+table-4-1:
+  # Table 4.1's ordering, as its text ranks the rows: GVE+SAVN > SAVN > A3C+Graph > A3C >
+  # Random, and GVE (A3C+Graph+GVE) above A3C+Graph and A3C. Each step of the chain is a
+  # claim, and so is each method above A3C, so a sweep with some of the rows tests what it has.
+  source: "thesis table 4.1: GVE+SAVN > SAVN > A3C+Graph > A3C > Random; GVE > A3C+Graph"
+  context: [split, setup, starts, rooms]
+  match: {split: test}
+  claims:
+    - {metric: SR, a: a3c, direction: greater, b: random}
+    - {metric: SPL, a: a3c, direction: greater, b: random}
+    - {metric: SR, a: a3c-graph, direction: greater, b: a3c}
+    - {metric: SR, a: gve, direction: greater, b: a3c-graph}
+    - {metric: SR, a: gve, direction: greater, b: a3c}
+    - {metric: SPL, a: gve, direction: greater, b: a3c}
+    - {metric: SR, a: savn, direction: greater, b: a3c-graph}
+    - {metric: SR, a: savn, direction: greater, b: a3c}
+    - {metric: SPL, a: savn, direction: greater, b: a3c}
+    - {metric: SR, a: savn-gve, direction: greater, b: savn}
+
+table-5-1:
+  source: "thesis table 5.1: ForeSI lifts A3C and SAVN (A3C+MAML)"
+  context: [split, setup, starts, rooms]
+  match: {split: test}
+  claims:
+    - {metric: SR, a: foresi, direction: greater, b: a3c}
+    - {metric: SPL, a: foresi, direction: greater, b: a3c}
+    - {metric: SR, a: savn-foresi, direction: greater, b: savn}
+    - {metric: SPL, a: savn-foresi, direction: greater, b: savn}
 
 table-6-1:
   source: "thesis table 6.1: NePO's CV, success and safety better than IPPO's and CoPO's"

@@ -96,7 +96,7 @@ def test_degradation_pairs_each_training_run_with_its_own_eval_off():
 
 def test_shipped_claims_are_well_formed():
     data = thesis_claims()
-    assert set(data) == {"table-6-1", "table-6-2", "table-6-3"}
+    assert set(data) == {"table-4-1", "table-5-1", "table-6-1", "table-6-2", "table-6-3"}
     assert len(data["table-6-1"]["claims"]) == 6
     for entry in data.values():
         for raw in entry["claims"]:

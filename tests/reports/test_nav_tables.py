@@ -113,3 +113,37 @@ def test_cli_prints_warns_and_writes_csv(oih_inprocess, runs, tmp_path):
     code, stdout, err = oih_inprocess("report", "nav", runs[0], "--out", tmp_path / "t.tex")
     assert code == 2 and stdout == "" and err.startswith("error: ")
     assert ".md" in err and ".csv" in err and not (tmp_path / "t.tex").exists()
+
+
+def test_table_4_1_orderings_are_tested_on_the_per_seed_values(tmp_path):
+    """Three seeds each, 10 episodes a run, all rooms: a3c's SR 50/60/70 % against random's
+    10/0/10 % holds; gve's 40/50/60 % against a3c's does not; the methods the runs lack are
+    not tested, and they leave the Holm family."""
+    from scipy import stats
+
+    from reports.page import result_tables
+    from reports.runs import find_runs
+
+    rooms = ("bathroom", "bedroom", "kitchen", "living_room")
+    sr = {"random": [1, 0, 1], "a3c": [5, 6, 7], "gve": [4, 5, 6]}
+    for method, wins in sr.items():
+        for seed, k in enumerate(wins):
+            nav_run(tmp_path / f"{method}-s{seed}",
+                    [(rooms[i % 4], int(i < k), 0.5 * (i < k), 6) for i in range(10)],
+                    method=method, rooms=rooms)
+    ((world, table),) = result_tables(find_runs([tmp_path]), "table-4-1")
+    assert world == "nav" and len(table.per_run) == 9
+    lines = {ln.split(":")[0] + ":" + ln.split(":")[1]: ln for ln in table.verdicts}
+    p = [stats.ttest_ind([50, 60, 70], [10, 0, 10], equal_var=False,
+                         alternative="greater").pvalue,
+         stats.ttest_ind([25, 30, 35], [5, 0, 5], equal_var=False,
+                         alternative="greater").pvalue,
+         stats.ttest_ind([40, 50, 60], [50, 60, 70], equal_var=False,
+                         alternative="greater").pvalue,
+         stats.ttest_ind([20, 25, 30], [25, 30, 35], equal_var=False,
+                         alternative="greater").pvalue]
+    assert f"p = {p[0]:.4f}, Holm p = {4 * p[0]:.4f}" in lines["- SR: a3c > random"]
+    assert "holds" in lines["- SR: a3c > random"]
+    assert "- SR: gve > a3c: does not hold" in lines["- SR: gve > a3c"]
+    assert "not tested (missing runs: 0 seed(s) of savn" in lines["- SR: savn > a3c"]
+    assert "over the 4 tested claim(s)" in table.verdicts[0]
