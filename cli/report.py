@@ -131,6 +131,10 @@ def value_error(paths: list[Path] = typer.Argument(..., help="sweep roots, run d
     if not files:
         raise UserError("no value_error.csv files found (written by oih nav value-error)")
     typer.echo(f"wrote {value_error_figure(files, out)}")
+    from reports.claims import value_error_frame, value_error_lines
+
+    for line in value_error_lines(value_error_frame(files)):
+        typer.echo(line)
 
 
 def _draw_map(world: str, run_dir: Path, out: Path) -> Path:

@@ -6,6 +6,8 @@
   columns its two sides must share (default: the driving scenario and env settings; the
   navigation tables: split, setup, start rule and room types).
 - `holm`: Holm's step-down adjusted p-values.
+- `value_error_frame`, `value_error_lines`: figure 4.3's ordering (GVE's value error below
+  A3C's) on one number per run, printed by `oih report value-error`.
 - `check_claims`, `Verdict`, `verdict_lines`: each claim tested on per-seed values (one
   value per evaluation run: `reports.drive_tables.drive_runs_frame`,
   `reports.nav_tables.nav_runs_frame`), the lines printed under `oih report table`'s
@@ -24,13 +26,15 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from reports.drive_tables import COLUMNS
+from reports.records import RunDirError
 from reports.runs import ENV_SETTINGS
 
 ALPHA = 0.05
@@ -120,6 +124,9 @@ def _samples(frame: pd.DataFrame, claim: Claim, method: str, context: list[str]
     """Context -> the per-seed values of `method` for `claim` (levels or changes)."""
     rows = frame[frame["method"] == method]
     out: dict[tuple[str, ...], list[float]] = {}
+    if claim.degradation is None and not context:  # one family: nothing to share
+        return {(): [float(v) for v in rows[claim.metric] if not math.isnan(v)]} \
+            if len(rows) else {}
     if claim.degradation is None:
         for key, group in rows.groupby(context, sort=False):
             out[key] = [float(v) for v in group[claim.metric] if not math.isnan(v)]
@@ -210,3 +217,41 @@ def verdict_lines(thesis_id: str, frame: pd.DataFrame, data: dict | None = None)
                      f"{np.mean(v.a):.3f} vs {np.mean(v.b):.3f}, n = {len(v.a)} vs "
                      f"{len(v.b)} seeds)")
     return lines
+
+
+def value_error_frame(csv_files: Sequence[str | Path]) -> pd.DataFrame:
+    """One row per value_error.csv (one run): method, source and `error`, the mean |V − G|
+    over every state its trajectories visited (each step's mean weighted by its count n)."""
+    rows = []
+    for f in csv_files:
+        df = pd.read_csv(f)
+        missing = {"step", "mean_error", "n", "method"} - set(df.columns)
+        if missing or df.empty:
+            raise RunDirError(f"{f}: " + (f"lacks column(s) {', '.join(sorted(missing))}"
+                                         if missing else "has no rows"))
+        rows.append({"method": str(df["method"].iloc[0]), "source": str(f),
+                     "error": float(np.average(df["mean_error"], weights=df["n"])),
+                     "states": int(df["n"].sum())})
+    return pd.DataFrame(rows, columns=["method", "source", "error", "states"])
+
+
+VALUE_ERROR_CLAIM = Claim("error", "gve", "less", "a3c")
+"""Figure 4.3: GVE's value-estimation error is below the A3C baseline's."""
+
+
+def value_error_lines(frame: pd.DataFrame) -> list[str]:
+    """Per method, the mean over runs ± the 95 % t half-width of `value_error_frame`'s
+    error, and whether figure 4.3's ordering holds (Welch, one-sided, one claim)."""
+    from reports.result_table import t_halfwidth
+
+    lines = ["Mean |V - G| over every visited test state, per run; mean ± 95 % t half-width "
+             "over runs (seeds):"]
+    for method, group in frame.groupby("method", sort=False):
+        values = group["error"].to_numpy()
+        half = t_halfwidth(float(np.std(values, ddof=1)) if len(values) > 1 else math.nan,
+                           len(values))
+        spread = "n/a" if math.isnan(half) else f"{half:.3f}"
+        lines.append(f"- {method}: {values.mean():.3f} ± {spread} ({len(values)} runs)")
+    entry = {"source": "thesis figure 4.3: GVE's value error below A3C's", "context": [],
+             "claims": [asdict(VALUE_ERROR_CLAIM)]}
+    return lines + verdict_lines("figure-4-3", frame, {"figure-4-3": entry})

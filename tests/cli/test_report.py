@@ -182,6 +182,32 @@ def test_value_error_and_nav_curve_figures(oih, tmp_path):
     assert (tmp_path / "curves.png").stat().st_size > 5_000
 
 
+def test_value_error_report_tests_figure_4_3s_ordering(oih, tmp_path):
+    """Per run, the n-weighted mean error: a3c's errors 1.0 on 10 states at step 0 and 3.0 on
+    30 at step 1 average 2.5, not the steps' 2.0; gve's runs sit at 1.0-1.2."""
+    def write(name, method, rows):
+        path = tmp_path / f"{name}.csv"
+        path.write_text("step,mean_error,std_error,n,method\n" + "".join(
+            f"{t},{e},0.1,{n},{method}\n" for t, (e, n) in enumerate(rows)))
+        return path
+
+    files = [write("a0", "a3c", [(1.0, 10), (3.0, 30)]), write("a1", "a3c", [(2.4, 10)]),
+             write("a2", "a3c", [(2.6, 10)]), write("g0", "gve", [(1.0, 5)]),
+             write("g1", "gve", [(1.2, 5)])]
+    res = oih("report", "value-error", *files, "--out", tmp_path / "ve.png")
+    assert res.returncode == 0, res.stderr
+    assert "- a3c: 2.500 ± 0.248 (3 runs)" in res.stdout  # t(0.975, 2) * 0.1 / sqrt(3)
+    assert "- error: gve < a3c: holds" in res.stdout
+    res = oih("report", "value-error", *files[:3], "--out", tmp_path / "ve.png")
+    assert res.returncode == 0 and "gve < a3c: not tested (missing runs: 0 seed(s) of gve" \
+        in res.stdout
+    bad = tmp_path / "bad.csv"
+    bad.write_text("step,mean_error,method\n0,1.0,a3c\n")
+    res = oih("report", "value-error", bad, "--out", tmp_path / "ve.png")
+    assert res.returncode != 0 and res.stderr.strip().splitlines()[-1].startswith("error:")
+    assert "Traceback" not in res.stderr
+
+
 def _commands(help_text: str) -> list[str]:
     """The command names in the Commands box of a help page."""
     box = help_text[help_text.index("Commands"):]
