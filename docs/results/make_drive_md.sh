@@ -2,7 +2,7 @@
 # Assemble docs/results/drive.md from the records of the drive-results sweep:
 #   oih sweep drive-results --scale full --out runs/drive-results
 #   oih sweep drive-results-noise --scale full --out runs/drive-results
-#   bash docs/results/export_drive_records.sh      # the CSVs into docs/results/drive-records
+#   bash docs/results/export_records.sh runs/drive-results docs/results/drive-records  # the CSVs into docs/results/drive-records
 # Tables: `oih report table` (mean ± 95 % t-interval over seeds, the thesis' numbers beside
 # ours, and each claimed ordering tested); curves: `oih drive curves`. The page is built from
 # the committed records (RECORDS), so it can be remade without the checkpoints.

@@ -1,23 +1,41 @@
 #!/usr/bin/env bash
-# Assemble docs/results/nav.md from the sweep of docs/results/nav-small.yaml
-# (`oih sweep docs/results/nav-small.yaml --out runs/nav-small`) with `oih report nav`,
-# `oih report value-error` and `oih report curves`. Hand-written notes: nav_notes.md.
+# Assemble docs/results/nav.md from the records of the nav-results sweep:
+#   oih sweep nav-results --scale full --out runs/nav-results
+#   bash docs/results/export_records.sh runs/nav-results docs/results/nav-records
+# Tables: `oih report table` (mean ± 95 % t-interval over seeds, the thesis' numbers beside
+# ours, each claimed ordering tested) and `oih report nav` (per room type); figure 4.3 and
+# its ordering: `oih report value-error`; curves: `oih report curves`. The page is built
+# from the committed records (RECORDS), so it can be remade without the checkpoints.
+# Hand-written notes: nav_notes.md.
 set -euo pipefail
-RUNS=${RUNS:-runs/nav-small}
+RECORDS=${RECORDS:-docs/results/nav-records}
 DOC=docs/results/nav.md
-oih report value-error "$RUNS"/a3c-* "$RUNS"/gve-* --out docs/results/nav_value_error.png >/dev/null
-oih report curves "$RUNS"/{a3c,gve,a3c-graph,foresi,savn,savn-gve,savn-foresi}-* --metric sr \
-  --out docs/results/nav_curves.png >/dev/null
+evals() { for m in "$@"; do for d in "$RECORDS"/$m-b*-s[0-9]*/eval/test; do
+  [ -f "$d/episodes.csv" ] && echo "$d"; done; done; return 0; }
+trains() { for m in "$@"; do for d in "$RECORDS"/$m-b*-s[0-9]*; do
+  [ -f "$d/progress.csv" ] && echo "$d"; done; done; return 0; }
+ve_lines=$(oih report value-error $(trains a3c gve) --out docs/results/nav_value_error.png | tail -n +2)
+oih report curves $(trains a3c gve savn foresi) --metric sr --out docs/results/nav_curves.png >/dev/null
 {
   cat docs/results/nav_notes.md
   echo
-  echo "## Tables 4.1 / 5.1 columns: test split, setup 1, bathroom + kitchen (3 seeds each)"
+  echo "## Table 4.1: random, A3C, GVE and SAVN (test split, setup 1, all four room types)"
   echo
-  echo "Made by \`oih report nav runs/nav-small/*/eval/test\` (percent; mean ± std over seeds)."
+  oih report table $(evals random a3c gve savn) --thesis table-4-1
   echo
-  oih report nav "$RUNS"/*/eval/test
+  echo "## Table 5.1: ForeSI against A3C and SAVN"
   echo
-  echo "## Value-estimation error per step (figure 4.3): a3c against gve"
+  oih report table $(evals a3c savn foresi) --thesis table-5-1
+  echo
+  echo "## Per room type (mean ± std over seeds)"
+  echo
+  echo "Made by \`oih report nav\` (percent)."
+  echo
+  oih report nav $(evals random a3c gve savn foresi)
+  echo
+  echo "## Value-estimation error per step (figure 4.3): A3C against GVE"
+  echo
+  echo "$ve_lines"
   echo
   echo "![value error](nav_value_error.png)"
   echo

@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
-# Copy the records a results page is made from out of a sweep root into the repository:
-# sweep.json, each training run's run.json and progress.csv (training curves; only the
-# columns the page and a reader of the curves need, 5 significant digits), and per
-# evaluation its run.json, episodes.csv and validation.csv. Checkpoints, TensorBoard
+# Copy the records a results page is made from out of a sweep root (drive or nav) into the
+# repository: sweep.json, each training run's run.json and progress.csv (training curves;
+# only the columns the page and a reader of the curves need, 5 significant digits), per
+# evaluation its run.json, episodes.csv and validation.csv, and nav's value_error.csv. Checkpoints, TensorBoard
 # events, training episodes and trajectories stay behind (large; the page does not need
 # them). Trials whose training is not complete (an interrupted sweep) are left out.
 set -euo pipefail
-ROOT=${1:-runs/drive-results}
-DEST=${2:-docs/results/drive-records}
+ROOT=${1:?usage: export_records.sh SWEEP_ROOT DEST}
+DEST=${2:?usage: export_records.sh SWEEP_ROOT DEST}
 python - "$ROOT" "$DEST" <<'PY'
 import json, shutil, sys
 from pathlib import Path
@@ -17,7 +17,10 @@ import pandas as pd
 KEEP = ["update", "steps", "env_steps", "wall_s", "episodes", "episode_return",
         "agent_return", "success_rate", "crash_rate", "safety", "cv", "entropy", "mi",
         "mine_bound", "lcf_mean", "lcf_std", "approx_kl", "clip_fraction",
-        "actor_grad_norm", "critic_grad_norm"]
+        "actor_grad_norm", "critic_grad_norm",
+        # nav
+        "frames", "sr", "spl", "return", "value_loss", "grad_norm", "inner_steps",
+        "sigma2", "generator_loss", "generator_fit", "val_sr", "val_spl", "updates"]
 
 root, dest = Path(sys.argv[1]), Path(sys.argv[2])
 
@@ -29,7 +32,7 @@ def complete(trial: Path) -> bool:
         return False
 
 patterns = ["sweep.json", "*/run.json", "*/progress.csv", "*/eval/*/run.json",
-            "*/eval/*/episodes.csv", "*/eval/*/validation.csv"]
+            "*/eval/*/episodes.csv", "*/eval/*/validation.csv", "*/value_error.csv"]
 copied = 0
 for pattern in patterns:
     for src in sorted(root.glob(pattern)):
