@@ -256,40 +256,83 @@ def test_agents_respawn_with_fresh_ids_until_horizon(env_factory):
     assert max(r["spawn_step"] for r in records) < 400
 
 
-def test_waiting_irrational_agent_gets_angry_and_noisy(env_factory):
+def test_waiting_irrational_agent_gets_angry_and_its_noise_moves_the_car(env_factory):
+    """An irrational agent and a rational twin in the next lane drive towards the neck,
+    stop and wait. Only the irrational one's emotion is used for noise. Then both send
+    "hold" (accel 0) from standstill: the twin stays put; the irrational car's speed follows
+    the recorded noise through SUMO, v' = max(0, v + a dt), a = noise * max accel/decel."""
+    import libsumo
+
     env = staged(env_factory, "bottleneck", emotion="act", irrational_fraction=1.0)
-    aid = env.add_agent("we_in", "we_out", lane=0, pos=20.0, speed=0.0, irrational=True)
+    mad = env.add_agent("we_in", "we_out", lane=0, pos=20.0, speed=0.0, irrational=True)
+    calm = env.add_agent("we_in", "we_out", lane=1, pos=20.0, speed=0.0, irrational=False)
     env.step({})
-    emotions, stds, prev = [], [], 0.0
+    emotions = []
     for t in range(260):
         accel = 1.0 if t < 40 else -1.0  # drive towards the neck, then stop and wait
-        _, _, _, _, info = env.step({aid: np.array([accel, 0.0])})
-        i = info[aid]
-        assert i["irrational"]
-        # the action noise of this step scales with the emotion before it
-        assert i["noise"]["act_std"] == pytest.approx(env.cfg.act_noise_std * prev)
-        assert len(i["noise"]["act_noise"]) == 2
-        prev = i["emotion"]
-        emotions.append(i["emotion"])
-        stds.append(i["noise"]["act_std"])
+        _, _, _, _, info = env.step({a: np.array([accel, 0.0]) for a in (mad, calm)})
+        assert info[mad]["irrational"] and not info[calm]["irrational"]
+        assert "act_noise" not in info[calm]["noise"]
+        emotions.append(info[mad]["emotion"])
     emotions = np.array(emotions)
     assert emotions[:35].max() == 0.0  # improving: calm
     wait = emotions[60:]
     assert wait[-1] == 1.0 and np.all(np.diff(wait) >= 0)  # rising while waiting, capped
-    assert max(stds) == pytest.approx(env.cfg.act_noise_std)
+    cfg, dt = env.cfg, env.decision_dt
+    start = {a: libsumo.vehicle.getDistance(a) for a in (mad, calm)}
+    v, matched, noises = 0.0, 0, []
+    for _ in range(20):
+        _, _, _, _, info = env.step({a: np.array([0.0, 0.0]) for a in (mad, calm)})
+        n = float(np.clip(info[mad]["noise"]["act_noise"][0], -1.0, 1.0))
+        noises.append(n)
+        acc = n * (cfg.max_accel if n >= 0 else cfg.max_decel)
+        expected = max(0.0, v + acc * dt)
+        v = libsumo.vehicle.getSpeed(mad)
+        matched += abs(v - expected) < 0.02
+        assert libsumo.vehicle.getSpeed(calm) == 0.0
+    assert matched >= 18  # SUMO applied the noisy action (all but rounding at a stop)
+    assert libsumo.vehicle.getDistance(calm) == pytest.approx(start[calm])
+    assert libsumo.vehicle.getDistance(mad) > start[mad] + 0.1
+    assert 0.2 < np.std(noises) < 1.0  # e about 1, std 0.5: the draws are not tiny
 
 
-def test_emotion_obs_noise_is_recorded(env_factory):
-    env = staged(env_factory, "bottleneck", emotion="obs", irrational_fraction=1.0)
-    aid = env.add_agent("we_in", "we_out", lane=0, pos=20.0, speed=0.0, irrational=True)
-    env.step({})
-    info = None
-    for t in range(160):
-        _, _, _, _, info = env.step({aid: np.array([1.0 if t < 40 else -1.0, 0.0])})
-    noise = info[aid]["noise"]
-    assert info[aid]["emotion"] > 0.5
-    assert noise["obs_std"] == pytest.approx(env.cfg.obs_noise_std * info[aid]["emotion"])
-    assert {"dropped_beams", "dropped_neighbours"} <= set(noise)
+def test_obs_noise_is_what_the_irrational_agent_sees_against_a_noise_free_twin_run(
+        env_factory):
+    """The same staged drive with emotion obs and with emotion off: SUMO moves the same way
+    (the actions are scripted), so the two observations differ by the noise alone. Calm:
+    identical. Angry (e = 1): the dropped beams read as free space, as many as recorded,
+    and the rest carries Gaussian noise of std obs_noise_std."""
+    views, infos = {}, {}
+    for mode in ("obs", "off"):
+        env = staged(env_factory, "bottleneck", emotion=mode, irrational_fraction=1.0)
+        aid = env.add_agent("we_in", "we_out", lane=0, pos=20.0, speed=0.0, irrational=True)
+        env.step({})
+        views[mode], infos[mode] = [], []
+        for t in range(230):
+            obs, _, _, _, info = env.step({aid: np.array([1.0 if t < 40 else -1.0, 0.0])})
+            views[mode].append(obs[aid])
+            infos[mode].append(info[aid])
+        lidar, cfg = env._lidar, env.cfg
+        env.close()
+    noisy, clean = np.array(views["obs"]), np.array(views["off"])
+    emotion = np.array([i["emotion"] for i in infos["obs"]])
+    assert np.array_equal(noisy[emotion == 0.0], clean[emotion == 0.0]) and emotion[0] == 0.0
+    angry = np.flatnonzero(emotion == 1.0)
+    assert len(angry) >= 20
+    residual = []
+    for t in angry:
+        a, b = noisy[t], clean[t]
+        dropped = (a[lidar] == 1.0) & (b[lidar] < 1.0 - 3 * cfg.obs_noise_std)
+        assert dropped.sum() <= infos["obs"][t]["noise"]["dropped_beams"]
+        # clean values far from the clip at +-1 (which would bias the residual), not dropped
+        inside = np.abs(b) < 1.0 - 3 * cfg.obs_noise_std
+        inside[lidar] &= ~dropped
+        residual.append((a - b)[inside])
+    residual = np.concatenate(residual)
+    assert np.std(residual) == pytest.approx(cfg.obs_noise_std, rel=0.15)
+    assert abs(np.mean(residual)) < 0.03
+    recorded = np.mean([infos["obs"][t]["noise"]["dropped_beams"] for t in angry])
+    assert recorded == pytest.approx(cfg.obs_drop_prob * (lidar.stop - lidar.start), rel=0.35)
 
 
 def test_rational_agents_get_no_noise(env_factory):
