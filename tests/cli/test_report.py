@@ -11,6 +11,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from reports.drive_tables import drive_result_table
@@ -163,7 +164,15 @@ def test_html_page_renders_with_its_images_in_chromium(oih, tmp_path):
     shutil.rmtree(profile, ignore_errors=True)
 
 
-def test_value_error_and_nav_curve_figures(oih, tmp_path):
+def test_value_error_and_nav_curve_figures(oih, tmp_path, monkeypatch):
+    """Figure 4.3's lines are each method's per-step mean error over its runs, the band its
+    per-step std; the nav curves are the seed means of the smoothed training SR against
+    episodes. The figures are read back from the axes, not judged by file size."""
+    from matplotlib.figure import Figure
+
+    from reports.curves import nav_curves, value_error_figure
+    from reports.runs import value_error_files
+
     for method, scale in (("savn", 1.0), ("savn-gve", 0.5)):
         for seed in (0, 1):
             run = RunDir.create(tmp_path / f"{method}-s{seed}", world="nav", command="nav train",
@@ -173,13 +182,32 @@ def test_value_error_and_nav_curve_figures(oih, tmp_path):
             run.set_status("complete")
             (run.path / "value_error.csv").write_text(
                 "step,mean_error,std_error,n,method\n" + "".join(
-                    f"{t},{scale * t},{0.1 * t},10,{method}\n" for t in range(10)))
-    res = oih("report", "value-error", tmp_path, "--out", tmp_path / "ve.png")
-    assert res.returncode == 0, res.stderr
-    assert (tmp_path / "ve.png").stat().st_size > 5_000
+                    f"{t},{scale * t + seed},{0.1 * t},10,{method}\n" for t in range(10)))
+    drawn = []
+    real_savefig = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig",
+                        lambda fig, *a, **k: (drawn.append(fig), real_savefig(fig, *a, **k)))
+    value_error_figure(value_error_files([tmp_path]), tmp_path / "ve.png")
+    (ax,) = drawn[-1].axes
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    assert set(lines) == {"savn", "savn-gve"}
+    t = np.arange(10)
+    np.testing.assert_allclose(lines["savn"].get_ydata(), t + 0.5)  # seeds 0 and 1
+    np.testing.assert_allclose(lines["savn-gve"].get_ydata(), 0.5 * t + 0.5)
+    band = ax.collections[ax.get_lines().index(lines["savn"])]  # mean ± per-step std 0.1 t
+    ys = band.get_paths()[0].vertices[:, 1]
+    assert ys.max() == pytest.approx(9.5 + 0.9) and ys.min() == pytest.approx(0.5)
+    nav_curves([tmp_path / f"savn-s{s}" for s in (0, 1)], tmp_path / "curves.png")
+    (ax,) = drawn[-1].axes
+    (line,) = ax.get_lines()
+    assert line.get_label() == "savn (2 seeds)" and ax.get_title() == "nav, setup 1"
+    # SR 5k + seed smoothed over 3 rows (edges over 2): 7.5 .. 22.5, plus the seeds' mean 0.5
+    assert line.get_xdata()[[0, -1]].tolist() == [50, 250]
+    assert line.get_ydata()[[0, -1]] == pytest.approx([8.0, 23.0])
+    assert np.all(np.diff(line.get_ydata()) > 0)
     res = oih("report", "curves", tmp_path, "--out", tmp_path / "curves.png")
     assert res.returncode == 0, res.stderr
-    assert (tmp_path / "curves.png").stat().st_size > 5_000
+    assert (tmp_path / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_value_error_report_tests_figure_4_3s_ordering(oih, tmp_path):
