@@ -47,8 +47,12 @@ def test_lcf_mean_is_tanh_of_its_parameter():
     lcf = LCFDistribution(init_mean=0.3)
     assert lcf.mean.item() == pytest.approx(0.3)
     with torch.no_grad():
-        lcf.mean_param.fill_(25.0)  # however far the optimiser pushes, μ stays below 1
-    assert lcf.mean.item() <= 1.0 and math.tanh(25.0) == lcf.mean.item()
+        lcf.mean_param.fill_(-0.5)
+    assert lcf.mean.item() == pytest.approx(math.tanh(-0.5))  # μ = tanh(param)
+    with torch.no_grad():
+        lcf.mean_param.fill_(4.0)
+    lcf.mean.backward()  # dμ/dparam = 1 - tanh²: the optimiser's push fades near ±1
+    assert lcf.mean_param.grad.item() == pytest.approx(1 - math.tanh(4.0) ** 2, rel=1e-3)
     with pytest.raises(ValueError, match="LCF mean"):
         LCFDistribution(init_mean=1.0)
 

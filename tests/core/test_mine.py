@@ -61,11 +61,24 @@ def test_mine_is_near_zero_for_independent_pair():
     assert abs(est) < TOL_INDEP
 
 
-def test_ema_is_a_detached_finite_buffer():
-    _, mine = _fit_and_estimate(0.8, 1)
-    assert torch.isfinite(mine.ema) and mine.ema.grad_fn is None
-    assert not mine.ema.requires_grad
-    assert "ema" in mine.state_dict()
+def test_ema_starts_at_the_first_batch_and_then_moves_by_its_rate():
+    """The bias-correcting average of mean exp T(x, z~): set by the first batch, then
+    (1 - rate) ema + rate * batch mean; a detached buffer saved with the model."""
+    g = torch.Generator().manual_seed(0)
+    torch.manual_seed(0)
+    mine = MINE(1, 1, hidden=8, ema_rate=0.1)
+    x, z = _pairs(64, 0.8, 1, g)
+    zm1, zm2 = torch.randn(64, 1, generator=g), 3.0 * torch.randn(64, 1, generator=g)
+    with torch.no_grad():
+        e1 = mine.pair_scores(x, z, zm1)[1].exp().mean().item()
+        e2 = mine.pair_scores(x, z, zm2)[1].exp().mean().item()
+    assert abs(e1 - e2) > 1e-3  # two batches that move the average
+    mine.training_grads(x, z, zm1)
+    assert mine.ema.item() == pytest.approx(e1, rel=1e-6)
+    mine.training_grads(x, z, zm2)  # training_grads does not step the parameters
+    assert mine.ema.item() == pytest.approx(0.9 * e1 + 0.1 * e2, rel=1e-6)
+    assert mine.ema.grad_fn is None and not mine.ema.requires_grad
+    assert mine.state_dict()["ema"].item() == pytest.approx(0.9 * e1 + 0.1 * e2, rel=1e-6)
 
 
 def test_train_mine_default_is_five_epochs_of_512_pairs():

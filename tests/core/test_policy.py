@@ -54,7 +54,11 @@ def test_squashed_density_integrates_to_one_and_matches_monte_carlo():
 def test_log_prob_is_finite_for_saturated_actions():
     dist = SquashedGaussian(torch.zeros(1, 2), torch.zeros(2))
     lp = dist.log_prob(torch.tensor([[25.0, -25.0]]))
-    assert torch.isfinite(lp).all()
+    # log N(±25; 0, 1) - log(1 - tanh²(25)) per dim, the Jacobian term in its stable form
+    # 2 (log 2 - 25 - softplus(-50)): a naive log(1 - tanh²) would be log 0 = -inf here
+    per_dim = -0.5 * 25.0 ** 2 - 0.5 * math.log(2 * math.pi) \
+        - 2 * (math.log(2) - 25.0 - math.log1p(math.exp(-50.0)))
+    assert lp.item() == pytest.approx(2 * per_dim, rel=1e-6)
 
 
 def test_act_outputs_and_evaluate_agree():
@@ -62,12 +66,13 @@ def test_act_outputs_and_evaluate_agree():
     obs = torch.randn(5, 6)
     out = net.act(obs, generator=torch.Generator().manual_seed(0))
     assert out.action.shape == (5, 2) and out.values.shape == (5, 2)
-    assert out.action.abs().max() <= 1.0
     torch.testing.assert_close(out.action, torch.tanh(out.raw))
     log_prob, entropy, values = net.evaluate(obs, out.raw)
     torch.testing.assert_close(log_prob, out.log_prob)
     torch.testing.assert_close(values, out.values)
-    assert entropy.shape == (5,)
+    # the pre-squash Gaussian's entropy, summed over the two dims
+    torch.testing.assert_close(entropy, torch.distributions.Normal(
+        net.actor(obs), net.log_std.exp()).entropy().sum(-1))
     assert net.head("global") == 1
     det = net.act(obs, deterministic=True)
     torch.testing.assert_close(det.action, torch.tanh(net.actor(obs)))

@@ -77,7 +77,8 @@ def test_ppo_loss_combines_terms_and_reports_stats():
     assert out.total.item() == pytest.approx(pg + 0.5 * vf - 0.01 * 2.0, abs=1e-6)
     # Ratios 1.5, 0.5, 1.5, 0.5 lie outside [0.8, 1.2].
     assert out.clip_fraction == pytest.approx(4 / 6)
-    assert out.approx_kl > 0
+    # KL(old || new) by the k3 estimator, mean of (ρ - 1) - log ρ over the six ratios
+    assert out.approx_kl == pytest.approx(0.0975691, abs=1e-6)
 
 
 def test_minibatches_cover_every_sample_once_per_epoch():
@@ -96,9 +97,14 @@ def test_minibatches_cover_every_sample_once_per_epoch():
 
 def test_package_exports_resolve_lazily():
     import algos
+    from algos import copo, gae, mine, policy, ppo
 
-    for name in algos.__all__:
-        assert getattr(algos, name) is not None
+    # each export is the object of its home module, not a copy or a stand-in
+    homes = {"LCFDistribution": copo, "compute_gae": gae, "MINE": mine,
+             "SquashedGaussian": policy, "ppo_update": ppo}
+    assert set(homes) <= set(algos.__all__)
+    for name, home in homes.items():
+        assert getattr(algos, name) is getattr(home, name)
     with pytest.raises(AttributeError):
         _ = algos.no_such_thing
 
