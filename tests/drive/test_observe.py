@@ -92,15 +92,21 @@ def drive(mood, r_speed, seconds):
     return np.array(out)
 
 
-def test_self_awareness_stays_in_unit_interval_and_tracks_speed():
+def test_self_awareness_tracks_speed_with_a_five_second_time_constant():
     for model in EMOTION_MODELS:
         mood = Mood(window=10, model=model)
         drive(mood, 0.6, 50.0)
         assert mood.sa == pytest.approx(0.6, abs=1e-3)
         assert mood.emotion == pytest.approx(0, abs=1e-2)
-        for _ in range(500):
+        # from 0.6 to full speed: halfway (0.8) after ln 2 time constants, 3.5 s of SA's
+        # 5 s (gamma 0.98 per 0.1 s decision), then settles at the speed it is fed
+        steps = 0
+        while mood.sa < 0.8:
             mood.update(1.0)
-            assert 0.0 <= mood.sa <= 1.0
+            steps += 1
+        assert steps == 35
+        drive(mood, 1.0, 60.0)
+        assert mood.sa == pytest.approx(1.0, abs=1e-4) and mood.emotion == 0.0
 
 
 def test_stall_waiting_from_spawn_gets_angry_within_stall_time():
@@ -167,6 +173,15 @@ def test_noise_scales_with_emotion_and_uses_the_given_rng():
     a, ia = noisy_observation(obs, 1.0, np.random.default_rng(1), **kw)
     b, ib = noisy_observation(obs, 1.0, np.random.default_rng(1), **kw)
     assert np.array_equal(a, b) and ia == ib and ia["obs_std"] == 0.2
-    act, info = noisy_action(np.array([0.5, 0.0]), 0.5, np.random.default_rng(2), std=0.4)
-    assert info["act_std"] == pytest.approx(0.2) and np.all(np.abs(act) <= 1.0)
-    assert not np.allclose(act, [0.5, 0.0])
+    # action noise at e = 0.5, std 0.4: draws of spread 0.2 around the action, and the
+    # action sent is the action plus the recorded draw (clipped only at +-1)
+    rng = np.random.default_rng(2)
+    draws = []
+    for _ in range(4000):
+        act, info = noisy_action(np.array([0.1, -0.2]), 0.5, rng, std=0.4)
+        np.testing.assert_allclose(act, np.clip([0.1, -0.2] + np.array(info["act_noise"]),
+                                                -1, 1), atol=1e-6)
+        draws.append(act - [0.1, -0.2])
+    draws = np.array(draws)
+    assert draws.std(axis=0) == pytest.approx([0.2, 0.2], rel=0.05)
+    assert np.abs(draws.mean(axis=0)).max() < 0.01
