@@ -4,6 +4,9 @@ asserted on speed)."""
 import json
 import os
 
+import matplotlib.image as plt_image
+import numpy as np
+
 from sumo_nets import list_networks
 
 
@@ -17,7 +20,9 @@ def test_nets_list_build_show(oih, tmp_path):
     assert len(paths) == len(list_networks()) and all(p.endswith(".net.xml") for p in paths)
     png = tmp_path / "net.png"
     res = oih("nets", "show", "roundabout", "--out", str(png))
-    assert res.returncode == 0 and png.stat().st_size > 10_000
+    assert res.returncode == 0
+    img = plt_image.imread(png)[..., :3]  # the roads are drawn in their grey
+    assert np.all(np.abs(img - 0x8C / 255) < 0.02, axis=-1).mean() > 0.01
     res = oih("nets", "show", "motorway", "--out", str(png))
     assert res.returncode == 2 and "valid choices: bottleneck" in res.stderr
 

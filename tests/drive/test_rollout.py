@@ -104,7 +104,12 @@ def test_cli_rollout_report_and_plot(oih, tmp_path):
     png = tmp_path / "traj.png"
     res = oih("drive", "plot", str(out), "--out", str(png))
     assert res.returncode == 0, res.stderr
-    assert png.stat().st_size > 5000
+    import matplotlib.image as plt_image
+
+    img = plt_image.imread(png)[..., :3]  # the bottleneck's roads, in their grey
+    assert np.all(np.abs(img - 0x8C / 255) < 0.02, axis=-1).mean() > 0.01
+    q = (img * 255).round().astype(np.int64)
+    assert len(np.unique(q[..., 0] * 65536 + q[..., 1] * 256 + q[..., 2])) > 10
     # a complete run is never overwritten without --force, and stays intact
     before = (out / "episodes.csv").read_bytes()
     res = oih("drive", "rollout", "--agents", "6", "--horizon", "80", "--out", str(out))

@@ -198,3 +198,28 @@ def test_prior_counts_and_channels(tmp_path):
     assert (tmp_path / "p.png").is_file() and result["views"] == 4 * 2 * 12
     with pytest.raises(ValueError, match="training scenes"):
         build_prior(PriorConfig(train_scenes=(25,)), tmp_path / "q.npz")
+
+
+def test_prior_picture_shows_each_room_channel_of_the_seen_objects(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    from navsim.prior import draw_prior
+
+    A = np.zeros((5, 5, 5), np.uint8)
+    A[0, 1, 0] = A[1, 0, 0] = 1  # kitchen: 0 - 1
+    A[1, 3, 3] = A[3, 1, 3] = A[0, 3, 3] = A[3, 0, 3] = 1  # bathroom: 1 - 3, 0 - 3
+    A[:, :, 4] = np.eye(5)  # identity: object 2 and 4 are never seen with another
+    drawn = []
+    real_savefig = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig",
+                        lambda fig, *a, **k: (drawn.append(fig), real_savefig(fig, *a, **k)))
+    draw_prior(A, ["a", "b", "c_c", "d", "e"], tmp_path / "p.png")
+    axes = drawn[0].axes
+    assert len(axes) == 4
+    seen = [0, 1, 3]
+    for c, ax in enumerate(axes):
+        (img,) = ax.get_images()
+        np.testing.assert_array_equal(img.get_array(), A[np.ix_(seen, seen, [c])][:, :, 0])
+    assert [ax.get_title().split(": ")[1] for ax in axes] == ["1 edges", "0 edges", "0 edges",
+                                                              "2 edges"]
+    assert [t.get_text() for t in axes[0].get_xticklabels()] == ["a", "b", "d"]

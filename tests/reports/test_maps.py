@@ -47,8 +47,17 @@ def test_draw_network_returns_axes_and_other_formats(tmp_path):
     assert draw_network(LANES, ax=ax) is ax
     assert len(ax.collections) >= 2  # road polygons + lane markings
     plt.close(fig)
-    for suffix in (".svg", ".pdf"):
-        assert (draw_network(LANES, tmp_path / f"n{suffix}")).stat().st_size > 500
+    # vector output: each lane adds a road path to the SVG; the PDF has a page
+    import xml.etree.ElementTree as ET
+
+    def svg_paths(lanes):
+        svg = ET.parse(draw_network(lanes, tmp_path / "n.svg"))
+        return sum(e.tag.endswith("path") for e in svg.iter())
+
+    assert svg_paths(LANES) - svg_paths(LANES[:1]) >= len(LANES) - 1  # a path per lane
+    pdf = draw_network(LANES, tmp_path / "n.pdf").read_bytes()
+    assert pdf.startswith(b"%PDF-") and pdf.count(b"/Type /Page\n") + pdf.count(
+        b"/Type /Page ") + pdf.count(b"/Type /Page>") >= 1
     with pytest.raises(FigureError, match=r"\.png"):
         draw_network(LANES, tmp_path / "n.gif")
 
