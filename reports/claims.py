@@ -135,7 +135,7 @@ def _samples(frame: pd.DataFrame, claim: Claim, method: str, context: list[str]
     noisy = rows[(rows["emotion"] == claim.degradation) & (rows["source"] != "-")]
     calm = rows[(rows["emotion"] == "off") & (rows["source"] != "-")]
     pairs = noisy.merge(calm, on=[*context, "source"], suffixes=("", "_off"))
-    for key, group in pairs.groupby(context, sort=False):
+    for key, group in pairs.groupby(context, sort=False) if context else [((), pairs)]:
         changes = group[claim.metric] - group[f"{claim.metric}_off"]
         out[key] = [float(v) for v in changes if not math.isnan(v)]
     return out
@@ -206,7 +206,7 @@ def verdict_lines(thesis_id: str, frame: pd.DataFrame, data: dict | None = None)
                if len({v.where.get(k) for v in verdicts if k in v.where}) > 1]
     lines = [f"Orderings claimed by the {entry['source']}: Welch's t-test over per-seed "
              f"values, one-sided in the claimed direction, Holm-corrected over the {m} "
-             f"tested claim(s) of this table, α = {ALPHA}."]
+             f"tested claim(s), α = {ALPHA}."]
     for v in verdicts:
         where = ", ".join(f"{ENV_TEXT[k]} {v.where[k]}" for k in varying if k in v.where)
         head = f"- {v.claim.text()}" + (f" [{where}]" if where else "") + ": "
@@ -219,20 +219,34 @@ def verdict_lines(thesis_id: str, frame: pd.DataFrame, data: dict | None = None)
     return lines
 
 
-def value_error_frame(csv_files: Sequence[str | Path]) -> pd.DataFrame:
-    """One row per value_error.csv (one run): method, source and `error`, the mean |V − G|
-    over every state its trajectories visited (each step's mean weighted by its count n)."""
-    rows = []
+VALUE_ERROR_STEPS = 20  # the first steps of an episode, where figure 4.3's curves are dense
+VALUE_ERROR_MIN_N = 50  # trajectories a step needs in every run to be compared
+
+
+def value_error_frame(csv_files: Sequence[str | Path], max_step: int = VALUE_ERROR_STEPS,
+                      min_n: int = VALUE_ERROR_MIN_N) -> pd.DataFrame:
+    """One row per value_error.csv (one run): method, source, `error` and `steps`. `error` is
+    the mean over time steps of the per-step mean |V − G|, on the same steps for every run:
+    those below `max_step` that every run reached with at least `min_n` trajectories. A
+    mean over all visited states would reward a method whose episodes end sooner (the
+    error grows with the step), whatever its critic."""
+    tables = []
     for f in csv_files:
         df = pd.read_csv(f)
         missing = {"step", "mean_error", "n", "method"} - set(df.columns)
         if missing or df.empty:
             raise RunDirError(f"{f}: " + (f"lacks column(s) {', '.join(sorted(missing))}"
                                          if missing else "has no rows"))
-        rows.append({"method": str(df["method"].iloc[0]), "source": str(f),
-                     "error": float(np.average(df["mean_error"], weights=df["n"])),
-                     "states": int(df["n"].sum())})
-    return pd.DataFrame(rows, columns=["method", "source", "error", "states"])
+        tables.append((f, df))
+    common = set.intersection(*(set(df.loc[(df["step"] < max_step) & (df["n"] >= min_n),
+                                           "step"]) for _, df in tables)) if tables else set()
+    if not common:
+        raise RunDirError(f"no time step below {max_step} has {min_n} trajectories in every "
+                          "value_error.csv given")
+    rows = [{"method": str(df["method"].iloc[0]), "source": str(f),
+             "error": float(df.loc[df["step"].isin(common), "mean_error"].mean()),
+             "steps": len(common)} for f, df in tables]
+    return pd.DataFrame(rows, columns=["method", "source", "error", "steps"])
 
 
 VALUE_ERROR_CLAIM = Claim("error", "gve", "less", "a3c")
@@ -244,8 +258,10 @@ def value_error_lines(frame: pd.DataFrame) -> list[str]:
     error, and whether figure 4.3's ordering holds (Welch, one-sided, one claim)."""
     from reports.result_table import t_halfwidth
 
-    lines = ["Mean |V - G| over every visited test state, per run; mean ± 95 % t half-width "
-             "over runs (seeds):"]
+    steps = int(frame["steps"].iloc[0]) if len(frame) else 0
+    lines = [f"Mean |V - G| per time step, averaged over the {steps} first steps every run "
+             f"reached with at least {VALUE_ERROR_MIN_N} test trajectories; mean ± 95 % t "
+             "half-width over runs (seeds):", ""]
     for method, group in frame.groupby("method", sort=False):
         values = group["error"].to_numpy()
         half = t_halfwidth(float(np.std(values, ddof=1)) if len(values) > 1 else math.nan,
@@ -254,4 +270,4 @@ def value_error_lines(frame: pd.DataFrame) -> list[str]:
         lines.append(f"- {method}: {values.mean():.3f} ± {spread} ({len(values)} runs)")
     entry = {"source": "thesis figure 4.3: GVE's value error below A3C's", "context": [],
              "claims": [asdict(VALUE_ERROR_CLAIM)]}
-    return lines + verdict_lines("figure-4-3", frame, {"figure-4-3": entry})
+    return lines + [""] + verdict_lines("figure-4-3", frame, {"figure-4-3": entry})

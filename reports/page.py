@@ -118,8 +118,9 @@ def result_tables(found: FoundRuns, thesis: str | None) -> list[tuple[str, Resul
                                  "none")
             if data[thesis].get("world") == world:
                 add_thesis(table, thesis, data)
-            if table.per_run is not None:
-                table.verdicts += verdict_lines(thesis, table.per_run)
+                # a table's claims are about its own world's methods
+                if table.per_run is not None:
+                    table.verdicts += verdict_lines(thesis, table.per_run)
         tables.append((world, table))
     return tables
 

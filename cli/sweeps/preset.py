@@ -222,6 +222,8 @@ def load_preset(name_or_path: str, scale: str = "mini") -> Preset:
     _unknown(where, over, SCALE_KEYS, f"scales.{scale}.")
     _check_layer(where, world, over, f"scales.{scale}.")
     if isinstance(over.get("grid"), list):  # a list of blocks replaces the grid
+        if not over["grid"]:
+            raise PresetError(f"{where}: 'scales.{scale}.grid' is an empty list")
         grids = _grids(where, world, over["grid"], f"scales.{scale}.grid")
     elif "grid" in over:  # a mapping replaces axes of every block (e.g. fewer seeds)
         (patch,) = _grids(where, world, over["grid"], f"scales.{scale}.grid")

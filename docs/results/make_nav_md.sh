@@ -16,6 +16,31 @@ trains() { for m in "$@"; do for d in "$RECORDS"/$m-b*-s[0-9]*; do
   [ -f "$d/progress.csv" ] && echo "$d"; done; done; return 0; }
 ve_lines=$(oih report value-error $(trains a3c gve) --out docs/results/nav_value_error.png | tail -n +2)
 oih report curves $(trains a3c gve savn foresi) --metric sr --out docs/results/nav_curves.png >/dev/null
+# frames each run reached in its budget, and ForeSI's generator fits (loss before -> after)
+frames_table() { python - "$RECORDS" <<'PY'
+import json, sys
+from pathlib import Path
+
+import pandas as pd
+
+rows = []
+for run in sorted(Path(sys.argv[1]).glob("*-b*-s[0-9]*")):
+    meta = json.loads((run / "run.json").read_text())
+    prog = pd.read_csv(run / "progress.csv")
+    fits = prog.dropna(subset=["generator_loss"]).drop_duplicates("generator_loss")
+    ratio = (fits.generator_fit / fits.generator_loss) if len(fits) else pd.Series(dtype=float)
+    rows.append({"run": run.name, "method": meta["config"]["method"], "seed": meta["seed"],
+                 "frames": int(prog.frames.iloc[-1]), "episodes": int(prog.episodes.iloc[-1]),
+                 "train s": round(float(prog.wall_s.iloc[-1])),
+                 "frames/s": round(prog.frames.iloc[-1] / max(prog.wall_s.iloc[-1], 1e-9)),
+                 "f_w fits": len(fits) or "-",
+                 "f_w after / before (median)": round(float(ratio.median()), 2) if len(fits)
+                 else "-"})
+print(pd.DataFrame(rows).to_markdown(index=False))
+PY
+}
+tmp=$(mktemp)
+trap 'rm -f "$tmp"' EXIT
 {
   cat docs/results/nav_notes.md
   echo
@@ -26,6 +51,14 @@ oih report curves $(trains a3c gve savn foresi) --metric sr --out docs/results/n
   echo "## Table 5.1: ForeSI against A3C and SAVN"
   echo
   oih report table $(evals a3c savn foresi) --thesis table-5-1
+  echo
+  echo "## Frames reached in the budget"
+  echo
+  echo "From each run's progress.csv. f_w fits: ForeSI's generator trainings on a full buffer"
+  echo "(5 epochs, one step per tuple); after / before is its loss on that buffer at the end of"
+  echo "a fit against the start (below 1: it learned the tuples)."
+  echo
+  frames_table
   echo
   echo "## Per room type (mean ± std over seeds)"
   echo
@@ -42,5 +75,6 @@ oih report curves $(trains a3c gve savn foresi) --metric sr --out docs/results/n
   echo "## Training curves (training-episode SR, mean ± std over seeds)"
   echo
   echo "![curves](nav_curves.png)"
-} > "$DOC"
+} > "$tmp"
+mv "$tmp" "$DOC"
 echo "wrote $DOC"

@@ -11,7 +11,8 @@
 table-4-1:
   # Table 4.1's ordering, as its text ranks the rows: GVE+SAVN > SAVN > A3C+Graph > A3C >
   # Random, and GVE (A3C+Graph+GVE) above A3C+Graph and A3C. Each step of the chain is a
-  # claim, and so is each method above A3C, so a sweep with some of the rows tests what it has.
+  # claim, and so are GVE and SAVN above A3C, so a sweep with some of the rows tests what it
+  # has.
   source: "thesis table 4.1: GVE+SAVN > SAVN > A3C+Graph > A3C > Random; GVE > A3C+Graph"
   context: [split, setup, starts, rooms]
   match: {split: test}

@@ -211,24 +211,30 @@ def test_value_error_and_nav_curve_figures(oih, tmp_path, monkeypatch):
 
 
 def test_value_error_report_tests_figure_4_3s_ordering(oih, tmp_path):
-    """Per run, the n-weighted mean error: a3c's errors 1.0 on 10 states at step 0 and 3.0 on
-    30 at step 1 average 2.5, not the steps' 2.0; gve's runs sit at 1.0-1.2."""
+    """Per run, the mean over the time steps every run reached with 50 trajectories: a3c's
+    run 0 has errors 1.0 and 3.0 at steps 0 and 1 (2.0, however many trajectories each step
+    had); its step 2 is left out, as the other runs lack it. gve's runs sit at 1.0-1.2."""
     def write(name, method, rows):
         path = tmp_path / f"{name}.csv"
         path.write_text("step,mean_error,std_error,n,method\n" + "".join(
             f"{t},{e},0.1,{n},{method}\n" for t, (e, n) in enumerate(rows)))
         return path
 
-    files = [write("a0", "a3c", [(1.0, 10), (3.0, 30)]), write("a1", "a3c", [(2.4, 10)]),
-             write("a2", "a3c", [(2.6, 10)]), write("g0", "gve", [(1.0, 5)]),
-             write("g1", "gve", [(1.2, 5)])]
+    files = [write("a0", "a3c", [(1.0, 100), (3.0, 300), (9.0, 100)]),
+             write("a1", "a3c", [(2.0, 60), (2.2, 60)]),
+             write("a2", "a3c", [(1.8, 60), (2.0, 60), (9.0, 10)]),
+             write("g0", "gve", [(1.0, 80), (1.0, 80)]), write("g1", "gve", [(1.2, 80), (1.2, 80)])]
     res = oih("report", "value-error", *files, "--out", tmp_path / "ve.png")
     assert res.returncode == 0, res.stderr
-    assert "- a3c: 2.500 ± 0.248 (3 runs)" in res.stdout  # t(0.975, 2) * 0.1 / sqrt(3)
+    assert "averaged over the 2 first steps" in res.stdout
+    assert "- a3c: 2.000 ± 0.248 (3 runs)" in res.stdout  # 2.0, 2.1, 1.9: t(0.975, 2) 0.1/√3
     assert "- error: gve < a3c: holds" in res.stdout
     res = oih("report", "value-error", *files[:3], "--out", tmp_path / "ve.png")
     assert res.returncode == 0 and "gve < a3c: not tested (missing runs: 0 seed(s) of gve" \
         in res.stdout
+    few = write("few", "gve", [(1.0, 10)])  # no step in common with 50 trajectories
+    res = oih("report", "value-error", files[0], few, "--out", tmp_path / "ve.png")
+    assert res.returncode != 0 and "no time step below 20 has 50 trajectories" in res.stderr
     bad = tmp_path / "bad.csv"
     bad.write_text("step,mean_error,method\n0,1.0,a3c\n")
     res = oih("report", "value-error", bad, "--out", tmp_path / "ve.png")

@@ -90,6 +90,8 @@ def test_dry_run_lists_the_grid_and_runs_nothing(oih, tmp_path):
     ("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\nbudget: 10\n"
      "scales: {mini: {budgt: 5}}\n", "'scales.mini.budgt'"),
     ("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\nbudget: 10\n"
+     "scales: {mini: {grid: []}}\n", "'scales.mini.grid' is an empty list"),
+    ("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\nbudget: 10\n"
      "train: {seed: 3}\n", "train.seed"),
     ("world: drives\ngrid: {}\n", "'world'"),
 ])

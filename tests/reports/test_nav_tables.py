@@ -3,6 +3,8 @@ undefined cells, the nav run loader's errors, and the same numbers in `oih repor
 
 from __future__ import annotations
 
+import json
+
 import pandas as pd
 import pytest
 
@@ -131,8 +133,16 @@ def test_table_4_1_orderings_are_tested_on_the_per_seed_values(tmp_path):
             nav_run(tmp_path / f"{method}-s{seed}",
                     [(rooms[i % 4], int(i < k), 0.5 * (i < k), 6) for i in range(10)],
                     method=method, rooms=rooms)
+    # setup 2 runs of a3c that would make gve > a3c hold if they were pooled with setup 1's
+    for seed in range(3):
+        run = nav_run(tmp_path / f"a3c-setup2-s{seed}", [(rooms[i % 4], 0, 0.0, 6)
+                                                         for i in range(10)], method="a3c",
+                      rooms=rooms)
+        cfg = json.loads((run / "run.json").read_text())
+        cfg["config"]["env"]["setup"] = 2
+        (run / "run.json").write_text(json.dumps(cfg))
     ((world, table),) = result_tables(find_runs([tmp_path]), "table-4-1")
-    assert world == "nav" and len(table.per_run) == 9
+    assert world == "nav" and len(table.per_run) == 12
     lines = {ln.split(":")[0] + ":" + ln.split(":")[1]: ln for ln in table.verdicts}
     p = [stats.ttest_ind([50, 60, 70], [10, 0, 10], equal_var=False,
                          alternative="greater").pvalue,
@@ -142,8 +152,13 @@ def test_table_4_1_orderings_are_tested_on_the_per_seed_values(tmp_path):
                          alternative="greater").pvalue,
          stats.ttest_ind([20, 25, 30], [25, 30, 35], equal_var=False,
                          alternative="greater").pvalue]
-    assert f"p = {p[0]:.4f}, Holm p = {4 * p[0]:.4f}" in lines["- SR: a3c > random"]
-    assert "holds" in lines["- SR: a3c > random"]
-    assert "- SR: gve > a3c: does not hold" in lines["- SR: gve > a3c"]
-    assert "not tested (missing runs: 0 seed(s) of savn" in lines["- SR: savn > a3c"]
+    assert f"p = {p[0]:.4f}, Holm p = {4 * p[0]:.4f}" in lines["- SR: a3c > random [setup 1]"]
+    assert "holds" in lines["- SR: a3c > random [setup 1]"]
+    assert "- SR: gve > a3c [setup 1]: does not hold" in lines["- SR: gve > a3c [setup 1]"]
+    assert "[setup 2]: not tested (missing runs: 0 seed(s) of gve, 3 of a3c" in lines[
+        "- SR: gve > a3c [setup 2]"]
+    assert "not tested (missing runs: 0 seed(s) of savn" in lines["- SR: savn > a3c [setup 1]"]
+    # a driving table's claims are not tested on nav runs (and do not fail on them)
+    ((_, drive_claims),) = result_tables(find_runs([tmp_path]), "table-6-1")
+    assert drive_claims.verdicts == []
     assert "over the 4 tested claim(s)" in table.verdicts[0]
