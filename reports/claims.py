@@ -124,21 +124,25 @@ def _samples(frame: pd.DataFrame, claim: Claim, method: str, context: list[str]
     """Context -> the per-seed values of `method` for `claim` (levels or changes)."""
     rows = frame[frame["method"] == method]
     out: dict[tuple[str, ...], list[float]] = {}
-    if claim.degradation is None and not context:  # one family: nothing to share
-        return {(): [float(v) for v in rows[claim.metric] if not math.isnan(v)]} \
-            if len(rows) else {}
     if claim.degradation is None:
-        for key, group in rows.groupby(context, sort=False):
+        for key, group in _by_context(rows, context):
             out[key] = [float(v) for v in group[claim.metric] if not math.isnan(v)]
         return out
     # a change needs both evals of one training run: pair them by the run they evaluate
     noisy = rows[(rows["emotion"] == claim.degradation) & (rows["source"] != "-")]
     calm = rows[(rows["emotion"] == "off") & (rows["source"] != "-")]
     pairs = noisy.merge(calm, on=[*context, "source"], suffixes=("", "_off"))
-    for key, group in pairs.groupby(context, sort=False) if context else [((), pairs)]:
+    for key, group in _by_context(pairs, context):
         changes = group[claim.metric] - group[f"{claim.metric}_off"]
         out[key] = [float(v) for v in changes if not math.isnan(v)]
     return out
+
+
+def _by_context(rows: pd.DataFrame, context: list[str]):
+    """(key, rows) per value of the context columns; one group keyed () without any."""
+    if not context:
+        return [((), rows)] if len(rows) else []
+    return rows.groupby(context, sort=False)
 
 
 def _context(entry: dict, frame: pd.DataFrame) -> list[str]:
@@ -256,18 +260,16 @@ VALUE_ERROR_CLAIM = Claim("error", "gve", "less", "a3c")
 def value_error_lines(frame: pd.DataFrame) -> list[str]:
     """Per method, the mean over runs ± the 95 % t half-width of `value_error_frame`'s
     error, and whether figure 4.3's ordering holds (Welch, one-sided, one claim)."""
-    from reports.result_table import t_halfwidth
+    from reports.result_table import mean_and_std, mean_ci, t_halfwidth
 
     steps = int(frame["steps"].iloc[0]) if len(frame) else 0
     lines = [f"Mean |V - G| per time step, averaged over the {steps} first steps every run "
              f"reached with at least {VALUE_ERROR_MIN_N} test trajectories; mean ± 95 % t "
              "half-width over runs (seeds):", ""]
     for method, group in frame.groupby("method", sort=False):
-        values = group["error"].to_numpy()
-        half = t_halfwidth(float(np.std(values, ddof=1)) if len(values) > 1 else math.nan,
-                           len(values))
-        spread = "n/a" if math.isnan(half) else f"{half:.3f}"
-        lines.append(f"- {method}: {values.mean():.3f} ± {spread} ({len(values)} runs)")
+        mean, std = mean_and_std(group["error"])
+        cell = mean_ci(mean, t_halfwidth(std, len(group)), 3)
+        lines.append(f"- {method}: {cell} ({len(group)} runs)")
     entry = {"source": "thesis figure 4.3: GVE's value error below A3C's", "context": [],
              "claims": [asdict(VALUE_ERROR_CLAIM)]}
     return lines + [""] + verdict_lines("figure-4-3", frame, {"figure-4-3": entry})
