@@ -373,13 +373,15 @@ class CachedViews:
         if entry is None:
             raise CacheError(f"scene {scene.name} is not in the cache {self.folder}; build it "
                              "with `oih nav cache build`")
-        if scene.name not in self._scenes:  # checked once per scene: the hash reprs it all
-            if entry["scene_hash"] != truth.scene_hash(scene):
-                raise CacheError(f"cache entry of {scene.name} is stale (the generator "
-                                 "changed); rebuild the cache")
+        if scene.name not in self._scenes:
             key = (str(self.folder.resolve()), self.manifest["fingerprint"], scene.name,
                    entry["scene_hash"])
+            # checked once per scene and process (the hash reprs the whole scene): a table
+            # in _TABLES was read after its entry's hash matched the generator's scene
             if key not in _TABLES:
+                if entry["scene_hash"] != truth.scene_hash(scene):
+                    raise CacheError(f"cache entry of {scene.name} is stale (the generator "
+                                     "changed); rebuild the cache")
                 _TABLES[key] = self._read(scene.name, room)
             self._scenes[scene.name] = _TABLES[key]
         d = self._scenes[scene.name]

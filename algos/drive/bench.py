@@ -6,6 +6,12 @@
   over the updates after the first (warm-up), rollout + learning, wall time.
 
 ``train_over_env`` = training / env-only (goal ≥ 0.5).
+
+The roofline (`algos.roofline`) stands beside them: the matrix-product FLOPs the learner
+process spends per agent-step (counted in a separate two-update run, since counting
+slows the ops it counts), this machine's best one-thread product rate, and the
+agent-steps/s the learner's one thread could reach at that rate (rollout and env not
+counted).
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import numpy as np
 
 from algos.drive.pool import WorkerPool
 from algos.drive.train import TrainConfig, env_options_for, policy_spec, train
+from algos.roofline import bound, flops_of, matmul_rate
 
 
 def bench_train(cfg: TrainConfig, updates: int = 6) -> dict[str, Any]:
@@ -48,6 +55,9 @@ def bench_train(cfg: TrainConfig, updates: int = 6) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="oih-bench-train-") as tmp:
         train(cfg, tmp, on_update=rows.append)
     later = rows[1:]
+    flops = learner_flops_per_step(cfg)
+    rate = matmul_rate(1)
+    ceiling = bound(flops, rate)
     steps = sum(r["steps"] - p["steps"] for p, r in zip(rows[:-1], rows[1:], strict=True))
     wall = sum(r["rollout_s"] + r["learn_s"] for r in later)
     train_rate = steps / wall
@@ -61,4 +71,19 @@ def bench_train(cfg: TrainConfig, updates: int = 6) -> dict[str, Any]:
         "train_over_env": round(train_rate / env_rate, 3),
         "rollout_s_per_update": round(float(np.mean([r["rollout_s"] for r in later])), 3),
         "learn_s_per_update": round(float(np.mean([r["learn_s"] for r in later])), 3),
+        "gflop_per_agent_step": round(flops / 1e9, 6),
+        "matmul_gflop_per_s": round(rate / 1e9, 1),
+        "bound_agent_steps_per_s": round(ceiling, 1),
+        "train_over_bound": round(train_rate / ceiling, 3),
     }
+
+
+def learner_flops_per_step(cfg: TrainConfig, updates: int = 2) -> float:
+    """Matrix-product FLOPs of the learner process per agent-step (`updates` updates of
+    `cfg`, rollouts in worker processes as configured)."""
+    cfg = dataclasses.replace(cfg, steps=updates * cfg.batch_size,
+                              checkpoint_every=updates + 1)
+    rows: list[dict] = []
+    with tempfile.TemporaryDirectory(prefix="oih-bench-flops-") as tmp:
+        flops, _ = flops_of(lambda: train(cfg, tmp, on_update=rows.append))
+    return flops / rows[-1]["steps"]

@@ -6,11 +6,17 @@ Training frames/s counts the frames of the progress rows after the first (start-
 processes and the first updates are warm-up), over their wall time. Each process also
 reports its CPU time, so a figure measured on a shared machine can be read beside the CPU
 the run actually got.
+
+Beside them stands the roofline (`algos.roofline`): the matrix-product FLOPs of one
+training frame (the rollout's forward and the loss's backward, counted on real rollouts),
+this machine's best one-thread product rate, and the frames/s those two allow on the
+cores the run uses. A goal above that bound cannot be met by a faster trainer.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import tempfile
 import time
 from dataclasses import replace
@@ -20,8 +26,9 @@ import numpy as np
 import pandas as pd
 
 from algos.nav.config import NavTrainConfig
-from algos.nav.train import train
+from algos.nav.train import Learner, RankActor, RankSpec, train
 from algos.nav.vecenv import VecNavEnv
+from algos.roofline import bound, flops_of, matmul_rate
 
 
 def _env_only(args) -> tuple[int, float, float]:
@@ -38,6 +45,27 @@ def _env_only(args) -> tuple[int, float, float]:
     return out
 
 
+def training_flops_per_frame(cfg: NavTrainConfig, rollouts: int = 3) -> float:
+    """Matrix-product FLOPs per training frame of `cfg`'s method: `rollouts` rollouts of
+    one process's envs with their gradients (forward in the rollout, backward of the loss;
+    SAVN's inner steps included), over the frames they played."""
+    cfg = replace(cfg, workers=1, device="cpu")
+    learner = Learner(cfg)
+    actor = RankActor(RankSpec(cfg, 0, 0), learner.model)
+
+    def rollouts_of_frames() -> int:
+        return sum(r.frames for _ in range(rollouts) for r in actor.gradients())
+
+    try:
+        actor.model.zero_grad(set_to_none=True)
+        flops, frames = flops_of(rollouts_of_frames)
+    finally:
+        actor.close()
+    if frames <= 0:
+        raise ValueError("the rollouts played no frames")
+    return flops / frames
+
+
 def bench_train_nav(cfg: NavTrainConfig, seconds: float = 60.0) -> dict[str, Any]:
     """Figures for ``oih bench train --world nav``; budget and validation are overridden."""
     n = max(cfg.workers, 1)
@@ -48,6 +76,10 @@ def bench_train_nav(cfg: NavTrainConfig, seconds: float = 60.0) -> dict[str, Any
                                     cfg.seed + 1000 * w) for w in range(n)])
     env_fps = sum(f for f, _, _ in res) / max(t for _, t, _ in res)
     env_cpu = sum(f for f, _, _ in res) / sum(c for _, _, c in res)
+    flops = training_flops_per_frame(cfg)
+    rate = matmul_rate(1)
+    cores = min(n * cfg.threads, os.cpu_count() or 1)
+    ceiling = bound(flops, rate, cores)
     with tempfile.TemporaryDirectory() as tmp:
         c0 = time.process_time()
         run = train(cfg, tmp)
@@ -64,6 +96,10 @@ def bench_train_nav(cfg: NavTrainConfig, seconds: float = 60.0) -> dict[str, Any
             "rooms": ",".join(cfg.rooms), "features": cfg.features, "start_rule": cfg.start_rule,
             "train_frames_per_s": round(train_fps, 1), "env_frames_per_s": round(env_fps, 1),
             "train_over_env": round(train_fps / env_fps, 4),
+            "gflop_per_frame": round(flops / 1e9, 5),
+            "matmul_gflop_per_s": round(rate / 1e9, 1),
+            "bound_frames_per_s": round(ceiling, 1),
+            "train_over_bound": round(train_fps / ceiling, 3),
             "env_frames_per_cpu_s": round(env_cpu, 1),
             "rank0_cpu_share": round(cpu0 / float(prog.wall_s.iloc[-1]), 3),
             "frames_timed": int(frames), "episodes": int(prog.episodes.iloc[-1]),

@@ -687,3 +687,30 @@ def test_a2c_learns_every_bathroom_target_of_four_scenes_well_above_random(tmp_p
         sr[name] = 100 * np.mean([r["success"] for r in rows])
         per_target[name] = pd.DataFrame(rows).groupby("target").success.mean().round(2)
     assert sr["a3c"] >= sr["random"] + 20, (sr, per_target)
+
+
+@pytest.mark.parametrize("envs,rollout", [(4, 8), (6, 5)])
+def test_the_roofline_counts_the_a3c_rollouts_products(world, envs, rollout):
+    """The bench's FLOPs per training frame against the A3C model's arithmetic, derived
+    by hand: the rollout's forward in the graph, the backward of the loss (twice the
+    forward, but no gradient of the frozen features nor of the state entering the
+    rollout), the target table once per rollout and the bootstrap step without gradient."""
+    from algos.nav.bench import training_flops_per_frame
+    from algos.nav.model import HIDDEN, MAP_CHANNELS, WORD_DIM
+    from algos.nav.train import feature_shape
+    from navsim.catalog import CATEGORIES
+
+    cfg = tiny(world, "a3c", envs=envs, rollout=rollout)
+    C, H, W = feature_shape(cfg.env_options("train"))
+    conv = 2 * H * W * C * MAP_CHANNELS  # the 1x1 convolution over the cells
+    lstm_in = 256 + 256 + 10  # visual, target, previous action
+    step = 2 * (MAP_CHANNELS * H * W * 256 + (lstm_in + HIDDEN) * 4 * HIDDEN)
+    heads = 2 * HIDDEN * (6 + 1)  # actor and critic
+    goal = 2 * (WORD_DIM * 512 + 512 * 256)  # one target's word vector -> LSTM input
+    frames = envs * rollout
+    per_rollout = (frames * (2 * conv + 3 * step + 3 * heads)
+                   + 3 * len(CATEGORIES) * goal
+                   - envs * 2 * HIDDEN * 4 * HIDDEN
+                   + envs * (conv + step + goal))
+    assert training_flops_per_frame(cfg, rollouts=3) == pytest.approx(per_rollout / frames,
+                                                                      rel=1e-3)

@@ -1,0 +1,35 @@
+"""The roofline's FLOP count against products whose FLOPs are known."""
+
+import pytest
+import torch
+
+from algos.roofline import bound, flops_of
+
+
+def test_a_product_and_its_backward_count_six_mkn():
+    m, k, n = 7, 11, 13
+    x = torch.randn(m, k, requires_grad=True)
+    w = torch.randn(k, n, requires_grad=True)
+
+    def work():
+        y = x @ w
+        y.tanh().sum().backward()  # elementwise work is not counted
+        return y.shape
+
+    flops, shape = flops_of(work)
+    # forward 2mkn; backward: dL/dx and dL/dw, 2mkn each
+    assert flops == 6 * m * k * n
+    assert shape == (m, n)
+
+
+def test_a_product_without_gradients_counts_its_forward_only():
+    x, w = torch.randn(5, 3), torch.randn(3, 4)
+    with torch.no_grad():
+        flops, _ = flops_of(lambda: torch.nn.functional.linear(x, w.T))
+    assert flops == 2 * 5 * 3 * 4
+
+
+def test_bound_refuses_work_without_products():
+    with pytest.raises(ValueError, match="positive"):
+        bound(0.0, 1e9)
+    assert bound(2e6, 1e9, processes=2) == pytest.approx(1000.0)
