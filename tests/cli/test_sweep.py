@@ -69,6 +69,26 @@ def test_nav_results_preset_gives_every_method_the_same_budget_and_evaluation():
     assert {t.values["seed"] for t in mini} == {0}
 
 
+def test_nav_frames_preset_differs_from_nav_results_only_in_the_budget():
+    """Equal frames beside equal wall clock: the same trials, steps and evaluation, a
+    frame budget instead of minutes (and so other trial names: both fit in one root)."""
+    def without_budget(trial):
+        args = list(trial.steps[0].args)
+        for flag in ("--budget", "--out"):  # the run folder's name holds the budget
+            i = args.index(flag)
+            args[i:i + 2] = []
+        return (trial.values["method"], trial.values["seed"], tuple(args),
+                tuple(len(s.args) for s in trial.steps))
+
+    frames = plan(load_preset("nav-frames", "full"), "/r")
+    clock = plan(load_preset("nav-results", "full"), "/r")
+    learned = [t for t in frames if t.values["method"] != "random"]
+    assert {t.values["budget"] for t in learned} == {"600000frames"}
+    assert sorted(map(without_budget, learned)) == sorted(
+        without_budget(t) for t in clock if t.values["method"] != "random")
+    assert not {t.name for t in learned} & {t.name for t in clock}
+
+
 def test_dry_run_lists_the_grid_and_runs_nothing(oih, tmp_path):
     root = tmp_path / "root"
     res = oih("sweep", "table-6-3", "--dry-run", "--out", root)
