@@ -393,10 +393,12 @@ class CachedViews:
         try:
             with np.load(base / "graph.npz") as g:
                 d = {k: g[k] for k in g.files}
+            # plain ndarray views of the maps: indexing a np.memmap costs more than the
+            # env step itself (its subclass hooks run on every state read)
             if self.has_rgb:
-                d["rgb"] = np.load(base / "rgb.npy", mmap_mode="r")
+                d["rgb"] = np.load(base / "rgb.npy", mmap_mode="r").view(np.ndarray)
             if self.has_features:
-                d["features"] = np.load(base / "features.npy", mmap_mode="r")
+                d["features"] = np.load(base / "features.npy", mmap_mode="r").view(np.ndarray)
         except (OSError, ValueError, KeyError) as exc:
             raise CacheError(f"cache files of {name} in {self.folder} are unreadable: {exc}") \
                 from None
