@@ -2,8 +2,10 @@
 batched trainer on the cached env, against env-only frames/s (uniform random actions, the
 same processes and envs, no model).
 
-Training frames/s counts the frames of the progress rows after the first (start-up of the
-processes and the first updates are warm-up), over their wall time. Each process also
+Training frames/s counts the frames of the progress rows of the run's second half, over
+their wall time: the first half holds the start-up of the processes and each process's
+first visit to every scene (scene generation, start cells, transitions), which a long run
+pays once. Each process also
 reports its CPU time, so a figure measured on a shared machine can be read beside the CPU
 the run actually got.
 
@@ -85,11 +87,11 @@ def bench_train_nav(cfg: NavTrainConfig, seconds: float = 60.0) -> dict[str, Any
         run = train(cfg, tmp)
         cpu0 = time.process_time() - c0
         prog = pd.read_csv(run.path / "progress.csv")
-    if len(prog) < 3:
+    half = prog[prog.wall_s >= prog.wall_s.iloc[-1] / 2]
+    if len(prog) < 3 or len(half) < 2:
         raise ValueError("the run was too short to measure; raise --seconds")
-    after = prog.iloc[1:]
-    frames = after.frames.iloc[-1] - prog.frames.iloc[0]
-    wall = after.wall_s.iloc[-1] - prog.wall_s.iloc[0]
+    frames = half.frames.iloc[-1] - half.frames.iloc[0]
+    wall = half.wall_s.iloc[-1] - half.wall_s.iloc[0]
     train_fps = float(frames / wall)
     return {"method": cfg.method, "algorithm": cfg.algorithm, "workers": cfg.workers,
             "envs": cfg.envs, "rollout": cfg.rollout, "threads": cfg.threads,
