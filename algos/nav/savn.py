@@ -112,6 +112,7 @@ class Deltas:
         steps one inner step adapts on (the rank of a low-rank slot)."""
         self.maps, self.n, self.steps, self.window = maps, n, steps, window
         self.recording: dict[str, list] | None = None
+        self._fused: dict = {}
         self.dense: dict[str, bool] = {}
         self.t: dict[str, list[dict[str, Tensor]]] = {}
         self.alive = torch.zeros(n, steps, device=device, dtype=dtype)
@@ -152,18 +153,34 @@ class Deltas:
             return y
         cells = x.ndim == 3
         xs = x if cells else x.unsqueeze(1)
-        live = self.alive.to(y.dtype)
-        corr = None
-        for k, t in enumerate(slots):
-            c = xs @ t["D"] if "D" in t else (xs @ t["A"]) @ t["B"]
-            if "b" in t:
-                c = c + t["b"].unsqueeze(1)
-            c = c * live[:, k].view(-1, 1, 1)
-            corr = c if corr is None else corr + c
+        f = self._fuse(name, y.dtype)
+        corr = xs @ f["D"] if "D" in f else (xs @ f["A"]) @ f["B"]
+        if "b" in f:
+            corr = corr + f["b"].unsqueeze(1)
         out = y + (corr if cells else corr.squeeze(1))
         if self.recording is not None:
             self.recording.setdefault(name, []).append((x, out))
         return out
+
+    def _fuse(self, name: str, dtype) -> dict[str, Tensor]:
+        """The live slots of map `name` as one update, Σ_k alive_k (ΔW_k, Δb_k): the dense
+        ΔW summed, the factors concatenated along the rank (alive folded into B), so
+        `apply` takes one product per map instead of one per slot. Kept until a slot or
+        `alive` changes (the window's steps reuse it; gradients flow through it)."""
+        key = (name, dtype)
+        if key not in self._fused:
+            live = self.alive.to(dtype)
+            slots, f = self.t[name], {}
+            if "D" in slots[0]:
+                f["D"] = sum(t["D"] * live[:, k].view(-1, 1, 1) for k, t in enumerate(slots))
+            else:
+                f["A"] = torch.cat([t["A"] for t in slots], dim=2)
+                f["B"] = torch.cat([t["B"] * live[:, k].view(-1, 1, 1)
+                                    for k, t in enumerate(slots)], dim=1)
+            if "b" in slots[0]:
+                f["b"] = sum(t["b"] * live[:, k].view(-1, 1) for k, t in enumerate(slots))
+            self._fused[key] = f
+        return self._fused[key]
 
     def weight_delta(self, name: str) -> Tensor:
         """ΔW of every env (E, in, out), materialised (for checks)."""
@@ -187,10 +204,12 @@ class Deltas:
         """A new episode starts where `mask`: its updates no longer apply."""
         if bool(mask.any()):
             self.alive = self.alive * (~mask).to(self.alive.dtype).unsqueeze(1)
+            self._fused = {}
 
     def detach(self) -> None:
         self.t = {m: [{k: v.detach() for k, v in t.items()} for t in slots]
                   for m, slots in self.t.items()}
+        self._fused = {}
 
     # ---- the inner step ----------------------------------------------------------------
     def update(self, loss: Tensor, lr: float, create_graph: bool) -> dict[str, dict]:
@@ -236,3 +255,4 @@ class Deltas:
             live = torch.zeros_like(self.alive)
             live[rows, k] = 1
             self.alive = torch.maximum(self.alive, live)
+        self._fused = {}
