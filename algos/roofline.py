@@ -6,11 +6,12 @@ of a piece of work (forward and backward, torch's `FlopCounterMode`), `matmul_ra
 measures this machine's best fp32 product rate, and their quotient bounds the rate a
 benchmark can reach: a goal above the bound needs a smaller model or a faster machine,
 not a faster trainer. Elementwise work, the env and Python are not counted, so the bound
-is optimistic.
+is optimistic. The rate is fp32's: a run under bf16 autocast is held to the fp32 bound.
 """
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 
@@ -46,8 +47,16 @@ def matmul_rate(threads: int = 1, seconds: float = 1.0, size: int = 1024) -> flo
     return 2.0 * size**3 / best
 
 
-def bound(flops_per_item: float, rate: float, processes: int = 1) -> float:
-    """Items (frames, agent-steps) per second at `rate` FLOP/s in each of `processes`."""
+def bound(flops_per_item: float, rate: float, cores: int = 1) -> float:
+    """Items (frames, agent-steps) per second at `rate` FLOP/s on each of `cores` cores."""
     if flops_per_item <= 0:
         raise ValueError("flops_per_item must be positive")
-    return processes * rate / flops_per_item
+    return cores * rate / flops_per_item
+
+
+def usable_cores() -> int:
+    """Cores this process may run on (its affinity mask, not the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1

@@ -103,7 +103,10 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
     nepo >= 5000 agent-steps/s). With --world nav: A3C training frames/s on the cached
     env, with the env-only rate beside it (goals on a 2-core machine: a3c >= 10,000,
     gve >= 5,000, savn >= 3,000 frames/s); several methods, worker or thread counts are
-    measured one after another."""
+    measured one after another. Both worlds print the matrix-product roofline beside the
+    rate: FLOPs per frame (nav) or per learner agent-step (drive), the machine's best
+    one-thread product rate, the rate they allow (bound_...) and the share reached
+    (train_over_bound)."""
     choice(world, ["drive", "nav"], "world")
     counts = int_list(workers, "--workers")
     if world == "nav":

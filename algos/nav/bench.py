@@ -5,20 +5,20 @@ same processes and envs, no model).
 Training frames/s counts the frames of the progress rows of the run's second half, over
 their wall time: the first half holds the start-up of the processes and each process's
 first visit to every scene (scene generation, start cells, transitions), which a long run
-pays once. Each process also
-reports its CPU time, so a figure measured on a shared machine can be read beside the CPU
-the run actually got.
+pays once. Each process also reports its CPU time, so a figure measured on a shared
+machine can be read beside the CPU the run actually got.
 
 Beside them stands the roofline (`algos.roofline`): the matrix-product FLOPs of one
-training frame (the rollout's forward and the loss's backward, counted on real rollouts),
-this machine's best one-thread product rate, and the frames/s those two allow on the
-cores the run uses. A goal above that bound cannot be met by a faster trainer.
+training frame (the rollout's forward and the loss's backward, counted on real rollouts
+after the timed run, once per method and env setting; ForeSI's generator fits, made by
+the learner between updates, are not counted), this machine's best one-thread product
+rate, and the frames/s those two allow on the cores the run uses. A goal above that
+bound cannot be met by a faster trainer.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
-import os
 import tempfile
 import time
 from dataclasses import replace
@@ -30,7 +30,7 @@ import pandas as pd
 from algos.nav.config import NavTrainConfig
 from algos.nav.train import Learner, RankActor, RankSpec, train
 from algos.nav.vecenv import VecNavEnv
-from algos.roofline import bound, flops_of, matmul_rate
+from algos.roofline import bound, flops_of, matmul_rate, usable_cores
 
 
 def _env_only(args) -> tuple[int, float, float]:
@@ -45,6 +45,16 @@ def _env_only(args) -> tuple[int, float, float]:
     out = frames, time.perf_counter() - t0, time.process_time() - c0
     vec.close()
     return out
+
+
+_FLOPS: dict[tuple, float] = {}
+
+
+def _flops_key(cfg: NavTrainConfig) -> tuple:
+    """What FLOPs per frame depend on (not workers, threads, seed or budget)."""
+    return (cfg.method, cfg.envs, cfg.rollout, cfg.features, cfg.rooms, cfg.scenes,
+            cfg.targets, cfg.setup, cfg.start_rule, cfg.algorithm, cfg.resolution,
+            cfg.cache_dir, cfg.prior)
 
 
 def training_flops_per_frame(cfg: NavTrainConfig, rollouts: int = 3) -> float:
@@ -78,15 +88,18 @@ def bench_train_nav(cfg: NavTrainConfig, seconds: float = 60.0) -> dict[str, Any
                                     cfg.seed + 1000 * w) for w in range(n)])
     env_fps = sum(f for f, _, _ in res) / max(t for _, t, _ in res)
     env_cpu = sum(f for f, _, _ in res) / sum(c for _, _, c in res)
-    flops = training_flops_per_frame(cfg)
-    rate = matmul_rate(1)
-    cores = min(n * cfg.threads, os.cpu_count() or 1)
-    ceiling = bound(flops, rate, cores)
     with tempfile.TemporaryDirectory() as tmp:
         c0 = time.process_time()
         run = train(cfg, tmp)
         cpu0 = time.process_time() - c0
         prog = pd.read_csv(run.path / "progress.csv")
+    # counted after the timed run: its rollouts would warm rank 0's scene caches
+    key = _flops_key(cfg)
+    if key not in _FLOPS:
+        _FLOPS[key] = training_flops_per_frame(cfg)
+    flops = _FLOPS[key]
+    rate = matmul_rate(1)
+    ceiling = bound(flops, rate, min(n * cfg.threads, usable_cores()))
     half = prog[prog.wall_s >= prog.wall_s.iloc[-1] / 2]
     if len(prog) < 3 or len(half) < 2:
         raise ValueError("the run was too short to measure; raise --seconds")

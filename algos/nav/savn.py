@@ -112,7 +112,7 @@ class Deltas:
         steps one inner step adapts on (the rank of a low-rank slot)."""
         self.maps, self.n, self.steps, self.window = maps, n, steps, window
         self.recording: dict[str, list] | None = None
-        self._fused: dict = {}
+        self._fused: dict[str, dict[str, Tensor]] = {}
         self.dense: dict[str, bool] = {}
         self.t: dict[str, list[dict[str, Tensor]]] = {}
         self.alive = torch.zeros(n, steps, device=device, dtype=dtype)
@@ -153,8 +153,12 @@ class Deltas:
             return y
         cells = x.ndim == 3
         xs = x if cells else x.unsqueeze(1)
-        f = self._fuse(name, y.dtype)
-        corr = xs @ f["D"] if "D" in f else (xs @ f["A"]) @ f["B"]
+        f = self._fuse(name)
+        if "D" in f:
+            corr = xs @ f["D"]
+        else:  # alive weighs the rank axis: a reset changes no factor
+            live = self.alive.to(y.dtype).repeat_interleave(self.window, dim=1)
+            corr = ((xs @ f["A"]) * live.unsqueeze(1)) @ f["B"]
         if "b" in f:
             corr = corr + f["b"].unsqueeze(1)
         out = y + (corr if cells else corr.squeeze(1))
@@ -162,25 +166,24 @@ class Deltas:
             self.recording.setdefault(name, []).append((x, out))
         return out
 
-    def _fuse(self, name: str, dtype) -> dict[str, Tensor]:
-        """The live slots of map `name` as one update, Σ_k alive_k (ΔW_k, Δb_k): the dense
-        ΔW summed, the factors concatenated along the rank (alive folded into B), so
-        `apply` takes one product per map instead of one per slot. Kept until a slot or
-        `alive` changes (the window's steps reuse it; gradients flow through it)."""
-        key = (name, dtype)
-        if key not in self._fused:
-            live = self.alive.to(dtype)
-            slots, f = self.t[name], {}
-            if "D" in slots[0]:
+    def _fuse(self, name: str) -> dict[str, Tensor]:
+        """The slots of map `name` as one update, so `apply` takes one product per map
+        instead of one per slot: the low-rank factors concatenated along the rank (alive
+        is applied on that axis in `apply`), the dense ΔW and the Δb summed with their
+        alive weights. The factors are kept until a slot changes (`write`, `detach`), the
+        alive-weighted sums also until `reset`: every change of `t` or `alive` must clear
+        what depends on it in `_fused`, or steps would use a stale update. Gradients flow
+        through it."""
+        slots, f, live = self.t[name], self._fused.setdefault(name, {}), self.alive
+        if "D" in slots[0]:
+            if "D" not in f:
                 f["D"] = sum(t["D"] * live[:, k].view(-1, 1, 1) for k, t in enumerate(slots))
-            else:
-                f["A"] = torch.cat([t["A"] for t in slots], dim=2)
-                f["B"] = torch.cat([t["B"] * live[:, k].view(-1, 1, 1)
-                                    for k, t in enumerate(slots)], dim=1)
-            if "b" in slots[0]:
-                f["b"] = sum(t["b"] * live[:, k].view(-1, 1) for k, t in enumerate(slots))
-            self._fused[key] = f
-        return self._fused[key]
+        elif "A" not in f:
+            f["A"] = torch.cat([t["A"] for t in slots], dim=2)
+            f["B"] = torch.cat([t["B"] for t in slots], dim=1)
+        if "b" in slots[0] and "b" not in f:
+            f["b"] = sum(t["b"] * live[:, k].view(-1, 1) for k, t in enumerate(slots))
+        return f
 
     def weight_delta(self, name: str) -> Tensor:
         """ΔW of every env (E, in, out), materialised (for checks)."""
@@ -204,7 +207,9 @@ class Deltas:
         """A new episode starts where `mask`: its updates no longer apply."""
         if bool(mask.any()):
             self.alive = self.alive * (~mask).to(self.alive.dtype).unsqueeze(1)
-            self._fused = {}
+            # the factors do not depend on alive; the alive-weighted sums do
+            self._fused = {m: {k: v for k, v in f.items() if k in ("A", "B")}
+                           for m, f in self._fused.items()}
 
     def detach(self) -> None:
         self.t = {m: [{k: v.detach() for k, v in t.items()} for t in slots]

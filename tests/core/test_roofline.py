@@ -32,4 +32,20 @@ def test_a_product_without_gradients_counts_its_forward_only():
 def test_bound_refuses_work_without_products():
     with pytest.raises(ValueError, match="positive"):
         bound(0.0, 1e9)
-    assert bound(2e6, 1e9, processes=2) == pytest.approx(1000.0)
+    assert bound(2e6, 1e9, cores=2) == pytest.approx(1000.0)
+
+
+def test_matmul_rate_leaves_the_thread_count_and_refuses_bad_settings():
+    from algos.roofline import matmul_rate
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        # a 64x64 product takes 2 * 64**3 FLOPs, so the rate must exceed that per second
+        assert matmul_rate(threads=1, seconds=0.05, size=64) > 2 * 64**3
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+    for bad in ({"threads": 0}, {"seconds": 0.0}, {"size": 0}):
+        with pytest.raises(ValueError, match="positive"):
+            matmul_rate(**bad)

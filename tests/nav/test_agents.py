@@ -700,6 +700,8 @@ def test_the_roofline_counts_the_a3c_rollouts_products(world, envs, rollout):
     from algos.nav.train import feature_shape
     from navsim.catalog import CATEGORIES
 
+    # 3 rollouts of at most 8 steps end no episode by truncation (50 steps), so no
+    # truncation's bootstrap step enters the count
     cfg = tiny(world, "a3c", envs=envs, rollout=rollout)
     C, H, W = feature_shape(cfg.env_options("train"))
     conv = 2 * H * W * C * MAP_CHANNELS  # the 1x1 convolution over the cells
