@@ -184,13 +184,15 @@ def _train_nav(methods: str, workers: list[int], threads: list[int], envs: int, 
     positive(seconds, "--seconds")
     results = []
     for m in names:
+        flops = None  # counted once per method: workers and threads do not change it
         for w in workers:
             for t in threads:
                 if len(names) * len(workers) * len(threads) > 1:
                     typer.echo(f"bench train: {m}, {w} workers, {t} threads ...", err=True)
                 cfg = NavTrainConfig(method=m, seed=seed, workers=w, envs=envs, rollout=rollout,
                                      threads=t, rooms=("bathroom", "kitchen"))
-                results.append(bench_train_nav(cfg, seconds))
+                results.append(bench_train_nav(cfg, seconds, flops))
+                flops = results[-1].pop("flops_per_frame")
     _print_settings(results, "train_frames_per_s", as_json,
                     lambda r: f"fastest {r['method']}: {r['train_frames_per_s']} frames/s "
                               f"with {r['workers']} workers x {r['threads']} threads "

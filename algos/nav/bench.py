@@ -10,7 +10,7 @@ machine can be read beside the CPU the run actually got.
 
 Beside them stands the roofline (`algos.roofline`): the matrix-product FLOPs of one
 training frame (the rollout's forward and the loss's backward, counted on real rollouts
-after the timed run, once per method and env setting; ForeSI's generator fits, made by
+after the timed run, once per method in a bench run; ForeSI's generator fits, made by
 the learner between updates, are not counted), this machine's best one-thread product
 rate, and the frames/s those two allow on the cores the run uses. A goal above that
 bound cannot be met by a faster trainer.
@@ -47,16 +47,6 @@ def _env_only(args) -> tuple[int, float, float]:
     return out
 
 
-_FLOPS: dict[tuple, float] = {}
-
-
-def _flops_key(cfg: NavTrainConfig) -> tuple:
-    """What FLOPs per frame depend on (not workers, threads, seed or budget)."""
-    return (cfg.method, cfg.envs, cfg.rollout, cfg.features, cfg.rooms, cfg.scenes,
-            cfg.targets, cfg.setup, cfg.start_rule, cfg.algorithm, cfg.resolution,
-            cfg.cache_dir, cfg.prior)
-
-
 def training_flops_per_frame(cfg: NavTrainConfig, rollouts: int = 3) -> float:
     """Matrix-product FLOPs per training frame of `cfg`'s method: `rollouts` rollouts of
     one process's envs with their gradients (forward in the rollout, backward of the loss;
@@ -78,8 +68,11 @@ def training_flops_per_frame(cfg: NavTrainConfig, rollouts: int = 3) -> float:
     return flops / frames
 
 
-def bench_train_nav(cfg: NavTrainConfig, seconds: float = 60.0) -> dict[str, Any]:
-    """Figures for ``oih bench train --world nav``; budget and validation are overridden."""
+def bench_train_nav(cfg: NavTrainConfig, seconds: float = 60.0,
+                    flops: float | None = None) -> dict[str, Any]:
+    """Figures for ``oih bench train --world nav``; budget and validation are overridden.
+    `flops`: FLOPs per frame already counted for this method and env setting (they do not
+    depend on workers or threads); None counts them."""
     n = max(cfg.workers, 1)
     cfg = replace(cfg, budget=f"{seconds / 60:.4f}minutes", val_every=0,
                   log_every=max(50, cfg.envs * n), checkpoint_every=10**9)
@@ -93,16 +86,13 @@ def bench_train_nav(cfg: NavTrainConfig, seconds: float = 60.0) -> dict[str, Any
         run = train(cfg, tmp)
         cpu0 = time.process_time() - c0
         prog = pd.read_csv(run.path / "progress.csv")
-    # counted after the timed run: its rollouts would warm rank 0's scene caches
-    key = _flops_key(cfg)
-    if key not in _FLOPS:
-        _FLOPS[key] = training_flops_per_frame(cfg)
-    flops = _FLOPS[key]
-    rate = matmul_rate(1)
-    ceiling = bound(flops, rate, min(n * cfg.threads, usable_cores()))
     half = prog[prog.wall_s >= prog.wall_s.iloc[-1] / 2]
     if len(prog) < 3 or len(half) < 2:
         raise ValueError("the run was too short to measure; raise --seconds")
+    if flops is None:  # after the timed run: its rollouts would warm rank 0's scene caches
+        flops = training_flops_per_frame(cfg)
+    rate = matmul_rate(1)
+    ceiling = bound(flops, rate, min(n * cfg.threads, usable_cores()))
     frames = half.frames.iloc[-1] - half.frames.iloc[0]
     wall = half.wall_s.iloc[-1] - half.wall_s.iloc[0]
     train_fps = float(frames / wall)
@@ -111,7 +101,7 @@ def bench_train_nav(cfg: NavTrainConfig, seconds: float = 60.0) -> dict[str, Any
             "rooms": ",".join(cfg.rooms), "features": cfg.features, "start_rule": cfg.start_rule,
             "train_frames_per_s": round(train_fps, 1), "env_frames_per_s": round(env_fps, 1),
             "train_over_env": round(train_fps / env_fps, 4),
-            "gflop_per_frame": round(flops / 1e9, 5),
+            "gflop_per_frame": round(flops / 1e9, 5), "flops_per_frame": flops,
             "matmul_gflop_per_s": round(rate / 1e9, 1),
             "bound_frames_per_s": round(ceiling, 1),
             "train_over_bound": round(train_fps / ceiling, 3),
