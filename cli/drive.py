@@ -18,6 +18,9 @@ import typer
 
 from cli.errors import choice, non_negative, out_file, positive
 
+RESPAWN_HELP = ("where agents respawn: entry (each lane's first slot, as MetaDrive) | any "
+                "(every free slot)")
+
 app = typer.Typer(no_args_is_help=True,
                   help="The driving world: reference-policy rollouts, trajectory maps, "
                        "training, evaluation, training curves and emotion pictures.")
@@ -40,6 +43,7 @@ def rollout(
                                                     "SA)"),
     agents: int = typer.Option(None, help="agents on the road (default: the scenario's)"),
     horizon: int = typer.Option(1000, help="decisions during which agents respawn"),
+    respawn_slots: str = typer.Option(None, help=RESPAWN_HELP + " (default: entry)"),
     irrational: float = typer.Option(0.3, help="fraction of irrational agents"),
     background: int = typer.Option(0, help="SUMO-driven background vehicles"),
     out: Path = typer.Option(Path("runs/drive-rollout"), help="run directory to write"),
@@ -53,7 +57,7 @@ def rollout(
 
     from algos.drive.rollout import POLICIES, RolloutConfig, run_drive_rollout
     from reports.metrics import run_metrics
-    from sumo_nets.config import EMOTION_MODELS, EMOTION_MODES
+    from sumo_nets.config import EMOTION_MODELS, EMOTION_MODES, RESPAWN_SLOTS
 
     choice(scenario, scenario_names(), "scenario")
     choice(policy, POLICIES, "policy")
@@ -68,6 +72,9 @@ def rollout(
         positive(agents, "--agents")
     options = {"emotion": emotion, "horizon": horizon, "irrational_fraction": irrational,
                "background_vehicles": background, "emotion_model": emotion_model}
+    if respawn_slots is not None:
+        choice(respawn_slots, RESPAWN_SLOTS, "respawn slots")
+        options["respawn_slots"] = respawn_slots
     if agents is not None:
         options["num_agents"] = agents
     cfg = RolloutConfig(scenario=scenario, policy=policy, episodes=episodes, seed=seed,
@@ -132,6 +139,7 @@ def train(
     agents: int = typer.Option(None, help="agents on the road (default: the scenario's)"),
     horizon: int = typer.Option(1000, help="decisions during which agents respawn"),
     end_factor: int = typer.Option(5, help="episode cut at end_factor x horizon decisions"),
+    respawn_slots: str = typer.Option(None, help=RESPAWN_HELP + " (default: entry)"),
     central_critic: bool = typer.Option(False, help="ippo: neighbourhood-mean critic input"),
     lr: float = typer.Option(3e-4, help="Adam learning rate"),
     grad_clip: str = typer.Option("separate", help="separate: clip the actor's and the "
@@ -159,11 +167,14 @@ def train(
     from algos.drive.train import train as run_training
     from algos.nepo import NePOConfig
     from algos.ppo import GRAD_CLIPS, PPOConfig
+    from sumo_nets.config import RESPAWN_SLOTS
 
     choice(scenario, scenario_names(), "scenario")
     choice(method, METHODS, "method")
     choice(grad_clip, GRAD_CLIPS, "grad clip")
     choice(lcf_gradient, LCF_GRADIENTS, "LCF gradient")
+    if respawn_slots is not None:
+        choice(respawn_slots, RESPAWN_SLOTS, "respawn slots")
     for value, name in ((steps, "--steps"), (batch, "--batch"), (horizon, "--horizon"),
                         (end_factor, "--end-factor"), (lr, "--lr"),
                         (checkpoint_every, "--checkpoint-every")):
@@ -184,6 +195,8 @@ def train(
                       ppo=PPOConfig(lr=lr, grad_clip=grad_clip),
                       nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef,
                                                mi_horizon=mi_horizon))
+    if respawn_slots is not None:
+        cfg.respawn_slots = respawn_slots
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
@@ -226,6 +239,8 @@ def eval_(
     end_factor: int = typer.Option(None, help="episode cut at end_factor x horizon decisions "
                                               "(default: the training env's)"),
     agents: int = typer.Option(None, help="agents on the road (default: the training env's)"),
+    respawn_slots: str = typer.Option(None, help=RESPAWN_HELP + " (default: the training "
+                                                                "env's)"),
     deterministic: bool = typer.Option(
         False, "--deterministic/--stochastic",
         help="act with the mean action tanh(mu) (default: sample, as the thesis evaluates)"),
@@ -235,7 +250,7 @@ def eval_(
     emotion: `oih report drive RUNS/*/eval/*`)."""
     from algos.drive.eval import CHECKPOINTS, EvalConfig, evaluate
     from reports.metrics import run_metrics
-    from sumo_nets.config import EMOTION_MODES
+    from sumo_nets.config import EMOTION_MODES, RESPAWN_SLOTS
 
     choice(emotion, EMOTION_MODES, "emotion mode")
     choice(checkpoint, CHECKPOINTS, "checkpoint")
@@ -247,12 +262,15 @@ def eval_(
                         (agents, "--agents")):
         if value is not None:
             positive(value, name)
+    if respawn_slots is not None:
+        choice(respawn_slots, RESPAWN_SLOTS, "respawn slots")
     if irrational is not None and not 0.0 <= irrational <= 1.0:
         raise ValueError(f"--irrational must lie in [0, 1], got {irrational}")
     cfg = EvalConfig(episodes=episodes, emotion=emotion, irrational_fraction=irrational,
                      seed=seed, checkpoint=checkpoint, workers=workers,
                      deterministic=deterministic, horizon=horizon, end_factor=end_factor,
-                     num_agents=agents, validation_episodes=validation_episodes)
+                     num_agents=agents, respawn_slots=respawn_slots,
+                     validation_episodes=validation_episodes)
     run = evaluate(run_dir, cfg, out, force=force,
                    on_episode=lambda k: typer.echo(f"episode {k + 1}/{episodes} done"))
     m = run_metrics(run.read_table("episodes.csv"), int(run.config["horizon"]))

@@ -1,5 +1,5 @@
-"""`oih report drive | nav | table | curves | value-error | maps | html`: tables and figures
-from run directories.
+"""`oih report drive | crashes | nav | table | curves | value-error | maps | html`: tables
+and figures from run directories.
 
 `drive` and `nav` take run directories; the others take sweep roots (`oih sweep --out ROOT`)
 or run directories, searched recursively. Each command checks its options and calls
@@ -62,6 +62,27 @@ def drive(run_dirs: list[Path] = typer.Argument(..., help="drive run directories
     typer.echo(markdown, nl=False)
     if out is not None:
         _write(out, summary_to_csv(summary) if out.suffix.lower() == ".csv" else markdown)
+
+
+@app.command("crashes")
+def crashes(run_dirs: list[Path] = typer.Argument(..., help="drive evaluation run directories"),
+            out: Path | None = typer.Option(None, help="also write the table (.md or .csv)"),
+            ) -> None:
+    """Where agents crash: crash rate per SUMO collision type (junction, rear-end, side) and
+    the metres driven at the crash, mean ± 95 % t-interval over runs."""
+    from reports.crashes import crash_table
+    from reports.drive_tables import to_markdown
+    from reports.runs import load_drive_run
+
+    out_file(out, TABLE_SUFFIXES, "table")
+    runs = [load_drive_run(p) for p in run_dirs]
+    _warn_unfinished(runs)
+    numbers, display, note = crash_table(runs)
+    markdown = to_markdown(display, note)
+    typer.echo(markdown, nl=False)
+    if out is not None:
+        _write(out, numbers.reset_index().to_csv(index=False)
+               if out.suffix.lower() == ".csv" else markdown)
 
 
 @app.command("nav")

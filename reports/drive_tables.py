@@ -6,6 +6,8 @@ mean ± 95 % t-interval over runs.
 - `drive_runs_frame`: one row of metrics per run.
 - `drive_result_table`, `DRIVE_METRICS`: the drive table of `oih report table` (a
   `reports.result_table.ResultTable`, with bold best and thesis columns).
+- `load_runs`, `group_keys`, `key_frame`: the grouping every drive table shares
+  (`reports.crashes` too).
 
 Each run directory gives one value per metric (`reports.metrics.run_metrics`: the mean
 over its env episodes). Runs share a row only when they also share their env settings
@@ -48,18 +50,21 @@ COLUMNS: dict[str, tuple[str, int]] = {
 }
 LOWER_IS_BETTER = ("cv", "safety", "crash_rate", "off_route_rate")
 DRIVE_METRICS = [Metric(k, *COLUMNS[k], k not in LOWER_IS_BETTER) for k in METRICS]
-# The labels the method key can get (`_key_label`); every other key is context for "best".
+# The labels the method key can get (`key_label`); every other key is context for "best".
 METHOD_LABELS = ("Method", "Policy", "Method / Policy")
 TABLE_NOTE = (f"{CI_NOTE}. Safety, Crash Rate, Off-route Rate and CV: lower is better.")
 ENV_LABELS = {"horizon": "Horizon", "cut": "Cut", "agents": "Agents",
-              "irrational": "Irrational", "life_cap": "Life cap", "checkpoint": "Checkpoint",
+              "irrational": "Irrational", "life_cap": "Life cap", "respawn": "Respawn",
+              "checkpoint": "Checkpoint",
               "actions": "Actions"}
 ENV_TEXT = {"horizon": "horizon", "cut": "episode cut (end_factor x horizon)",
             "agents": "agents", "irrational": "irrational fraction", "life_cap": "life cap",
+            "respawn": "respawn slots (entry | any)",
             "checkpoint": "checkpoint", "actions": "actions (sample | mean)"}
 
 
-def _load_all(run_dirs: Iterable[str | Path | DriveRun]) -> list[DriveRun]:
+def load_runs(run_dirs: Iterable[str | Path | DriveRun]) -> list[DriveRun]:
+    """Drive runs (loaded from their directories where paths are given), each once."""
     runs, seen = [], set()
     for item in run_dirs:
         run = item if isinstance(item, DriveRun) else load_drive_run(item)
@@ -73,7 +78,7 @@ def _load_all(run_dirs: Iterable[str | Path | DriveRun]) -> list[DriveRun]:
     return runs
 
 
-def _key_label(name: str, runs: Sequence[DriveRun]) -> str:
+def key_label(name: str, runs: Sequence[DriveRun]) -> str:
     if name == "method":
         has_method = [("method" in r.config) for r in runs]
         if all(has_method):
@@ -90,9 +95,9 @@ def drive_runs_frame(run_dirs: Iterable[str | Path | DriveRun],
                      group_by: Sequence[str] | None = None) -> pd.DataFrame:
     """One row per run: ``path``, ``status``, ``source`` (the training run evaluated, "-"
     for a rollout), the group keys and the env settings, ``episodes`` and each metric."""
-    keys = _with_env(group_by)
+    keys = group_keys(group_by)
     rows = []
-    for run in _load_all(run_dirs):
+    for run in load_runs(run_dirs):
         row: dict[str, Any] = {"path": str(run.path), "status": run.status,
                                "source": str(run.config.get("source_run") or "-")}
         row.update({k: run.key(k) for k in keys})
@@ -140,7 +145,7 @@ def noise_lines(per_run: pd.DataFrame, summary: pd.DataFrame) -> list[str]:
     return lines
 
 
-def _with_env(group_by: Sequence[str] | None) -> list[str]:
+def group_keys(group_by: Sequence[str] | None) -> list[str]:
     """The group keys, then every env setting not among them: runs whose settings differ
     never share a row, whatever the caller groups by."""
     keys = list(group_by or DEFAULT_GROUP_BY)
@@ -156,8 +161,8 @@ def drive_summary(run_dirs: Iterable[str | Path | DriveRun],
     is defined, ``_ci`` the half-width of the 95 % t-interval; both NaN for a single run.
     Groups keep the order in which their first run was given.
     """
-    keys = _with_env(group_by)
-    runs = _load_all(run_dirs)
+    keys = group_keys(group_by)
+    runs = load_runs(run_dirs)
     per_run = drive_runs_frame(runs, keys)
     grouped = per_run.groupby(keys, sort=False, dropna=False)
     out = pd.DataFrame(index=grouped.size().index)
@@ -168,7 +173,7 @@ def drive_summary(run_dirs: Iterable[str | Path | DriveRun],
         out[f"{name}_ci"] = [t_halfwidth(s, n) for s, n in
                              zip(out[f"{name}_std"], out[f"{name}_n"], strict=True)]
     out["runs"] = grouped.size()
-    out.attrs["key_labels"] = [_key_label(k, runs) for k in keys]
+    out.attrs["key_labels"] = [key_label(k, runs) for k in keys]
     return out
 
 
@@ -179,7 +184,7 @@ def _shared_env(summary: pd.DataFrame) -> dict[str, str]:
             if k in frame.columns and frame[k].nunique(dropna=False) == 1}
 
 
-def _key_frame(summary: pd.DataFrame) -> pd.DataFrame:
+def key_frame(summary: pd.DataFrame) -> pd.DataFrame:
     """The group keys of a `drive_summary` frame as columns headed by their labels, without
     the env settings every row shares (`summary_note` names those)."""
     frame = summary.index.to_frame(index=False)
@@ -189,20 +194,20 @@ def _key_frame(summary: pd.DataFrame) -> pd.DataFrame:
     return frame[[c for c, n in zip(frame.columns, names, strict=True) if n not in shared]]
 
 
-def summary_note(summary: pd.DataFrame) -> str:
-    """`TABLE_NOTE` and the env settings every row shares ("-": not recorded)."""
+def summary_note(summary: pd.DataFrame, base: str = TABLE_NOTE) -> str:
+    """`base` (`TABLE_NOTE`) and the env settings every row shares ("-": not recorded)."""
     shared = _shared_env(summary)
     if not shared:
-        return TABLE_NOTE
+        return base
     said = ", ".join(f"{ENV_TEXT[k]} {'not recorded' if v == '-' else v}"
                      for k, v in shared.items())
-    return f"{TABLE_NOTE} Env settings of every row: {said}."
+    return f"{base} Env settings of every row: {said}."
 
 
 def format_summary(summary: pd.DataFrame) -> pd.DataFrame:
     """The display table of a `drive_summary` frame: "mean ± CI half-width" strings, plus
     "Runs"."""
-    table = _key_frame(summary)
+    table = key_frame(summary)
     for name in METRICS:
         header, decimals = COLUMNS[name]
         table[header] = [mean_ci(m, h, decimals) for m, h in
@@ -227,7 +232,7 @@ def to_markdown(table: pd.DataFrame, note: str | None = TABLE_NOTE) -> str:
 def summary_to_csv(summary: pd.DataFrame) -> str:
     """A `drive_summary` frame as CSV with numbers (not strings): ``<Header> mean/std/ci95``
     (ci95: the 95 % t-interval's half-width)."""
-    frame = _key_frame(summary)
+    frame = key_frame(summary)
     for name in METRICS:
         header, _ = COLUMNS[name]
         frame[f"{header} mean"] = summary[f"{name}_mean"].to_numpy()
@@ -242,10 +247,10 @@ def summary_to_csv(summary: pd.DataFrame) -> str:
 def drive_result_table(run_dirs: Iterable[str | Path | DriveRun]) -> ResultTable:
     """The drive table of `oih report table`: `drive_summary`'s groups and numbers, and the
     per-run values (`ResultTable.per_run`) the thesis' orderings are tested on."""
-    runs = _load_all(run_dirs)
+    runs = load_runs(run_dirs)
     summary = drive_summary(runs)
     per_run = drive_runs_frame(runs)
-    keys = _key_frame(summary)
+    keys = key_frame(summary)
 
     def of(suffix: str) -> pd.DataFrame:
         return pd.DataFrame({m.header: summary[f"{m.key}_{suffix}"].to_numpy()

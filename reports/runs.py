@@ -32,11 +32,11 @@ TABLE_COMMANDS = {"drive": ("drive eval", "drive rollout"), "nav": ("nav eval", 
 TRAIN_COMMANDS = {"drive": "drive train", "nav": "nav train"}
 # The settings of a drive run that make two runs incomparable (`DriveRun.env_settings`):
 # the horizon, the episode cut (end_factor x horizon, in decisions), the agents on the road,
-# the irrational fraction, the per-agent life cap, the checkpoint an evaluation ran
-# (latest | best: one training run evaluated both ways is one seed, not two), and how it
-# acted (sample | mean).
-ENV_SETTINGS = ("horizon", "cut", "agents", "irrational", "life_cap", "checkpoint",
-                "actions")
+# the irrational fraction, the per-agent life cap, where agents respawn (entry | any), the
+# checkpoint an evaluation ran (latest | best: one training run evaluated both ways is one
+# seed, not two), and how it acted (sample | mean).
+ENV_SETTINGS = ("horizon", "cut", "agents", "irrational", "life_cap", "respawn",
+                "checkpoint", "actions")
 # The episodes.csv columns the nav tables need (drive's are `reports.metrics.REQUIRED_COLUMNS`).
 NAV_EPISODE_COLUMNS = ("room_type", "success", "spl", "shortest_path")
 
@@ -114,6 +114,7 @@ class DriveRun(EpisodeRun):
                   "agents": find("num_agents"),
                   "irrational": find("irrational_fraction"),
                   "life_cap": find("life_cap"),
+                  "respawn": find("respawn_slots"),
                   # an eval's own keys (its env_options never hold them)
                   "checkpoint": self.config.get("checkpoint"),
                   "actions": self._actions()}

@@ -7,6 +7,10 @@ from dataclasses import asdict, dataclass, fields
 EMOTION_MODES = ("off", "obs", "act", "both")
 EMOTION_MODELS = ("stall", "peak-drop")
 DRIVERS = ("learning", "sumo")
+RESPAWN_SLOTS = ("entry", "any")
+DEFAULT_RESPAWN_SLOTS = "entry"
+LEGACY_RESPAWN_SLOTS = "any"
+"""The rule of runs recorded before `DriveConfig.respawn_slots` existed."""
 CENTRAL_FEATURES = ("none", "nbr_sa", "nbr_mean")
 DEFAULT_LIFE_CAP = 1000
 """Per-agent step limit of MetaDrive's multi-agent envs (its horizon), in decisions."""
@@ -36,6 +40,12 @@ class DriveConfig:
     """SUMO step length (s); 5 x 0.02 s = one 0.1 s decision, as MetaDrive."""
     respawn: bool = True
     """Replace agents that leave, at free spawn slots, until the horizon."""
+    respawn_slots: str = DEFAULT_RESPAWN_SLOTS
+    """Where respawns go. 'entry' (MetaDrive's spawn manager): only each lane's first slot,
+    at the start of the entry, so that a new car at rest never appears in front of a moving
+    one. 'any': every free slot, as the first agents of an episode are placed (the rule of
+    runs recorded before this option: on the T-intersection a quarter to a third of their
+    crashes were rear-ends, in 51-67 % of them one car had been on the road under 3 s)."""
     spawn_length: float | None = None
     """Spawn slots cover this many metres of each entry (None: the scenario's 40 m)."""
     max_spawns: int | None = None
@@ -150,6 +160,9 @@ class DriveConfig:
                              f"decisions the cut (end_factor x horizon = "
                              f"{self.end_factor * self.horizon}) leaves an agent spawned at the "
                              f"horizon {self.horizon}: raise end_factor or lower life_cap")
+        if self.respawn_slots not in RESPAWN_SLOTS:
+            raise ValueError(f"unknown respawn_slots {self.respawn_slots!r}; valid choices: "
+                             f"{', '.join(RESPAWN_SLOTS)}")
         if self.spawn_length is not None and not self.spawn_length >= 8.0:
             raise ValueError(f"spawn_length must be at least one 8 m slot, got {self.spawn_length}")
         if self.background_vehicles < 0 or self.num_neighbours < 0:

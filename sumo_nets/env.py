@@ -165,6 +165,8 @@ class DrivingEnv(ParallelEnv):
             else None
         self._routes = {key: f"r_{key[0]}_{key[1]}" for key in self.geo.routes}
         self._slot_xy = np.array([slot.xy for slot in self.geo.slots])
+        self._respawn_ok = np.array([self.cfg.respawn_slots == "any" or slot.order == 0
+                                     for slot in self.geo.slots])
         self._lane_length = {lid: float(self.geo.lane_length[i])
                              for lid, i in self.geo.lane_index.items()}
         self._life = self.cfg.agent_life
@@ -326,7 +328,7 @@ class DrivingEnv(ParallelEnv):
         spawned = list(self._manual)
         self._manual.clear()
         if self.cfg.respawn and self._t < self.cfg.horizon:
-            spawned += self._spawn(self.cfg.num_agents - n_acting - len(spawned))
+            spawned += self._spawn(self.cfg.num_agents - n_acting - len(spawned), respawn=True)
         self._refill_background()
         return spawned
 
@@ -523,7 +525,9 @@ class DrivingEnv(ParallelEnv):
             irrational and self.cfg.emotion != "off", Mood.of(self.cfg, self.decision_dt))
         return aid
 
-    def _free_slots(self) -> list[int]:
+    def _free_slots(self, respawn: bool) -> list[int]:
+        """Slots with no vehicle centre within `_FREE_RADIUS`, not taken this decision; for
+        a respawn, only those `respawn_slots` allows."""
         centres = self._state.centre
         if len(centres):
             # x and y apart: the norm's sqrt(dx^2 + dy^2) without (slots, m, 2) temporaries
@@ -532,13 +536,15 @@ class DrivingEnv(ParallelEnv):
             ok = np.sqrt(dx * dx + dy * dy).min(axis=1) >= _FREE_RADIUS
         else:
             ok = np.ones(len(self._slot_xy), dtype=bool)
+        if respawn:
+            ok &= self._respawn_ok
         return [i for i in np.flatnonzero(ok).tolist() if i not in self._taken]
 
-    def _spawn(self, count: int) -> list[str]:
+    def _spawn(self, count: int, respawn: bool = False) -> list[str]:
         new: list[str] = []
         if count <= 0:
             return new
-        free = self._free_slots()
+        free = self._free_slots(respawn)
         room = len(self.possible_agents) - self._next_id
         for i in self._rng.permutation(free)[:min(count, room)]:
             slot = self.geo.slots[int(i)]

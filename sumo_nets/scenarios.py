@@ -79,6 +79,9 @@ class SpawnSlot:
     """The entry's exits this lane leads to (its connections reach the route's next edge);
     an agent spawned here is given one of them, so every task is achievable without a
     lane change on the entry."""
+    order: int = 0
+    """Place along its lane: 0 is the first slot, at the start of the entry (no vehicle can
+    come from behind it), 1 the next one downstream, and so on."""
 
 
 @dataclass
@@ -200,7 +203,7 @@ def load_geometry(name: str, spawn_length: float | None = None) -> Geometry:
             for k in range(n):
                 pos = spec.slot_length * (k + 1) - 1.0
                 x, y = sumolib.geomhelper.positionAtShapeOffset(lane.getShape(), pos - 2.25)
-                slots.append(SpawnSlot(entry, lane.getIndex(), pos, (x, y), goes))
+                slots.append(SpawnSlot(entry, lane.getIndex(), pos, (x, y), goes, k))
     shapes = [([tuple(map(float, p)) for p in ln.getShape()], float(ln.getWidth()))
               for e in net.getEdges(withInternal=False) for ln in e.getLanes()]
     junctions = [[tuple(map(float, p)) for p in n.getShape()] for n in net.getNodes()

@@ -2,10 +2,10 @@
 
 The eval run's run.json carries the keys ``oih report drive`` groups by (scenario,
 method, emotion, and under ``env`` the resolved env settings: horizon, end_factor,
-num_agents, irrational_fraction, life_cap), so ``oih report drive TRAIN/eval/*`` gives one
-row per (scenario, method, emotion, settings). A table's protocol can differ from the
-training run's: horizon, end_factor and num_agents override the trained env's. The
-checkpoint evaluated and what chose it are recorded (``checkpoint``,
+num_agents, irrational_fraction, life_cap, respawn_slots), so ``oih report drive
+TRAIN/eval/*`` gives one row per (scenario, method, emotion, settings). A table's protocol
+can differ from the training run's: horizon, end_factor, num_agents and respawn_slots
+override the trained env's. The checkpoint evaluated and what chose it are recorded (``checkpoint``,
 ``checkpoint_basis``, ``checkpoint_update``). The policy acts on its own observation
 only: the eval env computes no critic-only features (NePO's execution is decentralised),
 and irrational agents get emotion-driven noise per ``emotion``. Episode k is reset with
@@ -25,6 +25,7 @@ from algos.copo import LCFDistribution
 from algos.drive.pool import WorkerPool
 from algos.drive.workers import PolicySpec
 from reports.records import RunDir, RunDirError
+from sumo_nets.config import LEGACY_RESPAWN_SLOTS
 
 CHECKPOINTS = ("latest", "best")
 
@@ -65,6 +66,8 @@ class EvalConfig:
     """Episode cut at end_factor x horizon decisions (None: the training env's)."""
     num_agents: int | None = None
     """Agents on the road (None: the training env's)."""
+    respawn_slots: str | None = None
+    """Where agents respawn, entry | any (None: the training env's)."""
     workers: int = 1
     """Processes running episodes in parallel (0: in the calling process)."""
     deterministic: bool = False
@@ -104,9 +107,11 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
     train_cfg = payload["config"]
     # share_sa: the option of runs trained before the critic features moved to infos
     trained = {k: v for k, v in payload["env_options"].items() if k != "share_sa"}
+    trained.setdefault("respawn_slots", LEGACY_RESPAWN_SLOTS)
     env_options: dict[str, Any] = {**trained, "central": "none", "emotion": cfg.emotion}
     overrides = {"irrational_fraction": cfg.irrational_fraction, "horizon": cfg.horizon,
-                 "end_factor": cfg.end_factor, "num_agents": cfg.num_agents}
+                 "end_factor": cfg.end_factor, "num_agents": cfg.num_agents,
+                 "respawn_slots": cfg.respawn_slots}
     env_options.update({k: v for k, v in overrides.items() if v is not None})
     env_cfg = resolve_config(train_cfg["scenario"], **env_options)
     out = Path(out) if out is not None else default_out(source.path, cfg)
@@ -127,7 +132,8 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
               "env": {"horizon": env_cfg.horizon, "end_factor": env_cfg.end_factor,
                       "num_agents": env_cfg.num_agents,
                       "irrational_fraction": env_cfg.irrational_fraction,
-                      "life_cap": env_cfg.agent_life, "step_length": env_cfg.step_length,
+                      "life_cap": env_cfg.agent_life, "respawn_slots": env_cfg.respawn_slots,
+                      "step_length": env_cfg.step_length,
                       "decision_repeat": env_cfg.decision_repeat}}
     if spec.lcf_obs:
         config["lcf"] = lcf[0]  # the φ every agent observes (the trained mean)

@@ -49,6 +49,7 @@ from algos.drive.workers import Fragment, PolicySpec, build_policy
 from algos.nepo import CrossEmpowerment, NePOConfig
 from algos.ppo import GRAD_CLIPS, PPOConfig, adam, normalize, ppo_update
 from reports.records import RunDir, RunDirError
+from sumo_nets.config import DEFAULT_RESPAWN_SLOTS, LEGACY_RESPAWN_SLOTS
 
 SHAPED_DISTANCE_COEF = 10.0
 REWARDS: dict[str, dict[str, float]] = {
@@ -92,6 +93,9 @@ class TrainConfig:
     """Decisions during which agents respawn."""
     end_factor: int = 5
     """The env episode is cut at end_factor x horizon decisions."""
+    respawn_slots: str = DEFAULT_RESPAWN_SLOTS
+    """Where agents respawn (``DriveConfig.respawn_slots``): entry | any. Runs recorded
+    before this option respawned at any free slot and resume and evaluate so."""
     emotion: str = "off"
     """Emotion noise of irrational agents during training: off | obs | act | both."""
     hidden: tuple[int, ...] = (256, 256)
@@ -161,7 +165,8 @@ def env_options_for(cfg: TrainConfig) -> dict[str, Any]:
     from sumo_nets.config import DriveConfig
 
     opts: dict[str, Any] = {"horizon": cfg.horizon, "end_factor": cfg.end_factor,
-                            "emotion": cfg.emotion, **cfg.env}
+                            "respawn_slots": cfg.respawn_slots, "emotion": cfg.emotion,
+                            **cfg.env}
     if cfg.num_agents is not None:
         opts["num_agents"] = cfg.num_agents
     opts.update(REWARDS[cfg.reward])
@@ -350,6 +355,7 @@ def config_from_dict(d: dict[str, Any]) -> TrainConfig:
     d["ppo"] = PPOConfig(**{"grad_clip": "joint", **d.get("ppo", {})})
     d["nepo"] = NePOConfig(**d.get("nepo", {}))
     d["hidden"] = tuple(d.get("hidden", (256, 256)))
+    d.setdefault("respawn_slots", LEGACY_RESPAWN_SLOTS)
     return TrainConfig(**d)
 
 

@@ -5,6 +5,9 @@
 # full: 5 seeds, 3M agent-steps per run (3x the CoPO reference's 1M environment steps in
 # agent-steps terms would be more; this is what the machine allows), horizon 1000, every
 # policy evaluated on the same 10 episodes (env seeds 10000-10009).
+# Respawns at each entry lane's first slot (MetaDrive's rule; runs before it respawned at any
+# free slot: a quarter to a third of their crashes were rear-ends, most of them into a car
+# put at rest in front of a moving one).
 # One grid block per seed, so a stopped sweep has whole seeds done (all four methods).
 description: Driving results - T-intersection, IPPO / CoPO / NePO / ippo-shaped, emotion off
 world: drive
@@ -17,7 +20,7 @@ grid:
   - {scenario: [t-intersection], method: [ippo, copo, nepo, ippo-shaped], seed: [4]}
 budget: 3000000
 emotion: ["off"]
-train: {workers: 1, overlap: true}
+train: {workers: 1, overlap: true, respawn-slots: entry}
 eval: {episodes: 10, workers: 1}
 scales:
   mini:

@@ -254,8 +254,8 @@ def test_help_lists_every_group_and_its_commands(oih_inprocess):
     assert code == 0
     assert sorted(_commands(out)) == ["bench", "drive", "nav", "nets", "report", "sweep"]
     code, out, _ = oih_inprocess("report", "--help")
-    assert code == 0 and _commands(out) == ["drive", "nav", "table", "curves", "value-error",
-                                            "maps", "html"]
+    assert code == 0 and _commands(out) == ["drive", "crashes", "nav", "table", "curves",
+                                            "value-error", "maps", "html"]
     code, out, _ = oih_inprocess("bench", "--help")
     assert code == 0 and _commands(out) == ["drive", "nav", "train", "all"]
 

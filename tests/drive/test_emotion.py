@@ -114,9 +114,11 @@ def test_scripted_queue_at_the_neck(env_factory):
 
 
 def test_sumo_drivers_queueing_at_the_neck_meet_the_criteria(env_factory):
-    """SUMO's drivers with every spawn slot taken (40 agents) queue at the neck."""
+    """SUMO's drivers with every spawn slot taken (40 agents) queue at the neck. Respawns
+    into any free slot keep 40 cars in the queue; with respawns at the entry only, the queue
+    reaches back to the first slots, blocks them, and too few agents wait 10 s to judge."""
     env = env_factory("bottleneck", driver="sumo", emotion="obs", irrational_fraction=1.0,
-                      horizon=1000, num_agents=40)
+                      horizon=1000, num_agents=40, respawn_slots="any")
     n_long, angry_long, n_short, angry_short = criteria(run(env, 1, lambda ag, rng: {}))
     assert n_long >= 10 and n_short >= 30
     assert angry_long >= 0.7 and angry_short <= 0.1, (angry_long, angry_short)

@@ -114,3 +114,68 @@ def test_an_agent_older_than_the_life_cap_times_out():
     assert {r["end_step"] - r["spawn_step"] for r in records} == {30}
     assert truncated == {r["agent"] for r in records}
     assert max(r["end_step"] for r in records) < 5 * 20  # before the cut
+
+
+# ---- respawns never appear in front of a moving car ------------------------------------
+def _respawn_positions(respawn_slots: str) -> list[float]:
+    """Lane positions (m) at which the agents respawned after the start depart, SUMO's
+    drivers driving the T-intersection for 40 s (the first trips end after about 17 s)."""
+    env = make_env("t-intersection", horizon=400, driver="sumo", respawn_slots=respawn_slots)
+    try:
+        env.reset(seed=0)
+        seen, positions = set(env.agents), []
+        for _ in range(400):
+            env.step({})
+            for aid in env.agents:
+                if aid not in seen:
+                    seen.add(aid)
+                    positions.append(libsumo.vehicle.getLanePosition(aid))
+    finally:
+        env.close()
+    return positions
+
+
+def test_respawns_take_only_each_lanes_first_slot_by_default():
+    geo = load_geometry("t-intersection")
+    first = {s.pos for s in geo.slots if s.order == 0}
+    later = {s.pos for s in geo.slots if s.order > 0}
+    assert len(first) == 1 and min(later) > max(first)
+    assert DriveConfig().respawn_slots == "entry"
+    # one decision of SUMO's acceleration from rest moves a car a few centimetres
+    entry = _respawn_positions("entry")
+    assert len(entry) >= 10 and max(entry) < max(first) + 1.0
+    anywhere = _respawn_positions("any")
+    assert len(anywhere) >= 10 and max(anywhere) > min(later)
+
+
+def test_unknown_respawn_rule_is_refused():
+    with pytest.raises(ValueError, match="unknown respawn_slots 'front'; valid choices: "
+                                         "entry, any"):
+        DriveConfig(respawn_slots="front").validate()
+
+
+def _rear_ends_of_new_cars(respawn_slots: str) -> int:
+    """Rear-end crashes in which one party had been on the road under 3 s, every agent at
+    full throttle straight ahead for 40 s, episodes of seeds 0 and 1."""
+    env = make_env("t-intersection", horizon=400, end_factor=2, respawn_slots=respawn_slots)
+    records = []
+    try:
+        for seed in (0, 1):
+            env.reset(seed=seed)
+            while env.agents:
+                *_, infos = env.step({a: np.array([1.0, 0.0], np.float32) for a in env.agents})
+                records += [{**i["record"], "seed": seed} for i in infos.values()
+                            if "record" in i]
+    finally:
+        env.close()
+    born = {(r["seed"], r["agent"]): r["spawn_step"] for r in records}
+    return sum(1 for r in records if r["outcome"] == "crash" and r["crash_kind"] == "collision"
+               and r["end_step"] - max(born[r["seed"], r["agent"]],
+                                       born.get((r["seed"], r["crash_with"]), -10**6)) < 30)
+
+
+def test_entry_respawns_remove_rear_ends_into_new_cars():
+    # at full throttle, gaps between cars that started together never close; a car put at
+    # rest in front of a moving one is hit within seconds
+    assert _rear_ends_of_new_cars("any") >= 6  # both parties count: 14 with these seeds
+    assert _rear_ends_of_new_cars("entry") == 0
