@@ -31,6 +31,27 @@ evals() { for d in "$RECORDS"/t-intersection-$1-s[0-9]*/eval/$2; do [ -f "$d/epi
     echo "(no mean-action evaluation among the records)"
   fi
   echo
+  echo "## Where the agents crash"
+  echo
+  echo "\`oih report crashes\`: each crash by SUMO's collision type, and how far the agent had"
+  echo "driven when it crashed (the same evaluations as table 6.1 and ippo-shaped's)."
+  echo
+  oih report crashes $(for m in ippo copo nepo ippo-shaped; do evals $m off; done)
+  echo
+  echo "## The respawn rule: the same checkpoints with respawns at the entries only"
+  echo
+  echo "Runs trained under the old rule (respawns at any free slot) evaluated again with"
+  echo "\`--respawn-slots entry\` (in eval/off-entry), beside their own evaluation."
+  echo
+  entries=$(for m in ippo copo nepo ippo-shaped; do evals $m off-entry; done)
+  if [ -n "$entries" ]; then
+    oih report drive $(for d in $entries; do echo "${d%-entry}"; done) $entries
+    echo
+    oih report crashes $(for d in $entries; do echo "${d%-entry}"; done) $entries
+  else
+    echo "(no entry-respawn evaluation among the records)"
+  fi
+  echo
   echo "## Table 6.2: reward shaping (ippo-shaped, β = 10) against IPPO and NePO"
   echo
   echo "ippo-shaped trains with the shaped reward; its returns are on that scale."
