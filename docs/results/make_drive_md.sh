@@ -11,6 +11,14 @@ set -euo pipefail
 RECORDS=${RECORDS:-docs/results/drive-records}
 DOC=docs/results/drive.md
 evals() { for d in "$RECORDS"/t-intersection-$1-s[0-9]*/eval/$2; do [ -f "$d/episodes.csv" ] && echo "$d"; done; return 0; }
+# beside SUFFIX COMMAND...: COMMAND on eval/off and eval/off-SUFFIX of the runs that have both
+beside() {
+  local suffix=$1 pairs
+  shift
+  pairs=$(for m in ippo copo nepo ippo-shaped; do evals $m "off-$suffix"; done)
+  if [ -z "$pairs" ]; then echo "(no eval/off-$suffix among the records)"; return 0; fi
+  "$@" $(for d in $pairs; do echo "${d%-"$suffix"}"; done) $pairs
+}
 {
   cat docs/results/drive_notes.md
   echo
@@ -24,12 +32,7 @@ evals() { for d in "$RECORDS"/t-intersection-$1-s[0-9]*/eval/$2; do [ -f "$d/epi
   echo "evaluated with its mean action tanh(μ) (\`oih drive eval RUN --deterministic\`, in"
   echo "eval/off-mean), the two rows are shown side by side."
   echo
-  means=$(for m in ippo copo nepo ippo-shaped; do evals $m off-mean; done)
-  if [ -n "$means" ]; then
-    oih report table $(for d in $means; do echo "${d%-mean}"; done) $means
-  else
-    echo "(no mean-action evaluation among the records)"
-  fi
+  beside mean oih report table
   echo
   echo "## Where the agents crash"
   echo
@@ -43,14 +46,9 @@ evals() { for d in "$RECORDS"/t-intersection-$1-s[0-9]*/eval/$2; do [ -f "$d/epi
   echo "Runs trained under the old rule (respawns at any free slot) evaluated again with"
   echo "\`--respawn-slots entry\` (in eval/off-entry), beside their own evaluation."
   echo
-  entries=$(for m in ippo copo nepo ippo-shaped; do evals $m off-entry; done)
-  if [ -n "$entries" ]; then
-    oih report drive $(for d in $entries; do echo "${d%-entry}"; done) $entries
-    echo
-    oih report crashes $(for d in $entries; do echo "${d%-entry}"; done) $entries
-  else
-    echo "(no entry-respawn evaluation among the records)"
-  fi
+  beside entry oih report drive
+  echo
+  beside entry oih report crashes
   echo
   echo "## Table 6.2: reward shaping (ippo-shaped, β = 10) against IPPO and NePO"
   echo
