@@ -1,4 +1,5 @@
-"""PPO's losses (clipped surrogate, clipped value loss, entropy bonus) and minibatching.
+"""PPO's losses (clipped surrogate, clipped value loss, entropy bonus, adaptive KL penalty)
+and minibatching.
 
 Every loss here is a quantity to *minimise*, averaged over the minibatch.
 """
@@ -46,6 +47,12 @@ class PPOConfig:
     (CleanRL's, which normalises rewards first)."""
     normalize_advantages: bool = True
     """Standardise advantages per minibatch (mean 0, std 1) before the surrogate."""
+    kl_coef: float = 0.0
+    """Initial coefficient β of an adaptive KL(old‖new) penalty β·KL added to the loss (the
+    CoPO reference's RLlib PPO: 0.2); 0: no penalty. After each update β is adapted to
+    ``kl_target`` by `adapt_kl_coef`."""
+    kl_target: float = 0.01
+    """The KL per update the adaptive penalty steers to (RLlib's kl_target)."""
 
 
 def adam(params: Iterable[Tensor], lr: float, eps: float = 1e-8) -> torch.optim.Adam:
@@ -107,6 +114,23 @@ class PPOLoss:
     """Share of samples whose ratio lies outside [1 − ε, 1 + ε]."""
 
 
+def kl_estimate(log_prob: Tensor, old_log_prob: Tensor) -> Tensor:
+    """mean((ρ − 1) − log ρ) over samples of the old policy: an unbiased, non-negative
+    estimate of KL(old‖new) (Schulman's k3), differentiable in the new log-probabilities."""
+    log_ratio = log_prob - old_log_prob
+    return (log_ratio.exp() - 1.0 - log_ratio).mean()
+
+
+def adapt_kl_coef(coef: float, kl: float, target: float) -> float:
+    """RLlib PPO's rule for the KL coefficient after an update whose mean KL was `kl`:
+    ×1.5 above 2·target, ×0.5 below target / 2, unchanged between."""
+    if kl > 2.0 * target:
+        return coef * 1.5
+    if kl < 0.5 * target:
+        return coef * 0.5
+    return coef
+
+
 def ppo_loss(
     log_prob: Tensor,
     old_log_prob: Tensor,
@@ -116,8 +140,10 @@ def ppo_loss(
     returns: Tensor,
     entropy: Tensor,
     cfg: PPOConfig,
+    kl_coef: float = 0.0,
 ) -> PPOLoss:
-    """Surrogate + value_coef · value loss − entropy_coef · entropy, with statistics.
+    """Surrogate + value_coef · value loss − entropy_coef · entropy + kl_coef · KL, with
+    statistics (``kl_coef``: the adaptive penalty's current β).
 
     ``values``/``old_values``/``returns`` may carry extra trailing dimensions (one column
     per critic, as CoPO's ego/neighbour/global critics); the value loss averages them.
@@ -127,10 +153,15 @@ def ppo_loss(
     vf = clipped_value_loss(values, old_values, returns, cfg.value_clip)
     ent = entropy_loss(entropy)
     total = pg + cfg.value_coef * vf + cfg.entropy_coef * ent
+    if kl_coef > 0:
+        kl = kl_estimate(log_prob, old_log_prob)
+        total = total + kl_coef * kl
+        approx_kl = kl.item()
+    else:
+        with torch.no_grad():
+            approx_kl = kl_estimate(log_prob, old_log_prob).item()
     with torch.no_grad():
-        log_ratio = log_prob - old_log_prob
-        ratio = log_ratio.exp()
-        approx_kl = ((ratio - 1.0) - log_ratio).mean().item()
+        ratio = (log_prob - old_log_prob).exp()
         clip_fraction = ((ratio - 1.0).abs() > cfg.clip).float().mean().item()
     return PPOLoss(total, pg.item(), vf.item(), -ent.item(), approx_kl, clip_fraction)
 
@@ -213,11 +244,13 @@ def ppo_update(
     cfg: PPOConfig,
     generator: torch.Generator | None = None,
     extra_loss: Callable[[Tensor], Tensor] | None = None,
+    kl_coef: float = 0.0,
 ) -> dict[str, float]:
     """``cfg.epochs`` passes of minibatch SGD on the PPO loss; returns the mean of each
     logged statistic. ``policy`` is an ``ActorCritic`` (anything with ``evaluate``).
     ``extra_loss(idx)`` adds a term per minibatch (NePO: −coef · MI bound of the
-    minibatch's reparameterised actions)."""
+    minibatch's reparameterised actions); ``kl_coef``: the KL penalty's current β (the
+    caller adapts it with `adapt_kl_coef` from the returned ``approx_kl``)."""
     totals: dict[str, float] = {}
     count = 0
     for idx in minibatch_indices(len(batch), cfg.minibatch_size, cfg.epochs, generator):
@@ -232,6 +265,7 @@ def ppo_update(
             batch.returns[idx],
             entropy,
             cfg,
+            kl_coef,
         )
         total = out.total
         stats = {

@@ -142,6 +142,11 @@ def train(
     respawn_slots: str = typer.Option(None, help=RESPAWN_HELP + " (default: entry)"),
     central_critic: bool = typer.Option(False, help="ippo: neighbourhood-mean critic input"),
     lr: float = typer.Option(3e-4, help="Adam learning rate"),
+    kl_coef: float = typer.Option(0.0, help="initial coefficient of the adaptive KL(old||new) "
+                                            "penalty, steered to 0.01 per update (the CoPO "
+                                            "reference's RLlib PPO: 0.2); 0: none"),
+    max_grad_norm: float = typer.Option(0.5, help="gradient-norm clip (0: none, as the CoPO "
+                                                  "reference)"),
     grad_clip: str = typer.Option("separate", help="separate: clip the actor's and the "
                                                    "critic's gradient norms apart | joint: "
                                                    "one norm over both"),
@@ -182,6 +187,8 @@ def train(
     non_negative(workers, "--workers")
     non_negative(snapshot_every, "--snapshot-every")
     non_negative(mi_coef, "--mi-coef")
+    non_negative(kl_coef, "--kl-coef")
+    non_negative(max_grad_norm, "--max-grad-norm")
     positive(mi_horizon, "--mi-horizon")
     if agents is not None:
         positive(agents, "--agents")
@@ -192,7 +199,8 @@ def train(
                       end_factor=end_factor, central_critic=central_critic,
                       checkpoint_every=checkpoint_every, snapshot_every=snapshot_every,
                       overlap=overlap, lcf_gradient=lcf_gradient,
-                      ppo=PPOConfig(lr=lr, grad_clip=grad_clip),
+                      ppo=PPOConfig(lr=lr, grad_clip=grad_clip, kl_coef=kl_coef,
+                                    max_grad_norm=max_grad_norm),
                       nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef,
                                                mi_horizon=mi_horizon))
     if respawn_slots is not None:

@@ -47,7 +47,7 @@ from algos.drive.batch import TrainBatch, build_batch
 from algos.drive.pool import WorkerPool, numpy_params
 from algos.drive.workers import Fragment, PolicySpec, build_policy
 from algos.nepo import CrossEmpowerment, NePOConfig
-from algos.ppo import GRAD_CLIPS, PPOConfig, adam, normalize, ppo_update
+from algos.ppo import GRAD_CLIPS, PPOConfig, adam, adapt_kl_coef, normalize, ppo_update
 from reports.records import RunDir, RunDirError
 from sumo_nets.config import DEFAULT_RESPAWN_SLOTS, LEGACY_RESPAWN_SLOTS
 
@@ -266,7 +266,8 @@ class Trainer:
                    if cfg.algorithm == "nepo" else None)
         self.counters: dict[str, Any] = {"update": 0, "steps": 0, "env_steps": 0,
                                          "episodes": 0, "wall_s": 0.0,
-                                         "worker_episodes": [0] * max(cfg.workers, 1)}
+                                         "worker_episodes": [0] * max(cfg.workers, 1),
+                                         "kl_coef": cfg.ppo.kl_coef}
 
     # ---- checkpoints --------------------------------------------------------------
     def state(self) -> dict[str, Any]:
@@ -309,7 +310,11 @@ class Trainer:
         old = ({k: v.detach().clone() for k, v in self.policy.named_parameters()}
                if self.lcf is not None else None)
         stats.update(ppo_update(self.policy, self.optimizer, batch.ppo, cfg.ppo, self.gen,
-                                extra))
+                                extra, kl_coef=self.counters["kl_coef"]))
+        if cfg.ppo.kl_coef > 0:
+            stats["kl_coef"] = self.counters["kl_coef"]  # the β this update used
+            self.counters["kl_coef"] = adapt_kl_coef(self.counters["kl_coef"],
+                                                     stats["approx_kl"], cfg.ppo.kl_target)
         if self.lcf is not None:
             self._meta_update(batch, old)
         mu, sigma = self.lcf_params()
@@ -490,7 +495,10 @@ def _one_update(trainer: Trainer, pool: WorkerPool, steps_each: int, run: RunDir
            "wall_s": round(ctr["wall_s"], 3), "fps": n / (t2 - t0),
            "episodes": ctr["episodes"], **_episode_stats(episodes),
            "agent_return": agent_return, **stats, "rollout_s": t1 - t0, "learn_s": t2 - t1}
-    row = {k: row.get(k, float("nan")) for k in PROGRESS_COLUMNS}
+    # kl_coef only with the penalty on: the columns of runs recorded before it stay as they
+    # were, so that they resume
+    columns = PROGRESS_COLUMNS + (("kl_coef",) if trainer.cfg.ppo.kl_coef > 0 else ())
+    row = {k: row.get(k, float("nan")) for k in columns}
     run.append_rows("progress.csv", [row])
     row["_requested"] = again
     every = trainer.cfg.snapshot_every
@@ -518,7 +526,8 @@ _TB = {"episode_return": "charts/episode_return", "agent_return": "charts/agent_
        "policy_loss": "losses/policy_loss", "value_loss": "losses/value_loss",
        "entropy": "losses/entropy", "approx_kl": "losses/approx_kl",
        "clip_fraction": "losses/clip_fraction", "extra_loss": "losses/mi_loss",
-       "mi": "losses/mi_estimate", "mine_bound": "losses/mine_bound"}
+       "mi": "losses/mi_estimate", "mine_bound": "losses/mine_bound",
+       "kl_coef": "losses/kl_coef"}
 
 
 def _log(writer: Any, row: dict[str, float]) -> None:

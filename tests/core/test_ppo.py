@@ -7,8 +7,10 @@ import torch
 
 from algos.ppo import (
     PPOConfig,
+    adapt_kl_coef,
     clipped_surrogate_loss,
     clipped_value_loss,
+    kl_estimate,
     minibatch_indices,
     ppo_loss,
 )
@@ -127,3 +129,32 @@ def test_fused_adam_matches_the_default_loop():
         finals.append([p.detach().clone() for p in net.parameters()])
     for a, b in zip(*finals, strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=1e-6)
+
+
+def test_kl_estimate_is_the_gaussian_kl_on_samples_of_the_old_policy():
+    g = torch.Generator().manual_seed(0)
+    old = torch.distributions.Normal(0.0, 1.0)
+    new = torch.distributions.Normal(0.5, 1.5)
+    x = torch.randn(400_000, generator=g)
+    # KL(N(0,1) || N(0.5,1.5)) = log 1.5 + (1 + 0.25) / (2 * 2.25) - 1/2 = 0.18324
+    truth = math.log(1.5) + 1.25 / 4.5 - 0.5
+    est = kl_estimate(new.log_prob(x), old.log_prob(x)).item()
+    assert est == pytest.approx(truth, abs=0.003)
+    assert kl_estimate(old.log_prob(x), old.log_prob(x)).item() == 0.0
+
+
+def test_adaptive_kl_coefficient_follows_rllibs_rule():
+    assert adapt_kl_coef(0.2, 0.05, 0.01) == pytest.approx(0.3)  # above 2 x target
+    assert adapt_kl_coef(0.2, 0.004, 0.01) == pytest.approx(0.1)  # below target / 2
+    for kl in (0.005, 0.01, 0.02):  # the band [target / 2, 2 x target] keeps it
+        assert adapt_kl_coef(0.2, kl, 0.01) == 0.2
+
+
+def test_kl_penalty_adds_beta_times_the_estimate_to_the_loss():
+    new, old = _log_probs()
+    args = (torch.tensor(ADVS), torch.zeros(6, 1), torch.zeros(6, 1), torch.zeros(6, 1),
+            torch.zeros(6), PPOConfig(normalize_advantages=False))
+    plain, penalised = ppo_loss(new, old, *args), ppo_loss(new, old, *args, kl_coef=0.5)
+    kl = sum(r - 1 - math.log(r) for r in RATIOS) / len(RATIOS)
+    assert plain.approx_kl == pytest.approx(kl) and penalised.approx_kl == pytest.approx(kl)
+    assert (penalised.total - plain.total).item() == pytest.approx(0.5 * kl)

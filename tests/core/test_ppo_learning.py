@@ -150,3 +150,34 @@ def test_runs_made_before_grad_clip_resume_with_the_joint_clip():
     assert old.ppo.grad_clip == "joint"
     assert config_from_dict({"scenario": "t-intersection", "method": "ippo",
                              "ppo": {"grad_clip": "separate"}}).ppo.grad_clip == "separate"
+
+
+def _kl_after_one_update(kl_coef: float) -> float:
+    """KL(old‖new) on fresh samples of the toy bandit after one PPO update with penalty
+    coefficient `kl_coef`, at a learning rate large enough to overshoot."""
+    torch.manual_seed(0)
+    g = torch.Generator().manual_seed(0)
+    policy = ActorCritic(2, 1, hidden=(32, 32))
+    cfg = PPOConfig(minibatch_size=256, epochs=10, clip=10.0)  # the clip alone barely binds
+    opt = torch.optim.Adam(policy.parameters(), lr=30 * cfg.lr)
+    batch, _ = _batch(policy, g, cfg)
+    old = {k: v.detach().clone() for k, v in policy.state_dict().items()}
+    ppo_update(policy, opt, batch, cfg, g, kl_coef=kl_coef)
+    obs = torch.randn(4096, 2, generator=g)
+    new_policy = ActorCritic(2, 1, hidden=(32, 32))
+    new_policy.load_state_dict(policy.state_dict())
+    policy.load_state_dict(old)
+    with torch.no_grad():
+        d_old, d_new = policy.distribution(obs), new_policy.distribution(obs)
+        # both pre-squash Gaussians: KL is invariant under the tanh, so the analytic one
+        var_old, var_new = d_old.std ** 2, d_new.std ** 2
+        kl = (torch.log(d_new.std / d_old.std)
+              + (var_old + (d_old.mean - d_new.mean) ** 2) / (2 * var_new) - 0.5)
+    return float(kl.sum(-1).mean())
+
+
+def test_the_kl_penalty_keeps_the_new_policy_near_the_old():
+    # measured: 1.81 without the penalty, 0.17 at β = 1, 0.012 at β = 5
+    free, held = _kl_after_one_update(0.0), _kl_after_one_update(5.0)
+    assert free > 0.05  # the overshoot the penalty must prevent
+    assert held < 0.3 * free, (free, held)

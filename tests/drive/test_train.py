@@ -2,6 +2,7 @@
 bootstrap, finite losses, checkpoints, --resume, evaluation records and NePO's MI
 gradient. Small populations and short episodes keep each test to seconds."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -24,6 +25,7 @@ from algos.drive.train import (
 )
 from algos.drive.workers import Collector, Fragment, PolicySpec, build_policy
 from algos.nepo import PAIR_FIELDS, CrossEmpowerment, NePOConfig
+from algos.ppo import PPOConfig, adapt_kl_coef
 from reports.drive_tables import drive_table
 from sumo_nets.observe import obs_size
 
@@ -265,6 +267,26 @@ def test_copo_actor_observes_its_lcf():
             assert (trajs[0] != trajs[1]) == differ
     finally:
         col.close()
+
+
+def test_kl_penalty_coefficient_adapts_is_logged_and_resumes(tmp_path):
+    out = tmp_path / "ippo-kl"
+    cfg = TrainConfig(method="ippo", steps=1536, workers=0, seed=6,
+                      ppo=PPOConfig(kl_coef=0.2, kl_target=0.01), **SMALL)
+    train(cfg, out)
+    p = _progress(out)
+    assert p["kl_coef"].iloc[0] == 0.2  # the first update runs with the initial β
+    # each next β is RLlib's rule applied to the previous update's KL
+    for prev, nxt in zip(p.itertuples(), p.iloc[1:].itertuples(), strict=False):
+        assert nxt.kl_coef == pytest.approx(adapt_kl_coef(prev.kl_coef, prev.approx_kl, 0.01))
+    last = load_checkpoint(out / "checkpoints" / "latest.pt")["counters"]["kl_coef"]
+    assert last == pytest.approx(adapt_kl_coef(p["kl_coef"].iloc[-1], p["approx_kl"].iloc[-1],
+                                               0.01))
+    train(dataclasses.replace(cfg, steps=2048), out, resume=True)
+    assert _progress(out)["kl_coef"].iloc[len(p)] == pytest.approx(last)
+    plain = tmp_path / "ippo"
+    train(TrainConfig(method="ippo", steps=512, workers=0, seed=6, **SMALL), plain)
+    assert "kl_coef" not in _progress(plain).columns  # runs without it keep their columns
 
 
 def test_ippo_central_critic(tmp_path):
