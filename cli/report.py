@@ -70,7 +70,7 @@ def crashes(run_dirs: list[Path] = typer.Argument(..., help="drive evaluation ru
             ) -> None:
     """Where agents crash: crash rate per SUMO collision type (junction, rear-end, side) and
     the metres driven at the crash, mean ± 95 % t-interval over runs."""
-    from reports.crashes import crash_table
+    from reports.crashes import crash_csv, crash_table
     from reports.drive_tables import to_markdown
     from reports.runs import load_drive_run
 
@@ -81,8 +81,7 @@ def crashes(run_dirs: list[Path] = typer.Argument(..., help="drive evaluation ru
     markdown = to_markdown(display, note)
     typer.echo(markdown, nl=False)
     if out is not None:
-        _write(out, numbers.reset_index().to_csv(index=False)
-               if out.suffix.lower() == ".csv" else markdown)
+        _write(out, crash_csv(numbers) if out.suffix.lower() == ".csv" else markdown)
 
 
 @app.command("nav")

@@ -43,7 +43,8 @@ DIRECTIONS = {"less": "<", "greater": ">"}
 # emotion, are what differ).
 CONTEXT = ("scenario", *ENV_SETTINGS)
 ENV_TEXT = {"scenario": "scenario", "horizon": "horizon", "cut": "cut", "agents": "agents",
-            "irrational": "irrational", "life_cap": "life cap", "checkpoint": "checkpoint",
+            "irrational": "irrational", "life_cap": "life cap", "respawn": "respawn slots",
+            "checkpoint": "checkpoint",
             "actions": "actions", "split": "split", "setup": "setup", "starts": "starts",
             "rooms": "rooms"}
 

@@ -33,7 +33,8 @@ OTHER = "Other"
 NOTE = (f"{CI_NOTE}. Rates are crashes of each kind per agent spawned (they add up to the "
         "crash rate); metres: the median distance an agent had driven when it crashed. "
         "SUMO's collision types: junction (inside a junction), rear-end (SUMO's "
-        "'collision': along a lane), side (lateral); other: frontal and swap.")
+        "'collision': along a lane), side (lateral); other: frontal, swap and crashes SUMO "
+        "gave no type. A metres cell averages only the runs that had crashes of its kind.")
 
 
 def _kind(raw: pd.Series) -> pd.Series:
@@ -103,3 +104,15 @@ def crash_table(run_dirs: Iterable[str | Path | DriveRun]
                                      strict=True)]
     display["Runs"] = numbers["runs"].to_numpy()
     return numbers, display, summary_note(numbers, NOTE)
+
+
+def crash_csv(numbers: pd.DataFrame) -> str:
+    """`crash_table`'s numbers as CSV: the keys, then ``<Column> mean/std/ci95`` (ci95: the
+    95 % t-interval's half-width) per rate and metres column, and ``Runs``."""
+    frame = key_frame(numbers)
+    labels = {**KINDS, OTHER: OTHER, **{f"{k}_m": f"{v} m" for k, v in KINDS.items()}}
+    for name, label in labels.items():
+        for stat, suffix in (("mean", "mean"), ("std", "std"), ("ci", "ci95")):
+            frame[f"{label} {suffix}"] = numbers[f"{name}_{stat}"].to_numpy()
+    frame["Runs"] = numbers["runs"].to_numpy()
+    return frame.to_csv(index=False)

@@ -114,7 +114,9 @@ class DriveRun(EpisodeRun):
                   "agents": find("num_agents"),
                   "irrational": find("irrational_fraction"),
                   "life_cap": find("life_cap"),
-                  "respawn": find("respawn_slots"),
+                  # every drive run recorded without it predates the option and respawned
+                  # at any free slot
+                  "respawn": find("respawn_slots") or "any",
                   # an eval's own keys (its env_options never hold them)
                   "checkpoint": self.config.get("checkpoint"),
                   "actions": self._actions()}

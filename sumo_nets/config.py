@@ -39,13 +39,14 @@ class DriveConfig:
     step_length: float = 0.02
     """SUMO step length (s); 5 x 0.02 s = one 0.1 s decision, as MetaDrive."""
     respawn: bool = True
-    """Replace agents that leave, at free spawn slots, until the horizon."""
+    """Replace agents that leave, at free spawn slots (`respawn_slots`), until the
+    horizon."""
     respawn_slots: str = DEFAULT_RESPAWN_SLOTS
     """Where respawns go. 'entry' (MetaDrive's spawn manager): only each lane's first slot,
     at the start of the entry, so that a new car at rest never appears in front of a moving
     one. 'any': every free slot, as the first agents of an episode are placed (the rule of
-    runs recorded before this option: on the T-intersection a quarter to a third of their
-    crashes were rear-ends, in 51-67 % of them one car had been on the road under 3 s)."""
+    runs recorded before this option: on the T-intersection a fifth to a half of their
+    crashes were rear-ends, in 50-64 % of them one car had been on the road under 3 s)."""
     spawn_length: float | None = None
     """Spawn slots cover this many metres of each entry (None: the scenario's 40 m)."""
     max_spawns: int | None = None

@@ -28,10 +28,11 @@ detection (junctions included) decides crashes.
 Each agent leaves on success (end of its route: +success_reward), crash, off-route (at the
 end of a lane that does not lead on along its route) or timeout (truncation: it has driven
 its life cap, `DriveConfig.life_cap`, or the episode is cut at end_factor x horizon
-decisions). New agents take free spawn slots until the horizon, each given an exit its
-spawn lane leads to; agent ids are never reused within an episode. The cut leaves an agent
-spawned at the horizon its whole life cap (`DriveConfig` refuses settings where it would
-not), so every agent can finish. `DrivingEnv` documents the
+decisions). New agents take free spawn slots until the horizon (respawns only each entry
+lane's first slot, `DriveConfig.respawn_slots`), each given an exit its spawn lane leads
+to; agent ids are never reused within an episode. The cut leaves an agent spawned at the
+horizon its whole life cap (`DriveConfig` refuses settings where it would not), so every
+agent can finish. `DrivingEnv` documents the
 infos, the critic-only features and rendering.
 """
 

@@ -80,8 +80,9 @@ class SpawnSlot:
     an agent spawned here is given one of them, so every task is achievable without a
     lane change on the entry."""
     order: int = 0
-    """Place along its lane: 0 is the first slot, at the start of the entry (no vehicle can
-    come from behind it), 1 the next one downstream, and so on."""
+    """Place along its lane: 0 is the first slot, at the start of the entry (no agent can
+    come from behind it; SUMO inserts background cars there only into a safe gap), 1 the
+    next one downstream, and so on."""
 
 
 @dataclass

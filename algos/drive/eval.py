@@ -81,7 +81,10 @@ class EvalConfig:
 
 
 def default_out(run_dir: Path, cfg: EvalConfig) -> Path:
-    suffix = "" if cfg.checkpoint == "latest" else f"-{cfg.checkpoint}"
+    """RUN/eval/EMOTION, with -RULE when the respawn rule is overridden and -best for the
+    validated checkpoint, so that no re-evaluation lands on another's folder."""
+    suffix = "" if cfg.respawn_slots is None else f"-{cfg.respawn_slots}"
+    suffix += "" if cfg.checkpoint == "latest" else f"-{cfg.checkpoint}"
     return Path(run_dir) / "eval" / f"{cfg.emotion}{suffix}"
 
 

@@ -1,8 +1,11 @@
-# Table 6.3 on the policies of `drive-results` (run it first into the same ROOT): IPPO and
-# NePO ("Ours") evaluated with observation noise and with action noise of the irrational
-# drivers, beside their noise-free evaluation, on the same 10 episodes. The training trials
-# are those of drive-results (same names and budget), so they are found complete and only
-# the new evaluations run.
+# Table 6.3 on the policies of `drive-results`: IPPO and NePO ("Ours") evaluated with
+# observation noise and with action noise of the irrational drivers, beside their
+# noise-free evaluation, on the same 10 episodes. A sweep root holds one preset, so link
+# the trial folders of the drive-results ROOT into a new root and run this preset there:
+#   mkdir ROOT-noise && ln -s "$PWD"/ROOT/t-intersection-{ippo,nepo}-s* ROOT-noise/
+#   oih sweep drive-results-noise --scale full --out ROOT-noise
+# The training trials (same names, budget and commands) are found complete and only the
+# new evaluations run, into each training run's eval/obs and eval/act.
 description: Driving results under emotion noise (table 6.3) - IPPO against NePO
 world: drive
 thesis: table-6-3
@@ -14,7 +17,7 @@ grid:
   - {scenario: [t-intersection], method: [ippo, nepo], seed: [4]}
 budget: 3000000
 emotion: ["off", obs, act]
-train: {workers: 1, overlap: true}
+train: {workers: 1, overlap: true, respawn-slots: entry}
 eval: {episodes: 10, workers: 1}
 scales:
   mini:

@@ -6,8 +6,8 @@
 # agent-steps terms would be more; this is what the machine allows), horizon 1000, every
 # policy evaluated on the same 10 episodes (env seeds 10000-10009).
 # Respawns at each entry lane's first slot (MetaDrive's rule; runs before it respawned at any
-# free slot: a quarter to a third of their crashes were rear-ends, most of them into a car
-# put at rest in front of a moving one).
+# free slot: a fifth to a half of their crashes were rear-ends, most of them into a car put
+# at rest in front of a moving one).
 # One grid block per seed, so a stopped sweep has whole seeds done (all four methods).
 description: Driving results - T-intersection, IPPO / CoPO / NePO / ippo-shaped, emotion off
 world: drive

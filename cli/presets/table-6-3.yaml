@@ -13,7 +13,7 @@ grid:
   seed: [0, 1, 2, 3, 4]
 budget: 1000000
 emotion: ["off", obs, act]
-train: {workers: 1, overlap: true}
+train: {workers: 1, overlap: true, respawn-slots: entry}
 eval: {episodes: 20, workers: 1}
 scales:
   mini:

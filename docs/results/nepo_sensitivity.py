@@ -106,8 +106,9 @@ def branch(env, path, py_state, ego, accel, horizon):
 
 
 def run(args) -> list[dict]:
+    # respawns at any free slot: the rule of the runs nepo-sensitivity.csv was measured for
     env = DrivingEnv("t-intersection", driver="sumo", horizon=1000, end_factor=5,
-                     emotion="off", central="nbr_sa")
+                     emotion="off", central="nbr_sa", respawn_slots="any")
     rng = np.random.default_rng(args.seed)
     _, infos = env.reset(seed=args.seed)
     for _ in range(args.warmup):

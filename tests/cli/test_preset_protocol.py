@@ -15,6 +15,7 @@ from algos.drive.rollout import RolloutConfig, run_drive_rollout
 from cli.sweeps.preset import load_preset, shipped
 from cli.sweeps.trials import plan
 from sumo_nets import SCENARIOS
+from sumo_nets.config import DEFAULT_RESPAWN_SLOTS
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -41,11 +42,11 @@ def _env_settings() -> list[tuple[str, str, dict]]:
 
             key = (opt("--scenario", ""), opt("--horizon", _cli_default("horizon")),
                    opt("--end-factor", _cli_default("end_factor")),
-                   opt("--agents", 0) or None)
+                   opt("--agents", 0) or None, opt("--respawn-slots", DEFAULT_RESPAWN_SLOTS))
             found.setdefault(key, f"{Path(name).stem}:{scale}")
-    return [(label, sc, {"horizon": h, "end_factor": f,
+    return [(label, sc, {"horizon": h, "end_factor": f, "respawn_slots": r,
                          **({"num_agents": n} if n else {})})
-            for (sc, h, f, n), label in sorted(found.items())]
+            for (sc, h, f, n, r), label in sorted(found.items())]
 
 
 _SETTINGS = _env_settings()

@@ -18,6 +18,7 @@ from algos.drive.train import (
     REWARDS,
     TrainConfig,
     Trainer,
+    config_from_dict,
     env_options_for,
     policy_spec,
     train,
@@ -468,6 +469,24 @@ def test_nepo_mi_term_equals_the_plain_formula():
         plain = [p.grad for p in policy.actor.parameters()] + [policy.log_std.grad]
         for a, b in zip(grads[k], plain, strict=True):
             torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-7)
+
+def test_runs_recorded_before_the_respawn_option_resume_and_evaluate_as_they_ran(tmp_path):
+    old = config_from_dict({"scenario": "bottleneck", "method": "ippo"})
+    assert old.respawn_slots == "any" and TrainConfig().respawn_slots == "entry"
+    out = tmp_path / "ippo"
+    train(TrainConfig(method="ippo", steps=512, workers=0, seed=7, **SMALL), out)
+    path = out / "checkpoints" / "latest.pt"
+    payload = load_checkpoint(path)
+    assert payload["env_options"]["respawn_slots"] == "entry"
+    # make it a checkpoint of a run recorded before the option
+    del payload["env_options"]["respawn_slots"], payload["config"]["respawn_slots"]
+    save_checkpoint(path, payload)
+    quick = {"episodes": 1, "workers": 0, "horizon": 20, "end_factor": 2}
+    ev = evaluate(out, EvalConfig(**quick))
+    assert ev.path == out / "eval" / "off" and ev.config["env"]["respawn_slots"] == "any"
+    ev = evaluate(out, EvalConfig(**quick, respawn_slots="entry"))
+    assert ev.path == out / "eval" / "off-entry" and ev.config["env"]["respawn_slots"] == "entry"
+
 
 def test_eval_records_for_report(tmp_path):
     out = tmp_path / "ippo"

@@ -75,6 +75,15 @@ def test_each_env_setting_is_its_own_test():
     assert "Holm-corrected over the 2 tested" in lines[0]
 
 
+@pytest.mark.parametrize("setting", ENV_SETTINGS)
+def test_every_env_setting_that_varies_is_named_in_the_verdicts(setting):
+    a = frame({("nepo", "off"): NEPO, ("ippo", "off"): IPPO})
+    b = frame({("nepo", "off"): IPPO, ("ippo", "off"): NEPO})
+    a[setting], b[setting] = "x", "y"
+    lines = verdict_lines("t", pd.concat([a, b]), {"t": {**ENTRY, "claims": ENTRY["claims"][:1]}})
+    assert " x]: holds" in lines[1] and " y]: does not hold" in lines[2]
+
+
 def test_degradation_pairs_each_training_run_with_its_own_eval_off():
     # safety rises under obs noise by 0.05 for nepo, 0.30 for ippo (+ small per-seed jitter)
     jitter = [0.00, 0.01, -0.01, 0.02]

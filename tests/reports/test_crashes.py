@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import pandas as pd
 import pytest
 
 from reports.crashes import crash_kinds, crash_table
@@ -31,8 +32,6 @@ ROWS_B = [plain(0, "a0"), plain(0, "a1"), plain(0, "a2"), crash(0, "a3", "juncti
 
 
 def test_kinds_by_hand_add_up_to_the_crash_rate():
-    import pandas as pd
-
     a = crash_kinds(pd.DataFrame(ROWS_A))
     # per episode (kind crashes / agents), then the mean over the two episodes
     assert a["junction"] == pytest.approx((1 / 4 + 0) / 2)
@@ -68,3 +67,14 @@ def test_runs_recorded_without_crash_kinds_are_refused(tmp_path):
     with pytest.raises(RunDirError, match=r"old: episodes table lacks column\(s\) crash_kind"):
         crash_table([old])
     assert RunDir.open(old).status == "complete"
+
+
+def test_a_crash_sumo_gave_no_type_counts_as_other_and_the_cli_writes_csv(tmp_path,
+                                                                           oih_inprocess):
+    rows = [plain(0, "a0"), crash(0, "a1", "", 50.0)]
+    run = make_run(tmp_path / "run", rows, method="ippo")
+    assert crash_kinds(pd.DataFrame(rows))["Other"] == pytest.approx(0.5)
+    code, _, _ = oih_inprocess("report", "crashes", str(run), "--out", str(tmp_path / "c.csv"))
+    table = pd.read_csv(tmp_path / "c.csv")
+    assert code == 0 and table["Other mean"].tolist() == [0.5]
+    assert table["Runs"].tolist() == [1] and "Junction m ci95" in table.columns

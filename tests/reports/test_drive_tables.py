@@ -23,11 +23,11 @@ from reports.records import RunDir, RunDirError
 
 HORIZON = 100
 # The env settings of `make_run`'s runs as the summary's index holds them: horizon, cut
-# (end_factor not recorded), agents, irrational fraction, life cap and respawn slots (not
-# recorded), the checkpoint evaluated and the actions (sampled or the mean; neither
-# recorded).
+# (end_factor not recorded), agents, irrational fraction, life cap (not recorded), the
+# respawn rule (not recorded: the rule of runs before the option, any), the checkpoint
+# evaluated and the actions (sampled or the mean; neither recorded).
 # horizon, cut, agents, irrational, life cap, respawn, checkpoint, actions
-ENV = ("100", "-", "4", "-", "-", "-", "-", "-")
+ENV = ("100", "-", "4", "-", "-", "any", "-", "-")
 # t_{0.975} quantiles with 1 and 2 degrees of freedom (two and three runs), from a t table.
 T1, T2 = 12.706204736174698, 4.302652729911275
 
