@@ -17,7 +17,7 @@ grid:
   - {scenario: [t-intersection], method: [ippo, nepo], seed: [4]}
 budget: 3000000
 emotion: ["off", obs, act]
-train: {workers: 1, overlap: true, respawn-slots: entry}
+train: {workers: 1, overlap: true, respawn-slots: entry, batch: 16384}
 eval: {episodes: 10, workers: 1}
 scales:
   mini:

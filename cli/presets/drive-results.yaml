@@ -8,6 +8,9 @@
 # Respawns at each entry lane's first slot (MetaDrive's rule; runs before it respawned at any
 # free slot: a fifth to a half of their crashes were rear-ends, most of them into a car put
 # at rest in front of a moving one).
+# PPO batches of 16,384 agent-steps (the CoPO reference's 2,000 environment steps are about
+# 50,000 here): IPPO at 1M agent-steps, training success 0.78 against 0.73 with 2,048
+# (seed 0, mean over 0.4M-1M; docs/results/drive-batch-records).
 # One grid block per seed, so a stopped sweep has whole seeds done (all four methods).
 description: Driving results - T-intersection, IPPO / CoPO / NePO / ippo-shaped, emotion off
 world: drive
@@ -20,7 +23,7 @@ grid:
   - {scenario: [t-intersection], method: [ippo, copo, nepo, ippo-shaped], seed: [4]}
 budget: 3000000
 emotion: ["off"]
-train: {workers: 1, overlap: true, respawn-slots: entry}
+train: {workers: 1, overlap: true, respawn-slots: entry, batch: 16384}
 eval: {episodes: 10, workers: 1}
 scales:
   mini:

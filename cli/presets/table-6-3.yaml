@@ -13,7 +13,7 @@ grid:
   seed: [0, 1, 2, 3, 4]
 budget: 1000000
 emotion: ["off", obs, act]
-train: {workers: 1, overlap: true, respawn-slots: entry}
+train: {workers: 1, overlap: true, respawn-slots: entry, batch: 16384}
 eval: {episodes: 20, workers: 1}
 scales:
   mini:
