@@ -190,8 +190,16 @@ def policy_spec(cfg: TrainConfig, env_options: dict[str, Any]) -> PolicySpec:
                       cfg.init_log_std, lcf_obs=copo)
 
 
+FIELD_OPTIONS = {"horizon": "horizon", "end_factor": "end_factor",
+                 "respawn_slots": "respawn_slots", "emotion": "emotion",
+                 "num_agents": "num_agents", "central": "method and central_critic"}
+"""Env options a TrainConfig field decides: an ``env`` entry for one would leave run.json
+with two values for it, only one of them in force."""
+
+
 def validate(cfg: TrainConfig) -> None:
     from sumo_nets import SCENARIOS
+
 
     if cfg.method not in METHODS:
         raise ValueError(f"unknown method {cfg.method!r}; valid choices: {', '.join(METHODS)}")
@@ -225,6 +233,13 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.ppo.grad_clip not in GRAD_CLIPS:
         raise ValueError(f"unknown grad clip {cfg.ppo.grad_clip!r}; valid choices: "
                          f"{', '.join(GRAD_CLIPS)}")
+    for key in cfg.env:
+        if key in FIELD_OPTIONS:
+            raise ValueError(f"env option {key!r} is set by TrainConfig's "
+                             f"{FIELD_OPTIONS[key]}; set it there")
+        if key in REWARDS[cfg.reward]:
+            raise ValueError(f"env option {key!r} is set by the reward setting "
+                             f"{cfg.reward!r}; choose another reward or method")
 
 
 def _episode_stats(episodes: list[list[dict]]) -> dict[str, float]:

@@ -551,6 +551,15 @@ def test_ippo_shaped_is_ippo_with_the_shaped_reward():
         validate(TrainConfig(method="ippo-shaped", reward="default", **SMALL))
     with pytest.raises(ValueError, match="unknown reward setting 'sparse'"):
         validate(TrainConfig(method="copo", reward="sparse", **SMALL))
+    # an env entry the config's own fields or reward would overwrite is refused, not ignored
+    with pytest.raises(ValueError, match="'respawn_slots' is set by TrainConfig's "
+                                         "respawn_slots; set it there"):
+        validate(TrainConfig(method="ippo", env={"respawn_slots": "any"}, **SMALL))
+    with pytest.raises(ValueError, match="'distance_coef' is set by the reward setting "
+                                         "'shaped'"):
+        validate(TrainConfig(method="ippo-shaped", env={"distance_coef": 5.0}, **SMALL))
+    validate(TrainConfig(method="ippo", env={"distance_coef": 5.0, "lidar_beams": 36},
+                         **SMALL))
 
 
 @pytest.mark.parametrize("args, message", [
