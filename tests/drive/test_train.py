@@ -599,6 +599,27 @@ def test_bench_train_compares_settings_and_names_the_fastest(oih):
     assert out["best"] == [fastest]
 
 
+def test_curves_of_other_training_settings_are_other_lines(tmp_path):
+    from reports.curves import load_curves
+    from reports.records import RunDir
+
+    dirs = []
+    for name, extra in (("old", {"batch_size": 2048}),
+                        ("new", {"batch_size": 16384, "respawn_slots": "entry"}),
+                        ("new-kl", {"batch_size": 16384, "respawn_slots": "entry",
+                                    "ppo": {"kl_coef": 0.2}})):
+        run = RunDir.create(tmp_path / name, world="drive", command="drive train",
+                            config={"scenario": "t-intersection", "method": "ippo", **extra},
+                            seed=0)
+        run.append_rows("progress.csv", [{"steps": 100, "episode_return": 1.0}])
+        dirs.append(run.path)
+    # the first run predates the respawn and KL options: any, 0.0
+    assert list(load_curves(dirs)["method"]) == [
+        "ippo (batch 2048, respawn any, KL 0.0)", "ippo (batch 16384, respawn entry, KL 0.0)",
+        "ippo (batch 16384, respawn entry, KL 0.2)"]
+    assert list(load_curves(dirs[1:2])["method"]) == ["ippo"]  # nothing differs: no suffix
+
+
 def test_training_curves_figure(tmp_path, monkeypatch):
     """Each method's line is the mean over its seeds on a common step grid (a missing value
     is interpolated within its run), labelled with the seed count; one seed has no band."""
