@@ -153,13 +153,10 @@ def ppo_loss(
     vf = clipped_value_loss(values, old_values, returns, cfg.value_clip)
     ent = entropy_loss(entropy)
     total = pg + cfg.value_coef * vf + cfg.entropy_coef * ent
+    kl = kl_estimate(log_prob, old_log_prob)
     if kl_coef > 0:
-        kl = kl_estimate(log_prob, old_log_prob)
         total = total + kl_coef * kl
-        approx_kl = kl.item()
-    else:
-        with torch.no_grad():
-            approx_kl = kl_estimate(log_prob, old_log_prob).item()
+    approx_kl = kl.item()
     with torch.no_grad():
         ratio = (log_prob - old_log_prob).exp()
         clip_fraction = ((ratio - 1.0).abs() > cfg.clip).float().mean().item()

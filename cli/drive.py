@@ -202,9 +202,8 @@ def train(
                       ppo=PPOConfig(lr=lr, grad_clip=grad_clip, kl_coef=kl_coef,
                                     max_grad_norm=max_grad_norm),
                       nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef,
-                                               mi_horizon=mi_horizon))
-    if respawn_slots is not None:
-        cfg.respawn_slots = respawn_slots
+                                               mi_horizon=mi_horizon),
+                      **({} if respawn_slots is None else {"respawn_slots": respawn_slots}))
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 

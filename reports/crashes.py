@@ -22,9 +22,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from reports.drive_tables import group_keys, key_frame, key_label, load_runs, summary_note
+from reports.drive_tables import (
+    aggregate,
+    group_keys,
+    key_frame,
+    key_label,
+    load_runs,
+    summary_note,
+)
 from reports.records import RunDirError
-from reports.result_table import CI_NOTE, mean_ci, t_halfwidth
+from reports.result_table import CI_NOTE, mean_ci
 from reports.runs import DriveRun
 
 KINDS = {"junction": "Junction", "collision": "Rear-end", "side": "Side"}
@@ -84,15 +91,7 @@ def crash_table(run_dirs: Iterable[str | Path | DriveRun]
     keys = group_keys(None)
     runs = load_runs(run_dirs)
     per_run = crash_frame(runs)
-    grouped = per_run.groupby(keys, sort=False, dropna=False)
-    numbers = pd.DataFrame(index=grouped.size().index)
-    columns = [c for c in per_run.columns if c not in keys]
-    for col in columns:
-        numbers[f"{col}_mean"] = grouped[col].mean()
-        numbers[f"{col}_std"] = grouped[col].std(ddof=1)
-        numbers[f"{col}_ci"] = [t_halfwidth(s, n) for s, n in
-                                zip(numbers[f"{col}_std"], grouped[col].count(), strict=True)]
-    numbers["runs"] = grouped.size()
+    numbers = aggregate(per_run, keys, [c for c in per_run.columns if c not in keys])
     numbers.attrs["key_labels"] = [key_label(k, runs) for k in keys]
     display = key_frame(numbers)
     for name, label in [*KINDS.items(), (OTHER, OTHER)]:

@@ -25,13 +25,13 @@ import numpy as np
 import pandas as pd
 
 from reports.records import RunDirError
-from reports.runs import FoundRuns, read_progress
+from reports.runs import LEGACY_RESPAWN_SLOTS, FoundRuns, read_progress
 
 CURVE_SETTINGS = {"batch_size": "batch", "respawn_slots": "respawn", "horizon": "horizon",
                   "end_factor": "end factor", "num_agents": "agents", "ppo.lr": "lr",
                   "ppo.kl_coef": "KL", "ppo.max_grad_norm": "grad clip"}
 """Training settings (run.json config keys, dotted into nested ones) that tell curves apart."""
-LEGACY_SETTINGS = {"respawn_slots": "any", "ppo.kl_coef": 0.0}
+LEGACY_SETTINGS = {"respawn_slots": LEGACY_RESPAWN_SLOTS, "ppo.kl_coef": 0.0}
 """The value of a setting in runs recorded before it existed."""
 
 

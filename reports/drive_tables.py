@@ -6,8 +6,8 @@ mean ± 95 % t-interval over runs.
 - `drive_runs_frame`: one row of metrics per run.
 - `drive_result_table`, `DRIVE_METRICS`: the drive table of `oih report table` (a
   `reports.result_table.ResultTable`, with bold best and thesis columns).
-- `load_runs`, `group_keys`, `key_frame`: the grouping every drive table shares
-  (`reports.crashes` too).
+- `load_runs`, `group_keys`, `aggregate`, `key_frame`: the grouping and the numbers over
+  runs every drive table shares (`reports.crashes` too).
 
 Each run directory gives one value per metric (`reports.metrics.run_metrics`: the mean
 over its env episodes). Runs share a row only when they also share their env settings
@@ -164,17 +164,25 @@ def drive_summary(run_dirs: Iterable[str | Path | DriveRun],
     """
     keys = group_keys(group_by)
     runs = load_runs(run_dirs)
-    per_run = drive_runs_frame(runs, keys)
-    grouped = per_run.groupby(keys, sort=False, dropna=False)
+    out = aggregate(drive_runs_frame(runs, keys), keys, METRICS)
+    out.attrs["key_labels"] = [key_label(k, runs) for k in keys]
+    return out
+
+
+def aggregate(per_run: pd.DataFrame, keys: Sequence[str], columns: Iterable[str]
+              ) -> pd.DataFrame:
+    """Per group of `keys` (in first-seen order), for each of `columns`: ``<col>_mean``,
+    ``<col>_std`` (ddof=1), ``<col>_n`` (runs with a value) and ``<col>_ci`` (the 95 %
+    t-interval's half-width), and ``runs``."""
+    grouped = per_run.groupby(list(keys), sort=False, dropna=False)
     out = pd.DataFrame(index=grouped.size().index)
-    for name in METRICS:
+    for name in columns:
         out[f"{name}_mean"] = grouped[name].mean()
         out[f"{name}_std"] = grouped[name].std(ddof=1)
         out[f"{name}_n"] = grouped[name].count()
         out[f"{name}_ci"] = [t_halfwidth(s, n) for s, n in
                              zip(out[f"{name}_std"], out[f"{name}_n"], strict=True)]
     out["runs"] = grouped.size()
-    out.attrs["key_labels"] = [key_label(k, runs) for k in keys]
     return out
 
 

@@ -37,6 +37,8 @@ TRAIN_COMMANDS = {"drive": "drive train", "nav": "nav train"}
 # seed, not two), and how it acted (sample | mean).
 ENV_SETTINGS = ("horizon", "cut", "agents", "irrational", "life_cap", "respawn",
                 "checkpoint", "actions")
+LEGACY_RESPAWN_SLOTS = "any"
+"""The respawn rule of drive runs recorded before they recorded one (every free slot)."""
 # The episodes.csv columns the nav tables need (drive's are `reports.metrics.REQUIRED_COLUMNS`).
 NAV_EPISODE_COLUMNS = ("room_type", "success", "spl", "shortest_path")
 
@@ -114,9 +116,7 @@ class DriveRun(EpisodeRun):
                   "agents": find("num_agents"),
                   "irrational": find("irrational_fraction"),
                   "life_cap": find("life_cap"),
-                  # every drive run recorded without it predates the option and respawned
-                  # at any free slot
-                  "respawn": find("respawn_slots") or "any",
+                  "respawn": find("respawn_slots") or LEGACY_RESPAWN_SLOTS,
                   # an eval's own keys (its env_options never hold them)
                   "checkpoint": self.config.get("checkpoint"),
                   "actions": self._actions()}

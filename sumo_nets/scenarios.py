@@ -79,7 +79,7 @@ class SpawnSlot:
     """The entry's exits this lane leads to (its connections reach the route's next edge);
     an agent spawned here is given one of them, so every task is achievable without a
     lane change on the entry."""
-    order: int = 0
+    order: int
     """Place along its lane: 0 is the first slot, at the start of the entry (no agent can
     come from behind it; SUMO inserts background cars there only into a safe gap), 1 the
     next one downstream, and so on."""

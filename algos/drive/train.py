@@ -200,7 +200,6 @@ with two values for it, only one of them in force."""
 def validate(cfg: TrainConfig) -> None:
     from sumo_nets import SCENARIOS
 
-
     if cfg.method not in METHODS:
         raise ValueError(f"unknown method {cfg.method!r}; valid choices: {', '.join(METHODS)}")
     if cfg.reward not in REWARDS:
