@@ -20,6 +20,8 @@ from cli.errors import choice, non_negative, out_file, positive
 
 RESPAWN_HELP = ("where agents respawn: entry (each lane's first slot, as MetaDrive) | any "
                 "(every free slot)")
+DELAY_HELP = ("decisions an agent that ended without success (crash, off route, timeout) "
+              "stays stopped on the road, an obstacle (MetaDrive: 25)")
 
 app = typer.Typer(no_args_is_help=True,
                   help="The driving world: reference-policy rollouts, trajectory maps, "
@@ -44,6 +46,7 @@ def rollout(
     agents: int = typer.Option(None, help="agents on the road (default: the scenario's)"),
     horizon: int = typer.Option(1000, help="decisions during which agents respawn"),
     respawn_slots: str = typer.Option(None, help=RESPAWN_HELP + " (default: entry)"),
+    delay_done: int = typer.Option(0, help=DELAY_HELP),
     irrational: float = typer.Option(0.3, help="fraction of irrational agents"),
     background: int = typer.Option(0, help="SUMO-driven background vehicles"),
     out: Path = typer.Option(Path("runs/drive-rollout"), help="run directory to write"),
@@ -68,10 +71,12 @@ def rollout(
     non_negative(seed, "--seed")
     positive(horizon, "--horizon")
     non_negative(background, "--background")
+    non_negative(delay_done, "--delay-done")
     if agents is not None:
         positive(agents, "--agents")
     options = {"emotion": emotion, "horizon": horizon, "irrational_fraction": irrational,
-               "background_vehicles": background, "emotion_model": emotion_model}
+               "background_vehicles": background, "emotion_model": emotion_model,
+               "delay_done": delay_done}
     if respawn_slots is not None:
         choice(respawn_slots, RESPAWN_SLOTS, "respawn slots")
         options["respawn_slots"] = respawn_slots
@@ -140,6 +145,7 @@ def train(
     horizon: int = typer.Option(1000, help="decisions during which agents respawn"),
     end_factor: int = typer.Option(5, help="episode cut at end_factor x horizon decisions"),
     respawn_slots: str = typer.Option(None, help=RESPAWN_HELP + " (default: entry)"),
+    delay_done: int = typer.Option(0, help=DELAY_HELP),
     central_critic: bool = typer.Option(False, help="ippo: neighbourhood-mean critic input"),
     lr: float = typer.Option(3e-4, help="Adam learning rate"),
     kl_coef: float = typer.Option(0.0, help="initial coefficient of the adaptive KL(old||new) "
@@ -185,6 +191,7 @@ def train(
                         (checkpoint_every, "--checkpoint-every")):
         positive(value, name)
     non_negative(workers, "--workers")
+    non_negative(delay_done, "--delay-done")
     non_negative(snapshot_every, "--snapshot-every")
     non_negative(mi_coef, "--mi-coef")
     non_negative(kl_coef, "--kl-coef")
@@ -198,7 +205,7 @@ def train(
                       batch_size=batch, num_agents=agents, horizon=horizon,
                       end_factor=end_factor, central_critic=central_critic,
                       checkpoint_every=checkpoint_every, snapshot_every=snapshot_every,
-                      overlap=overlap, lcf_gradient=lcf_gradient,
+                      overlap=overlap, lcf_gradient=lcf_gradient, delay_done=delay_done,
                       ppo=PPOConfig(lr=lr, grad_clip=grad_clip, kl_coef=kl_coef,
                                     max_grad_norm=max_grad_norm),
                       nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef,
@@ -248,6 +255,7 @@ def eval_(
     agents: int = typer.Option(None, help="agents on the road (default: the training env's)"),
     respawn_slots: str = typer.Option(None, help=RESPAWN_HELP + " (default: the training "
                                                                 "env's)"),
+    delay_done: int = typer.Option(None, help=DELAY_HELP + " (default: the training env's)"),
     deterministic: bool = typer.Option(
         False, "--deterministic/--stochastic",
         help="act with the mean action tanh(mu) (default: sample, as the thesis evaluates)"),
@@ -269,6 +277,8 @@ def eval_(
                         (agents, "--agents")):
         if value is not None:
             positive(value, name)
+    if delay_done is not None:
+        non_negative(delay_done, "--delay-done")
     if respawn_slots is not None:
         choice(respawn_slots, RESPAWN_SLOTS, "respawn slots")
     if irrational is not None and not 0.0 <= irrational <= 1.0:
@@ -276,7 +286,7 @@ def eval_(
     cfg = EvalConfig(episodes=episodes, emotion=emotion, irrational_fraction=irrational,
                      seed=seed, checkpoint=checkpoint, workers=workers,
                      deterministic=deterministic, horizon=horizon, end_factor=end_factor,
-                     num_agents=agents, respawn_slots=respawn_slots,
+                     num_agents=agents, respawn_slots=respawn_slots, delay_done=delay_done,
                      validation_episodes=validation_episodes)
     run = evaluate(run_dir, cfg, out, force=force,
                    on_episode=lambda k: typer.echo(f"episode {k + 1}/{episodes} done"))

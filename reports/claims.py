@@ -44,7 +44,7 @@ DIRECTIONS = {"less": "<", "greater": ">"}
 CONTEXT = ("scenario", *ENV_SETTINGS)
 ENV_TEXT = {"scenario": "scenario", "horizon": "horizon", "cut": "cut", "agents": "agents",
             "irrational": "irrational", "life_cap": "life cap", "respawn": "respawn slots",
-            "checkpoint": "checkpoint",
+            "delay_done": "delay_done", "checkpoint": "checkpoint",
             "actions": "actions", "split": "split", "setup": "setup", "starts": "starts",
             "rooms": "rooms"}
 

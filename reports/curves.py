@@ -27,11 +27,12 @@ import pandas as pd
 from reports.records import RunDirError
 from reports.runs import LEGACY_RESPAWN_SLOTS, FoundRuns, read_progress
 
-CURVE_SETTINGS = {"batch_size": "batch", "respawn_slots": "respawn", "horizon": "horizon",
+CURVE_SETTINGS = {"batch_size": "batch", "respawn_slots": "respawn", "delay_done": "delay",
+                  "horizon": "horizon",
                   "end_factor": "end factor", "num_agents": "agents", "ppo.lr": "lr",
                   "ppo.kl_coef": "KL", "ppo.max_grad_norm": "grad clip"}
 """Training settings (run.json config keys, dotted into nested ones) that tell curves apart."""
-LEGACY_SETTINGS = {"respawn_slots": LEGACY_RESPAWN_SLOTS, "ppo.kl_coef": 0.0}
+LEGACY_SETTINGS = {"respawn_slots": LEGACY_RESPAWN_SLOTS, "delay_done": 0, "ppo.kl_coef": 0.0}
 """The value of a setting in runs recorded before it existed."""
 
 

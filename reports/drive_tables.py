@@ -56,11 +56,12 @@ METHOD_LABELS = ("Method", "Policy", "Method / Policy")
 TABLE_NOTE = (f"{CI_NOTE}. Safety, Crash Rate, Off-route Rate and CV: lower is better.")
 ENV_LABELS = {"horizon": "Horizon", "cut": "Cut", "agents": "Agents",
               "irrational": "Irrational", "life_cap": "Life cap", "respawn": "Respawn",
-              "checkpoint": "Checkpoint",
+              "delay_done": "Delay done", "checkpoint": "Checkpoint",
               "actions": "Actions"}
 ENV_TEXT = {"horizon": "horizon", "cut": "episode cut (end_factor x horizon)",
             "agents": "agents", "irrational": "irrational fraction", "life_cap": "life cap",
             "respawn": "respawn slots (entry | any)",
+            "delay_done": "delay_done (decisions an agent that ended without success stays)",
             "checkpoint": "checkpoint", "actions": "actions (sample | mean)"}
 
 

@@ -33,10 +33,11 @@ TRAIN_COMMANDS = {"drive": "drive train", "nav": "nav train"}
 # The settings of a drive run that make two runs incomparable (`DriveRun.env_settings`):
 # the horizon, the episode cut (end_factor x horizon, in decisions), the agents on the road,
 # the irrational fraction, the per-agent life cap, where agents respawn (entry | any), the
+# decisions an agent that ended without success stays on the road (delay_done), the
 # checkpoint an evaluation ran (latest | best: one training run evaluated both ways is one
 # seed, not two), and how it acted (sample | mean).
 ENV_SETTINGS = ("horizon", "cut", "agents", "irrational", "life_cap", "respawn",
-                "checkpoint", "actions")
+                "delay_done", "checkpoint", "actions")
 LEGACY_RESPAWN_SLOTS = "any"
 """The respawn rule of drive runs recorded before they recorded one (every free slot)."""
 # The episodes.csv columns the nav tables need (drive's are `reports.metrics.REQUIRED_COLUMNS`).
@@ -117,6 +118,8 @@ class DriveRun(EpisodeRun):
                   "irrational": find("irrational_fraction"),
                   "life_cap": find("life_cap"),
                   "respawn": find("respawn_slots") or LEGACY_RESPAWN_SLOTS,
+                  # runs recorded before the option took ended agents out at once
+                  "delay_done": find("delay_done") or 0,
                   # an eval's own keys (its env_options never hold them)
                   "checkpoint": self.config.get("checkpoint"),
                   "actions": self._actions()}

@@ -47,6 +47,12 @@ class DriveConfig:
     one. 'any': every free slot, as the first agents of an episode are placed (the rule of
     runs recorded before this option: on the T-intersection a fifth to a half of their
     crashes were rear-ends, in 50-64 % of them one car had been on the road under 3 s)."""
+    delay_done: int = 0
+    """Decisions an agent that ended without success (crash, off route, timeout) stays on
+    the road, stopped where it ended, before it is taken out; a vehicle it collides with
+    stops and stays as long. MetaDrive's multi-agent envs keep such "dying" vehicles as static
+    obstacles for 25 decisions (2.5 s), so that a crash blocks the road behind it. 0: taken
+    out at once (the rule of runs recorded before this option)."""
     spawn_length: float | None = None
     """Spawn slots cover this many metres of each entry (None: the scenario's 40 m)."""
     max_spawns: int | None = None
@@ -127,7 +133,7 @@ class DriveConfig:
     def validate(self) -> DriveConfig:
         for name in ("num_agents", "horizon", "end_factor", "life_cap", "decision_repeat",
                      "max_spawns", "background_vehicles", "lidar_beams", "num_neighbours",
-                     "emotion_window"):
+                     "emotion_window", "delay_done"):
             value = getattr(self, name)
             if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
                 raise ValueError(f"{name} must be an integer, got {value!r}")
@@ -166,8 +172,9 @@ class DriveConfig:
                              f"{', '.join(RESPAWN_SLOTS)}")
         if self.spawn_length is not None and not self.spawn_length >= 8.0:
             raise ValueError(f"spawn_length must be at least one 8 m slot, got {self.spawn_length}")
-        if self.background_vehicles < 0 or self.num_neighbours < 0:
-            raise ValueError("background_vehicles and num_neighbours must be zero or positive")
+        if self.background_vehicles < 0 or self.num_neighbours < 0 or self.delay_done < 0:
+            raise ValueError("background_vehicles, num_neighbours and delay_done must be zero "
+                             "or positive")
         if not 0.0 <= self.irrational_fraction <= 1.0:
             raise ValueError(f"irrational_fraction must lie in [0, 1], got "
                              f"{self.irrational_fraction}")

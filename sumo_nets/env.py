@@ -32,7 +32,9 @@ decisions). New agents take free spawn slots until the horizon (respawns only ea
 lane's first slot, `DriveConfig.respawn_slots`), each given an exit its spawn lane leads
 to; agent ids are never reused within an episode. The cut leaves an agent spawned at the
 horizon its whole life cap (`DriveConfig` refuses settings where it would not), so every
-agent can finish. `DrivingEnv` documents the
+agent can finish. With `DriveConfig.delay_done` an agent that ended without success stays,
+stopped, for that many decisions, an obstacle to the others (as MetaDrive's dying vehicles),
+and no longer counts as anyone's neighbour. `DrivingEnv` documents the
 infos, the critic-only features and rendering.
 """
 
@@ -176,6 +178,7 @@ class DrivingEnv(ParallelEnv):
         self._manual: list[str] = []  # agents placed by hand, inserted with the next step
         self._renderer: TopDown | None = None
         self._recs: dict[str, AgentRecord] = {}
+        self._dying: dict[str, int] = {}  # stopped vehicle -> the decision it ended in
         self._state = sim.empty_state()
         self.agents: list[str] = []
         self._t = 0
@@ -205,6 +208,7 @@ class DrivingEnv(ParallelEnv):
         self._next_bg = 0
         self._recs = {}
         self._background: set[str] = set()
+        self._dying = {}
         # not read_state(): libsumo may still hold the last simulation's subscription results
         self._state = sim.empty_state()
         self._taken: set[int] = set()
@@ -222,6 +226,8 @@ class DrivingEnv(ParallelEnv):
         if not self._open:
             raise RuntimeError("call reset() before step()")
         self._t += 1
+        if self._dying:
+            self._clear_dying()
         acting = list(self.agents)
         noise = self._apply_actions(acting, actions)
         spawned = self._respawn(len(acting))
@@ -347,6 +353,8 @@ class DrivingEnv(ParallelEnv):
                         rec.crash_with = other
                         rec.crash_kind = kind
                     self._background.discard(vid)
+                    if self.cfg.delay_done:
+                        self._stop_dying(vid)
             for vid in arrived:
                 rec = self._recs.get(vid)
                 if rec is not None and rec.outcome is None:
@@ -439,11 +447,12 @@ class DrivingEnv(ParallelEnv):
                 st, rows, nrows, nmask, cfg.neighbour_radius, cfg.max_speed
             ).reshape(len(rows), -1)
             full[:, self._obs_dim - 1] = [r.mood.sa for r in recs]
+            dead = self._dead() if self._dying else ()
             if self._nbr_sa is not None:
                 ids = st.ids
                 full[:, self._nbr_sa] = [[self._recs[ids[j]].mood.sa if ok and ids[j] in
-                                          self._recs else 0.0 for j, ok in zip(rr, mm,
-                                                                               strict=True)]
+                                          self._recs and ids[j] not in dead else 0.0
+                                          for j, ok in zip(rr, mm, strict=True)]
                                          for rr, mm in zip(nrows, nmask, strict=True)]
             views = dict(zip(present, full, strict=True))
             if cfg.emotion in ("obs", "both"):
@@ -459,7 +468,8 @@ class DrivingEnv(ParallelEnv):
             for rec, view in zip(recs, views.values(), strict=True):
                 rec.last_view = view
             # agent neighbours within the radius, for infos (CoPO, NePO): one nonzero for all
-            is_agent = np.fromiter((v in self._recs for v in st.ids), bool, len(st.ids))
+            is_agent = np.fromiter((v in self._recs and v not in dead for v in st.ids), bool,
+                                   len(st.ids))
             pi, pj = np.nonzero((dist <= cfg.neighbour_radius) & is_agent)
             names = list(map(st.ids.__getitem__, pj.tolist()))
             cuts = np.searchsorted(pi, np.arange(len(present) + 1)).tolist()
@@ -607,10 +617,31 @@ class DrivingEnv(ParallelEnv):
     def _finish(self, rec: AgentRecord, row: int | None) -> dict:
         """Take an ended agent out of SUMO if it is still there; returns its record."""
         if row is not None and rec.outcome in ("off_route", "timeout"):
-            sim.remove(rec.aid)
+            if self.cfg.delay_done:
+                self._stop_dying(rec.aid)
+            else:
+                sim.remove(rec.aid)
         return rec.record(self._t)
 
+    def _stop_dying(self, vid: str) -> None:
+        """Stop a vehicle that ended (or was hit) where it is, for `delay_done` decisions."""
+        if vid not in self._dying:
+            sim.halt(vid)
+            self._dying[vid] = self._t
+
+    def _clear_dying(self) -> None:
+        """Take out the stopped vehicles whose `delay_done` decisions have passed."""
+        last = self._t - self.cfg.delay_done
+        for vid in [v for v, ended in self._dying.items() if ended < last]:
+            sim.remove(vid)
+            del self._dying[vid]
+
+    def _dead(self) -> set[str]:
+        """Stopped vehicles that ended before this decision: obstacles, no longer agents."""
+        return {v for v, ended in self._dying.items() if ended < self._t}
+
     def _remove_leftovers(self) -> None:
-        for vid in list(self._background):
+        for vid in [*self._background, *self._dying]:
             sim.remove(vid)
         self._background.clear()
+        self._dying.clear()

@@ -48,7 +48,9 @@ def start(owner: object, net_file: str, cfg: DriveConfig, seed: int) -> None:
     args = [sumo_tool("sumo"), "--net-file", net_file,
             "--step-length", str(cfg.step_length),
             "--lateral-resolution", str(cfg.lateral_resolution),
-            "--collision.action", "remove", "--collision.check-junctions", "true",
+            # delay_done: the env stops the colliders and takes them out itself, later
+            "--collision.action", "warn" if cfg.delay_done else "remove",
+            "--collision.check-junctions", "true",
             # crash = bodies touch, not "closer than minGap" (SUMO's default factor 1)
             "--collision.mingap-factor", "0",
             "--time-to-teleport", "-1", "--no-step-log", "true", "--no-warnings", "true",
@@ -130,6 +132,17 @@ def empty_state() -> State:
     z = np.zeros((0, 2))
     e = np.zeros(0)
     return State([], {}, z, z, e, e, [], e, e, e, np.zeros(0, dtype=np.int64))
+
+
+def halt(vid: str) -> None:
+    """Stop a vehicle where it is and keep it there (no speed or lane-change checks: the
+    stop is immediate, as MetaDrive makes a dying vehicle static)."""
+    try:
+        libsumo.vehicle.setSpeedMode(vid, 0)
+        libsumo.vehicle.setLaneChangeMode(vid, 0)
+        libsumo.vehicle.setSpeed(vid, 0.0)
+    except libsumo.TraCIException:
+        pass
 
 
 def remove(vid: str) -> None:

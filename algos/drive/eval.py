@@ -2,15 +2,15 @@
 
 The eval run's run.json carries the keys ``oih report drive`` groups by (scenario,
 method, emotion, and under ``env`` the resolved env settings: horizon, end_factor,
-num_agents, irrational_fraction, life_cap, respawn_slots), so ``oih report drive
+num_agents, irrational_fraction, life_cap, respawn_slots, delay_done), so ``oih report drive
 TRAIN/eval/*`` gives one row per (scenario, method, emotion, settings). A table's protocol
-can differ from the training run's: horizon, end_factor, num_agents and respawn_slots
-override the trained env's. The checkpoint evaluated and what chose it are recorded (``checkpoint``,
-``checkpoint_basis``, ``checkpoint_update``). The policy acts on its own observation
-only: the eval env computes no critic-only features (NePO's execution is decentralised),
-and irrational agents get emotion-driven noise per ``emotion``. Episode k is reset with
-seed + k. A CoPO actor observes the checkpoint's mean LCF μ as (μ+1)/2 for every agent
-(run.json: ``lcf``).
+can differ from the training run's: horizon, end_factor, num_agents, respawn_slots and
+delay_done override the trained env's. The checkpoint evaluated and what chose it are
+recorded (``checkpoint``, ``checkpoint_basis``, ``checkpoint_update``). The policy acts on
+its own observation only: the eval env computes no critic-only features (NePO's execution
+is decentralised), and irrational agents get emotion-driven noise per ``emotion``. Episode
+k is reset with seed + k. A CoPO actor observes the checkpoint's mean LCF μ as (μ+1)/2 for
+every agent (run.json: ``lcf``).
 """
 
 from __future__ import annotations
@@ -68,6 +68,9 @@ class EvalConfig:
     """Agents on the road (None: the training env's)."""
     respawn_slots: str | None = None
     """Where agents respawn, entry | any (None: the training env's)."""
+    delay_done: int | None = None
+    """Decisions an agent that ended without success stays stopped on the road (None: the
+    training env's)."""
     workers: int = 1
     """Processes running episodes in parallel (0: in the calling process)."""
     deterministic: bool = False
@@ -81,9 +84,11 @@ class EvalConfig:
 
 
 def default_out(run_dir: Path, cfg: EvalConfig) -> Path:
-    """RUN/eval/EMOTION, with -RULE when the respawn rule is overridden and -best for the
-    validated checkpoint, so that no re-evaluation lands on another's folder."""
+    """RUN/eval/EMOTION, with -RULE when the respawn rule is overridden, -delayN when the
+    delay_done is, and -best for the validated checkpoint, so that no re-evaluation lands on
+    another's folder."""
     suffix = "" if cfg.respawn_slots is None else f"-{cfg.respawn_slots}"
+    suffix += "" if cfg.delay_done is None else f"-delay{cfg.delay_done}"
     suffix += "" if cfg.checkpoint == "latest" else f"-{cfg.checkpoint}"
     return Path(run_dir) / "eval" / f"{cfg.emotion}{suffix}"
 
@@ -114,7 +119,7 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
     env_options: dict[str, Any] = {**trained, "central": "none", "emotion": cfg.emotion}
     overrides = {"irrational_fraction": cfg.irrational_fraction, "horizon": cfg.horizon,
                  "end_factor": cfg.end_factor, "num_agents": cfg.num_agents,
-                 "respawn_slots": cfg.respawn_slots}
+                 "respawn_slots": cfg.respawn_slots, "delay_done": cfg.delay_done}
     env_options.update({k: v for k, v in overrides.items() if v is not None})
     env_cfg = resolve_config(train_cfg["scenario"], **env_options)
     out = Path(out) if out is not None else default_out(source.path, cfg)
@@ -136,6 +141,7 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
                       "num_agents": env_cfg.num_agents,
                       "irrational_fraction": env_cfg.irrational_fraction,
                       "life_cap": env_cfg.agent_life, "respawn_slots": env_cfg.respawn_slots,
+                      "delay_done": env_cfg.delay_done,
                       "step_length": env_cfg.step_length,
                       "decision_repeat": env_cfg.decision_repeat}}
     if spec.lcf_obs:

@@ -96,6 +96,10 @@ class TrainConfig:
     respawn_slots: str = DEFAULT_RESPAWN_SLOTS
     """Where agents respawn (``DriveConfig.respawn_slots``): entry | any. Runs recorded
     before this option respawned at any free slot and resume and evaluate so."""
+    delay_done: int = 0
+    """Decisions an agent that ended without success stays stopped on the road before it
+    is taken out (``DriveConfig.delay_done``; MetaDrive: 25). 0: at once, as every run
+    recorded before this option."""
     emotion: str = "off"
     """Emotion noise of irrational agents during training: off | obs | act | both."""
     hidden: tuple[int, ...] = (256, 256)
@@ -166,7 +170,7 @@ def env_options_for(cfg: TrainConfig) -> dict[str, Any]:
 
     opts: dict[str, Any] = {"horizon": cfg.horizon, "end_factor": cfg.end_factor,
                             "respawn_slots": cfg.respawn_slots, "emotion": cfg.emotion,
-                            **cfg.env}
+                            "delay_done": cfg.delay_done, **cfg.env}
     if cfg.num_agents is not None:
         opts["num_agents"] = cfg.num_agents
     opts.update(REWARDS[cfg.reward])
@@ -192,6 +196,7 @@ def policy_spec(cfg: TrainConfig, env_options: dict[str, Any]) -> PolicySpec:
 
 FIELD_OPTIONS = {"horizon": "horizon", "end_factor": "end_factor",
                  "respawn_slots": "respawn_slots", "emotion": "emotion",
+                 "delay_done": "delay_done",
                  "num_agents": "num_agents", "central": "method and central_critic"}
 """Env options a TrainConfig field decides: an ``env`` entry for one would leave run.json
 with two values for it, only one of them in force."""

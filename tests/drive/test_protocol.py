@@ -179,3 +179,84 @@ def test_entry_respawns_remove_rear_ends_into_new_cars():
     # rest in front of a moving one is hit within seconds
     assert _rear_ends_of_new_cars("any") >= 6  # both parties count: 14 with these seeds
     assert _rear_ends_of_new_cars("entry") == 0
+
+
+# ---- agents that end without success stay on the road for delay_done decisions ----------
+def _after_the_end(delay_done: int, **options) -> tuple[list[dict], dict[str, list]]:
+    """Every agent at full throttle straight ahead on the T-intersection, seed 0: the
+    records, and per ended agent (speed, x, y) after each later decision it is still in
+    SUMO, with whether any agent listed it as a neighbour then."""
+    env = make_env("t-intersection", horizon=300, end_factor=2, delay_done=delay_done,
+                   **options)
+    records, after = [], {}
+    try:
+        env.reset(seed=0)
+        while env.agents:
+            *_, infos = env.step({a: np.array([1.0, 0.0], np.float32) for a in env.agents})
+            ids = set(libsumo.vehicle.getIDList())
+            listed = {n for a in env.agents for n in env._recs[a].neighbours}
+            for aid in after:
+                if aid in ids:
+                    x, y = libsumo.vehicle.getPosition(aid)
+                    after[aid].append((libsumo.vehicle.getSpeed(aid), x, y, aid in listed))
+            for info in infos.values():
+                if "record" in info:
+                    records.append(info["record"])
+                    after[info["record"]["agent"]] = []
+    finally:
+        env.close()
+    return records, after
+
+
+def test_crashed_agents_stay_stopped_for_delay_done_decisions_then_leave():
+    records, after = _after_the_end(25)
+    crashed = [r["agent"] for r in records if r["outcome"] == "crash"
+               and r["end_step"] <= 2 * 300 - 30]  # not cut short by the episode's end
+    assert len(crashed) >= 10
+    for aid in crashed:
+        seen = after[aid]
+        # there, stopped, through each of the next 25 decisions, gone after the 26th
+        assert len(seen) == 25, (aid, len(seen))
+        speeds, xs, ys, listed = zip(*seen, strict=True)
+        assert max(speeds) == 0.0
+        assert max(xs) - min(xs) < 1e-6 and max(ys) - min(ys) < 1e-6
+        assert not any(listed)  # an obstacle now, nobody's neighbour
+    # successes leave at once, as before
+    assert all(after[r["agent"]] == [] for r in records if r["outcome"] == "success")
+    # the default takes crashed agents out within the decision, as runs before the option
+    records0, after0 = _after_the_end(0)
+    assert DriveConfig().delay_done == 0
+    assert all(seen == [] for seen in after0.values())
+    # the wrecks block the junction: more agents crash at full throttle
+    crashes = sum(r["outcome"] == "crash" for r in records)
+    assert crashes > sum(r["outcome"] == "crash" for r in records0)
+
+
+def test_timed_out_agents_stay_stopped_for_delay_done_decisions():
+    # zero actions from standstill: every agent lives exactly the cap, then stays 10 more
+    # decisions at its slot (one agent first, three respawn a decision later, so that the
+    # episode goes on while they stand)
+    env = make_env("bottleneck", num_agents=4, horizon=200, end_factor=5, life_cap=30,
+                   delay_done=10)
+    last_seen, ended = {}, {}
+    try:
+        env.reset(seed=0, options={"initial_agents": 1})
+        for t in range(1, 121):
+            *_, infos = env.step({a: np.zeros(2) for a in env.agents})
+            ended.update({i["record"]["agent"]: i["record"] for i in infos.values()
+                          if "record" in i})
+            for aid in libsumo.vehicle.getIDList():
+                last_seen[aid] = t
+                if aid in ended and t > ended[aid]["end_step"]:
+                    assert libsumo.vehicle.getSpeed(aid) == 0.0
+    finally:
+        env.close()
+    done = [r for r in ended.values() if r["end_step"] <= 100]
+    assert len(done) >= 6 and {r["outcome"] for r in done} == {"timeout"}
+    assert {last_seen[r["agent"]] - r["end_step"] for r in done} == {10}
+
+
+@pytest.mark.parametrize("value", [-1, 2.5, True])
+def test_a_bad_delay_done_is_refused(value):
+    with pytest.raises(ValueError, match="delay_done"):
+        DriveConfig(delay_done=value).validate()

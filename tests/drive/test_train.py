@@ -473,19 +473,26 @@ def test_nepo_mi_term_equals_the_plain_formula():
 def test_runs_recorded_before_the_respawn_option_resume_and_evaluate_as_they_ran(tmp_path):
     old = config_from_dict({"scenario": "bottleneck", "method": "ippo"})
     assert old.respawn_slots == "any" and TrainConfig().respawn_slots == "entry"
+    assert old.delay_done == 0
     out = tmp_path / "ippo"
     train(TrainConfig(method="ippo", steps=512, workers=0, seed=7, **SMALL), out)
     path = out / "checkpoints" / "latest.pt"
     payload = load_checkpoint(path)
     assert payload["env_options"]["respawn_slots"] == "entry"
-    # make it a checkpoint of a run recorded before the option
-    del payload["env_options"]["respawn_slots"], payload["config"]["respawn_slots"]
+    assert payload["env_options"]["delay_done"] == 0
+    # make it a checkpoint of a run recorded before the options
+    for key in ("respawn_slots", "delay_done"):
+        del payload["env_options"][key], payload["config"][key]
     save_checkpoint(path, payload)
     quick = {"episodes": 1, "workers": 0, "horizon": 20, "end_factor": 2}
     ev = evaluate(out, EvalConfig(**quick))
     assert ev.path == out / "eval" / "off" and ev.config["env"]["respawn_slots"] == "any"
+    assert ev.config["env"]["delay_done"] == 0
     ev = evaluate(out, EvalConfig(**quick, respawn_slots="entry"))
     assert ev.path == out / "eval" / "off-entry" and ev.config["env"]["respawn_slots"] == "entry"
+    # a table's protocol may keep ended agents on the road: its own folder, recorded
+    ev = evaluate(out, EvalConfig(**quick, delay_done=25))
+    assert ev.path == out / "eval" / "off-delay25" and ev.config["env"]["delay_done"] == 25
 
 
 def test_eval_records_for_report(tmp_path):

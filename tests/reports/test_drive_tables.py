@@ -24,10 +24,11 @@ from reports.records import RunDir, RunDirError
 HORIZON = 100
 # The env settings of `make_run`'s runs as the summary's index holds them: horizon, cut
 # (end_factor not recorded), agents, irrational fraction, life cap (not recorded), the
-# respawn rule (not recorded: the rule of runs before the option, any), the checkpoint
-# evaluated and the actions (sampled or the mean; neither recorded).
-# horizon, cut, agents, irrational, life cap, respawn, checkpoint, actions
-ENV = ("100", "-", "4", "-", "-", "any", "-", "-")
+# respawn rule (not recorded: the rule of runs before the option, any), delay_done (not
+# recorded: 0, ended agents taken out at once), the checkpoint evaluated and the actions
+# (sampled or the mean; neither recorded).
+# horizon, cut, agents, irrational, life cap, respawn, delay_done, checkpoint, actions
+ENV = ("100", "-", "4", "-", "-", "any", "0", "-", "-")
 # t_{0.975} quantiles with 1 and 2 degrees of freedom (two and three runs), from a t table.
 T1, T2 = 12.706204736174698, 4.302652729911275
 
@@ -213,6 +214,14 @@ def test_runs_with_other_env_settings_never_share_a_row(tmp_path):
     k = make_run(tmp_path / "mean", ROWS_B, end_factor=5, deterministic=True)
     t = drive_table([h, k])
     assert t["Runs"].tolist() == [1, 1] and t["Actions"].tolist() == ["sample", "mean"]
+    # ended agents taken out at once (recorded 0, or not recorded: runs before the option)
+    # and kept 25 decisions: two rows; the first two are one
+    m = make_run(tmp_path / "delay0", ROWS_A, end_factor=5, deterministic=False,
+                 env={"delay_done": 0})
+    n = make_run(tmp_path / "delay25", ROWS_B, end_factor=5, deterministic=False,
+                 env={"delay_done": 25})
+    t = drive_table([h, m, n])
+    assert t["Runs"].tolist() == [2, 1] and t["Delay done"].tolist() == ["0", "25"]
 
 
 def test_noise_lines_compare_episode_noise_with_seed_spread(runs, tmp_path):
