@@ -1,66 +1,66 @@
 #!/usr/bin/env bash
 # Assemble docs/results/drive.md from the records of the drive-results sweep:
-#   oih sweep drive-results --scale full --out runs/drive-results
-#   oih sweep drive-results-noise --scale full --out runs/drive-results
-#   bash docs/results/export_records.sh runs/drive-results docs/results/drive-records  # the CSVs into docs/results/drive-records
+#   oih sweep drive-results --scale full --out runs/drive-results-5
+#   oih drive eval RUN --emotion obs|act --episodes 10 --workers 1   # IPPO and NePO (table 6.3)
+#   bash docs/results/export_records.sh runs/drive-results-5 docs/results/drive-records
 # Tables: `oih report table` (mean ± 95 % t-interval over seeds, the thesis' numbers beside
 # ours, and each claimed ordering tested); curves: `oih drive curves`. The page is built from
-# the committed records (RECORDS), so it can be remade without the checkpoints.
+# the committed records (RECORDS), so it can be remade without the checkpoints. OLD holds
+# the records of the runs made under the earlier respawn rule (respawns at any free slot).
 # Hand-written notes: drive_notes.md; the emotion section: drive_emotion.md.
 set -euo pipefail
 RECORDS=${RECORDS:-docs/results/drive-records}
+OLD=${OLD:-docs/results/drive-records-any}
 DOC=docs/results/drive.md
-evals() { for d in "$RECORDS"/t-intersection-$1-s[0-9]*/eval/$2; do [ -f "$d/episodes.csv" ] && echo "$d"; done; return 0; }
-# beside SUFFIX COMMAND...: COMMAND on eval/off and eval/off-SUFFIX of the runs that have both
+METHODS="ippo copo nepo ippo-shaped"
+# evals ROOT METHOD EVAL: the eval folders of METHOD's runs under ROOT that hold episodes
+evals() { for d in "$1"/t-intersection-$2-s[0-9]*/eval/$3; do [ -f "$d/episodes.csv" ] && echo "$d"; done; return 0; }
+# beside ROOT EMOTION SUFFIX COMMAND...: COMMAND on eval/EMOTION and eval/EMOTION-SUFFIX of
+# the runs under ROOT that have both; nothing when none has
 beside() {
-  local suffix=$1 pairs
-  shift
-  pairs=$(for m in ippo copo nepo ippo-shaped; do evals $m "off-$suffix"; done)
-  if [ -z "$pairs" ]; then echo "(no eval/off-$suffix among the records)"; return 0; fi
+  local root=$1 emotion=$2 suffix=$3 pairs
+  shift 3
+  pairs=$(for m in $METHODS; do evals "$root" $m "$emotion-$suffix"; done)
+  [ -z "$pairs" ] && return 0
   "$@" $(for d in $pairs; do echo "${d%-"$suffix"}"; done) $pairs
+  echo
 }
 {
   cat docs/results/drive_notes.md
   echo
   echo "## Table 6.1: IPPO, CoPO and NePO, T-intersection, emotion off"
   echo
-  oih report table $(evals ippo off) $(evals copo off) $(evals nepo off) --thesis table-6-1
-  echo
-  echo "## Sampled against mean actions (the same checkpoints)"
-  echo
-  echo "The tables above and below evaluate with sampled actions. Where a run was also"
-  echo "evaluated with its mean action tanh(μ) (\`oih drive eval RUN --deterministic\`, in"
-  echo "eval/off-mean), the two rows are shown side by side."
-  echo
-  beside mean oih report table
+  oih report table $(evals "$RECORDS" ippo off) $(evals "$RECORDS" copo off) \
+    $(evals "$RECORDS" nepo off) --thesis table-6-1
   echo
   echo "## Where the agents crash"
   echo
   echo "\`oih report crashes\`: each crash by SUMO's collision type, and how far the agent had"
   echo "driven when it crashed (the same evaluations as table 6.1 and ippo-shaped's)."
   echo
-  oih report crashes $(for m in ippo copo nepo ippo-shaped; do evals $m off; done)
-  echo
-  echo "## The respawn rule: the same checkpoints with respawns at the entries only"
-  echo
-  echo "Runs trained under the old rule (respawns at any free slot) evaluated again with"
-  echo "\`--respawn-slots entry\` (in eval/off-entry), beside their own evaluation."
-  echo
-  beside entry oih report drive
-  echo
-  beside entry oih report crashes
+  oih report crashes $(for m in $METHODS; do evals "$RECORDS" $m off; done)
   echo
   echo "## Table 6.2: reward shaping (ippo-shaped, β = 10) against IPPO and NePO"
   echo
   echo "ippo-shaped trains with the shaped reward; its returns are on that scale."
   echo
-  oih report table $(evals ippo-shaped off) $(evals ippo off) $(evals nepo off) --thesis table-6-2
+  oih report table $(evals "$RECORDS" ippo-shaped off) $(evals "$RECORDS" ippo off) \
+    $(evals "$RECORDS" nepo off) --thesis table-6-2
   echo
   echo "## Table 6.3: irrational drivers (observation and action noise), IPPO against NePO"
   echo
-  oih report table $(for m in ippo nepo; do for e in off obs act; do evals $m $e; done; done) \
+  oih report table $(for m in ippo nepo; do for e in off obs act; do evals "$RECORDS" $m $e; done; done) \
     --thesis table-6-3
   echo
+  echo "## Crashed cars left on the road (delay_done = 25, as MetaDrive)"
+  echo
+  echo "The same checkpoints evaluated with \`--delay-done 25\` (in eval/EMOTION-delay25): an"
+  echo "agent that crashed, went off route or timed out stays stopped for 2.5 s, beside"
+  echo "their own evaluations, where it leaves at once."
+  echo
+  beside "$RECORDS" off delay25 oih report drive
+  beside "$RECORDS" act delay25 oih report drive
+  beside "$RECORDS" off delay25 oih report crashes
   cat docs/results/drive_emotion.md
   echo
   echo "## Training curves"
@@ -69,6 +69,19 @@ beside() {
   echo "ippo-shaped is left out: its return is on the shaped reward's scale (β = 10)."
   echo
   echo "![training curves](drive_curves.png)"
+  echo
+  echo "## Earlier runs: respawns at any free slot"
+  echo
+  echo "Seeds 0 and 1 of each method trained under the earlier respawn rule (every free slot;"
+  echo "PPO batches of 2,048), records in \`$OLD\`. Their own evaluations, then the same"
+  echo "checkpoints evaluated with \`--respawn-slots entry\` (in eval/off-entry)."
+  echo
+  oih report table $(for m in $METHODS; do evals "$OLD" $m off; done)
+  echo
+  oih report crashes $(for m in $METHODS; do evals "$OLD" $m off; done)
+  echo
+  beside "$OLD" off entry oih report drive
+  beside "$OLD" off entry oih report crashes
 } > "$DOC"
 oih drive curves $(ls -d "$RECORDS"/t-intersection-{ippo,copo,nepo}-s[0-9]*) \
   --out docs/results/drive_curves.png
