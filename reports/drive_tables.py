@@ -12,8 +12,8 @@ mean ± 95 % t-interval over runs.
 Each run directory gives one value per metric (`reports.metrics.run_metrics`: the mean
 over its env episodes). Runs share a row only when they also share their env settings
 (`reports.runs.ENV_SETTINGS`: horizon, episode cut, agents, irrational fraction, life cap,
-where agents respawn, the checkpoint evaluated and whether its actions were sampled or the
-mean),
+where agents respawn, how long an agent that ended without success stays (delay_done),
+the checkpoint evaluated and whether its actions were sampled or the mean),
 since a return over a horizon of 100 and one over 1000 are not two samples of one number.
 A setting that differs between rows is a key column; one that every row shares is named in
 the note instead, to keep the table narrow. A group's cell is the mean over its runs ± the

@@ -51,7 +51,7 @@ from sumo_nets import observe, sim
 from sumo_nets.agents import AgentRecord
 from sumo_nets.config import DriveConfig
 from sumo_nets.emotion import Mood, noisy_action, noisy_observation
-from sumo_nets.render import AGENT, BACKGROUND, IRRATIONAL, TopDown
+from sumo_nets.render import AGENT, BACKGROUND, IRRATIONAL, WRECK, TopDown
 from sumo_nets.scenarios import get_spec, load_geometry
 
 _FREE_RADIUS = 8.0  # a spawn slot is free when no vehicle centre is this close (m)
@@ -112,18 +112,21 @@ class DrivingEnv(ParallelEnv):
       ``dropped_beams``, ``dropped_neighbours`` (emotion obs/both), ``act_std``,
       ``act_noise`` (emotion act/both).
     - ``x``, ``y``: the vehicle's centre (m); ``entry``, ``exit``: its movement (edge ids).
-    - ``neighbours``: ids of the agents whose centre is within ``neighbour_radius`` m,
-      agents ending in this step included (CoPO's and NePO's neighbourhood).
+    - ``neighbours``: ids of the agents whose centre is within ``neighbour_radius`` m
+      (CoPO's and NePO's neighbourhood), agents that went off route or timed out in this
+      step included; an agent that crashed is out of SUMO (or, with ``delay_done``, a
+      stopped obstacle) and no one's neighbour from its crash on.
     - ``neighbour_reward``: mean reward of this step over the ``neighbours`` that acted in
       it, 0.0 without any (and from ``reset``): CoPO's neighbourhood reward.
     - ``central`` (only with ``central`` other than "none"): critic-only features for
       centralised training, float32.
       ``nbr_sa``: the SA of the K nearest vehicles of the observation's neighbour slots
-      (0 for an empty slot or a background vehicle); the emotion noise of the observation
-      covers them too (a dropped neighbour's SA reads 0). ``nbr_mean``: the mean of the
-      ``neighbours``' observations of this step and their count / 10 (observation size
-      + 1). An agent gone from SUMO keeps its last ``nbr_sa``; its ``nbr_mean`` is over its
-      last neighbours' observations of this step. Sizes: `sumo_nets.observe.central_size`.
+      (0 for an empty slot, a background vehicle or a stopped one); the emotion noise of
+      the observation covers them too (a dropped neighbour's SA reads 0). ``nbr_mean``:
+      the mean of the ``neighbours``' observations of this step and their count / 10
+      (observation size + 1). An agent gone from SUMO keeps its last ``nbr_sa``; its
+      ``nbr_mean`` is over its last neighbours' observations of this step. Sizes:
+      `sumo_nets.observe.central_size`.
     - ``record`` (only on the step the agent ends): its episodes.csv row, the keys of
       `sumo_nets.agents.AgentRecord.record`: agent, spawn_step, end_step, outcome, return,
       distance_m, mean_speed_kmh, irrational, mean_emotion, max_emotion, entry, exit,
@@ -255,6 +258,10 @@ class DrivingEnv(ParallelEnv):
         show, colours = [], []
         for row, vid in enumerate(st.ids):
             rec = self._recs.get(vid)
+            if vid in self._dying:
+                show.append(row)
+                colours.append(WRECK)
+                continue
             if rec is not None and rec.outcome is not None:
                 continue  # ended in this step: already out of SUMO
             show.append(row)
@@ -321,7 +328,10 @@ class DrivingEnv(ParallelEnv):
         acc = np.minimum(acc, (cfg.max_speed - speed) / self.decision_dt).tolist()
         lat = (acts[:, 1] * cfg.max_lat_speed * self.decision_dt).tolist()
         dt = self.decision_dt
+        dying = self._dying
         for aid, a, d in zip(acting, acc, lat, strict=True):
+            if aid in dying:  # hit in reset's first SUMO step: it stays stopped
+                continue
             libsumo.vehicle.setAcceleration(aid, a, dt)
             if abs(d) > 1e-3:
                 libsumo.vehicle.changeSublane(aid, d)
@@ -637,8 +647,12 @@ class DrivingEnv(ParallelEnv):
             del self._dying[vid]
 
     def _dead(self) -> set[str]:
-        """Stopped vehicles that ended before this decision: obstacles, no longer agents."""
-        return {v for v, ended in self._dying.items() if ended < self._t}
+        """Stopped vehicles that are obstacles, no longer agents: a crashed agent at once
+        (as SUMO's removal makes it at delay_done 0), one that went off route or timed out
+        from the decision after (at 0 it leaves after this decision's observations too)."""
+        t, recs = self._t, self._recs
+        return {v for v, ended in self._dying.items()
+                if ended < t or (v in recs and recs[v].outcome == "crash")}
 
     def _remove_leftovers(self) -> None:
         for vid in [*self._background, *self._dying]:

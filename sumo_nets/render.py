@@ -21,6 +21,7 @@ LANE_LINE = "#b4b4b4"
 AGENT = "#1f5fbf"
 IRRATIONAL = "#f28e2b"
 BACKGROUND = "#d0d0d0"
+WRECK = "#7f2704"  # stopped after a crash, off route or timeout (delay_done)
 MAX_PIXELS = 800
 """Frame size along the network's longer side (px)."""
 _MARGIN = 5.0  # metres of grass around the network

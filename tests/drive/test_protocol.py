@@ -210,8 +210,11 @@ def _after_the_end(delay_done: int, **options) -> tuple[list[dict], dict[str, li
 
 def test_crashed_agents_stay_stopped_for_delay_done_decisions_then_leave():
     records, after = _after_the_end(25)
+    # the episode ends with its last agent and takes every vehicle out: crashes in its last
+    # 25 decisions are cut short
+    last = max(r["end_step"] for r in records)
     crashed = [r["agent"] for r in records if r["outcome"] == "crash"
-               and r["end_step"] <= 2 * 300 - 30]  # not cut short by the episode's end
+               and r["end_step"] + 25 < last]
     assert len(crashed) >= 10
     for aid in crashed:
         seen = after[aid]
@@ -232,28 +235,36 @@ def test_crashed_agents_stay_stopped_for_delay_done_decisions_then_leave():
     assert crashes > sum(r["outcome"] == "crash" for r in records0)
 
 
-def test_timed_out_agents_stay_stopped_for_delay_done_decisions():
-    # zero actions from standstill: every agent lives exactly the cap, then stays 10 more
-    # decisions at its slot (one agent first, three respawn a decision later, so that the
-    # episode goes on while they stand)
+def test_timed_out_agents_stop_where_they_are_for_delay_done_decisions():
+    # a fifth of full throttle from standstill: every agent lives exactly the cap and is
+    # still rolling (about 1.8 m/s) when it times out; then it stands 10 decisions where it
+    # was (one agent first, three respawn a decision later, so that the episode goes on)
     env = make_env("bottleneck", num_agents=4, horizon=200, end_factor=5, life_cap=30,
                    delay_done=10)
-    last_seen, ended = {}, {}
+    last_seen, ended, stood = {}, {}, {}
     try:
         env.reset(seed=0, options={"initial_agents": 1})
         for t in range(1, 121):
-            *_, infos = env.step({a: np.zeros(2) for a in env.agents})
-            ended.update({i["record"]["agent"]: i["record"] for i in infos.values()
-                          if "record" in i})
+            *_, infos = env.step({a: np.array([0.2, 0.0], np.float32) for a in env.agents})
+            for info in infos.values():
+                if "record" in info:
+                    rec = info["record"]
+                    ended[rec["agent"]] = rec
+                    stood[rec["agent"]] = []
             for aid in libsumo.vehicle.getIDList():
                 last_seen[aid] = t
                 if aid in ended and t > ended[aid]["end_step"]:
-                    assert libsumo.vehicle.getSpeed(aid) == 0.0
+                    stood[aid].append((libsumo.vehicle.getSpeed(aid),
+                                       *libsumo.vehicle.getPosition(aid)))
     finally:
         env.close()
     done = [r for r in ended.values() if r["end_step"] <= 100]
     assert len(done) >= 6 and {r["outcome"] for r in done} == {"timeout"}
     assert {last_seen[r["agent"]] - r["end_step"] for r in done} == {10}
+    assert min(r["mean_speed_kmh"] for r in done) > 1.0  # they were moving
+    for r in done:
+        speeds, xs, ys = zip(*stood[r["agent"]], strict=True)
+        assert max(speeds) == 0.0 and max(xs) - min(xs) < 1e-6 and max(ys) - min(ys) < 1e-6
 
 
 @pytest.mark.parametrize("value", [-1, 2.5, True])
