@@ -61,6 +61,14 @@ beside() {
   beside "$RECORDS" off delay25 oih report drive
   beside "$RECORDS" act delay25 oih report drive
   beside "$RECORDS" off delay25 oih report crashes
+  DELAYED=docs/results/drive-delay-records
+  if ls "$DELAYED"/*/eval/*/episodes.csv > /dev/null 2>&1; then
+    echo "An IPPO trained with \`--delay-done 25\` (1M agent-steps, seed 0, otherwise the sweep's"
+    echo "settings; records in \`$DELAYED\`), evaluated under the same rule:"
+    echo
+    oih report drive "$DELAYED"/*/eval/*
+    echo
+  fi
   cat docs/results/drive_emotion.md
   echo
   echo "## Training curves"
