@@ -35,18 +35,18 @@ import pandas as pd
 
 from reports.drive_tables import COLUMNS
 from reports.records import RunDirError
-from reports.runs import ENV_SETTINGS
+from reports.runs import TABLE_SETTINGS
 
 ALPHA = 0.05
 DIRECTIONS = {"less": "<", "greater": ">"}
 # The keys a claim's two sides must share (the method, and for a degradation the
 # emotion, are what differ).
-CONTEXT = ("scenario", *ENV_SETTINGS)
+CONTEXT = ("scenario", *TABLE_SETTINGS)
 ENV_TEXT = {"scenario": "scenario", "horizon": "horizon", "cut": "cut", "agents": "agents",
             "irrational": "irrational", "life_cap": "life cap", "respawn": "respawn slots",
             "delay_done": "delay_done", "checkpoint": "checkpoint",
             "actions": "actions", "split": "split", "setup": "setup", "starts": "starts",
-            "rooms": "rooms"}
+            "rooms": "rooms", "training": "training"}
 
 
 def thesis_claims() -> dict:

@@ -28,6 +28,7 @@ from reports.drive_tables import (
     key_frame,
     key_label,
     load_runs,
+    run_keys,
     summary_note,
 )
 from reports.records import RunDirError
@@ -73,8 +74,8 @@ def crash_frame(run_dirs: Iterable[str | Path | DriveRun]) -> pd.DataFrame:
     """One row per run: the group keys and env settings, then `crash_kinds`' values."""
     keys = group_keys(None)
     rows = []
-    for run in load_runs(run_dirs):
-        row = {k: run.key(k) for k in keys}
+    runs = load_runs(run_dirs)
+    for run, row in zip(runs, run_keys(runs, keys), strict=True):
         try:
             row.update(crash_kinds(run.episodes))
         except RunDirError as exc:

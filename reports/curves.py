@@ -7,9 +7,11 @@
 - `value_error_figure`: value_error.csv files (`oih nav value-error`), thesis figure 4.3.
 - `plot_bands`: the panels of mean ± std bands the training curves are drawn with.
 
-A drive line is one method under one set of training settings (`CURVE_SETTINGS`): where
-runs of a method differ in one, its lines are labelled with it ("ippo (batch 2048)"), so
-that runs of another protocol are never averaged into one curve as seeds.
+A drive line is one method under one set of training settings
+(`reports.runs.training_settings`, without the budget: a longer run is the same curve,
+longer): where runs of a method differ in one, its lines are labelled with it ("ippo
+(batch 2048)"), so that runs of another protocol are never averaged into one curve as
+seeds.
 
 Runs of one group are put on a common grid of steps (each run's rows are interpolated
 onto the grid points its range covers), so seeds with different update sizes still
@@ -25,28 +27,24 @@ import numpy as np
 import pandas as pd
 
 from reports.records import RunDirError
-from reports.runs import LEGACY_RESPAWN_SLOTS, FoundRuns, read_progress
-
-CURVE_SETTINGS = {"batch_size": "batch", "respawn_slots": "respawn", "delay_done": "delay",
-                  "horizon": "horizon",
-                  "end_factor": "end factor", "num_agents": "agents", "ppo.lr": "lr",
-                  "ppo.kl_coef": "KL", "ppo.max_grad_norm": "grad clip"}
-"""Training settings (run.json config keys, dotted into nested ones) that tell curves apart."""
-LEGACY_SETTINGS = {"respawn_slots": LEGACY_RESPAWN_SLOTS, "delay_done": 0, "ppo.kl_coef": 0.0}
-"""The value of a setting in runs recorded before it existed."""
+from reports.runs import (
+    FoundRuns,
+    read_progress,
+    settings_text,
+    training_settings,
+    varying_settings,
+)
 
 
-def _setting(cfg: dict, key: str):
-    value = cfg
-    for part in key.split("."):
-        value = value.get(part) if isinstance(value, dict) else None
-    return LEGACY_SETTINGS.get(key) if value is None else value
+def _curve_settings(cfg: dict) -> dict[str, str]:
+    shared, method = training_settings(cfg)
+    return {k: v for k, v in {**shared, **method}.items() if k != "steps"}
 
 
 def load_curves(run_dirs: Iterable[str | Path], metric: str = "episode_return"
                 ) -> pd.DataFrame:
     """Tidy frame: scenario, method, seed, steps, value (one row per progress row); the
-    method is suffixed with the `CURVE_SETTINGS` its runs differ in."""
+    method is suffixed with the training settings its runs differ in."""
     frames, keys = [], []
     for path in run_dirs:
         run, prog = read_progress(path, "drive", ("steps", metric))
@@ -55,14 +53,12 @@ def load_curves(run_dirs: Iterable[str | Path], metric: str = "episode_return"
         frame["scenario"] = cfg.get("scenario")
         frame["seed"] = run.meta.get("seed")
         frames.append(frame)
-        keys.append((cfg.get("scenario"), cfg.get("method"),
-                     {k: _setting(cfg, k) for k in CURVE_SETTINGS}))
+        keys.append((cfg.get("scenario"), cfg.get("method"), _curve_settings(cfg)))
     if not frames:
         raise RunDirError("no run directories given")
     for frame, (scenario, method, own) in zip(frames, keys, strict=True):
         peers = [s for sc, m, s in keys if (sc, m) == (scenario, method)]
-        varying = [k for k in CURVE_SETTINGS if len({str(s[k]) for s in peers}) > 1]
-        said = ", ".join(f"{CURVE_SETTINGS[k]} {own[k]}" for k in varying)
+        said = settings_text(own, varying_settings(peers))
         frame["method"] = f"{method} ({said})" if said else method
     return pd.concat(frames, ignore_index=True)
 

@@ -13,8 +13,10 @@ Each run directory gives one value per metric (`reports.metrics.run_metrics`: th
 over its env episodes). Runs share a row only when they also share their env settings
 (`reports.runs.ENV_SETTINGS`: horizon, episode cut, agents, irrational fraction, life cap,
 where agents respawn, how long an agent that ended without success stays (delay_done),
-the checkpoint evaluated and whether its actions were sampled or the mean),
-since a return over a horizon of 100 and one over 1000 are not two samples of one number.
+the checkpoint evaluated and whether its actions were sampled or the mean) and the
+settings their policies were trained with (`run_keys`: batch, budget, PPO's and the
+method's own settings...), since a return over a horizon of 100 and one over 1000, or of a
+policy trained on batches of 2,048 and one of 16,384, are not two samples of one number.
 A setting that differs between rows is a key column; one that every row shares is named in
 the note instead, to keep the table narrow. A group's cell is the mean over its runs ± the
 half-width of the 95 % t-interval (n - 1 degrees of freedom); with a single run there is
@@ -34,7 +36,14 @@ import pandas as pd
 from reports.metrics import METRICS, episode_metrics
 from reports.records import RunDirError
 from reports.result_table import CI_NOTE, Metric, ResultTable, mean_ci, t_halfwidth
-from reports.runs import ENV_SETTINGS, DriveRun, load_drive_run
+from reports.runs import (
+    TABLE_SETTINGS,
+    DriveRun,
+    load_drive_run,
+    settings_text,
+    training_settings,
+    varying_settings,
+)
 
 DEFAULT_GROUP_BY = ("scenario", "method", "emotion")
 
@@ -57,12 +66,16 @@ TABLE_NOTE = (f"{CI_NOTE}. Safety, Crash Rate, Off-route Rate and CV: lower is b
 ENV_LABELS = {"horizon": "Horizon", "cut": "Cut", "agents": "Agents",
               "irrational": "Irrational", "life_cap": "Life cap", "respawn": "Respawn",
               "delay_done": "Delay done", "checkpoint": "Checkpoint",
-              "actions": "Actions"}
+              "actions": "Actions", "training": "Training"}
 ENV_TEXT = {"horizon": "horizon", "cut": "episode cut (end_factor x horizon)",
             "agents": "agents", "irrational": "irrational fraction", "life_cap": "life cap",
             "respawn": "respawn slots (entry | any)",
             "delay_done": "delay_done (decisions an agent that ended without success stays)",
-            "checkpoint": "checkpoint", "actions": "actions (sample | mean)"}
+            "checkpoint": "checkpoint", "actions": "actions (sample | mean)",
+            "training": "training settings"}
+NO_TRAINING = "-"
+"""The training key of a rollout, and of every run when their training settings agree."""
+NOT_FOUND = "training run not found"
 
 
 def load_runs(run_dirs: Iterable[str | Path | DriveRun]) -> list[DriveRun]:
@@ -99,10 +112,11 @@ def drive_runs_frame(run_dirs: Iterable[str | Path | DriveRun],
     for a rollout), the group keys and the env settings, ``episodes`` and each metric."""
     keys = group_keys(group_by)
     rows = []
-    for run in load_runs(run_dirs):
+    runs = load_runs(run_dirs)
+    for run, own in zip(runs, run_keys(runs, keys), strict=True):
         row: dict[str, Any] = {"path": str(run.path), "status": run.status,
                                "source": str(run.config.get("source_run") or "-")}
-        row.update({k: run.key(k) for k in keys})
+        row.update(own)
         per_episode = episode_metrics(run.episodes, run.horizon)
         row["eval_seed"], row["episodes"] = run.run.meta.get("seed"), len(per_episode)
         for name in METRICS:
@@ -148,10 +162,39 @@ def noise_lines(per_run: pd.DataFrame, summary: pd.DataFrame) -> list[str]:
 
 
 def group_keys(group_by: Sequence[str] | None) -> list[str]:
-    """The group keys, then every env setting not among them: runs whose settings differ
-    never share a row, whatever the caller groups by."""
+    """The group keys, then every env and training setting not among them: runs whose
+    settings differ never share a row, whatever the caller groups by."""
     keys = list(group_by or DEFAULT_GROUP_BY)
-    return keys + [k for k in ENV_SETTINGS if k not in keys]
+    return keys + [k for k in TABLE_SETTINGS if k not in keys]
+
+
+def run_keys(runs: Sequence[DriveRun], keys: Sequence[str]) -> list[dict[str, str]]:
+    """Each run's values of `keys` (`DriveRun.key`). Two of them depend on the runs together,
+    from the training runs the evaluations evaluated (`DriveRun.training_config`):
+    ``training`` says the training settings that differ between the runs ("-" where none
+    does, and for rollouts), and ``method`` gets the settings only its method uses (the
+    NePO or CoPO settings) where its runs differ in them, as "nepo (MI coef 0.2)". So runs
+    trained differently are never pooled as seeds of one row."""
+    configs = [run.training_config() for run in runs]
+    parts = [None if cfg is None else training_settings(cfg) for cfg in configs]
+    vary = varying_settings([p[0] for p in parts if p is not None])
+    out = []
+    for run, part in zip(runs, parts, strict=True):
+        own = {k: run.key(k) for k in keys if k != "training"}
+        if "training" in keys:
+            if part is not None:
+                own["training"] = settings_text(part[0], vary) if vary else NO_TRAINING
+            else:
+                own["training"] = NOT_FOUND if run.config.get("source_run") else NO_TRAINING
+        out.append(own)
+    if "method" in keys:
+        for method in {o["method"] for o in out}:
+            mine = [(o, p[1]) for o, p in zip(out, parts, strict=True)
+                    if o["method"] == method and p is not None]
+            differ = varying_settings([m for _, m in mine])
+            for o, m in mine if differ else ():
+                o["method"] = f"{method} ({settings_text(m, differ)})"
+    return out
 
 
 def drive_summary(run_dirs: Iterable[str | Path | DriveRun],
@@ -190,7 +233,7 @@ def aggregate(per_run: pd.DataFrame, keys: Sequence[str], columns: Iterable[str]
 def _shared_env(summary: pd.DataFrame) -> dict[str, str]:
     """The env settings every row of a `drive_summary` frame shares: name -> value."""
     frame = summary.index.to_frame(index=False)
-    return {k: str(frame[k].iloc[0]) for k in ENV_SETTINGS
+    return {k: str(frame[k].iloc[0]) for k in TABLE_SETTINGS
             if k in frame.columns and frame[k].nunique(dropna=False) == 1}
 
 
@@ -206,7 +249,8 @@ def key_frame(summary: pd.DataFrame) -> pd.DataFrame:
 
 def summary_note(summary: pd.DataFrame, base: str = TABLE_NOTE) -> str:
     """`base` (`TABLE_NOTE`) and the env settings every row shares ("-": not recorded)."""
-    shared = _shared_env(summary)
+    # shared training settings are the ones of every run: nothing to say
+    shared = {k: v for k, v in _shared_env(summary).items() if k != "training"}
     if not shared:
         return base
     said = ", ".join(f"{ENV_TEXT[k]} {'not recorded' if v == '-' else v}"

@@ -38,8 +38,32 @@ TRAIN_COMMANDS = {"drive": "drive train", "nav": "nav train"}
 # seed, not two), and how it acted (sample | mean).
 ENV_SETTINGS = ("horizon", "cut", "agents", "irrational", "life_cap", "respawn",
                 "delay_done", "checkpoint", "actions")
+TABLE_SETTINGS = (*ENV_SETTINGS, "training")
+"""The env settings and the training settings (`training_settings`, the ones that differ
+between a table's runs): runs that differ in any never share a row."""
 LEGACY_RESPAWN_SLOTS = "any"
 """The respawn rule of drive runs recorded before they recorded one (every free slot)."""
+# A drive training run's settings (`training_settings`): its config, flattened ("ppo.lr"),
+# without what does not change what is learned (the seed, worker count, checkpoint
+# cadence, the env options derived from the rest) or what names the run (scenario,
+# method). The reward (a method's alias sets it: ippo-shaped) and the settings of one
+# algorithm are compared only between runs of one method (`METHOD_SETTINGS`).
+NOT_TRAINING = ("scenario", "method", "seed", "workers", "checkpoint_every",
+                "snapshot_every", "env_options")
+METHOD_SETTINGS = {"nepo": ("nepo.",), "copo": ("lcf_",)}
+"""Method -> the prefixes of the settings only its runs use."""
+EVERY_METHOD_OWN = ("reward",)
+"""Settings each method has but compares only among its own runs."""
+SETTING_LABELS = {"steps": "steps", "batch_size": "batch", "respawn_slots": "respawn",
+                  "delay_done": "delay", "horizon": "horizon", "end_factor": "end factor",
+                  "num_agents": "agents", "ppo.lr": "lr", "ppo.kl_coef": "KL",
+                  "ppo.max_grad_norm": "grad clip", "reward": "reward",
+                  "nepo.mi_coef": "MI coef",
+                  "nepo.mi_horizon": "MI horizon"}
+"""Short names of settings, in the order they are said; others by their dotted key."""
+LEGACY_SETTINGS = {"respawn_slots": LEGACY_RESPAWN_SLOTS, "delay_done": 0,
+                   "ppo.kl_coef": 0.0, "ppo.kl_target": 0.01, "lcf_gradient": "per-sample"}
+"""The value of a setting in runs recorded before it existed (what they did)."""
 # The episodes.csv columns the nav tables need (drive's are `reports.metrics.REQUIRED_COLUMNS`).
 NAV_EPISODE_COLUMNS = ("room_type", "success", "spl", "shortest_path")
 
@@ -98,6 +122,27 @@ class DriveRun(EpisodeRun):
         else:
             value = cfg.get(name)
         return "-" if value is None else str(value)
+
+    def training_config(self) -> dict[str, Any] | None:
+        """The config of the training run an evaluation evaluated: the run that holds its
+        folder (RUN/eval/NAME), else its recorded ``source_run``, whichever is that run (its
+        scenario, method and seed); None for a rollout, or when neither is found."""
+        cfg = self.config
+        source = cfg.get("source_run")
+        if self.run.meta.get("command") != "drive eval" or not source:
+            return None
+        for where in (self.path.parent.parent, Path(str(source))):
+            try:
+                run = RunDir.open(where)
+            except RunDirError:
+                continue
+            trained = run.config
+            if (run.meta.get("command") == TRAIN_COMMANDS["drive"]
+                    and isinstance(trained, dict)
+                    and all(trained.get(k) == cfg.get(k) for k in ("scenario", "method"))
+                    and run.meta.get("seed") == cfg.get("train_seed")):
+                return trained
+        return None
 
     def env_settings(self) -> dict[str, str]:
         """The env settings that decide what a table's numbers mean (`ENV_SETTINGS`), as
@@ -179,6 +224,48 @@ def read_progress(path: str | Path, world: str, columns: Sequence[str]
         raise RunDirError(f"{run.path / 'progress.csv'} has no column "
                           f"{', '.join(map(repr, missing))}")
     return run, progress
+
+
+# ---- training settings ------------------------------------------------------------------
+def _flatten(cfg: dict, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in cfg.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def training_settings(cfg: dict) -> tuple[dict[str, str], dict[str, str]]:
+    """A drive training run's config as (settings every method has, settings only its
+    method uses): dotted key -> value as text, missing ones filled from `LEGACY_SETTINGS`."""
+    flat = _flatten({k: v for k, v in cfg.items() if k not in NOT_TRAINING})
+    flat = {**LEGACY_SETTINGS, **{k: v for k, v in flat.items() if v is not None}}
+    own = METHOD_SETTINGS.get(str(cfg.get("method")), ())
+    every = {p for prefixes in METHOD_SETTINGS.values() for p in prefixes}
+    shared, method = {}, {}
+    for key, value in flat.items():
+        prefix = next((p for p in every if key.startswith(p)), None)
+        if key in EVERY_METHOD_OWN or (prefix is not None and prefix in own):
+            method[key] = str(value)
+        elif prefix is None:
+            shared[key] = str(value)
+    return shared, method
+
+
+def varying_settings(settings: Sequence[dict[str, str]]) -> list[str]:
+    """The keys whose value (or presence) differs between `settings`, in the order of
+    `SETTING_LABELS`, then the rest sorted."""
+    keys = {k for s in settings for k in s}
+    vary = [k for k in keys if len({s.get(k) for s in settings}) > 1]
+    order = list(SETTING_LABELS)
+    return sorted(vary, key=lambda k: (order.index(k) if k in order else len(order), k))
+
+
+def settings_text(settings: dict[str, str], keys: Sequence[str]) -> str:
+    """"batch 2048, KL 0.0": `keys` of `settings` with their short names ("-": absent)."""
+    return ", ".join(f"{SETTING_LABELS.get(k, k)} {settings.get(k, '-')}" for k in keys)
 
 
 # ---- many runs --------------------------------------------------------------------------

@@ -8,7 +8,7 @@ import pytest
 from scipy import stats
 
 from reports.claims import Claim, check_claims, holm, thesis_claims, verdict_lines
-from reports.runs import ENV_SETTINGS
+from reports.runs import TABLE_SETTINGS
 
 
 def frame(values: dict[tuple[str, str], list[float]], metric: str = "success_rate",
@@ -19,7 +19,7 @@ def frame(values: dict[tuple[str, str], list[float]], metric: str = "success_rat
         for k, v in enumerate(vals):
             row = {"method": method, "emotion": emotion, "scenario": "t-intersection",
                    "source": f"/train/{method}-s{k}", metric: v}
-            row.update({s: "-" for s in ENV_SETTINGS})
+            row.update({s: "-" for s in TABLE_SETTINGS})
             row["horizon"] = horizon
             rows.append(row)
     return pd.DataFrame(rows)
@@ -75,7 +75,7 @@ def test_each_env_setting_is_its_own_test():
     assert "Holm-corrected over the 2 tested" in lines[0]
 
 
-@pytest.mark.parametrize("setting", ENV_SETTINGS)
+@pytest.mark.parametrize("setting", TABLE_SETTINGS)
 def test_every_env_setting_that_varies_is_named_in_the_verdicts(setting):
     a = frame({("nepo", "off"): NEPO, ("ippo", "off"): IPPO})
     b = frame({("nepo", "off"): IPPO, ("ippo", "off"): NEPO})

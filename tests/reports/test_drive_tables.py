@@ -13,6 +13,7 @@ from reports.drive_tables import (
     drive_runs_frame,
     drive_summary,
     drive_table,
+    format_summary,
     noise_lines,
     summary_note,
     summary_to_csv,
@@ -26,9 +27,11 @@ HORIZON = 100
 # (end_factor not recorded), agents, irrational fraction, life cap (not recorded), the
 # respawn rule (not recorded: the rule of runs before the option, any), delay_done (not
 # recorded: 0, ended agents taken out at once), the checkpoint evaluated and the actions
-# (sampled or the mean; neither recorded).
-# horizon, cut, agents, irrational, life cap, respawn, delay_done, checkpoint, actions
-ENV = ("100", "-", "4", "-", "-", "any", "0", "-", "-")
+# (sampled or the mean; neither recorded), then the training settings that differ between
+# the runs (these runs evaluate no training run: "-").
+# horizon, cut, agents, irrational, life cap, respawn, delay_done, checkpoint, actions,
+# training
+ENV = ("100", "-", "4", "-", "-", "any", "0", "-", "-", "-")
 # t_{0.975} quantiles with 1 and 2 degrees of freedom (two and three runs), from a t table.
 T1, T2 = 12.706204736174698, 4.302652729911275
 
@@ -320,3 +323,70 @@ def test_cli_errors_one_line_exit_2(oih_inprocess, case, runs, tmp_path):
     assert len(lines) == 1 and lines[0].startswith("error: ")
     if case == "suffix":
         assert ".md" in err and ".csv" in err and not (tmp_path / "t.txt").exists()
+
+
+def trained_eval(root, name, rows, *, method="ippo", seed=0, inside=True, **train):
+    """A training run ROOT/NAME (config `train`) and its evaluation, in NAME/eval/off
+    (`inside`) or beside it, recording the training run as its source."""
+    cfg = {"scenario": "t-intersection", "method": method, "seed": seed, "steps": 1000,
+           "batch_size": 2048, "reward": "default", "ppo": {"lr": 3e-4},
+           "nepo": {"mi_coef": 0.1}, **train}
+    source = RunDir.create(root / name, world="drive", command="drive train", config=cfg,
+                           seed=seed)
+    source.set_status("complete")
+    where = root / name / "eval" / "off" if inside else root / f"{name}-eval"
+    ev = RunDir.create(where, world="drive", command="drive eval", seed=10000,
+                       config=dict(scenario="t-intersection", method=method, emotion="off",
+                                   horizon=HORIZON, num_agents=4, source_run=str(root / name),
+                                   train_seed=seed))
+    ev.append_rows("episodes.csv", rows)
+    ev.set_status("complete")
+    return where
+
+
+def test_runs_trained_differently_never_share_a_row(tmp_path):
+    # two seeds of one setting, a third trained on bigger batches
+    a = trained_eval(tmp_path, "a", ROWS_A)
+    b = trained_eval(tmp_path, "b", ROWS_B, seed=1)
+    c = trained_eval(tmp_path, "c", ROWS_B, batch_size=16384)
+    t = drive_table([a, b, c])
+    assert t["Training"].tolist() == ["batch 2048", "batch 16384"]
+    assert t["Runs"].tolist() == [2, 1]
+    # nothing differs: one row, no Training column, and the note does not mention it
+    s = drive_summary([a, b])
+    assert s["runs"].tolist() == [2] and "Training" not in format_summary(s).columns
+    assert "training" not in summary_note(s)
+    # a run recorded before an option existed did what its legacy value says: respawns at
+    # any free slot, ended agents out at once, no KL penalty; it shares their row
+    d = trained_eval(tmp_path, "d", ROWS_B, seed=2, respawn_slots="any", delay_done=0,
+                     ppo={"lr": 3e-4, "kl_coef": 0.0, "kl_target": 0.01})
+    assert drive_summary([a, b, d])["runs"].tolist() == [3]
+    # the budget is a training setting too; an evaluation found beside (not in) its
+    # training run is matched through its recorded source
+    e = trained_eval(tmp_path, "e", ROWS_B, seed=3, steps=3000, inside=False)
+    assert drive_table([a, e])["Training"].tolist() == ["steps 1000", "steps 3000"]
+    # one whose training run is gone is not pooled with those whose settings are known
+    f = trained_eval(tmp_path, "f", ROWS_B, seed=4)
+    (tmp_path / "f" / "run.json").unlink()
+    assert drive_table([a, f])["Training"].tolist() == ["-", "training run not found"]
+
+
+def test_method_settings_split_only_their_own_method(tmp_path):
+    # nepo runs differing in NePO's MI coefficient are two rows, named by it; ippo runs
+    # recording other (unused) NePO settings, and ippo-shaped's own reward, split nothing
+    runs = [trained_eval(tmp_path, "n1", ROWS_A, method="nepo"),
+            trained_eval(tmp_path, "n2", ROWS_B, method="nepo", seed=1,
+                         nepo={"mi_coef": 0.2}),
+            trained_eval(tmp_path, "i1", ROWS_A),
+            trained_eval(tmp_path, "i2", ROWS_B, seed=1, nepo={"mi_coef": 0.5}),
+            trained_eval(tmp_path, "s1", ROWS_B, method="ippo-shaped", reward="shaped")]
+    t = drive_table(runs)
+    assert t["Method"].tolist() == ["nepo (MI coef 0.1)", "nepo (MI coef 0.2)", "ippo",
+                                    "ippo-shaped"]
+    assert t["Runs"].tolist() == [1, 1, 2, 1] and "Training" not in t.columns
+    # a training run in the eval's parent folder that is another seed is not its source
+    g = trained_eval(tmp_path, "g", ROWS_B, seed=5)
+    moved = RunDir.open(g)
+    moved.meta["config"]["train_seed"] = 6
+    (g / "run.json").write_text(json.dumps(moved.meta))
+    assert drive_table([runs[2], g])["Training"].tolist() == ["-", "training run not found"]
