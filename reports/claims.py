@@ -3,8 +3,8 @@
 - `thesis_claims`, `Claim`: the claims as data (reports/data/thesis_claims.yaml): per
   table, method A's metric less or greater than method B's, as a level or as the change
   under emotion noise (table 6.3's "degrades less"). A table's `context` names the
-  columns its two sides must share (default: the driving scenario and env settings; the
-  navigation tables: split, setup, start rule and room types).
+  columns its two sides must share (default: the driving scenario, env settings and
+  training settings; the navigation tables: split, setup, start rule and room types).
 - `holm`: Holm's step-down adjusted p-values.
 - `value_error_frame`, `value_error_lines`: figure 4.3's ordering (GVE's value error below
   A3C's) on one number per run, printed by `oih report value-error`.
@@ -14,8 +14,10 @@
   tables.
 
 A claim is tested with Welch's t-test (unequal variances), one-sided in the claimed
-direction, on the two methods' per-seed values; both sides must share the scenario and
-the env settings, so a table with several settings tests each claim once per setting.
+direction, on the two methods' per-seed values; both sides must share the scenario, the
+env settings and the training settings (`reports.drive_tables.run_keys`), so a table with
+several settings tests each claim once per setting. A method whose runs differ in its own
+settings ("nepo (MI coef 0.2)") is tested once per variant, named in the line.
 The p-values of one table's tested claims are Holm-corrected together (family-wise error
 at α = 0.05): a claim holds when its adjusted p-value is at most α. A claim with fewer
 than two seeds on a side, or no spread on either side, is not tested, and says why.
@@ -81,7 +83,7 @@ class Verdict:
 
     claim: Claim
     where: dict[str, str]
-    """The context (scenario and env settings) the two sides share."""
+    """The context (scenario, env and training settings) the two sides share."""
     a: list[float]
     b: list[float]
     p: float = math.nan
@@ -90,6 +92,18 @@ class Verdict:
     """Holm-adjusted over the table's tested claims."""
     why_not: str = ""
     """Why the claim is not tested ("" when it is)."""
+    names: tuple[str, str] | None = None
+    """The two sides as the table names them (a method's variant: "nepo (MI coef 0.2)");
+    None: the claim's own a and b."""
+
+    def text(self) -> str:
+        """The claim, with the sides' variant names where the table has them."""
+        text = self.claim.text()
+        if self.names and self.names != (self.claim.a, self.claim.b):
+            op = DIRECTIONS[self.claim.direction]
+            text = text.replace(f"{self.claim.a} {op} {self.claim.b}",
+                                f"{self.names[0]} {op} {self.names[1]}")
+        return text
 
     @property
     def tested(self) -> bool:
@@ -121,21 +135,28 @@ def holm(pvalues: Sequence[float]) -> list[float]:
 
 
 def _samples(frame: pd.DataFrame, claim: Claim, method: str, context: list[str]
-             ) -> dict[tuple[str, ...], list[float]]:
-    """Context -> the per-seed values of `method` for `claim` (levels or changes)."""
-    rows = frame[frame["method"] == method]
-    out: dict[tuple[str, ...], list[float]] = {}
+             ) -> dict[tuple[tuple[str, ...], str], list[float]]:
+    """(context, variant) -> the per-seed values of `method` for `claim` (levels or
+    changes). A variant is the method as the table names it: the method, or the method
+    with the settings its runs differ in ("nepo (MI coef 0.2)", `method_name` the bare
+    one); each is its own sample."""
+    names = frame["method_name"] if "method_name" in frame.columns else frame["method"]
+    rows = frame[names == method]
+    out: dict[tuple[tuple[str, ...], str], list[float]] = {}
     if claim.degradation is None:
         for key, group in _by_context(rows, context):
-            out[key] = [float(v) for v in group[claim.metric] if not math.isnan(v)]
+            for variant, part in group.groupby("method", sort=False):
+                out[key, variant] = [float(v) for v in part[claim.metric]
+                                     if not math.isnan(v)]
         return out
     # a change needs both evals of one training run: pair them by the run they evaluate
     noisy = rows[(rows["emotion"] == claim.degradation) & (rows["source"] != "-")]
     calm = rows[(rows["emotion"] == "off") & (rows["source"] != "-")]
-    pairs = noisy.merge(calm, on=[*context, "source"], suffixes=("", "_off"))
+    pairs = noisy.merge(calm, on=[*context, "method", "source"], suffixes=("", "_off"))
     for key, group in _by_context(pairs, context):
-        changes = group[claim.metric] - group[f"{claim.metric}_off"]
-        out[key] = [float(v) for v in changes if not math.isnan(v)]
+        for variant, part in group.groupby("method", sort=False):
+            changes = part[claim.metric] - part[f"{claim.metric}_off"]
+            out[key, variant] = [float(v) for v in changes if not math.isnan(v)]
     return out
 
 
@@ -152,10 +173,9 @@ def _context(entry: dict, frame: pd.DataFrame) -> list[str]:
 
 def check_claims(frame: pd.DataFrame, entry: dict) -> list[Verdict]:
     """Test every claim of one table's `entry` (of `thesis_claims`) on per-run `frame`
-    (one row per run: method, emotion, scenario, env settings, source, metrics);
+    (one row per run: method, emotion, scenario, env and training settings, source,
+    metrics; drive's ``method_name``, the method without its settings);
     Holm-correct the tested ones together."""
-    from scipy import stats  # scipy is heavy; only tables need it
-
     frame = frame.copy()
     for key, value in (entry.get("match") or {}).items():
         if key in frame.columns and key != "emotion":
@@ -171,31 +191,43 @@ def check_claims(frame: pd.DataFrame, entry: dict) -> list[Verdict]:
         if claim.degradation is None and level_emotion is not None:
             rows = frame[frame["emotion"].astype(str) == str(level_emotion)]
         a, b = (_samples(rows, claim, side, context) for side in (claim.a, claim.b))
-        keys = list(dict.fromkeys([*a, *b])) or [()]
+        keys = list(dict.fromkeys(k for k, _ in [*a, *b])) or [()]
         for key in keys:
-            va, vb = a.get(key, []), b.get(key, [])
-            v = Verdict(claim, dict(zip(context, key, strict=False)), va, vb)
-            if len(va) < 2 or len(vb) < 2:
-                v.why_not = (f"missing runs: {len(va)} seed(s) of {claim.a}, {len(vb)} of "
-                             f"{claim.b}; Welch's test needs 2 a side")
-                if claim.degradation:
-                    v.why_not += f" (each with an eval at emotion off and {claim.degradation})"
-            elif _constant(va) and _constant(vb):
-                v.why_not = "no spread over seeds on either side"
-            else:
-                # a side constant up to rounding is exactly constant (its variance is 0)
-                xa, xb = ([x[0]] * len(x) if _constant(x) else x for x in (va, vb))
-                with warnings.catch_warnings():
-                    # scipy warns of precision loss on a constant side; Welch's statistic
-                    # only needs the other side's variance then
-                    warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
-                    v.p = float(stats.ttest_ind(xa, xb, equal_var=False,
-                                                alternative=claim.direction).pvalue)
-            verdicts.append(v)
+            # every variant of one side against every variant of the other
+            for na in [n for k, n in a if k == key] or [claim.a]:
+                for nb in [n for k, n in b if k == key] or [claim.b]:
+                    verdicts.append(_verdict(claim, dict(zip(context, key, strict=False)),
+                                             a.get((key, na), []), b.get((key, nb), []),
+                                             (na, nb)))
     tested = [v for v in verdicts if v.tested]
     for v, adjusted in zip(tested, holm([v.p for v in tested]), strict=True):
         v.p_holm = adjusted
     return verdicts
+
+
+def _verdict(claim: Claim, where: dict[str, str], va: list[float], vb: list[float],
+             names: tuple[str, str]) -> Verdict:
+    """One claim on one context's samples, tested (Welch) unless it cannot be."""
+    from scipy import stats  # scipy is heavy; only tables need it
+
+    v = Verdict(claim, where, va, vb, names=names)
+    if len(va) < 2 or len(vb) < 2:
+        v.why_not = (f"missing runs: {len(va)} seed(s) of {names[0]}, {len(vb)} of "
+                     f"{names[1]}; Welch's test needs 2 a side")
+        if claim.degradation:
+            v.why_not += f" (each with an eval at emotion off and {claim.degradation})"
+    elif _constant(va) and _constant(vb):
+        v.why_not = "no spread over seeds on either side"
+    else:
+        # a side constant up to rounding is exactly constant (its variance is 0)
+        xa, xb = ([x[0]] * len(x) if _constant(x) else x for x in (va, vb))
+        with warnings.catch_warnings():
+            # scipy warns of precision loss on a constant side; Welch's statistic
+            # only needs the other side's variance then
+            warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
+            v.p = float(stats.ttest_ind(xa, xb, equal_var=False,
+                                        alternative=claim.direction).pvalue)
+    return v
 
 
 def verdict_lines(thesis_id: str, frame: pd.DataFrame, data: dict | None = None) -> list[str]:
@@ -214,7 +246,7 @@ def verdict_lines(thesis_id: str, frame: pd.DataFrame, data: dict | None = None)
              f"tested claim(s), α = {ALPHA}."]
     for v in verdicts:
         where = ", ".join(f"{ENV_TEXT[k]} {v.where[k]}" for k in varying if k in v.where)
-        head = f"- {v.claim.text()}" + (f" [{where}]" if where else "") + ": "
+        head = f"- {v.text()}" + (f" [{where}]" if where else "") + ": "
         if not v.tested:
             lines.append(f"{head}not tested ({v.why_not})")
             continue

@@ -1,26 +1,28 @@
-"""Driving tables: runs grouped by (scenario, method, emotion) and their env settings,
-mean ± 95 % t-interval over runs.
+"""Driving tables: runs grouped by (scenario, method, emotion) and their env and training
+settings, mean ± 95 % t-interval over runs.
 
 - `drive_summary` (numbers), `format_summary` (display strings; `drive_table`: both),
   `summary_note`, `to_markdown`, `summary_to_csv`: the table of `oih report drive`.
 - `drive_runs_frame`: one row of metrics per run.
 - `drive_result_table`, `DRIVE_METRICS`: the drive table of `oih report table` (a
   `reports.result_table.ResultTable`, with bold best and thesis columns).
-- `load_runs`, `group_keys`, `aggregate`, `key_frame`: the grouping and the numbers over
-  runs every drive table shares (`reports.crashes` too).
+- `load_runs`, `group_keys`, `run_keys`, `aggregate`, `key_frame`: the grouping and the
+  numbers over runs every drive table shares (`reports.crashes` too).
 
 Each run directory gives one value per metric (`reports.metrics.run_metrics`: the mean
 over its env episodes). Runs share a row only when they also share their env settings
 (`reports.runs.ENV_SETTINGS`: horizon, episode cut, agents, irrational fraction, life cap,
-where agents respawn, how long an agent that ended without success stays (delay_done),
-the checkpoint evaluated and whether its actions were sampled or the mean) and the
-settings their policies were trained with (`run_keys`: batch, budget, PPO's and the
-method's own settings...), since a return over a horizon of 100 and one over 1000, or of a
-policy trained on batches of 2,048 and one of 16,384, are not two samples of one number.
-A setting that differs between rows is a key column; one that every row shares is named in
-the note instead, to keep the table narrow. A group's cell is the mean over its runs ± the
-half-width of the 95 % t-interval (n - 1 degrees of freedom); with a single run there is
-no interval ("± n/a"). The CSV keeps the sample std (ddof=1) beside the interval.
+where agents respawn, how long an agent that ended without success stays (delay_done), the
+checkpoint evaluated and whether its actions were sampled or the mean) and the settings
+their policies were trained with (`run_keys`: batch, budget, PPO's and the method's own
+settings...), since a return over a horizon of 100 and one over 1000, or of a policy
+trained on batches of 2,048 and one of 16,384, are not two samples of one number. A
+setting that differs between rows is a key column (the training settings: one "Training"
+column saying those that differ, and a method's own ones after its name); an env setting
+that every row shares is named in the note instead, to keep the table narrow. A group's
+cell is the mean over its runs ± the half-width of the 95 % t-interval (n - 1 degrees of
+freedom); with a single run there is no interval ("± n/a"). The CSV keeps the sample std
+(ddof=1) beside the interval.
 """
 
 from __future__ import annotations
@@ -72,7 +74,7 @@ ENV_TEXT = {"horizon": "horizon", "cut": "episode cut (end_factor x horizon)",
             "respawn": "respawn slots (entry | any)",
             "delay_done": "delay_done (decisions an agent that ended without success stays)",
             "checkpoint": "checkpoint", "actions": "actions (sample | mean)",
-            "training": "training settings"}
+            "training": "training settings:"}
 NO_TRAINING = "-"
 """The training key of a rollout, and of every run when their training settings agree."""
 NOT_FOUND = "training run not found"
@@ -109,7 +111,9 @@ def key_label(name: str, runs: Sequence[DriveRun]) -> str:
 def drive_runs_frame(run_dirs: Iterable[str | Path | DriveRun],
                      group_by: Sequence[str] | None = None) -> pd.DataFrame:
     """One row per run: ``path``, ``status``, ``source`` (the training run evaluated, "-"
-    for a rollout), the group keys and the env settings, ``episodes`` and each metric."""
+    for a rollout), the group keys and the env and training settings (`run_keys`),
+    ``method_name`` (the method without the settings `run_keys` may add to it),
+    ``episodes`` and each metric."""
     keys = group_keys(group_by)
     rows = []
     runs = load_runs(run_dirs)
@@ -117,6 +121,8 @@ def drive_runs_frame(run_dirs: Iterable[str | Path | DriveRun],
         row: dict[str, Any] = {"path": str(run.path), "status": run.status,
                                "source": str(run.config.get("source_run") or "-")}
         row.update(own)
+        # the bare method: the thesis' orderings name methods, and test each variant
+        row["method_name"] = run.key("method")
         per_episode = episode_metrics(run.episodes, run.horizon)
         row["eval_seed"], row["episodes"] = run.run.meta.get("seed"), len(per_episode)
         for name in METRICS:
@@ -170,13 +176,22 @@ def group_keys(group_by: Sequence[str] | None) -> list[str]:
 
 def run_keys(runs: Sequence[DriveRun], keys: Sequence[str]) -> list[dict[str, str]]:
     """Each run's values of `keys` (`DriveRun.key`). Two of them depend on the runs together,
-    from the training runs the evaluations evaluated (`DriveRun.training_config`):
-    ``training`` says the training settings that differ between the runs ("-" where none
-    does, and for rollouts), and ``method`` gets the settings only its method uses (the
-    NePO or CoPO settings) where its runs differ in them, as "nepo (MI coef 0.2)". So runs
-    trained differently are never pooled as seeds of one row."""
-    configs = [run.training_config() for run in runs]
-    parts = [None if cfg is None else training_settings(cfg) for cfg in configs]
+    from the training settings of the policies the evaluations evaluated
+    (`DriveRun.training_config`, `reports.runs.training_settings`): ``training`` says the
+    settings every method has that differ between the runs ("-" where none does, and for
+    rollouts), and ``method`` gets the settings its method compares only among its own runs
+    (the reward, the central critic, NePO's or CoPO's own) where they differ, as "nepo (MI
+    coef 0.2)". So runs trained differently are never pooled as seeds of one row."""
+    found: dict[tuple, dict | None] = {}
+    for run in runs:  # one lookup per training run, wherever its evaluations are
+        key = run.source_key()
+        if key is not None and found.get(key) is None:
+            found[key] = run.training_config()
+    parts = []
+    for run in runs:
+        key = run.source_key()
+        cfg = None if key is None else (run.config.get("training") or found[key])
+        parts.append(None if cfg is None else training_settings(cfg, run.config))
     vary = varying_settings([p[0] for p in parts if p is not None])
     out = []
     for run, part in zip(runs, parts, strict=True):
@@ -185,7 +200,7 @@ def run_keys(runs: Sequence[DriveRun], keys: Sequence[str]) -> list[dict[str, st
             if part is not None:
                 own["training"] = settings_text(part[0], vary) if vary else NO_TRAINING
             else:
-                own["training"] = NOT_FOUND if run.config.get("source_run") else NO_TRAINING
+                own["training"] = NO_TRAINING if run.source_key() is None else NOT_FOUND
         out.append(own)
     if "method" in keys:
         for method in {o["method"] for o in out}:
@@ -199,8 +214,8 @@ def run_keys(runs: Sequence[DriveRun], keys: Sequence[str]) -> list[dict[str, st
 
 def drive_summary(run_dirs: Iterable[str | Path | DriveRun],
                   group_by: Sequence[str] | None = None) -> pd.DataFrame:
-    """Numeric table: index = group keys and env settings, columns ``<metric>_mean``,
-    ``<metric>_std``, ``<metric>_n``, ``<metric>_ci``, ``runs``.
+    """Numeric table: index = group keys and env and training settings, columns
+    ``<metric>_mean``, ``<metric>_std``, ``<metric>_n``, ``<metric>_ci``, ``runs``.
 
     ``_std`` is the sample std over the group's runs (ddof=1), ``_n`` the runs whose value
     is defined, ``_ci`` the half-width of the 95 % t-interval; both NaN for a single run.
@@ -231,7 +246,8 @@ def aggregate(per_run: pd.DataFrame, keys: Sequence[str], columns: Iterable[str]
 
 
 def _shared_env(summary: pd.DataFrame) -> dict[str, str]:
-    """The env settings every row of a `drive_summary` frame shares: name -> value."""
+    """The env and training settings every row of a `drive_summary` frame shares:
+    name -> value."""
     frame = summary.index.to_frame(index=False)
     return {k: str(frame[k].iloc[0]) for k in TABLE_SETTINGS
             if k in frame.columns and frame[k].nunique(dropna=False) == 1}
@@ -239,7 +255,7 @@ def _shared_env(summary: pd.DataFrame) -> dict[str, str]:
 
 def key_frame(summary: pd.DataFrame) -> pd.DataFrame:
     """The group keys of a `drive_summary` frame as columns headed by their labels, without
-    the env settings every row shares (`summary_note` names those)."""
+    the settings every row shares (`summary_note` names the env ones)."""
     frame = summary.index.to_frame(index=False)
     frame.columns = summary.attrs.get("key_labels") or list(summary.index.names)
     shared = _shared_env(summary)
@@ -249,8 +265,9 @@ def key_frame(summary: pd.DataFrame) -> pd.DataFrame:
 
 def summary_note(summary: pd.DataFrame, base: str = TABLE_NOTE) -> str:
     """`base` (`TABLE_NOTE`) and the env settings every row shares ("-": not recorded)."""
-    # shared training settings are the ones of every run: nothing to say
-    shared = {k: v for k, v in _shared_env(summary).items() if k != "training"}
+    # training settings every row shares are not worth a word, unless they are unknown
+    shared = {k: v for k, v in _shared_env(summary).items()
+              if k != "training" or v != NO_TRAINING}
     if not shared:
         return base
     said = ", ".join(f"{ENV_TEXT[k]} {'not recorded' if v == '-' else v}"

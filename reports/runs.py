@@ -46,24 +46,26 @@ LEGACY_RESPAWN_SLOTS = "any"
 # A drive training run's settings (`training_settings`): its config, flattened ("ppo.lr"),
 # without what does not change what is learned (the seed, worker count, checkpoint
 # cadence, the env options derived from the rest) or what names the run (scenario,
-# method). The reward (a method's alias sets it: ippo-shaped) and the settings of one
-# algorithm are compared only between runs of one method (`METHOD_SETTINGS`).
+# method). The reward (a method's alias sets it: ippo-shaped), the central critic and the
+# settings of one algorithm are compared only between runs of one method
+# (`METHOD_SETTINGS`); a setting the run's method or other settings make moot is left out
+# (`_moot`).
 NOT_TRAINING = ("scenario", "method", "seed", "workers", "checkpoint_every",
                 "snapshot_every", "env_options")
 METHOD_SETTINGS = {"nepo": ("nepo.",), "copo": ("lcf_",)}
 """Method -> the prefixes of the settings only its runs use."""
-EVERY_METHOD_OWN = ("reward",)
+EVERY_METHOD_OWN = ("reward", "central_critic")
 """Settings each method has but compares only among its own runs."""
-SETTING_LABELS = {"steps": "steps", "batch_size": "batch", "respawn_slots": "respawn",
+SETTING_LABELS = {"batch_size": "batch", "steps": "steps", "respawn_slots": "respawn",
                   "delay_done": "delay", "horizon": "horizon", "end_factor": "end factor",
                   "num_agents": "agents", "ppo.lr": "lr", "ppo.kl_coef": "KL",
                   "ppo.max_grad_norm": "grad clip", "reward": "reward",
-                  "nepo.mi_coef": "MI coef",
-                  "nepo.mi_horizon": "MI horizon"}
+                  "nepo.mi_coef": "MI coef", "nepo.mi_horizon": "MI horizon"}
 """Short names of settings, in the order they are said; others by their dotted key."""
 LEGACY_SETTINGS = {"respawn_slots": LEGACY_RESPAWN_SLOTS, "delay_done": 0,
-                   "ppo.kl_coef": 0.0, "ppo.kl_target": 0.01, "lcf_gradient": "per-sample"}
-"""The value of a setting in runs recorded before it existed (what they did)."""
+                   "ppo.kl_coef": 0.0, "ppo.kl_target": 0.01, "ppo.grad_clip": "joint",
+                   "lcf_gradient": "per-sample"}
+"""What runs recorded before a setting existed did (as the trainer reads them on resume)."""
 # The episodes.csv columns the nav tables need (drive's are `reports.metrics.REQUIRED_COLUMNS`).
 NAV_EPISODE_COLUMNS = ("room_type", "success", "spl", "shortest_path")
 
@@ -123,15 +125,24 @@ class DriveRun(EpisodeRun):
             value = cfg.get(name)
         return "-" if value is None else str(value)
 
-    def training_config(self) -> dict[str, Any] | None:
-        """The config of the training run an evaluation evaluated: the run that holds its
-        folder (RUN/eval/NAME), else its recorded ``source_run``, whichever is that run (its
-        scenario, method and seed); None for a rollout, or when neither is found."""
-        cfg = self.config
-        source = cfg.get("source_run")
+    def source_key(self) -> tuple[str, Any] | None:
+        """(recorded source_run, train_seed) of an evaluation; None for a rollout."""
+        source = self.config.get("source_run")
         if self.run.meta.get("command") != "drive eval" or not source:
             return None
-        for where in (self.path.parent.parent, Path(str(source))):
+        return str(source), self.config.get("train_seed")
+
+    def training_config(self) -> dict[str, Any] | None:
+        """The training config of the policy an evaluation evaluated: the one it recorded,
+        or (evaluations recorded before they did) that of the training run that holds its
+        folder (RUN/eval/NAME), else its ``source_run``, whichever is that run (its
+        scenario, method and seed); None for a rollout, or when none is found."""
+        cfg = self.config
+        if self.source_key() is None:
+            return None
+        if isinstance(cfg.get("training"), dict):
+            return cfg["training"]
+        for where in (self.path.parent.parent, Path(str(cfg["source_run"]))):
             try:
                 run = RunDir.open(where)
             except RunDirError:
@@ -237,35 +248,65 @@ def _flatten(cfg: dict, prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def training_settings(cfg: dict) -> tuple[dict[str, str], dict[str, str]]:
-    """A drive training run's config as (settings every method has, settings only its
-    method uses): dotted key -> value as text, missing ones filled from `LEGACY_SETTINGS`."""
+def _text(value: Any) -> str:
+    """A setting's value as text, numbers by value (0 and 0.0 are one setting)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return str(list(value) if isinstance(value, tuple) else value)
+    return str(int(value)) if float(value).is_integer() else repr(float(value))
+
+
+def _moot(key: str, flat: dict[str, Any], method: str) -> bool:
+    """Settings that change nothing for this run: KL's target without a KL penalty, the
+    clipping rule without clipping, the central critic for NePO (its critic reads SA)."""
+    return ((key == "ppo.kl_target" and not flat.get("ppo.kl_coef"))
+            or (key == "ppo.grad_clip" and not (flat.get("ppo.max_grad_norm") or 0) > 0)
+            or (key == "central_critic" and method == "nepo"))
+
+
+def training_settings(cfg: dict, evaluated: dict | None = None
+                      ) -> tuple[dict[str, str], dict[str, str]]:
+    """A drive training config as (settings every method has, settings only its method
+    uses): dotted key -> value as text, missing ones filled from `LEGACY_SETTINGS`. With an
+    evaluation's config (`evaluated`), ``steps`` is the budget of the policy it evaluated:
+    the run's own, unless its checkpoint (the latest) had not reached it."""
+    method = str(cfg.get("method"))
     flat = _flatten({k: v for k, v in cfg.items() if k not in NOT_TRAINING})
     flat = {**LEGACY_SETTINGS, **{k: v for k, v in flat.items() if v is not None}}
-    own = METHOD_SETTINGS.get(str(cfg.get("method")), ())
+    done = (evaluated or {}).get("checkpoint_steps")
+    if (done is not None and flat.get("steps") is not None and done < flat["steps"]
+            and (evaluated or {}).get("checkpoint") != "best"):
+        flat["steps"] = done
+    own = METHOD_SETTINGS.get(method, ())
     every = {p for prefixes in METHOD_SETTINGS.values() for p in prefixes}
-    shared, method = {}, {}
+    shared, mine = {}, {}
     for key, value in flat.items():
         prefix = next((p for p in every if key.startswith(p)), None)
+        # a moot setting says "" (`MOOT`): it agrees with any value
+        text = MOOT if _moot(key, flat, method) else _text(value)
         if key in EVERY_METHOD_OWN or (prefix is not None and prefix in own):
-            method[key] = str(value)
+            mine[key] = text
         elif prefix is None:
-            shared[key] = str(value)
-    return shared, method
+            shared[key] = text
+    return shared, mine
+
+
+MOOT = ""
+"""`training_settings`' value of a setting that changes nothing for its run."""
 
 
 def varying_settings(settings: Sequence[dict[str, str]]) -> list[str]:
-    """The keys whose value (or presence) differs between `settings`, in the order of
-    `SETTING_LABELS`, then the rest sorted."""
+    """The keys whose value (or presence) differs between `settings` (a `MOOT` one differs
+    from none), in the order of `SETTING_LABELS`, then the rest sorted."""
     keys = {k for s in settings for k in s}
-    vary = [k for k in keys if len({s.get(k) for s in settings}) > 1]
+    vary = [k for k in keys if len({s.get(k) for s in settings} - {MOOT}) > 1]
     order = list(SETTING_LABELS)
     return sorted(vary, key=lambda k: (order.index(k) if k in order else len(order), k))
 
 
 def settings_text(settings: dict[str, str], keys: Sequence[str]) -> str:
-    """"batch 2048, KL 0.0": `keys` of `settings` with their short names ("-": absent)."""
-    return ", ".join(f"{SETTING_LABELS.get(k, k)} {settings.get(k, '-')}" for k in keys)
+    """"batch 2048, KL 0": `keys` of `settings` with their short names ("-": absent or
+    moot)."""
+    return ", ".join(f"{SETTING_LABELS.get(k, k)} {settings.get(k) or '-'}" for k in keys)
 
 
 # ---- many runs --------------------------------------------------------------------------

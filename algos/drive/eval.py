@@ -23,6 +23,7 @@ from typing import Any
 from algos.checkpoint import load_checkpoint
 from algos.copo import LCFDistribution
 from algos.drive.pool import WorkerPool
+from algos.drive.train import config_from_dict
 from algos.drive.workers import PolicySpec
 from reports.records import RunDir, RunDirError
 from sumo_nets.config import LEGACY_RESPAWN_SLOTS
@@ -134,6 +135,9 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
               "checkpoint_update": payload["counters"]["update"],
               "checkpoint_steps": payload["counters"]["steps"],
               "checkpoint_basis": checkpoint_basis(cfg), **asdict(cfg),
+              # the evaluated checkpoint's training settings, as the trainer reads them:
+              # tables keep policies trained differently apart (reports.runs)
+              "training": asdict(config_from_dict(payload["config"])),
               # after asdict: its horizon is the override (None when the training env's)
               "horizon": env_cfg.horizon, "env_options": env_options,
               # the settings in force, resolved: what a table's rows are grouped by

@@ -3,10 +3,13 @@
 # method `a`'s `metric` `less` or `greater` than method `b`'s? Welch's t-test, one-sided
 # in the claimed direction, Holm-corrected across the claims of one table, alpha 0.05.
 # `match`: the rows a table's claims are tested on (every other key but the method and,
-# for `degradation`, the emotion must agree between the two sides: scenario and env
-# settings). `degradation: obs` tests the change metric(obs) - metric(off) of each
+# for `degradation`, the emotion must agree between the two sides: scenario, env settings
+# and the training settings that differ between the table's runs). A method whose runs
+# differ in its own settings is tested once per variant ("nepo (MI coef 0.2)").
+# `degradation: obs` tests the change metric(obs) - metric(off) of each
 # training run (its eval under noise minus its eval without), not the level.
-# `context`: the columns both sides must share (default: scenario and env settings).
+# `context`: the columns both sides must share (default: scenario, env and training
+# settings).
 
 table-4-1:
   # Table 4.1's ordering, as its text ranks the rows: GVE+SAVN > SAVN > A3C+Graph > A3C >

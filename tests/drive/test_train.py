@@ -488,6 +488,9 @@ def test_runs_recorded_before_the_respawn_option_resume_and_evaluate_as_they_ran
     ev = evaluate(out, EvalConfig(**quick))
     assert ev.path == out / "eval" / "off" and ev.config["env"]["respawn_slots"] == "any"
     assert ev.config["env"]["delay_done"] == 0
+    # and it records the checkpoint's training settings as the trainer reads them
+    assert ev.config["training"]["respawn_slots"] == "any"
+    assert (ev.config["training"]["seed"], ev.config["training"]["steps"]) == (7, 512)
     ev = evaluate(out, EvalConfig(**quick, respawn_slots="entry"))
     assert ev.path == out / "eval" / "off-entry" and ev.config["env"]["respawn_slots"] == "entry"
     # a table's protocol may keep ended agents on the road: its own folder, recorded
@@ -511,6 +514,7 @@ def test_eval_records_for_report(tmp_path):
         assert sorted(rows["episode"].unique()) == [0, 1]
         assert {"irrational", "mean_emotion", "max_emotion"} <= set(rows.columns)
         assert rows["irrational"].eq(1 if emotion == "act" else 0).all()
+        assert ev.config["training"]["reward"] == "shaped"
         runs.append(ev.path)
     table = drive_table(runs)
     assert list(table["Method"]) == ["ippo-shaped", "ippo-shaped"]
@@ -622,7 +626,7 @@ def test_curves_of_other_training_settings_are_other_lines(tmp_path):
         dirs.append(run.path)
     # the first run predates the respawn and KL options: any, 0.0
     assert list(load_curves(dirs)["method"]) == [
-        "ippo (batch 2048, respawn any, KL 0.0)", "ippo (batch 16384, respawn entry, KL 0.0)",
+        "ippo (batch 2048, respawn any, KL 0)", "ippo (batch 16384, respawn entry, KL 0)",
         "ippo (batch 16384, respawn entry, KL 0.2)"]
     assert list(load_curves(dirs[1:2])["method"]) == ["ippo"]  # nothing differs: no suffix
 

@@ -325,20 +325,23 @@ def test_cli_errors_one_line_exit_2(oih_inprocess, case, runs, tmp_path):
         assert ".md" in err and ".csv" in err and not (tmp_path / "t.txt").exists()
 
 
-def trained_eval(root, name, rows, *, method="ippo", seed=0, inside=True, **train):
-    """A training run ROOT/NAME (config `train`) and its evaluation, in NAME/eval/off
-    (`inside`) or beside it, recording the training run as its source."""
+def trained_eval(root, name, rows, *, method="ippo", seed=0, inside=True, emotion="off",
+                 evaluated=None, **train):
+    """A training run ROOT/NAME (config `train`) and its evaluation at `emotion`, in
+    NAME/eval/EMOTION (`inside`) or beside it, recording the training run as its source
+    (and the eval config's `evaluated` keys)."""
     cfg = {"scenario": "t-intersection", "method": method, "seed": seed, "steps": 1000,
            "batch_size": 2048, "reward": "default", "ppo": {"lr": 3e-4},
            "nepo": {"mi_coef": 0.1}, **train}
-    source = RunDir.create(root / name, world="drive", command="drive train", config=cfg,
-                           seed=seed)
-    source.set_status("complete")
-    where = root / name / "eval" / "off" if inside else root / f"{name}-eval"
+    if not (root / name / "run.json").exists():
+        source = RunDir.create(root / name, world="drive", command="drive train",
+                               config=cfg, seed=seed)
+        source.set_status("complete")
+    where = root / name / "eval" / emotion if inside else root / f"{name}-eval"
     ev = RunDir.create(where, world="drive", command="drive eval", seed=10000,
-                       config=dict(scenario="t-intersection", method=method, emotion="off",
+                       config=dict(scenario="t-intersection", method=method, emotion=emotion,
                                    horizon=HORIZON, num_agents=4, source_run=str(root / name),
-                                   train_seed=seed))
+                                   train_seed=seed, **(evaluated or {})))
     ev.append_rows("episodes.csv", rows)
     ev.set_status("complete")
     return where
@@ -390,3 +393,109 @@ def test_method_settings_split_only_their_own_method(tmp_path):
     moved.meta["config"]["train_seed"] = 6
     (g / "run.json").write_text(json.dumps(moved.meta))
     assert drive_table([runs[2], g])["Training"].tolist() == ["-", "training run not found"]
+
+
+def test_budget_numbers_and_moot_settings(tmp_path):
+    # the latest checkpoint of a run still training is a smaller budget than the run's;
+    # a validation-picked one is the run's budget whatever update it was taken from
+    a = trained_eval(tmp_path, "a", ROWS_A, evaluated={"checkpoint_steps": 1003})
+    b = trained_eval(tmp_path, "b", ROWS_B, seed=1, evaluated={"checkpoint_steps": 600})
+    c = [trained_eval(tmp_path, f"c{k}", ROWS_B, seed=2 + k,
+                      evaluated={"checkpoint_steps": 300 * (k + 1), "checkpoint": "best"})
+         for k in range(2)]
+    t = drive_table([a, b])
+    assert t["Training"].tolist() == ["steps 1000", "steps 600"]
+    assert drive_summary(c)["runs"].tolist() == [2]
+    # 0 and 0.0 are one value; KL's target is moot without a KL penalty, the clipping rule
+    # without clipping; NePO ignores the central critic
+    d = trained_eval(tmp_path, "d", ROWS_B, seed=3, ppo={"lr": 3e-4, "kl_coef": 0,
+                                                          "kl_target": 0.05,
+                                                          "max_grad_norm": 0.0})
+    e = trained_eval(tmp_path, "e", ROWS_B, seed=4, ppo={"lr": 3e-4, "kl_coef": 0.0,
+                                                          "max_grad_norm": 0,
+                                                          "grad_clip": "separate"})
+    f = trained_eval(tmp_path, "f", ROWS_B, seed=5, ppo={"lr": 3e-4, "max_grad_norm": 0,
+                                                          "grad_clip": "joint"})
+    assert drive_summary([d, e, f])["runs"].tolist() == [3]
+    g = [trained_eval(tmp_path, f"n{k}", ROWS_B, method="nepo", seed=k, central_critic=k == 1)
+         for k in range(2)]
+    assert drive_table(g)["Method"].tolist() == ["nepo"]
+    # a recorded training config (evaluations record it) wins over the run's run.json,
+    # which a resume rewrites
+    h = trained_eval(tmp_path, "h", ROWS_B, seed=6, evaluated={"training": {
+        "method": "ippo", "steps": 1000, "batch_size": 2048, "reward": "default",
+        "ppo": {"lr": 3e-4}, "nepo": {"mi_coef": 0.1}}}, batch_size=512)
+    assert drive_summary([a, h])["runs"].tolist() == [2]
+
+
+def test_claims_test_each_variant_within_one_training_setting(tmp_path):
+    from reports.claims import check_claims, verdict_lines
+
+    # NePO at two MI coefficients, two seeds each, and IPPO; every run also evaluated under
+    # act noise, and a second IPPO pair trained on bigger batches
+    success = {("nepo", 0.1): [0.9, 0.8], ("nepo", 0.2): [0.3, 0.2], ("ippo", 0.1): [0.5, 0.4]}
+    dirs = []
+    for (method, coef), values in success.items():
+        for seed, value in enumerate(values):
+            name = f"{method}-{coef}-s{seed}"
+            n_ok = round(value * 10)
+            rows_ = [row(0, f"a{k}", "success" if k < n_ok else "crash", 1.0 + k, 30.0)
+                     for k in range(10)]
+            for emotion in ("off", "act"):
+                dirs.append(trained_eval(tmp_path, name, rows_, method=method,
+                                         seed=seed, emotion=emotion, nepo={"mi_coef": coef}))
+    for seed in range(2):
+        dirs.append(trained_eval(tmp_path, f"big-s{seed}", ROWS_B, seed=seed,
+                                 batch_size=16384))
+    per_run = drive_runs_frame(dirs)
+    assert set(per_run["method"]) == {"nepo (MI coef 0.1)", "nepo (MI coef 0.2)", "ippo"}
+    assert set(per_run["method_name"]) == {"nepo", "ippo"}
+    entry = {"source": "s", "match": {"emotion": "off"},
+             "claims": [{"metric": "success_rate", "a": "nepo", "direction": "greater",
+                         "b": "ippo"},
+                        {"metric": "success_rate", "a": "nepo", "direction": "less",
+                         "b": "ippo", "degradation": "act"}]}
+    level = [v for v in check_claims(per_run, entry) if v.claim.degradation is None]
+    # each variant against IPPO at batch 2048; IPPO at 16384 has no NePO to face
+    assert [(v.names, v.where["training"], len(v.a), len(v.b)) for v in level] == [
+        (("nepo (MI coef 0.1)", "ippo"), "batch 2048", 2, 2),
+        (("nepo (MI coef 0.2)", "ippo"), "batch 2048", 2, 2),
+        (("nepo", "ippo"), "batch 16384", 0, 2)]
+    assert level[0].a == pytest.approx([0.9, 0.8]) and level[1].a == pytest.approx([0.3, 0.2])
+    assert "missing runs: 0 seed(s) of nepo, 2 of ippo" in level[2].why_not
+    # table 6.3's change pairs each training run's act and off evaluations (the same here)
+    change = [v for v in check_claims(per_run, entry) if v.claim.degradation]
+    assert [v.names for v in change][:2] == [("nepo (MI coef 0.1)", "ippo"),
+                                             ("nepo (MI coef 0.2)", "ippo")]
+    assert change[0].a == [0.0, 0.0] and change[0].b == [0.0, 0.0]
+    lines = verdict_lines("t", per_run, {"t": entry})
+    assert any(line.startswith("- Success Rate: nepo (MI coef 0.2) > ippo [training batch 2048]")
+               for line in lines)
+
+
+def test_the_committed_records_pool_their_seeds_and_only_them():
+    # the results page's records: two sweeps of other training settings and one run
+    # trained with crashed cars left on the road. Every row holds runs of one sweep, and
+    # each sweep's row holds every seed of its method that has that evaluation
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2] / "docs" / "results"
+    folders = ["drive-records", "drive-records-any", "drive-delay-records"]
+    evals = sorted(p for f in folders for p in (root / f).glob("*/eval/*")
+                   if (p / "episodes.csv").is_file())
+    if not evals:
+        pytest.skip("no committed drive records")
+    per_run = drive_runs_frame(evals)
+    per_run["folder"] = [Path(p).parents[2].name for p in per_run["path"]]
+    per_run["eval"] = [Path(p).name for p in per_run["path"]]
+    keys = [c for c in per_run.columns if c in
+            ("scenario", "method", "emotion", "horizon", "cut", "agents", "irrational",
+             "life_cap", "respawn", "delay_done", "checkpoint", "actions", "training")]
+    for _, group in per_run.groupby(keys, dropna=False):
+        assert group["folder"].nunique() == 1, group["path"].tolist()
+    for (_, method, name), group in per_run.groupby(["folder", "method", "eval"]):
+        rows = group.groupby(keys, dropna=False).size()
+        assert len(rows) == 1, (method, name, rows)
+    assert set(per_run["training"]) == {"batch 2048, steps 3000000, respawn any, delay 0",
+                                        "batch 16384, steps 3000000, respawn entry, delay 0",
+                                        "batch 16384, steps 1000000, respawn entry, delay 25"}
