@@ -183,9 +183,9 @@ def run_keys(runs: Sequence[DriveRun], keys: Sequence[str]) -> list[dict[str, st
     (the reward, the central critic, NePO's or CoPO's own) where they differ, as "nepo (MI
     coef 0.2)". So runs trained differently are never pooled as seeds of one row."""
     found: dict[tuple, dict | None] = {}
-    for run in runs:  # one lookup per training run, wherever its evaluations are
-        key = run.source_key()
-        if key is not None and found.get(key) is None:
+    for run in runs:  # evaluations recorded before they recorded the training settings:
+        key = run.source_key()  # one lookup per training run, wherever they are
+        if key is not None and not run.config.get("training") and found.get(key) is None:
             found[key] = run.training_config()
     parts = []
     for run in runs:

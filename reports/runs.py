@@ -250,6 +250,8 @@ def _flatten(cfg: dict, prefix: str = "") -> dict[str, Any]:
 
 def _text(value: Any) -> str:
     """A setting's value as text, numbers by value (0 and 0.0 are one setting)."""
+    if value is None:
+        return "default"
     if isinstance(value, bool) or not isinstance(value, int | float):
         return str(list(value) if isinstance(value, tuple) else value)
     return str(int(value)) if float(value).is_integer() else repr(float(value))
@@ -258,20 +260,24 @@ def _text(value: Any) -> str:
 def _moot(key: str, flat: dict[str, Any], method: str) -> bool:
     """Settings that change nothing for this run: KL's target without a KL penalty, the
     clipping rule without clipping, the central critic for NePO (its critic reads SA)."""
+    clip = flat.get("ppo.max_grad_norm")  # not recorded: the trainer's default, clipping
     return ((key == "ppo.kl_target" and not flat.get("ppo.kl_coef"))
-            or (key == "ppo.grad_clip" and not (flat.get("ppo.max_grad_norm") or 0) > 0)
+            or (key == "ppo.grad_clip" and clip is not None and not clip > 0)
             or (key == "central_critic" and method == "nepo"))
 
 
 def training_settings(cfg: dict, evaluated: dict | None = None
                       ) -> tuple[dict[str, str], dict[str, str]]:
     """A drive training config as (settings every method has, settings only its method
-    uses): dotted key -> value as text, missing ones filled from `LEGACY_SETTINGS`. With an
+    uses): dotted key -> value as text, missing ones filled from `LEGACY_SETTINGS` (a
+    setting neither recorded nor listed there is absent, and agrees with any value). With an
     evaluation's config (`evaluated`), ``steps`` is the budget of the policy it evaluated:
     the run's own, unless its checkpoint (the latest) had not reached it."""
     method = str(cfg.get("method"))
     flat = _flatten({k: v for k, v in cfg.items() if k not in NOT_TRAINING})
-    flat = {**LEGACY_SETTINGS, **{k: v for k, v in flat.items() if v is not None}}
+    # None: the legacy value where one is known, else the default in force ("default")
+    flat = {**LEGACY_SETTINGS,
+            **{k: v for k, v in flat.items() if v is not None or k not in LEGACY_SETTINGS}}
     done = (evaluated or {}).get("checkpoint_steps")
     if (done is not None and flat.get("steps") is not None and done < flat["steps"]
             and (evaluated or {}).get("checkpoint") != "best"):
@@ -295,10 +301,11 @@ MOOT = ""
 
 
 def varying_settings(settings: Sequence[dict[str, str]]) -> list[str]:
-    """The keys whose value (or presence) differs between `settings` (a `MOOT` one differs
-    from none), in the order of `SETTING_LABELS`, then the rest sorted."""
+    """The keys whose value differs between `settings` (a `MOOT` or absent one differs from
+    none: a run recorded before a setting existed, unless `LEGACY_SETTINGS` says what it
+    did), in the order of `SETTING_LABELS`, then the rest sorted."""
     keys = {k for s in settings for k in s}
-    vary = [k for k in keys if len({s.get(k) for s in settings} - {MOOT}) > 1]
+    vary = [k for k in keys if len({s.get(k) for s in settings} - {MOOT, None}) > 1]
     order = list(SETTING_LABELS)
     return sorted(vary, key=lambda k: (order.index(k) if k in order else len(order), k))
 

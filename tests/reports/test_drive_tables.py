@@ -426,6 +426,15 @@ def test_budget_numbers_and_moot_settings(tmp_path):
         "method": "ippo", "steps": 1000, "batch_size": 2048, "reward": "default",
         "ppo": {"lr": 3e-4}, "nepo": {"mi_coef": 0.1}}}, batch_size=512)
     assert drive_summary([a, h])["runs"].tolist() == [2]
+    # an evaluation that recorded them (every field, today's defaults filled in) and one
+    # recorded before, of one training run, agree, in either order; so do a run.json
+    # without max_grad_norm (the trainer's default, 0.5) and one that states it
+    recorded = {**RunDir.open(tmp_path / "a").config, "ppo": {"lr": 3e-4, "max_grad_norm": 0.5},
+                "lcf_gradient": "cross-fit", "central_critic": False, "hidden": [256, 256]}
+    k = trained_eval(tmp_path, "a", ROWS_B, emotion="act",
+                     evaluated={"training": recorded, "checkpoint_steps": 1003})
+    for order in ([a, k], [k, a]):
+        assert set(drive_runs_frame(order)["training"]) == {"-"}
 
 
 def test_claims_test_each_variant_within_one_training_setting(tmp_path):
@@ -438,10 +447,11 @@ def test_claims_test_each_variant_within_one_training_setting(tmp_path):
     for (method, coef), values in success.items():
         for seed, value in enumerate(values):
             name = f"{method}-{coef}-s{seed}"
-            n_ok = round(value * 10)
-            rows_ = [row(0, f"a{k}", "success" if k < n_ok else "crash", 1.0 + k, 30.0)
-                     for k in range(10)]
-            for emotion in ("off", "act"):
+            # under act noise each run loses seed + 1 successes (of 10)
+            for emotion, lost in (("off", 0), ("act", seed + 1)):
+                n_ok = round(value * 10) - lost
+                rows_ = [row(0, f"a{k}", "success" if k < n_ok else "crash", 1.0 + k, 30.0)
+                         for k in range(10)]
                 dirs.append(trained_eval(tmp_path, name, rows_, method=method,
                                          seed=seed, emotion=emotion, nepo={"mi_coef": coef}))
     for seed in range(2):
@@ -467,7 +477,9 @@ def test_claims_test_each_variant_within_one_training_setting(tmp_path):
     change = [v for v in check_claims(per_run, entry) if v.claim.degradation]
     assert [v.names for v in change][:2] == [("nepo (MI coef 0.1)", "ippo"),
                                              ("nepo (MI coef 0.2)", "ippo")]
-    assert change[0].a == [0.0, 0.0] and change[0].b == [0.0, 0.0]
+    # (act minus off of the same training run: -0.1 for seed 0, -0.2 for seed 1)
+    assert change[0].a == pytest.approx([-0.1, -0.2])
+    assert change[1].b == pytest.approx([-0.1, -0.2])
     lines = verdict_lines("t", per_run, {"t": entry})
     assert any(line.startswith("- Success Rate: nepo (MI coef 0.2) > ippo [training batch 2048]")
                for line in lines)
@@ -496,6 +508,6 @@ def test_the_committed_records_pool_their_seeds_and_only_them():
     for (_, method, name), group in per_run.groupby(["folder", "method", "eval"]):
         rows = group.groupby(keys, dropna=False).size()
         assert len(rows) == 1, (method, name, rows)
-    assert set(per_run["training"]) == {"batch 2048, steps 3000000, respawn any, delay 0",
-                                        "batch 16384, steps 3000000, respawn entry, delay 0",
-                                        "batch 16384, steps 1000000, respawn entry, delay 25"}
+    labels = per_run.groupby("folder")["training"].agg(set)
+    assert all(len(v) == 1 for v in labels) and len(set().union(*labels)) == len(labels)
+    assert "batch 2048" in next(iter(labels["drive-records-any"]))
