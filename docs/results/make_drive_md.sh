@@ -2,6 +2,7 @@
 # Assemble docs/results/drive.md from the records of the drive-results sweep:
 #   oih sweep drive-results --scale full --out runs/drive-results-5
 #   oih drive eval RUN --emotion obs|act --episodes 10 --workers 1   # IPPO and NePO (table 6.3)
+#   oih drive eval RUN --episodes 30 --workers 1 --out RUN/eval/off-e30   # IPPO, CoPO, NePO
 #   bash docs/results/export_records.sh runs/drive-results-5 docs/results/drive-records
 # Tables: `oih report table` (mean ± 95 % t-interval over seeds, the thesis' numbers beside
 # ours, and each claimed ordering tested); curves: `oih drive curves`. The page is built from
@@ -33,6 +34,17 @@ beside() {
   oih report table $(evals "$RECORDS" ippo off) $(evals "$RECORDS" copo off) \
     $(evals "$RECORDS" nepo off) --thesis table-6-1
   echo
+  E30=$(for m in ippo copo nepo; do evals "$RECORDS" $m off-e30; done)
+  if [ -n "$E30" ]; then
+    echo "### Table 6.1 on 30 episodes per evaluation"
+    echo
+    echo "The same checkpoints evaluated on 30 episodes (env seeds 10000–10029, the first 10 of"
+    echo "them table 6.1's; in eval/off-e30), so that the evaluation's noise is small against"
+    echo "the spread over seeds:"
+    echo
+    oih report table $E30 --thesis table-6-1
+    echo
+  fi
   echo "## Where the agents crash"
   echo
   echo "\`oih report crashes\`: each crash by SUMO's collision type, and how far the agent had"
