@@ -70,11 +70,12 @@ class Claim:
     degradation: str | None = None
     """An emotion mode: the claim is on metric(that mode) - metric(off) of each training run."""
 
-    def text(self) -> str:
+    def text(self, a: str | None = None, b: str | None = None) -> str:
+        """The claim; `a` and `b` name the sides otherwise (a method's variant)."""
         name = COLUMNS[self.metric][0] if self.metric in COLUMNS else self.metric
         if self.degradation:
             name = f"{name} change off -> {self.degradation}"
-        return f"{name}: {self.a} {DIRECTIONS[self.direction]} {self.b}"
+        return f"{name}: {a or self.a} {DIRECTIONS[self.direction]} {b or self.b}"
 
 
 @dataclass
@@ -98,12 +99,7 @@ class Verdict:
 
     def text(self) -> str:
         """The claim, with the sides' variant names where the table has them."""
-        text = self.claim.text()
-        if self.names and self.names != (self.claim.a, self.claim.b):
-            op = DIRECTIONS[self.claim.direction]
-            text = text.replace(f"{self.claim.a} {op} {self.claim.b}",
-                                f"{self.names[0]} {op} {self.names[1]}")
-        return text
+        return self.claim.text(*(self.names or ()))
 
     @property
     def tested(self) -> bool:

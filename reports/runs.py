@@ -257,6 +257,10 @@ def _text(value: Any) -> str:
     return str(int(value)) if float(value).is_integer() else repr(float(value))
 
 
+MOOT = ""
+"""`training_settings`' value of a setting that changes nothing for its run."""
+
+
 def _moot(key: str, flat: dict[str, Any], method: str) -> bool:
     """Settings that change nothing for this run: KL's target without a KL penalty, the
     clipping rule without clipping, the central critic for NePO (its critic reads SA)."""
@@ -294,10 +298,6 @@ def training_settings(cfg: dict, evaluated: dict | None = None
         elif prefix is None:
             shared[key] = text
     return shared, mine
-
-
-MOOT = ""
-"""`training_settings`' value of a setting that changes nothing for its run."""
 
 
 def varying_settings(settings: Sequence[dict[str, str]]) -> list[str]:
