@@ -309,9 +309,9 @@ def _stage_bar(bar):
 
 @perception_app.command("train")
 def perception_train(
-    views_per_scene: int = typer.Option(150, help="training views per training scene"),
+    views_per_scene: int = typer.Option(400, help="training views per training scene"),
     val_views_per_scene: int = typer.Option(40, help="held-out views per val scene"),
-    epochs: int = typer.Option(12, help="training epochs"),
+    epochs: int = typer.Option(20, help="training epochs"),
     rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
     seed: int = typer.Option(0, help="seed"),
     threads: int = typer.Option(0, help="torch CPU threads (0: one per core)"),
@@ -403,8 +403,8 @@ def perception_probe(
 def prepare(
     rooms: str = typer.Option("all", help="room types, comma-separated, or 'all'"),
     resolution: int = typer.Option(128, help="cache and encoder view size (px)"),
-    views_per_scene: int = typer.Option(150, help="encoder training views per training scene"),
-    epochs: int = typer.Option(12, help="encoder training epochs"),
+    views_per_scene: int = typer.Option(400, help="encoder training views per training scene"),
+    epochs: int = typer.Option(20, help="encoder training epochs"),
     prior_views: int = typer.Option(200, help="prior: sampled views per training scene"),
     train_scenes: str = typer.Option(None, help="training scene indices (default: all 20)"),
     val_scenes: str = typer.Option(None, help="val scene indices (default: all 5)"),

@@ -55,11 +55,12 @@ VAL_VIEWS_OFFSET = 1
 class PerceptionConfig:
     """How the encoder is trained."""
 
-    views_per_scene: int = 150
-    """Sampled training views per training scene."""
+    views_per_scene: int = 400
+    """Sampled training views per training scene (150 views and 12 epochs: held-out mAP
+    70.2 %; 400 and 20: 73.3 %, at 3.7 times the training time)."""
     val_views_per_scene: int = 40
     """Held-out views per val scene (for mAP)."""
-    epochs: int = 12
+    epochs: int = 20
     """Passes over the training views (each view also seen mirrored, at random)."""
     batch: int = 64
     """Minibatch size."""

@@ -35,3 +35,18 @@ def test_prepare_builds_everything_and_refuses_to_overwrite(oih, tmp_path):
     again = oih(*args)
     assert again.returncode == 2 and "a cache exists" in again.stderr
     assert len(again.stderr.strip().splitlines()) == 1
+
+
+def test_the_commands_train_the_encoder_the_config_describes():
+    """`oih nav perception train` and `oih nav prepare` default to PerceptionConfig's views
+    and epochs (the documented figures are of that configuration)."""
+    import inspect
+
+    from cli import nav
+    from navsim.perception import PerceptionConfig
+
+    for command in (nav.perception_train, nav.prepare):
+        params = inspect.signature(command).parameters
+        for name in ("views_per_scene", "epochs"):
+            assert params[name].default.default == getattr(PerceptionConfig, name), (
+                command.__name__, name)
