@@ -57,7 +57,7 @@ class PerceptionConfig:
 
     views_per_scene: int = 400
     """Sampled training views per training scene (150 views and 12 epochs: held-out mAP
-    70.2 %; 400 and 20: 73.3 %, at 3.7 times the training time)."""
+    70.2 %; 400 and 20: 73.3 %, at 4.4 times the view-epochs)."""
     val_views_per_scene: int = 40
     """Held-out views per val scene (for mAP)."""
     epochs: int = 20

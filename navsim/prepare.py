@@ -11,7 +11,7 @@ Stages (each timed in the result):
    (`navsim.prior.build_prior`), all as jobs of one process pool, largest scenes first.
 
 Rendering every state once at 128 px is the floor of the whole: 396,768 states for the
-four room types, at 140-160 PyBullet renders per second per core (21-24 minutes of
+four room types, at 140-157 PyBullet renders per second per core (21-24 minutes of
 two cores).
 """
 
