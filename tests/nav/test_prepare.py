@@ -39,7 +39,8 @@ def test_prepare_builds_everything_and_refuses_to_overwrite(oih, tmp_path):
 
 def test_the_commands_train_the_encoder_the_config_describes():
     """`oih nav perception train` and `oih nav prepare` default to PerceptionConfig's views
-    and epochs (the documented figures are of that configuration)."""
+    and epochs (the documented figures are of that configuration); the CLI keeps its own
+    copy of the numbers so that `oih --help` does not import torch."""
     import inspect
 
     from cli import nav
@@ -50,3 +51,5 @@ def test_the_commands_train_the_encoder_the_config_describes():
         for name in ("views_per_scene", "epochs"):
             assert params[name].default.default == getattr(PerceptionConfig, name), (
                 command.__name__, name)
+    held_out = inspect.signature(nav.perception_train).parameters["val_views_per_scene"]
+    assert held_out.default.default == PerceptionConfig.val_views_per_scene
