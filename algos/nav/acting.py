@@ -24,6 +24,7 @@ import torch.nn.functional as F
 
 from algos.nav.config import A3CParams
 from algos.nav.foresi import imagine
+from algos.nav.lstm_chain import Chain
 from algos.nav.model import CRITIC_PREFIXES, NO_ACTION, NavNet
 from algos.nav.savn import Deltas
 
@@ -56,6 +57,7 @@ class Agent:
         self.clock = 0
         """Steps taken (`collect`'s aligned episode starts count on it)."""
         self.goal_table = None  # without SAVN, the target input of every category
+        self.chain = Chain()  # the recurrence since the last `detach` (not SAVN's)
         if self.foresi:
             self.subgoal = torch.zeros(n, model.actor.in_features - self.h.shape[1],
                                        device=self.device)
@@ -78,6 +80,7 @@ class Agent:
         become constants for the rest of their episode)."""
         self.h, self.c = self.h.detach(), self.c.detach()
         self.goal_table = None
+        self.chain = Chain()
         if self.savn:
             self.deltas.detach()
             self.ring = deque((_Entered(e.features, e.prev, e.drop, e.h.detach(), e.c.detach())
@@ -114,15 +117,15 @@ class Agent:
         if drop is None and self.dropout > 0:
             keep = 1.0 - self.dropout
             drop = torch.bernoulli(torch.full((self.n, 256), keep, device=self.device)) / keep
+        goal = None  # SAVN's per-env weights, or a chained step: the model makes it
         if self.savn:
             self.ring.append(_Entered(features, self.prev, drop, self.h, self.c))
-            goal = None
-        else:
+        elif not self.chain.active(features):
             if self.goal_table is None:
                 self.goal_table = m.goal_table()
             goal = self.goal_table[target]
         self.h, self.c = m.step(features, target, self.prev, self.h, self.c, goal,
-                                self.deltas, drop)
+                                self.deltas, drop, None if self.savn else self.chain)
         if subgoal is not None:
             self.subgoal = subgoal
         elif self.foresi and bool(starts.any()):

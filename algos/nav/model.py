@@ -225,10 +225,34 @@ class NavNet(nn.Module):
         c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
         return torch.sigmoid(o) * torch.tanh(c), c
 
-    def step(self, features, target, prev_action, h, c, goal=None, ctx=None, drop=None):
-        """The recurrent state after one observation: (h, c), each [B, 512]."""
+    def step(self, features, target, prev_action, h, c, goal=None, ctx=None, drop=None,
+             chain=None):
+        """The recurrent state after one observation: (h, c), each [B, 512]. With a
+        `lstm_chain.Chain` (and no per-env weights) the step is chained when autograd
+        records it: the same state, its weight gradients taken once per chain."""
+        if chain is not None and ctx is None and chain.active(h):
+            return self._chained_step(features, target, prev_action, h, c, chain, drop)
         return self.cell(self.lstm_input(features, target, prev_action, goal, ctx, drop),
                          h, c, ctx)
+
+    def _chained_step(self, features, target, prev_action, h, c, chain, drop):
+        """`step` through the chain. The target's and the previous action's inputs take
+        a few values only, so their share of the gates is multiplied once per chain for
+        every category and action (`Chain.tables`) and looked up per step; the visual
+        input (and the graph's) goes through the gate weights' other columns."""
+        m, cols = self.lstm, _input_columns(self)
+        if chain.tables is None:
+            w = m.weight_ih
+            goal = self.goal_table() @ w[:, cols["goal"]].t()
+            prev = self.prev_action.weight @ w[:, cols["prev"]].t()
+            chain.tables = (goal, prev, w[:, cols["step"]].contiguous())
+        goal, prev, w_step = chain.tables
+        x = self.visual_input(features, None, drop)
+        if "graph" in self.parts:
+            x = torch.cat([x, self.graph(self.pooled(features), self.word_vectors(self.nodes))],
+                          dim=1)
+        return chain.step(x, goal[target] + prev[prev_action], h, c, w_step, m.weight_hh,
+                          m.bias_ih, m.bias_hh)
 
     def logits(self, h, subgoal=None, ctx=None):
         """Action logits [B, 6] from the state (and ForeSI's imagined sub-goal)."""
@@ -256,6 +280,17 @@ class NavNet(nn.Module):
     def initial_state(self, batch: int = 1) -> tuple[torch.Tensor, torch.Tensor]:
         z = torch.zeros(batch, HIDDEN, device=self.device)
         return z, z.clone()
+
+
+def _input_columns(model: NavNet) -> dict[str, list[int] | slice]:
+    """Columns of the LSTM input (`lstm_input`'s order: visual, target, previous action,
+    graph) that are the target's, the previous action's and the rest (per step)."""
+    v = model.visual.out_features
+    g = v + model.goal.out_features
+    p = g + model.prev_action.embedding_dim
+    step = list(range(v)) + list(range(p, model.lstm.input_size))
+    return {"goal": slice(v, g), "prev": slice(g, p),
+            "step": slice(0, v) if p == model.lstm.input_size else step}
 
 
 class _Affine:

@@ -694,9 +694,11 @@ def test_the_roofline_counts_the_a3c_rollouts_products(world, envs, rollout):
     """The bench's FLOPs per training frame against the A3C model's arithmetic, derived
     by hand: the rollout's forward in the graph, the backward of the loss (twice the
     forward, but no gradient of the frozen features nor of the state entering the
-    rollout), the target table once per rollout and the bootstrap step without gradient."""
+    rollout), once per rollout the target table and the gates' share of every target and
+    previous action (`lstm_chain`: the steps multiply only the visual input), and the
+    bootstrap step without gradient (the whole input, through the plain cell)."""
     from algos.nav.bench import training_flops_per_frame
-    from algos.nav.model import HIDDEN, MAP_CHANNELS, WORD_DIM
+    from algos.nav.model import HIDDEN, MAP_CHANNELS, N_ACTIONS, WORD_DIM
     from algos.nav.train import feature_shape
     from navsim.catalog import CATEGORIES
 
@@ -705,14 +707,17 @@ def test_the_roofline_counts_the_a3c_rollouts_products(world, envs, rollout):
     cfg = tiny(world, "a3c", envs=envs, rollout=rollout)
     C, H, W = feature_shape(cfg.env_options("train"))
     conv = 2 * H * W * C * MAP_CHANNELS  # the 1x1 convolution over the cells
-    lstm_in = 256 + 256 + 10  # visual, target, previous action
-    step = 2 * (MAP_CHANNELS * H * W * 256 + (lstm_in + HIDDEN) * 4 * HIDDEN)
+    visual = 2 * MAP_CHANNELS * H * W * 256
+    gates = 4 * HIDDEN
+    chained = visual + 2 * (256 + HIDDEN) * gates  # per step: visual input and h only
+    step = visual + 2 * (256 + 256 + 10 + HIDDEN) * gates  # the plain cell's whole input
     heads = 2 * HIDDEN * (6 + 1)  # actor and critic
     goal = 2 * (WORD_DIM * 512 + 512 * 256)  # one target's word vector -> LSTM input
+    tables = 2 * (len(CATEGORIES) * 256 + (N_ACTIONS + 1) * 10) * gates
     frames = envs * rollout
-    per_rollout = (frames * (2 * conv + 3 * step + 3 * heads)
-                   + 3 * len(CATEGORIES) * goal
-                   - envs * 2 * HIDDEN * 4 * HIDDEN
+    per_rollout = (frames * (2 * conv + 3 * chained + 3 * heads)
+                   + 3 * len(CATEGORIES) * goal + 3 * tables
+                   - envs * 2 * HIDDEN * gates
                    + envs * (conv + step + goal))
     assert training_flops_per_frame(cfg, rollouts=3) == pytest.approx(per_rollout / frames,
                                                                       rel=1e-3)

@@ -1,0 +1,93 @@
+"""LSTM cell steps whose weight gradients are taken once per chain of steps, not per step.
+
+In a rollout the cell runs once per step on the batch of a process's envs (32 rows). Through
+`nn.LSTMCell`, autograd's backward of every step takes two weight-gradient products whose
+inner dimension is those 32 rows, and adds each into a full-size gradient of the 2048 × 1034
+gate weights: small, slow products and much memory traffic. A `Chain` records its steps
+instead; each step's backward computes only what the recurrence needs (the gate gradients,
+and from them the gradients of its input, h and c), and the chain's first step, whose
+backward runs last (every later step depends on it), takes the weight and bias gradients
+of all steps at once: Gᵀ X and Gᵀ H over the T · n rows. The sums are the same; the order
+of the float additions is not, so the gradients agree with autograd's to rounding.
+
+A chain holds the steps of one recurrence from a state without gradient (a rollout after
+the truncated-BPTT cut, a replay from its snapshot); an episode reset inside it (h times
+a mask) keeps it one chain. A backward of a loss that does not reach the chain's first
+step would leave the weights without gradient, so only `acting.Agent` makes chains.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+
+class Chain:
+    """The steps of one recurrence (see the module docstring)."""
+
+    def __init__(self):
+        self.inputs: list[Tensor] = []
+        self.states: list[Tensor] = []
+        self.gate_grads: list[Tensor | None] = []
+        self.tables: tuple[Tensor, ...] | None = None
+        """What the model computes once per chain (`NavNet`: the gates' share of every
+        target and previous action, and the input columns of the rest)."""
+
+    @staticmethod
+    def active(x: Tensor) -> bool:
+        """Whether a step on `x` would be chained (in autograd, outside autocast)."""
+        return torch.is_grad_enabled() and not torch.is_autocast_enabled(x.device.type)
+
+    def step(self, x: Tensor, extra: Tensor, h: Tensor, c: Tensor, w_x: Tensor, w_hh: Tensor,
+             b_ih: Tensor, b_hh: Tensor) -> tuple[Tensor, Tensor]:
+        """(h, c) after one LSTM step whose gates are x w_xᵀ + extra + h w_hhᵀ + b_ih + b_hh
+        (`extra`: the share of inputs the caller multiplied once per chain)."""
+        return _Step.apply(x, extra, h, c, w_x, w_hh, b_ih, b_hh, self)
+
+
+class _Step(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, x, extra, h, c, w_x, w_hh, b_ih, b_hh, chain: Chain):
+        gates = torch.addmm(torch.addmm(extra + b_ih + b_hh, x, w_x.t()), h, w_hh.t())
+        i, f, g, o = gates.chunk(4, 1)  # torch's gate order
+        i, f, g, o = i.sigmoid(), f.sigmoid(), g.tanh(), o.sigmoid()
+        c_new = f * c + i * g
+        tanh_c = c_new.tanh()
+        ctx.save_for_backward(c, i, f, g, o, tanh_c, w_x, w_hh)
+        ctx.chain, ctx.index = chain, len(chain.inputs)
+        chain.inputs.append(x.detach())
+        chain.states.append(h.detach())
+        chain.gate_grads.append(None)
+        return o * tanh_c, c_new
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, dh, dc):
+        c, i, f, g, o, tanh_c, w_x, w_hh = ctx.saved_tensors
+        dh = torch.zeros_like(c) if dh is None else dh
+        dct = dh * o * (1 - tanh_c * tanh_c)
+        if dc is not None:
+            dct = dct + dc
+        dgates = torch.cat([dct * g * i * (1 - i), dct * c * f * (1 - f),
+                            dct * i * (1 - g * g), dh * tanh_c * o * (1 - o)], 1)
+        chain = ctx.chain
+        chain.gate_grads[ctx.index] = dgates
+        need = ctx.needs_input_grad
+        dx = dgates @ w_x if need[0] else None
+        dh_prev = dgates @ w_hh if need[2] else None
+        dc_prev = dct * f if need[3] else None
+        weights = (None,) * 4
+        if ctx.index == 0:  # the chain's first step: its backward comes last
+            weights = _weight_grads(chain)
+        return (dx, dgates if need[1] else None, dh_prev, dc_prev, *weights, None)
+
+
+def _weight_grads(chain: Chain) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """Gradients of w_x, w_hh, b_ih and b_hh summed over the chain's steps."""
+    done = [k for k, gr in enumerate(chain.gate_grads) if gr is not None]
+    grads = torch.cat([chain.gate_grads[k] for k in done])
+    x = torch.cat([chain.inputs[k] for k in done])
+    h = torch.cat([chain.states[k] for k in done])
+    bias = grads.sum(0)
+    chain.gate_grads = [None] * len(chain.gate_grads)
+    return grads.t() @ x, grads.t() @ h, bias, bias.clone()
