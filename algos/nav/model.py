@@ -211,8 +211,12 @@ class NavNet(nn.Module):
         x = [self.visual_input(features, ctx, drop), goal,
              self._emb("prev_action", self.prev_action, prev_action, ctx)]
         if "graph" in self.parts:
-            x.append(self.graph(self.pooled(features), self.word_vectors(self.nodes)))
+            x.append(self.graph_input(features))
         return torch.cat(x, dim=1)
+
+    def graph_input(self, features):
+        """The scene-prior GCN's part of the LSTM input [B, 256] (``a3c-graph``)."""
+        return self.graph(self.pooled(features), self.word_vectors(self.nodes))
 
     def cell(self, x, h, c, ctx=None):
         """One LSTM cell step (torch's gate order i, f, g, o)."""
@@ -249,8 +253,7 @@ class NavNet(nn.Module):
         goal, prev, w_step = chain.tables
         x = self.visual_input(features, None, drop)
         if "graph" in self.parts:
-            x = torch.cat([x, self.graph(self.pooled(features), self.word_vectors(self.nodes))],
-                          dim=1)
+            x = torch.cat([x, self.graph_input(features)], dim=1)
         return chain.step(x, goal[target] + prev[prev_action], h, c, w_step, m.weight_hh,
                           m.bias_ih, m.bias_hh)
 
