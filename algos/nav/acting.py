@@ -100,6 +100,7 @@ class Agent:
             raise NotImplementedError("SAVN's inner-step state is not replayed")
         for key, value in snap.items():
             setattr(self, key, value[rows].clone())
+        self.chain = Chain()  # the restored state starts a recurrence
 
     # ---- one step -----------------------------------------------------------------------
     def step(self, features: torch.Tensor, target: torch.Tensor, starts: torch.Tensor,

@@ -54,6 +54,7 @@ class _Step(torch.autograd.Function):
         c_new = f * c + i * g
         tanh_c = c_new.tanh()
         ctx.save_for_backward(c, i, f, g, o, tanh_c, w_x, w_hh)
+        ctx.set_materialize_grads(False)  # an output without gradient arrives as None
         ctx.chain, ctx.index = chain, len(chain.inputs)
         chain.inputs.append(x.detach())
         chain.states.append(h.detach())

@@ -375,6 +375,41 @@ def test_gae_and_the_loss_match_the_a3c_episode_loss(monkeypatch):
     assert logs["entropy"] == pytest.approx(ent.mean().item())
 
 
+def test_chained_training_steps_give_the_plain_cells_gradients_over_rollouts(monkeypatch):
+    """The production path (`Agent` in training: chained LSTM steps, episode resets, the
+    truncated-BPTT cut between rollouts) against the same rollouts through the plain
+    cell: the same states, and the same loss gradient of every parameter per rollout."""
+    from algos.nav.lstm_chain import Chain
+
+    def run(chained):
+        torch.manual_seed(3)
+        model = NavNet("a3c", None, (8,))
+        hp = A3CParams()
+        # episodes of 3-6 steps: resets fall inside both rollouts
+        _scripted(monkeypatch, {(t, e): 5 for t in range(16) for e in range(3)
+                                if (t + e) % 4 == 3})
+        monkeypatch.setattr(Chain, "active", staticmethod(lambda x: chained))
+        agent, vec = Agent(model, 3, hp, train=True), Corridor(3, length=3, max_steps=6)
+        out = []
+        for _ in range(2):
+            agent.detach()
+            model.zero_grad(set_to_none=True)
+            ro = collect(agent, vec, 8, torch.Generator())
+            a2c_loss(model, ro, hp)[0].backward()
+            out.append(({k: p.grad.clone() for k, p in model.named_parameters()
+                         if p.grad is not None}, torch.stack(ro.hidden).detach()))
+        return out, agent.chain
+
+    plain, _ = run(False)
+    chained, chain = run(True)
+    assert len(chain.inputs) == 8  # the second rollout's steps were chained
+    for (g_plain, h_plain), (g_chain, h_chain) in zip(plain, chained, strict=True):
+        torch.testing.assert_close(h_chain, h_plain)
+        assert set(g_chain) == set(g_plain) and "lstm.weight_hh" in g_plain
+        for k, g in g_plain.items():
+            torch.testing.assert_close(g_chain[k], g, rtol=1e-4, atol=1e-5, msg=k)
+
+
 def test_foresi_values_across_rollouts_and_subgoals_of_successes(monkeypatch):
     """ForeSI's batched critic over [history from earlier rollouts, rollout] equals the
     critic of each whole episode on its own (eqs 5.3-5.4), and a successful episode's

@@ -49,7 +49,9 @@ def test_chained_steps_give_the_gradients_of_the_lstm_cell(method, shape):
     resets[3, 1] = resets[5, 4] = True  # episodes start inside the chain
     weights = torch.randn(T, n, 512)
     plain = _grads(model, None, features, targets, resets, weights)
-    chained = _grads(model, Chain(), features, targets, resets, weights)
+    chain = Chain()
+    chained = _grads(model, chain, features, targets, resets, weights)
+    assert len(chain.inputs) == T and chain.tables is not None  # the chain took the steps
     assert set(chained) == set(plain) and "lstm.weight_ih" in plain
     for name, g in plain.items():
         # float sums in another order: rounding of the gradients' scale, no more
