@@ -244,9 +244,9 @@ class NavNet(nn.Module):
         a few values only, so their share of the gates is multiplied once per chain for
         every category and action (`Chain.tables`) and looked up per step; the visual
         input (and the graph's) goes through the gate weights' other columns."""
-        m, cols = self.lstm, _input_columns(self)
+        m = self.lstm
         if chain.tables is None:
-            w = m.weight_ih
+            w, cols = m.weight_ih, _input_columns(self)
             goal = self.goal_table() @ w[:, cols["goal"]].t()
             prev = self.prev_action.weight @ w[:, cols["prev"]].t()
             chain.tables = (goal, prev, w[:, cols["step"]].contiguous())
