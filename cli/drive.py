@@ -256,6 +256,8 @@ def eval_(
     respawn_slots: str = typer.Option(None, help=RESPAWN_HELP + " (default: the training "
                                                                 "env's)"),
     delay_done: int = typer.Option(None, help=DELAY_HELP + " (default: the training env's)"),
+    emotion_model: str = typer.Option(None, help="stall | peak-drop: how emotion follows SA "
+                                                 "(default: the training env's)"),
     deterministic: bool = typer.Option(
         False, "--deterministic/--stochastic",
         help="act with the mean action tanh(mu) (default: sample, as the thesis evaluates)"),
@@ -265,10 +267,12 @@ def eval_(
     emotion: `oih report drive RUNS/*/eval/*`)."""
     from algos.drive.eval import CHECKPOINTS, EvalConfig, evaluate
     from reports.metrics import run_metrics
-    from sumo_nets.config import EMOTION_MODES, RESPAWN_SLOTS
+    from sumo_nets.config import EMOTION_MODELS, EMOTION_MODES, RESPAWN_SLOTS
 
     choice(emotion, EMOTION_MODES, "emotion mode")
     choice(checkpoint, CHECKPOINTS, "checkpoint")
+    if emotion_model is not None:
+        choice(emotion_model, EMOTION_MODELS, "emotion model")
     positive(episodes, "--episodes")
     positive(validation_episodes, "--validation-episodes")
     non_negative(seed, "--seed")
@@ -287,7 +291,7 @@ def eval_(
                      seed=seed, checkpoint=checkpoint, workers=workers,
                      deterministic=deterministic, horizon=horizon, end_factor=end_factor,
                      num_agents=agents, respawn_slots=respawn_slots, delay_done=delay_done,
-                     validation_episodes=validation_episodes)
+                     emotion_model=emotion_model, validation_episodes=validation_episodes)
     run = evaluate(run_dir, cfg, out, force=force,
                    on_episode=lambda k: typer.echo(f"episode {k + 1}/{episodes} done"))
     m = run_metrics(run.read_table("episodes.csv"), int(run.config["horizon"]))

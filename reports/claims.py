@@ -46,7 +46,8 @@ DIRECTIONS = {"less": "<", "greater": ">"}
 CONTEXT = ("scenario", *TABLE_SETTINGS)
 ENV_TEXT = {"scenario": "scenario", "horizon": "horizon", "cut": "cut", "agents": "agents",
             "irrational": "irrational", "life_cap": "life cap", "respawn": "respawn slots",
-            "delay_done": "delay_done", "checkpoint": "checkpoint",
+            "delay_done": "delay_done", "emotion_model": "emotion model",
+            "checkpoint": "checkpoint",
             "actions": "actions", "split": "split", "setup": "setup", "starts": "starts",
             "rooms": "rooms", "training": "training"}
 
@@ -148,7 +149,10 @@ def _samples(frame: pd.DataFrame, claim: Claim, method: str, context: list[str]
     # a change needs both evals of one training run: pair them by the run they evaluate
     noisy = rows[(rows["emotion"] == claim.degradation) & (rows["source"] != "-")]
     calm = rows[(rows["emotion"] == "off") & (rows["source"] != "-")]
-    pairs = noisy.merge(calm, on=[*context, "method", "source"], suffixes=("", "_off"))
+    # the emotion model is moot with emotion off: the noisy side's names the pair
+    shared = [c for c in context if c != "emotion_model"]
+    calm = calm.drop(columns=[c for c in context if c not in shared])
+    pairs = noisy.merge(calm, on=[*shared, "method", "source"], suffixes=("", "_off"))
     for key, group in _by_context(pairs, context):
         for variant, part in group.groupby("method", sort=False):
             changes = part[claim.metric] - part[f"{claim.metric}_off"]

@@ -13,7 +13,7 @@ Each run directory gives one value per metric (`reports.metrics.run_metrics`: th
 over its env episodes). Runs share a row only when they also share their env settings
 (`reports.runs.ENV_SETTINGS`: horizon, episode cut, agents, irrational fraction, life cap,
 where agents respawn, how long an agent that ended without success stays (delay_done), the
-checkpoint evaluated and whether its actions were sampled or the mean) and the settings
+emotion model of a noisy evaluation, the checkpoint evaluated and whether its actions were sampled or the mean) and the settings
 their policies were trained with (`run_keys`: batch, budget, PPO's and the method's own
 settings...), since a return over a horizon of 100 and one over 1000, or of a policy
 trained on batches of 2,048 and one of 16,384, are not two samples of one number. A
@@ -67,12 +67,13 @@ METHOD_LABELS = ("Method", "Policy", "Method / Policy")
 TABLE_NOTE = (f"{CI_NOTE}. Safety, Crash Rate, Off-route Rate and CV: lower is better.")
 ENV_LABELS = {"horizon": "Horizon", "cut": "Cut", "agents": "Agents",
               "irrational": "Irrational", "life_cap": "Life cap", "respawn": "Respawn",
-              "delay_done": "Delay done", "checkpoint": "Checkpoint",
-              "actions": "Actions", "training": "Training"}
+              "delay_done": "Delay done", "emotion_model": "Emotion model",
+              "checkpoint": "Checkpoint", "actions": "Actions", "training": "Training"}
 ENV_TEXT = {"horizon": "horizon", "cut": "episode cut (end_factor x horizon)",
             "agents": "agents", "irrational": "irrational fraction", "life_cap": "life cap",
             "respawn": "respawn slots (entry | any)",
             "delay_done": "delay_done (decisions an agent that ended without success stays)",
+            "emotion_model": "emotion model (stall | peak-drop)",
             "checkpoint": "checkpoint", "actions": "actions (sample | mean)",
             "training": "training settings:"}
 NO_TRAINING = "-"
@@ -265,9 +266,10 @@ def key_frame(summary: pd.DataFrame) -> pd.DataFrame:
 
 def summary_note(summary: pd.DataFrame, base: str = TABLE_NOTE) -> str:
     """`base` (`TABLE_NOTE`) and the env settings every row shares ("-": not recorded)."""
-    # training settings every row shares are not worth a word, unless they are unknown
+    # training settings every row shares are not worth a word, unless they are unknown;
+    # nor is an emotion model no row names (emotion off everywhere, or not recorded)
     shared = {k: v for k, v in _shared_env(summary).items()
-              if k != "training" or v != NO_TRAINING}
+              if (k, v) not in (("training", NO_TRAINING), ("emotion_model", "-"))}
     if not shared:
         return base
     said = ", ".join(f"{ENV_TEXT[k]} {'not recorded' if v == '-' else v}"

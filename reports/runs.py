@@ -33,11 +33,12 @@ TRAIN_COMMANDS = {"drive": "drive train", "nav": "nav train"}
 # The settings of a drive run that make two runs incomparable (`DriveRun.env_settings`):
 # the horizon, the episode cut (end_factor x horizon, in decisions), the agents on the road,
 # the irrational fraction, the per-agent life cap, where agents respawn (entry | any), the
-# decisions an agent that ended without success stays on the road (delay_done), the
+# decisions an agent that ended without success stays on the road (delay_done), how emotion
+# follows SA (emotion_model: "-" when the run's emotion is off, where it is moot), the
 # checkpoint an evaluation ran (latest | best: one training run evaluated both ways is one
 # seed, not two), and how it acted (sample | mean).
 ENV_SETTINGS = ("horizon", "cut", "agents", "irrational", "life_cap", "respawn",
-                "delay_done", "checkpoint", "actions")
+                "delay_done", "emotion_model", "checkpoint", "actions")
 TABLE_SETTINGS = (*ENV_SETTINGS, "training")
 """The env settings and the training settings (`training_settings`, the ones that differ
 between a table's runs): runs that differ in any never share a row."""
@@ -176,6 +177,9 @@ class DriveRun(EpisodeRun):
                   "respawn": find("respawn_slots") or LEGACY_RESPAWN_SLOTS,
                   # runs recorded before the option took ended agents out at once
                   "delay_done": find("delay_done") or 0,
+                  # moot without noise, so an eval with emotion off pairs with any model's
+                  "emotion_model": (find("emotion_model")
+                                    if self.config.get("emotion", "off") != "off" else None),
                   # an eval's own keys (its env_options never hold them)
                   "checkpoint": self.config.get("checkpoint"),
                   "actions": self._actions()}

@@ -72,6 +72,9 @@ class EvalConfig:
     delay_done: int | None = None
     """Decisions an agent that ended without success stays stopped on the road (None: the
     training env's)."""
+    emotion_model: str | None = None
+    """How emotion follows SA, stall | peak-drop (`sumo_nets.emotion`; None: the training
+    env's). Moot when ``emotion`` is off."""
     workers: int = 1
     """Processes running episodes in parallel (0: in the calling process)."""
     deterministic: bool = False
@@ -86,10 +89,11 @@ class EvalConfig:
 
 def default_out(run_dir: Path, cfg: EvalConfig) -> Path:
     """RUN/eval/EMOTION, with -RULE when the respawn rule is overridden, -delayN when the
-    delay_done is, and -best for the validated checkpoint, so that no re-evaluation lands on
+    delay_done is, -MODEL when the emotion model is, and -best for the validated checkpoint, so that no re-evaluation lands on
     another's folder."""
     suffix = "" if cfg.respawn_slots is None else f"-{cfg.respawn_slots}"
     suffix += "" if cfg.delay_done is None else f"-delay{cfg.delay_done}"
+    suffix += "" if cfg.emotion_model is None else f"-{cfg.emotion_model}"
     suffix += "" if cfg.checkpoint == "latest" else f"-{cfg.checkpoint}"
     return Path(run_dir) / "eval" / f"{cfg.emotion}{suffix}"
 
@@ -97,11 +101,14 @@ def default_out(run_dir: Path, cfg: EvalConfig) -> Path:
 def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None, *,
              force: bool = False, on_episode: Callable[[int], None] | None = None) -> RunDir:
     from sumo_nets import resolve_config
-    from sumo_nets.config import EMOTION_MODES
+    from sumo_nets.config import EMOTION_MODELS, EMOTION_MODES
 
     if cfg.emotion not in EMOTION_MODES:
         raise ValueError(f"unknown emotion mode {cfg.emotion!r}; valid choices: "
                          f"{', '.join(EMOTION_MODES)}")
+    if cfg.emotion_model is not None and cfg.emotion_model not in EMOTION_MODELS:
+        raise ValueError(f"unknown emotion model {cfg.emotion_model!r}; valid choices: "
+                         f"{', '.join(EMOTION_MODELS)}")
     if cfg.checkpoint not in CHECKPOINTS:
         raise ValueError(f"unknown checkpoint {cfg.checkpoint!r}; valid choices: "
                          f"{', '.join(CHECKPOINTS)}")
@@ -120,7 +127,8 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
     env_options: dict[str, Any] = {**trained, "central": "none", "emotion": cfg.emotion}
     overrides = {"irrational_fraction": cfg.irrational_fraction, "horizon": cfg.horizon,
                  "end_factor": cfg.end_factor, "num_agents": cfg.num_agents,
-                 "respawn_slots": cfg.respawn_slots, "delay_done": cfg.delay_done}
+                 "respawn_slots": cfg.respawn_slots, "delay_done": cfg.delay_done,
+                 "emotion_model": cfg.emotion_model}
     env_options.update({k: v for k, v in overrides.items() if v is not None})
     env_cfg = resolve_config(train_cfg["scenario"], **env_options)
     out = Path(out) if out is not None else default_out(source.path, cfg)
@@ -146,6 +154,7 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
                       "irrational_fraction": env_cfg.irrational_fraction,
                       "life_cap": env_cfg.agent_life, "respawn_slots": env_cfg.respawn_slots,
                       "delay_done": env_cfg.delay_done,
+                      "emotion_model": env_cfg.emotion_model,
                       "step_length": env_cfg.step_length,
                       "decision_repeat": env_cfg.decision_repeat}}
     if spec.lcf_obs:

@@ -21,6 +21,9 @@ def _worker_main(conn: Any, kwargs: dict) -> None:
     try:
         collector = Collector(**kwargs)
         conn.send(("ok", None))
+    except ValueError as exc:  # a setting the env refuses: the user's error, one line
+        conn.send(("invalid", str(exc)))
+        return
     except BaseException:  # noqa: BLE001 - reported to the learner
         conn.send(("error", traceback.format_exc()))
         return
@@ -84,6 +87,7 @@ class WorkerPool:
     def _gather(self) -> list:
         out = []
         errors = []
+        invalid = []
         for conn in self.conns:
             try:
                 status, value = conn.recv()
@@ -91,7 +95,11 @@ class WorkerPool:
                 status, value = "error", "worker process died"
             if status == "error":
                 errors.append(value)
+            elif status == "invalid":
+                invalid.append(value)
             out.append(value)
+        if invalid:  # as the in-process collector would raise it
+            raise ValueError(invalid[0])
         if errors:
             raise WorkerError(f"rollout worker failed:\n{errors[0]}")
         return out

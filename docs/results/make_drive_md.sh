@@ -3,6 +3,7 @@
 #   oih sweep drive-results --scale full --out runs/drive-results-5
 #   oih drive eval RUN --emotion obs|act --episodes 10 --workers 1   # IPPO and NePO (table 6.3)
 #   oih drive eval RUN --episodes 30 --workers 1 --out RUN/eval/off-e30   # IPPO, CoPO, NePO
+#   oih drive eval RUN --emotion act --emotion-model peak-drop --episodes 10 --workers 1  # seed 0
 #   bash docs/results/export_records.sh runs/drive-results-5 docs/results/drive-records
 # Tables: `oih report table` (mean ± 95 % t-interval over seeds, the thesis' numbers beside
 # ours, and each claimed ordering tested); curves: `oih drive curves`. The page is built from
@@ -64,6 +65,21 @@ beside() {
   oih report table $(for m in ippo nepo; do for e in off obs act; do evals "$RECORDS" $m $e; done; done) \
     --thesis table-6-3
   echo
+  if ls "$RECORDS"/*/eval/act-peak-drop/episodes.csv > /dev/null 2>&1; then
+    echo "The act noise under the ablation emotion model (\`--emotion-model peak-drop\`, in"
+    echo "eval/act-peak-drop), beside the default model's (stall, shown as \"-\": evaluations"
+    echo "made before the option did not record their model), for the runs evaluated both ways:"
+    echo
+    beside "$RECORDS" act peak-drop oih report drive
+  fi
+  BOTTLENECK=docs/results/drive-bottleneck-records
+  if ls "$BOTTLENECK"/*/eval/*/episodes.csv > /dev/null 2>&1; then
+    echo "IPPO and NePO trained on the bottleneck (1M agent-steps, seed 0; records in"
+    echo "\`$BOTTLENECK\`), evaluated with emotion off and act:"
+    echo
+    oih report drive "$BOTTLENECK"/*/eval/*
+    echo
+  fi
   echo "## Crashed cars left on the road (delay_done = 25, as MetaDrive)"
   echo
   echo "The same checkpoints evaluated with \`--delay-done 25\` (in eval/EMOTION-delay25): an"

@@ -496,6 +496,20 @@ def test_runs_recorded_before_the_respawn_option_resume_and_evaluate_as_they_ran
     # a table's protocol may keep ended agents on the road: its own folder, recorded
     ev = evaluate(out, EvalConfig(**quick, delay_done=25))
     assert ev.path == out / "eval" / "off-delay25" and ev.config["env"]["delay_done"] == 25
+    # so may the emotion model of its noisy evaluation
+    stall = evaluate(out, EvalConfig(**quick, emotion="act"))
+    ablation = evaluate(out, EvalConfig(**quick, emotion="act", emotion_model="peak-drop"))
+    assert ablation.path == out / "eval" / "act-peak-drop"
+    assert (stall.config["env"]["emotion_model"], ablation.config["env"]["emotion_model"]) \
+        == ("stall", "peak-drop")
+    table = drive_table([out / "eval" / "off", stall.path, ablation.path])
+    assert list(table["Emotion model"]) == ["-", "stall", "peak-drop"]
+    with pytest.raises(ValueError, match="unknown emotion model 'calm'"):
+        evaluate(out, EvalConfig(**quick, emotion="act", emotion_model="calm"))
+    # an env the settings cannot build is refused with the env's own message, also when
+    # the episodes run in worker processes
+    with pytest.raises(ValueError, match="spawn slots; num_agents must not exceed"):
+        evaluate(out, EvalConfig(**{**quick, "workers": 1}, num_agents=99), tmp_path / "x")
 
 
 def test_eval_records_for_report(tmp_path):
@@ -581,6 +595,7 @@ def test_ippo_shaped_is_ippo_with_the_shaped_reward():
     (["drive", "eval", ".", "--emotion", "angry"], "unknown emotion mode 'angry'"),
     (["drive", "eval", ".", "--horizon", "0"], "--horizon must be a positive"),
     (["drive", "eval", ".", "--end-factor", "-1"], "--end-factor must be a positive"),
+    (["drive", "eval", ".", "--emotion-model", "calm"], "unknown emotion model 'calm'"),
 ])
 def test_cli_errors_are_one_line(oih, args, message):
     res = oih(*args)

@@ -103,6 +103,28 @@ def test_degradation_pairs_each_training_run_with_its_own_eval_off():
     assert v.status == "not tested" and "emotion off and obs" in v.why_not
 
 
+def test_each_emotion_model_pairs_with_the_same_evals_at_emotion_off():
+    # emotion off records no model ("-"); each model's noisy evals are their own test
+    off = [0.1, 0.2, 0.3, 0.4]
+    jitter = [0.00, 0.01, -0.01, 0.02]
+    f = frame({("nepo", "off"): off, ("ippo", "off"): off}, metric="safety")
+    for model, (rise_a, rise_b) in {"stall": (0.05, 0.30), "peak-drop": (0.30, 0.05)}.items():
+        noisy = frame({("nepo", "obs"): [o + rise_a + j for o, j in zip(off, jitter, strict=True)],
+                       ("ippo", "obs"): [o + rise_b - j for o, j in zip(off, jitter, strict=True)]},
+                      metric="safety")
+        noisy["emotion_model"] = model
+        f = pd.concat([f, noisy])
+    claim = {"metric": "safety", "a": "nepo", "direction": "less", "b": "ippo",
+             "degradation": "obs"}
+    verdicts = check_claims(f, {"source": "s", "match": {}, "claims": [claim]})
+    by_model = {v.where["emotion_model"]: v for v in verdicts}
+    assert set(by_model) == {"stall", "peak-drop"}
+    assert by_model["stall"].a == pytest.approx([0.05 + j for j in jitter])
+    assert by_model["peak-drop"].b == pytest.approx([0.05 - j for j in jitter])
+    assert (by_model["stall"].status, by_model["peak-drop"].status) == ("holds",
+                                                                         "does not hold")
+
+
 def test_shipped_claims_are_well_formed():
     data = thesis_claims()
     assert set(data) == {"table-4-1", "table-5-1", "table-6-1", "table-6-2", "table-6-3"}

@@ -26,12 +26,12 @@ HORIZON = 100
 # The env settings of `make_run`'s runs as the summary's index holds them: horizon, cut
 # (end_factor not recorded), agents, irrational fraction, life cap (not recorded), the
 # respawn rule (not recorded: the rule of runs before the option, any), delay_done (not
-# recorded: 0, ended agents taken out at once), the checkpoint evaluated and the actions
-# (sampled or the mean; neither recorded), then the training settings that differ between
-# the runs (these runs evaluate no training run: "-").
-# horizon, cut, agents, irrational, life cap, respawn, delay_done, checkpoint, actions,
-# training
-ENV = ("100", "-", "4", "-", "-", "any", "0", "-", "-", "-")
+# recorded: 0, ended agents taken out at once), the emotion model (not recorded), the
+# checkpoint evaluated and the actions (sampled or the mean; neither recorded), then the
+# training settings that differ between the runs (these runs evaluate no training run: "-").
+# horizon, cut, agents, irrational, life cap, respawn, delay_done, emotion model,
+# checkpoint, actions, training
+ENV = ("100", "-", "4", "-", "-", "any", "0", "-", "-", "-", "-")
 # t_{0.975} quantiles with 1 and 2 degrees of freedom (two and three runs), from a t table.
 T1, T2 = 12.706204736174698, 4.302652729911275
 
