@@ -52,7 +52,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from algos.mine import MINE, MarginalSampler, estimate_mi, train_mine_sampled
+from algos.mine import MINE, MarginalSampler, estimate_mi, shuffled, train_mine_sampled
 from algos.policy import ActorCritic
 from algos.ppo import adam
 
@@ -86,6 +86,15 @@ class NePOConfig:
     """Hidden width of MINE's two-layer MLP."""
     mine_lr: float = 3e-4
     """Adam learning rate of MINE."""
+    marginal: str = "conditional"
+    """Where MINE's marginal actions come from: conditional (a′ ~ π(·|o_i) afresh, so the
+    bound is eq. 6.4's I(a_i; SA_j | o_i)) | shuffled (the actions of the other pairs of
+    the minibatch: I(a_i; o_i, SA_j) = I(a_i; o_i) + I(a_i; SA_j | o_i), which also rewards
+    actions that o_i predicts; the estimator of a literal reading of the thesis' MINE,
+    for ablations)."""
+
+
+MARGINALS = ("conditional", "shuffled")
 
 
 PAIR_FIELDS = ("obs", "raw", "eps", "mean", "std", "sa")
@@ -151,16 +160,17 @@ class CrossEmpowerment:
         stats = {"mi": float("nan"), "mine_bound": float("nan")}
         if not self.fresh or self.fresh["sa"].shape[0] < 2:
             return stats
+        conditional = self.cfg.marginal == "conditional"
         if not torch.isnan(self.mine.ema):
-            stats["mi"] = estimate_mi(self.mine, self.x_of(self.fresh),
-                                      torch.tanh(self.fresh["raw"]), self.gen,
-                                      sample_marginal=acting_policy_sampler(self.fresh))
+            stats["mi"] = estimate_mi(
+                self.mine, self.x_of(self.fresh), torch.tanh(self.fresh["raw"]), self.gen,
+                sample_marginal=acting_policy_sampler(self.fresh) if conditional else None)
         x, z = self.x_of(self.replay), torch.tanh(self.replay["raw"])
         steps = math.ceil(self.cfg.mine_epochs * self.fresh["sa"].shape[0]
                           / self.cfg.mine_minibatch)
-        bounds = train_mine_sampled(self.mine, self.optimizer, x, z, steps,
-                                    self.cfg.mine_minibatch, self.gen,
-                                    sample_marginal=acting_policy_sampler(self.replay))
+        bounds = train_mine_sampled(
+            self.mine, self.optimizer, x, z, steps, self.cfg.mine_minibatch, self.gen,
+            sample_marginal=acting_policy_sampler(self.replay) if conditional else None)
         stats["mine_bound"] = float(np.mean(bounds)) if bounds else float("nan")
         return stats
 
@@ -181,7 +191,10 @@ class CrossEmpowerment:
             obs, eps, hx = obs[idx], eps[idx], hx[idx]
         dist = policy.distribution(obs)
         action = torch.tanh(dist.mean + dist.std * eps)
-        marginal, _ = dist.rsample(self.gen)  # a' ~ π(·|o_i) with new noise
+        if self.cfg.marginal == "conditional":
+            marginal, _ = dist.rsample(self.gen)  # a' ~ π(·|o_i) with new noise
+        else:  # the other pairs' actions, as MINE trained on them
+            marginal = shuffled(action, self.gen)
         return MINE.dv_bound(self.mine.from_x_part(hx, action, detach=True),
                              self.mine.from_x_part(hx, marginal, detach=True))
 

@@ -163,6 +163,10 @@ def train(
     mi_coef: float = typer.Option(0.1, help="nepo: weight of the MI term"),
     mi_horizon: int = typer.Option(50, help="nepo: H, decisions from a_i(t) to the "
                                             "neighbour's SA_j(t+H)"),
+    mi_marginal: str = typer.Option("conditional", help="nepo: MINE's marginal actions; "
+                                    "conditional: a' ~ pi(.|o) afresh, eq. 6.4's "
+                                    "I(a; SA_j | o) | shuffled: the other pairs' actions, "
+                                    "I(a; o, SA_j) (ablation)"),
     checkpoint_every: int = typer.Option(10, help="updates between latest.pt writes"),
     snapshot_every: int = typer.Option(100, help="updates between policy snapshots, the "
                                                  "candidates of eval --checkpoint best "
@@ -176,7 +180,7 @@ def train(
     from algos.copo import LCF_GRADIENTS
     from algos.drive.train import METHODS, TrainConfig
     from algos.drive.train import train as run_training
-    from algos.nepo import NePOConfig
+    from algos.nepo import MARGINALS, NePOConfig
     from algos.ppo import GRAD_CLIPS, PPOConfig
     from sumo_nets.config import RESPAWN_SLOTS
 
@@ -184,6 +188,7 @@ def train(
     choice(method, METHODS, "method")
     choice(grad_clip, GRAD_CLIPS, "grad clip")
     choice(lcf_gradient, LCF_GRADIENTS, "LCF gradient")
+    choice(mi_marginal, MARGINALS, "MI marginal")
     if respawn_slots is not None:
         choice(respawn_slots, RESPAWN_SLOTS, "respawn slots")
     for value, name in ((steps, "--steps"), (batch, "--batch"), (horizon, "--horizon"),
@@ -209,7 +214,8 @@ def train(
                       ppo=PPOConfig(lr=lr, grad_clip=grad_clip, kl_coef=kl_coef,
                                     max_grad_norm=max_grad_norm),
                       nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef,
-                                               mi_horizon=mi_horizon),
+                                               mi_horizon=mi_horizon,
+                                               marginal=mi_marginal),
                       **({} if respawn_slots is None else {"respawn_slots": respawn_slots}))
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn

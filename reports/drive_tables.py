@@ -13,16 +13,16 @@ Each run directory gives one value per metric (`reports.metrics.run_metrics`: th
 over its env episodes). Runs share a row only when they also share their env settings
 (`reports.runs.ENV_SETTINGS`: horizon, episode cut, agents, irrational fraction, life cap,
 where agents respawn, how long an agent that ended without success stays (delay_done), the
-emotion model of a noisy evaluation, the checkpoint evaluated and whether its actions were sampled or the mean) and the settings
-their policies were trained with (`run_keys`: batch, budget, PPO's and the method's own
-settings...), since a return over a horizon of 100 and one over 1000, or of a policy
-trained on batches of 2,048 and one of 16,384, are not two samples of one number. A
-setting that differs between rows is a key column (the training settings: one "Training"
-column saying those that differ, and a method's own ones after its name); an env setting
-that every row shares is named in the note instead, to keep the table narrow. A group's
-cell is the mean over its runs ± the half-width of the 95 % t-interval (n - 1 degrees of
-freedom); with a single run there is no interval ("± n/a"). The CSV keeps the sample std
-(ddof=1) beside the interval.
+emotion model of a noisy evaluation, the checkpoint evaluated and whether its actions were
+sampled or the mean) and the settings their policies were trained with (`run_keys`: batch,
+budget, PPO's and the method's own settings...), since a return over a horizon of 100 and
+one over 1000, or of a policy trained on batches of 2,048 and one of 16,384, are not two
+samples of one number. A setting that differs between rows is a key column (the training
+settings: one "Training" column saying those that differ, and a method's own ones after
+its name); an env setting that every row shares is named in the note instead, to keep the
+table narrow. A group's cell is the mean over its runs ± the half-width of the 95 %
+t-interval (n - 1 degrees of freedom); with a single run there is no interval ("± n/a").
+The CSV keeps the sample std (ddof=1) beside the interval.
 """
 
 from __future__ import annotations

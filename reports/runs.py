@@ -61,7 +61,8 @@ SETTING_LABELS = {"batch_size": "batch", "steps": "steps", "respawn_slots": "res
                   "delay_done": "delay", "horizon": "horizon", "end_factor": "end factor",
                   "num_agents": "agents", "ppo.lr": "lr", "ppo.kl_coef": "KL",
                   "ppo.max_grad_norm": "grad clip", "reward": "reward",
-                  "nepo.mi_coef": "MI coef", "nepo.mi_horizon": "MI horizon"}
+                  "nepo.mi_coef": "MI coef", "nepo.mi_horizon": "MI horizon",
+                  "nepo.marginal": "MI marginal"}
 """Short names of settings, in the order they are said; others by their dotted key."""
 LEGACY_SETTINGS = {"respawn_slots": LEGACY_RESPAWN_SLOTS, "delay_done": 0,
                    "ppo.kl_coef": 0.0, "ppo.kl_target": 0.01, "ppo.grad_clip": "joint",

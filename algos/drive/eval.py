@@ -89,8 +89,8 @@ class EvalConfig:
 
 def default_out(run_dir: Path, cfg: EvalConfig) -> Path:
     """RUN/eval/EMOTION, with -RULE when the respawn rule is overridden, -delayN when the
-    delay_done is, -MODEL when the emotion model is, and -best for the validated checkpoint, so that no re-evaluation lands on
-    another's folder."""
+    delay_done is, -MODEL when the emotion model is, and -best for the validated
+    checkpoint, so that no re-evaluation lands on another's folder."""
     suffix = "" if cfg.respawn_slots is None else f"-{cfg.respawn_slots}"
     suffix += "" if cfg.delay_done is None else f"-delay{cfg.delay_done}"
     suffix += "" if cfg.emotion_model is None else f"-{cfg.emotion_model}"

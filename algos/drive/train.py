@@ -46,7 +46,7 @@ from algos.copo import (
 from algos.drive.batch import TrainBatch, build_batch
 from algos.drive.pool import WorkerPool, numpy_params
 from algos.drive.workers import Fragment, PolicySpec, build_policy
-from algos.nepo import CrossEmpowerment, NePOConfig
+from algos.nepo import MARGINALS, CrossEmpowerment, NePOConfig
 from algos.ppo import GRAD_CLIPS, PPOConfig, adam, adapt_kl_coef, normalize, ppo_update
 from reports.records import RunDir, RunDirError
 from sumo_nets.config import DEFAULT_RESPAWN_SLOTS, LEGACY_RESPAWN_SLOTS
@@ -226,6 +226,9 @@ def validate(cfg: TrainConfig) -> None:
         raise ValueError(f"workers must be zero or positive, got {cfg.workers}")
     if cfg.algorithm == "nepo" and cfg.nepo.mi_horizon < 1:
         raise ValueError(f"nepo.mi_horizon must be at least 1, got {cfg.nepo.mi_horizon}")
+    if cfg.nepo.marginal not in MARGINALS:
+        raise ValueError(f"unknown MI marginal {cfg.nepo.marginal!r}; valid choices: "
+                         f"{', '.join(MARGINALS)}")
     if cfg.lcf_minibatch_size is not None and cfg.lcf_minibatch_size <= 0:
         raise ValueError(f"lcf_minibatch_size must be a positive number or None, got "
                          f"{cfg.lcf_minibatch_size}")

@@ -7,9 +7,9 @@ import math
 import pytest
 import torch
 
-from algos.mine import MINE, estimate_mi, mi_lower_bound, shuffled, train_mine, train_mine_sampled
+from algos.mine import MINE, estimate_mi, mi_lower_bound, shuffled, train_mine
 from algos.nepo import CrossEmpowerment, NePOConfig, acting_policy_sampler
-from algos.policy import ActorCritic
+from algos.policy import ActorCritic, SquashedGaussian
 
 # Measured over 12 seeds with these settings (8192 train / 8192 held-out pairs, hidden
 # 64, Adam 3e-3, 30 epochs of 512-pair minibatches): ρ = 0.8 in 1-D gave 0.493–0.521
@@ -298,25 +298,19 @@ def _empowerment_pairs(n, c, g, f, w):
             "std": torch.full((n, ACT), SIGMA).numpy(), "sa": sa.numpy()}
 
 
-def _nepo_estimate(c: float, seed: int = 0, shuffle: bool = False) -> float:
+def _nepo_estimate(c: float, seed: int = 0, marginal: str = "conditional") -> float:
     g = torch.Generator().manual_seed(seed)
     torch.manual_seed(seed)
     f = torch.randn(OBS, ACT, generator=g)
     f = 0.6 * f / f.norm(dim=0)
     w = torch.randn(OBS, generator=g)
     w = 0.5 * w / w.norm()
-    ce = CrossEmpowerment(OBS, ACT, NePOConfig(), torch.Generator().manual_seed(seed + 1))
+    ce = CrossEmpowerment(OBS, ACT, NePOConfig(marginal=marginal),
+                          torch.Generator().manual_seed(seed + 1))
     for _ in range(ROUNDS):
         ce.add([_empowerment_pairs(PAIRS, c, g, f, w)])
-        if shuffle:  # the former estimator: actions shuffled across the minibatch
-            train_mine_sampled(ce.mine, ce.optimizer, ce.x_of(ce.replay),
-                               torch.tanh(ce.replay["raw"]), 5 * PAIRS // 512,
-                               generator=ce.gen)
-        else:
-            ce.train()
+        ce.train()
     ce.add([_empowerment_pairs(8192, c, g, f, w)])
-    if shuffle:
-        return estimate_mi(ce.mine, ce.x_of(ce.fresh), torch.tanh(ce.fresh["raw"]), ce.gen)
     return ce.train()["mi"]
 
 
@@ -325,10 +319,48 @@ def test_nepo_mi_is_zero_when_neighbour_sa_ignores_the_action_given_o():
     assert abs(_nepo_estimate(0.0)) < 0.05
 
 
-def test_shuffled_marginal_would_measure_how_o_predicts_the_action():
-    """Case A under the former shuffled marginals: ≈ I(a; o) = 1.609 (measured 1.48), not
-    0. o predicts the action well, so case A tells the conditional MI from I(a; o, SA)."""
-    assert _nepo_estimate(0.0, shuffle=True) > 1.0
+def test_shuffled_marginal_measures_how_o_predicts_the_action():
+    """Case A under the ablation's shuffled marginals (`NePOConfig.marginal`): ≈ I(a; o) =
+    1.609 (measured 1.48), not 0. o predicts the action well, so case A tells the
+    conditional MI from I(a; o, SA)."""
+    assert _nepo_estimate(0.0, marginal="shuffled") > 1.0
+
+
+class _LinearPolicy:
+    """The acting policy of `_empowerment_pairs`: raw ~ N(o f, SIGMA²)."""
+
+    def __init__(self, f: torch.Tensor) -> None:
+        self.f = f
+
+    def distribution(self, obs: torch.Tensor) -> SquashedGaussian:
+        return SquashedGaussian(obs @ self.f, torch.full((ACT,), math.log(SIGMA)))
+
+
+def _policy_acting_as(f: torch.Tensor) -> _LinearPolicy:
+    return _LinearPolicy(f)
+
+
+def test_the_policy_term_uses_the_configured_marginal():
+    """The policy's bound pairs each action with a fresh a' ~ pi(.|o) (conditional) or with
+    another pair's action (shuffled): on case A's data with T fitted to the shuffled
+    marginal, the shuffled bound is large, the conditional one near 0."""
+    g = torch.Generator().manual_seed(3)
+    f = torch.randn(OBS, ACT, generator=g)
+    f = 0.6 * f / f.norm(dim=0)
+    w = torch.randn(OBS, generator=g)
+    w = 0.5 * w / w.norm()
+    ce = CrossEmpowerment(OBS, ACT, NePOConfig(marginal="shuffled"),
+                          torch.Generator().manual_seed(4))
+    for _ in range(ROUNDS):
+        ce.add([_empowerment_pairs(PAIRS, 0.0, g, f, w)])
+        ce.train()
+    policy = _policy_acting_as(f)
+    with torch.no_grad():
+        shuffled_bound = ce.mi_bound(policy).item()
+        ce.cfg = NePOConfig(marginal="conditional")
+        conditional_bound = ce.mi_bound(policy).item()
+    # a' and a are alike given o in case A: E T(joint) − log E exp T(a') ≤ 0 by Jensen
+    assert shuffled_bound > 1.0 and conditional_bound < 0.05
 
 
 def test_nepo_mi_detects_neighbour_sa_that_depends_on_the_action():

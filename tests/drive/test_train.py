@@ -596,6 +596,7 @@ def test_ippo_shaped_is_ippo_with_the_shaped_reward():
     (["drive", "eval", ".", "--horizon", "0"], "--horizon must be a positive"),
     (["drive", "eval", ".", "--end-factor", "-1"], "--end-factor must be a positive"),
     (["drive", "eval", ".", "--emotion-model", "calm"], "unknown emotion model 'calm'"),
+    (["drive", "train", "--mi-marginal", "joint", "--out", "x"], "unknown MI marginal 'joint'"),
 ])
 def test_cli_errors_are_one_line(oih, args, message):
     res = oih(*args)
