@@ -13,10 +13,11 @@ T(x, z) with x = [o_i, SA_j(t+H)] and z = a_i gives the Donsker–Varadhan bound
 
 i.e. the joint p(o) π(a|o) p(SA|o, a) against the product of the conditionals
 p(o) p(SA|o) π(a|o): its optimum is the conditional MI. (Shuffling the actions across
-the batch instead, as before, pairs a_i with another pair's observation and measures
-I(a_i; o_i, SA_j) = I(a_i; o_i) + I(a_i; SA_j | o_i), which rewards actions that o_i
-predicts, not actions that move the neighbour's SA.) The thesis re-samples actions
-separately to simulate the marginal action distribution; here that sample is explicit.
+the batch instead, ``NePOConfig.marginal="shuffled"`` for ablations, pairs a_i with another
+pair's observation and measures I(a_i; o_i, SA_j) = I(a_i; o_i) + I(a_i; SA_j | o_i),
+which rewards actions that o_i predicts, not actions that move the neighbour's SA.) The
+thesis re-samples actions separately to simulate the marginal action distribution; here
+that sample is explicit.
 
 Where a′ comes from:
 
@@ -179,9 +180,11 @@ class CrossEmpowerment:
         """Differentiable DV bound of I(a; SA_j | o) on fresh pairs ``idx`` (all when
         None), through the reparameterised joint action (rollout noise) and marginal
         action (new noise from the generator) of the current policy (see the module
-        docstring). Only the policy gets a gradient (T is held fixed: it is trained in
-        ``train``). ``hx`` is
-        ``mine.x_part`` of all fresh pairs' x: it does not depend on the policy, so
+        docstring); with ``marginal="shuffled"`` the marginal actions are the joint ones
+        permuted, a bound of I(a; o, SA_j) whose (o, a) part no longer cancels, so it also
+        rewards actions that o predicts (a smaller σ). Only the policy gets a gradient (T
+        is held fixed: it is trained in ``train``). ``hx`` is ``mine.x_part`` of all
+        fresh pairs' x: it does not depend on the policy, so
         ``extra_loss`` computes it once per update instead of once per minibatch."""
         if hx is None:
             with torch.no_grad():

@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Hashable, Iterable, Sequence
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -66,8 +67,11 @@ SETTING_LABELS = {"batch_size": "batch", "steps": "steps", "respawn_slots": "res
 """Short names of settings, in the order they are said; others by their dotted key."""
 LEGACY_SETTINGS = {"respawn_slots": LEGACY_RESPAWN_SLOTS, "delay_done": 0,
                    "ppo.kl_coef": 0.0, "ppo.kl_target": 0.01, "ppo.grad_clip": "joint",
-                   "lcf_gradient": "per-sample"}
+                   "lcf_gradient": "per-sample", "nepo.marginal": "conditional"}
 """What runs recorded before a setting existed did (as the trainer reads them on resume)."""
+STALL_SINCE = "2026-12-16T16:33:28+00:00"
+"""When the stall model became the default emotion model (peak-drop before): what a noisy
+run that does not record its model ran, by its run.json ``created``."""
 # The episodes.csv columns the nav tables need (drive's are `reports.metrics.REQUIRED_COLUMNS`).
 NAV_EPISODE_COLUMNS = ("room_type", "success", "spl", "shortest_path")
 
@@ -179,12 +183,24 @@ class DriveRun(EpisodeRun):
                   # runs recorded before the option took ended agents out at once
                   "delay_done": find("delay_done") or 0,
                   # moot without noise, so an eval with emotion off pairs with any model's
-                  "emotion_model": (find("emotion_model")
+                  "emotion_model": (self._emotion_model(find("emotion_model"))
                                     if self.config.get("emotion", "off") != "off" else None),
                   # an eval's own keys (its env_options never hold them)
                   "checkpoint": self.config.get("checkpoint"),
                   "actions": self._actions()}
         return {k: "-" if v is None else str(v) for k, v in values.items()}
+
+    def _emotion_model(self, recorded: str | None) -> str | None:
+        """The recorded model, or the default of the day the run was made (`STALL_SINCE`)."""
+        if recorded is not None:
+            return recorded
+        try:
+            created = datetime.fromisoformat(str(self.run.meta.get("created")))
+        except ValueError:
+            return None
+        if created.tzinfo is None:  # run.json writes UTC
+            created = created.replace(tzinfo=UTC)
+        return "stall" if created >= datetime.fromisoformat(STALL_SINCE) else "peak-drop"
 
     def _actions(self) -> str | None:
         """sample | mean for a learned policy's evaluation; None for a rollout."""

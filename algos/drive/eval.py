@@ -109,6 +109,9 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
     if cfg.emotion_model is not None and cfg.emotion_model not in EMOTION_MODELS:
         raise ValueError(f"unknown emotion model {cfg.emotion_model!r}; valid choices: "
                          f"{', '.join(EMOTION_MODELS)}")
+    if cfg.emotion_model is not None and cfg.emotion == "off":
+        # moot without noise: a second folder of the same evaluation would count twice
+        raise ValueError("an emotion model needs an emotion mode (obs, act or both), not off")
     if cfg.checkpoint not in CHECKPOINTS:
         raise ValueError(f"unknown checkpoint {cfg.checkpoint!r}; valid choices: "
                          f"{', '.join(CHECKPOINTS)}")

@@ -22,7 +22,7 @@ def _worker_main(conn: Any, kwargs: dict) -> None:
         collector = Collector(**kwargs)
         conn.send(("ok", None))
     except ValueError as exc:  # a setting the env refuses: the user's error, one line
-        conn.send(("invalid", str(exc)))
+        conn.send(("invalid", (str(exc), traceback.format_exc())))
         return
     except BaseException:  # noqa: BLE001 - reported to the learner
         conn.send(("error", traceback.format_exc()))
@@ -98,8 +98,11 @@ class WorkerPool:
             elif status == "invalid":
                 invalid.append(value)
             out.append(value)
-        if invalid:  # as the in-process collector would raise it
-            raise ValueError(invalid[0])
+        if invalid:  # as the in-process collector would raise it (OIH_DEBUG shows where)
+            message, where = invalid[0]
+            error = ValueError(message)
+            error.add_note(f"in the rollout worker:\n{where}")
+            raise error
         if errors:
             raise WorkerError(f"rollout worker failed:\n{errors[0]}")
         return out

@@ -97,6 +97,19 @@ beside() {
     oih report drive "$DELAYED"/*/eval/*
     echo
   fi
+  SHUFFLED=docs/results/drive-nepo-shuffled-records
+  if ls "$SHUFFLED"/*/eval/off/episodes.csv > /dev/null 2>&1; then
+    echo "## NePO with shuffled MINE marginals (ablation)"
+    echo
+    echo "\`oih sweep drive-nepo-shuffled --scale full --out runs/drive-nepo-shuffled\` (records in"
+    echo "\`$SHUFFLED\`): IPPO and NePO with \`--mi-marginal shuffled\` (MINE's marginal actions"
+    echo "shuffled across the minibatch, so the term measures I(a; o, SA_j)), 1M agent-steps per"
+    echo "run, seeds 0-4, otherwise the settings above, evaluated on the same 10 episodes."
+    echo
+    oih report table $(evals "$SHUFFLED" ippo off) $(evals "$SHUFFLED" nepo off) --thesis table-6-1
+    echo
+    [ -f docs/results/drive_shuffled.md ] && cat docs/results/drive_shuffled.md && echo
+  fi
   cat docs/results/drive_emotion.md
   echo
   echo "## Training curves"

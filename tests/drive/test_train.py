@@ -425,18 +425,21 @@ def test_nepo_mi_term_gradient(assert_gradient_matches_central_differences):
                                     (full,), eps=1e-6, atol=1e-10, rtol=1e-6)
 
 
-def test_nepo_mi_term_equals_the_plain_formula():
+@pytest.mark.parametrize("marginal", ["conditional", "shuffled"])
+def test_nepo_mi_term_equals_the_plain_formula(marginal):
     """extra_loss computes T's x half once per update and holds T fixed: the same loss
     and the same policy gradient as the DV bound written out per minibatch, whose
     marginal actions are a′ = tanh(μ_θ(o) + σ_θ·ε′), ε′ drawn after the minibatch's
-    pick from the same generator (reparameterised: the gradient reaches θ through a′)."""
+    pick from the same generator (reparameterised: the gradient reaches θ through a′),
+    or, with the shuffled marginal, the minibatch's own actions permuted."""
     torch.manual_seed(1)
     cfg = TrainConfig(method="nepo", **SMALL)
     spec = policy_spec(cfg, env_options_for(cfg))
     policy = build_policy(spec)
     n = 700
     obs, eps, sa = torch.rand(n, spec.obs_dim), torch.randn(n, 2), torch.rand(n)
-    ce = CrossEmpowerment(spec.obs_dim, 2, NePOConfig(), torch.Generator().manual_seed(0))
+    ce = CrossEmpowerment(spec.obs_dim, 2, NePOConfig(marginal=marginal),
+                          torch.Generator().manual_seed(0))
     ce.add([{"obs": obs.numpy(), "raw": eps.numpy(), "eps": eps.numpy(),
              "mean": np.zeros((n, 2), np.float32), "std": np.ones((n, 2), np.float32),
              "sa": sa.numpy()}])
@@ -459,9 +462,12 @@ def test_nepo_mi_term_equals_the_plain_formula():
         pick = torch.randperm(n, generator=g)[:512]
         dist = policy.distribution(obs[pick])
         action = torch.tanh(dist.mean + dist.std * eps[pick])
-        marginal = torch.tanh(dist.mean + dist.std * torch.randn(len(pick), 2, generator=g))
+        if marginal == "conditional":
+            other = torch.tanh(dist.mean + dist.std * torch.randn(len(pick), 2, generator=g))
+        else:
+            other = action[torch.randperm(len(pick), generator=g)]
         tj = ce.mine.net(torch.cat([x_all[pick], action], -1)).squeeze(-1)
-        tm = ce.mine.net(torch.cat([x_all[pick], marginal], -1)).squeeze(-1)
+        tm = ce.mine.net(torch.cat([x_all[pick], other], -1)).squeeze(-1)
         bound = tj.mean() - (torch.logsumexp(tm, 0) - math.log(tm.shape[0]))
         loss = -ce.cfg.mi_coef * bound
         loss.backward()
@@ -506,6 +512,8 @@ def test_runs_recorded_before_the_respawn_option_resume_and_evaluate_as_they_ran
     assert list(table["Emotion model"]) == ["-", "stall", "peak-drop"]
     with pytest.raises(ValueError, match="unknown emotion model 'calm'"):
         evaluate(out, EvalConfig(**quick, emotion="act", emotion_model="calm"))
+    with pytest.raises(ValueError, match="needs an emotion mode"):  # moot: counted twice
+        evaluate(out, EvalConfig(**quick, emotion_model="peak-drop"))
     # an env the settings cannot build is refused with the env's own message, also when
     # the episodes run in worker processes
     with pytest.raises(ValueError, match="spawn slots; num_agents must not exceed"):

@@ -21,6 +21,7 @@ from reports.drive_tables import (
 )
 from reports.metrics import episode_metrics, run_metrics
 from reports.records import RunDir, RunDirError
+from reports.runs import STALL_SINCE
 
 HORIZON = 100
 # The env settings of `make_run`'s runs as the summary's index holds them: horizon, cut
@@ -347,6 +348,21 @@ def trained_eval(root, name, rows, *, method="ippo", seed=0, inside=True, emotio
     return where
 
 
+def test_a_noisy_eval_that_does_not_record_its_emotion_model_ran_that_days_default(tmp_path):
+    # stall became the default on STALL_SINCE; an eval with emotion off has no model
+    runs = [make_run(tmp_path / "off", ROWS_A), make_run(tmp_path / "old", ROWS_A, emotion="act"),
+            make_run(tmp_path / "new", ROWS_A, emotion="act"),
+            make_run(tmp_path / "named", ROWS_A, emotion="act", emotion_model="peak-drop")]
+    for name, when in (("old", "2026-12-16T16:33:27+00:00"), ("new", STALL_SINCE)):
+        run = RunDir.open(tmp_path / name)
+        run.meta["created"] = when
+        (tmp_path / name / "run.json").write_text(json.dumps(run.meta))
+    t = drive_table(runs)
+    # the unrecorded old run and the one naming peak-drop share a row
+    assert dict(zip(t["Emotion model"], t["Runs"], strict=True)) == {"-": 1, "peak-drop": 2,
+                                                                      "stall": 1}
+
+
 def test_runs_trained_differently_never_share_a_row(tmp_path):
     # two seeds of one setting, a third trained on bigger batches
     a = trained_eval(tmp_path, "a", ROWS_A)
@@ -387,6 +403,15 @@ def test_method_settings_split_only_their_own_method(tmp_path):
     assert t["Method"].tolist() == ["nepo (MI coef 0.1)", "nepo (MI coef 0.2)", "ippo",
                                     "ippo-shaped"]
     assert t["Runs"].tolist() == [1, 1, 2, 1] and "Training" not in t.columns
+    # a NePO run recorded before the MI marginal was an option estimated the conditional
+    # MI: it shares a row with the conditional runs, not with the shuffled ablation
+    ablation = [trained_eval(tmp_path, f"m{k}", ROWS_B, method="nepo", seed=k,
+                             nepo={"mi_coef": 0.1, "marginal": m})
+                for k, m in enumerate(("conditional", "shuffled"))]
+    t = drive_table([runs[0], *ablation])
+    assert t["Method"].tolist() == ["nepo (MI marginal conditional)",
+                                    "nepo (MI marginal shuffled)"]
+    assert t["Runs"].tolist() == [2, 1]
     # a training run in the eval's parent folder that is another seed is not its source
     g = trained_eval(tmp_path, "g", ROWS_B, seed=5)
     moved = RunDir.open(g)
