@@ -239,13 +239,16 @@ def verdict_lines(thesis_id: str, frame: pd.DataFrame, data: dict | None = None)
     entry = data[thesis_id]
     verdicts = check_claims(frame, entry)
     m = sum(v.tested for v in verdicts)
+    # an emotion model of "-" (the level claims' evals at emotion off) is no setting
     varying = [k for k in _context(entry, frame)
-               if len({v.where.get(k) for v in verdicts if k in v.where}) > 1]
+               if len({v.where.get(k) for v in verdicts if k in v.where}
+                      - ({"-"} if k == "emotion_model" else set())) > 1]
     lines = [f"Orderings claimed by the {entry['source']}: Welch's t-test over per-seed "
              f"values, one-sided in the claimed direction, Holm-corrected over the {m} "
              f"tested claim(s), α = {ALPHA}."]
     for v in verdicts:
-        where = ", ".join(f"{ENV_TEXT[k]} {v.where[k]}" for k in varying if k in v.where)
+        where = ", ".join(f"{ENV_TEXT[k]} {v.where[k]}" for k in varying if k in v.where
+                          and (k, v.where[k]) != ("emotion_model", "-"))
         head = f"- {v.text()}" + (f" [{where}]" if where else "") + ": "
         if not v.tested:
             lines.append(f"{head}not tested ({v.why_not})")

@@ -170,9 +170,11 @@ def noise_lines(per_run: pd.DataFrame, summary: pd.DataFrame) -> list[str]:
 
 def group_keys(group_by: Sequence[str] | None) -> list[str]:
     """The group keys, then every env and training setting not among them: runs whose
-    settings differ never share a row, whatever the caller groups by."""
+    settings differ never share a row, whatever the caller groups by. The emotion model
+    qualifies the emotion, so it splits rows only where the emotion does."""
     keys = list(group_by or DEFAULT_GROUP_BY)
-    return keys + [k for k in TABLE_SETTINGS if k not in keys]
+    return keys + [k for k in TABLE_SETTINGS if k not in keys
+                   and (k != "emotion_model" or "emotion" in keys)]
 
 
 def run_keys(runs: Sequence[DriveRun], keys: Sequence[str]) -> list[dict[str, str]]:
@@ -250,8 +252,14 @@ def _shared_env(summary: pd.DataFrame) -> dict[str, str]:
     """The env and training settings every row of a `drive_summary` frame shares:
     name -> value."""
     frame = summary.index.to_frame(index=False)
-    return {k: str(frame[k].iloc[0]) for k in TABLE_SETTINGS
-            if k in frame.columns and frame[k].nunique(dropna=False) == 1}
+    shared = {k: str(frame[k].iloc[0]) for k in TABLE_SETTINGS
+              if k in frame.columns and frame[k].nunique(dropna=False) == 1}
+    if "emotion_model" in frame.columns and "emotion_model" not in shared:
+        # emotion-off rows have no model ("-"); one model over the noisy rows is shared
+        named = set(frame["emotion_model"].astype(str)) - {"-"}
+        if len(named) == 1:
+            shared["emotion_model"] = named.pop()
+    return shared
 
 
 def key_frame(summary: pd.DataFrame) -> pd.DataFrame:

@@ -67,8 +67,8 @@ beside() {
   echo
   if ls "$RECORDS"/*/eval/act-peak-drop/episodes.csv > /dev/null 2>&1; then
     echo "The act noise under the ablation emotion model (\`--emotion-model peak-drop\`, in"
-    echo "eval/act-peak-drop), beside the default model's (stall, shown as \"-\": evaluations"
-    echo "made before the option did not record their model), for the runs evaluated both ways:"
+    echo "eval/act-peak-drop), beside the default model's (stall), for the runs evaluated both"
+    echo "ways:"
     echo
     beside "$RECORDS" act peak-drop oih report drive
   fi

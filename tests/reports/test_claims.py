@@ -123,6 +123,9 @@ def test_each_emotion_model_pairs_with_the_same_evals_at_emotion_off():
     assert by_model["peak-drop"].b == pytest.approx([0.05 - j for j in jitter])
     assert (by_model["stall"].status, by_model["peak-drop"].status) == ("holds",
                                                                          "does not hold")
+    lines = verdict_lines("t", f, {"t": {"source": "s", "match": {}, "claims": [claim]}})
+    assert any("[emotion model stall]: holds" in line for line in lines)
+    assert any("[emotion model peak-drop]: does not hold" in line for line in lines)
 
 
 def test_shipped_claims_are_well_formed():

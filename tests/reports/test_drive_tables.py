@@ -33,6 +33,8 @@ HORIZON = 100
 # horizon, cut, agents, irrational, life cap, respawn, delay_done, emotion model,
 # checkpoint, actions, training
 ENV = ("100", "-", "4", "-", "-", "any", "0", "-", "-", "-", "-")
+# a noisy run made today that does not record its emotion model ran today's default
+NOISY_ENV = (*ENV[:7], "stall", *ENV[8:])
 # t_{0.975} quantiles with 1 and 2 degrees of freedom (two and three runs), from a t table.
 T1, T2 = 12.706204736174698, 4.302652729911275
 
@@ -128,13 +130,13 @@ def test_cv_undefined_cases_are_nan_and_skipped():
 def test_summary_groups_by_emotion_mean_and_std_over_runs(runs):
     s = drive_summary(runs)
     assert list(s.index) == [("t-intersection", "ippo", "off", *ENV),
-                             ("t-intersection", "ippo", "obs", *ENV)]
+                             ("t-intersection", "ippo", "obs", *NOISY_ENV)]
     g = s.loc[("t-intersection", "ippo", "off", *ENV)]
     assert g["runs"] == 2
     for k in RUN_A:
         assert g[f"{k}_mean"] == pytest.approx((RUN_A[k] + RUN_B[k]) / 2), k
         assert g[f"{k}_std"] == pytest.approx(abs(RUN_A[k] - RUN_B[k]) / math.sqrt(2)), k
-    one = s.loc[("t-intersection", "ippo", "obs", *ENV)]
+    one = s.loc[("t-intersection", "ippo", "obs", *NOISY_ENV)]
     assert one["runs"] == 1 and math.isnan(one["success_rate_std"])
     assert math.isnan(one["cv_mean"])  # single agent
 
@@ -179,7 +181,8 @@ def test_method_key_and_custom_group_by(tmp_path):
     t = drive_table([a, b])
     assert "Method" in t.columns and list(t["Method"]) == ["copo", "nepo"]
     s = drive_summary([a, b], group_by=["scenario"])
-    assert list(s.index) == [("t-intersection", *ENV)] and s["runs"].iloc[0] == 2
+    # grouped without the emotion, the emotion model (which qualifies it) splits nothing
+    assert list(s.index) == [("t-intersection", *ENV[:7], *ENV[8:])] and s["runs"].iloc[0] == 2
     mixed = drive_table([a, make_run(tmp_path / "c", ROWS_C)])
     assert "Method / Policy" in mixed.columns
 
