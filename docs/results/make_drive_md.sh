@@ -27,6 +27,17 @@ beside() {
   "$@" $(for d in $pairs; do echo "${d%-"$suffix"}"; done) $pairs
   echo
 }
+# records_table ROOT LINE...: the LINEs, then `oih report drive` of every eval under ROOT;
+# nothing when ROOT holds none
+records_table() {
+  local root=$1
+  shift
+  ls "$root"/*/eval/*/episodes.csv > /dev/null 2>&1 || return 0
+  printf '%s\n' "$@"
+  echo
+  oih report drive "$root"/*/eval/*
+  echo
+}
 {
   cat docs/results/drive_notes.md
   echo
@@ -73,13 +84,8 @@ beside() {
     beside "$RECORDS" act peak-drop oih report drive
   fi
   BOTTLENECK=docs/results/drive-bottleneck-records
-  if ls "$BOTTLENECK"/*/eval/*/episodes.csv > /dev/null 2>&1; then
-    echo "IPPO and NePO trained on the bottleneck (1M agent-steps, seed 0; records in"
-    echo "\`$BOTTLENECK\`), evaluated with emotion off and act:"
-    echo
-    oih report drive "$BOTTLENECK"/*/eval/*
-    echo
-  fi
+  records_table "$BOTTLENECK" "IPPO and NePO trained on the bottleneck (1M agent-steps, seed 0;" \
+    "records in \`$BOTTLENECK\`), evaluated with emotion off and act:"
   echo "## Crashed cars left on the road (delay_done = 25, as MetaDrive)"
   echo
   echo "The same checkpoints evaluated with \`--delay-done 25\` (in eval/EMOTION-delay25): an"
@@ -90,13 +96,8 @@ beside() {
   beside "$RECORDS" act delay25 oih report drive
   beside "$RECORDS" off delay25 oih report crashes
   DELAYED=docs/results/drive-delay-records
-  if ls "$DELAYED"/*/eval/*/episodes.csv > /dev/null 2>&1; then
-    echo "An IPPO trained with \`--delay-done 25\` (1M agent-steps, seed 0, otherwise the sweep's"
-    echo "settings; records in \`$DELAYED\`), evaluated under the same rule:"
-    echo
-    oih report drive "$DELAYED"/*/eval/*
-    echo
-  fi
+  records_table "$DELAYED" "An IPPO trained with \`--delay-done 25\` (1M agent-steps, seed 0," \
+    "otherwise the sweep's settings; records in \`$DELAYED\`), evaluated under the same rule:"
   SHUFFLED=docs/results/drive-nepo-shuffled-records
   if ls "$SHUFFLED"/*/eval/off/episodes.csv > /dev/null 2>&1; then
     echo "## NePO with shuffled MINE marginals (ablation)"
