@@ -212,8 +212,10 @@ def _verdict(claim: Claim, where: dict[str, str], va: list[float], vb: list[floa
 
     v = Verdict(claim, where, va, vb, names=names)
     if len(va) < 2 or len(vb) < 2:
-        v.why_not = (f"missing runs: {len(va)} seed(s) of {names[0]}, {len(vb)} of "
-                     f"{names[1]}; Welch's test needs 2 a side")
+        short = [f"{n} has {len(x)}" for n, x in zip(names, (va, vb), strict=True)
+                 if len(x) < 2]
+        v.why_not = (f"too few seeds: {' and '.join(short)} (of {names[0]} {len(va)}, of "
+                     f"{names[1]} {len(vb)}); Welch's test needs 2 a side")
         if claim.degradation:
             v.why_not += f" (each with an eval at emotion off and {claim.degradation})"
     elif _constant(va) and _constant(vb):

@@ -105,7 +105,10 @@ records_table() {
     echo "\`oih sweep drive-nepo-shuffled --scale full --out runs/drive-nepo-shuffled\` (records in"
     echo "\`$SHUFFLED\`): IPPO and NePO with \`--mi-marginal shuffled\` (MINE's marginal actions"
     echo "shuffled across the minibatch, so the term measures I(a; o, SA_j)), 1M agent-steps per"
-    echo "run, seeds 0-4, otherwise the settings above, evaluated on the same 10 episodes."
+    echo "run, seeds 0-4, otherwise table 6.1's settings (delay_done 0), evaluated on the same"
+    echo "10 episodes. The"
+    echo "table's nepo row is NePO with the shuffled marginals, and its IPPO trained 1M agent-steps,"
+    echo "not the 3M of the tables above."
     echo
     oih report table $(evals "$SHUFFLED" ippo off) $(evals "$SHUFFLED" nepo off) --thesis table-6-1
     echo

@@ -230,7 +230,7 @@ def test_value_error_report_tests_figure_4_3s_ordering(oih, tmp_path):
     assert "- a3c: 2.000 ± 0.248 (3 runs)" in res.stdout  # 2.0, 2.1, 1.9: t(0.975, 2) 0.1/√3
     assert "- error: gve < a3c: holds" in res.stdout
     res = oih("report", "value-error", *files[:3], "--out", tmp_path / "ve.png")
-    assert res.returncode == 0 and "gve < a3c: not tested (missing runs: 0 seed(s) of gve" \
+    assert res.returncode == 0 and "gve < a3c: not tested (too few seeds: gve has 0" \
         in res.stdout
     few = write("few", "gve", [(1.0, 10)])  # no step in common with 50 trajectories
     res = oih("report", "value-error", files[0], few, "--out", tmp_path / "ve.png")

@@ -59,7 +59,7 @@ def test_one_claim_holds_one_does_not():
 def test_missing_runs_are_not_tested_and_leave_the_family():
     f = frame({("nepo", "off"): NEPO, ("ippo", "off"): IPPO, ("copo", "off"): [0.7]})
     holds, missing = check_claims(f, ENTRY)
-    assert missing.status == "not tested" and "1 of copo" in missing.why_not
+    assert missing.status == "not tested" and "copo has 1 (of nepo 5, of copo 1)" in missing.why_not
     p1 = stats.ttest_ind(NEPO, IPPO, equal_var=False, alternative="greater").pvalue
     assert holds.p_holm == pytest.approx(p1)  # a family of one: no correction
 

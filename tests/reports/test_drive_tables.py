@@ -500,7 +500,7 @@ def test_claims_test_each_variant_within_one_training_setting(tmp_path):
         (("nepo (MI coef 0.2)", "ippo"), "batch 2048", 2, 2),
         (("nepo", "ippo"), "batch 16384", 0, 2)]
     assert level[0].a == pytest.approx([0.9, 0.8]) and level[1].a == pytest.approx([0.3, 0.2])
-    assert "missing runs: 0 seed(s) of nepo, 2 of ippo" in level[2].why_not
+    assert "too few seeds: nepo has 0 (of nepo 0, of ippo 2)" in level[2].why_not
     # table 6.3's change pairs each training run's act and off evaluations (the same here)
     change = [v for v in check_claims(per_run, entry) if v.claim.degradation]
     assert [v.names for v in change][:2] == [("nepo (MI coef 0.1)", "ippo"),

@@ -155,9 +155,9 @@ def test_table_4_1_orderings_are_tested_on_the_per_seed_values(tmp_path):
     assert f"p = {p[0]:.4f}, Holm p = {4 * p[0]:.4f}" in lines["- SR: a3c > random [setup 1]"]
     assert "holds" in lines["- SR: a3c > random [setup 1]"]
     assert "- SR: gve > a3c [setup 1]: does not hold" in lines["- SR: gve > a3c [setup 1]"]
-    assert "[setup 2]: not tested (missing runs: 0 seed(s) of gve, 3 of a3c" in lines[
+    assert "[setup 2]: not tested (too few seeds: gve has 0 (of gve 0, of a3c 3)" in lines[
         "- SR: gve > a3c [setup 2]"]
-    assert "not tested (missing runs: 0 seed(s) of savn" in lines["- SR: savn > a3c [setup 1]"]
+    assert "not tested (too few seeds: savn has 0" in lines["- SR: savn > a3c [setup 1]"]
     # a driving table's claims are not tested on nav runs (and do not fail on them)
     ((_, drive_claims),) = result_tables(find_runs([tmp_path]), "table-6-1")
     assert drive_claims.verdicts == []
