@@ -106,11 +106,14 @@ records_table() {
     echo "\`$SHUFFLED\`): IPPO and NePO with \`--mi-marginal shuffled\` (MINE's marginal actions"
     echo "shuffled across the minibatch, so the term measures I(a; o, SA_j)), 1M agent-steps per"
     echo "run, seeds 0-4, otherwise table 6.1's settings (delay_done 0), evaluated on the same"
-    echo "10 episodes. The"
-    echo "table's nepo row is NePO with the shuffled marginals, and its IPPO trained 1M agent-steps,"
-    echo "not the 3M of the tables above."
+    echo "10 episodes. Beside them, NePO as in table 6.1 (conditional marginals) at the same"
+    echo "budget and settings (\`oih drive train --method nepo --steps 1000000 ...\`, the sweep's"
+    echo "commands without \`--mi-marginal\`; records in \`docs/results/drive-nepo-1m-records\`),"
+    echo "when present. IPPO here trained 1M agent-steps, not the 3M of the tables above."
     echo
-    oih report table $(evals "$SHUFFLED" ippo off) $(evals "$SHUFFLED" nepo off) --thesis table-6-1
+    CONDITIONAL=docs/results/drive-nepo-1m-records  # NePO as in table 6.1, at this budget
+    oih report table $(evals "$SHUFFLED" ippo off) $(evals "$SHUFFLED" nepo off) \
+      $(evals "$CONDITIONAL" nepo off) --thesis table-6-1
     echo
     [ -f docs/results/drive_shuffled.md ] && cat docs/results/drive_shuffled.md && echo
   fi
