@@ -41,8 +41,8 @@ def rollout(
     episodes: int = typer.Option(1, help="env episodes"),
     seed: int = typer.Option(0, help="seed of episode 0 (episode k uses seed + k)"),
     emotion: str = typer.Option("off", help="off | obs | act | both"),
-    emotion_model: str = typer.Option("stall", help="stall | peak-drop (how emotion follows "
-                                                    "SA)"),
+    emotion_model: str = typer.Option("stall", help="stall | peak-drop | sa-level (how "
+                                                    "emotion follows SA)"),
     agents: int = typer.Option(None, help="agents on the road (default: the scenario's)"),
     horizon: int = typer.Option(1000, help="decisions during which agents respawn"),
     respawn_slots: str = typer.Option(None, help=RESPAWN_HELP + " (default: entry)"),
@@ -262,8 +262,8 @@ def eval_(
     respawn_slots: str = typer.Option(None, help=RESPAWN_HELP + " (default: the training "
                                                                 "env's)"),
     delay_done: int = typer.Option(None, help=DELAY_HELP + " (default: the training env's)"),
-    emotion_model: str = typer.Option(None, help="stall | peak-drop: how emotion follows SA "
-                                                 "(default: the training env's)"),
+    emotion_model: str = typer.Option(None, help="stall | peak-drop | sa-level: how emotion "
+                                                 "follows SA (default: the training env's)"),
     deterministic: bool = typer.Option(
         False, "--deterministic/--stochastic",
         help="act with the mean action tanh(mu) (default: sample, as the thesis evaluates)"),

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 
 EMOTION_MODES = ("off", "obs", "act", "both")
-EMOTION_MODELS = ("stall", "peak-drop")
+EMOTION_MODELS = ("stall", "peak-drop", "sa-level")
 DRIVERS = ("learning", "sumo")
 RESPAWN_SLOTS = ("entry", "any")
 DEFAULT_RESPAWN_SLOTS = "entry"
@@ -102,7 +102,10 @@ class DriveConfig:
     emotion_model: str = "stall"
     """How emotion follows SA (`sumo_nets.emotion`): stall (a stall clock W that runs while
     SA is low and not improving, drains while it improves; e = min(1, 2^(W/T) - 1)) |
-    peak-drop (e = min(1, exp(kappa * drop of SA from its held peak) - 1), for ablations)."""
+    peak-drop (e = min(1, exp(kappa * drop of SA from its held peak) - 1), for ablations) |
+    sa-level (e = min(1, 2^(1 - SA / emotion_sa_calm) - 1): noise as an inverse function of SA
+    itself, the thesis' wording in 6.3.4, for ablations; it also fires while a new agent's SA
+    warms up)."""
     emotion_window: int = 10
     """Decisions over which SA must rise to count as improving (both models)."""
     emotion_gain: float = 3.0
@@ -117,6 +120,10 @@ class DriveConfig:
     that merely slowed from 7 to 2 m/s in traffic (SA still warming up) got angry; lower
     values delay anger after a stop (from SA 0.25, a 5 m/s cruise, SA falls below 0.08 in
     5.6 s, so e > 0.5 after about 9 s of waiting)."""
+    emotion_sa_calm: float = 0.5
+    """sa-level: the SA at and above which e = 0 (SA 0.5: a running-average speed of 10 m/s,
+    36 km/h, at max_speed 20 m/s); e = 1 at SA 0 and 0.41 at half of it. From rest at a
+    steady 15 m/s, SA passes 0.5 after about 5.4 s."""
     emotion_drain_rate: float = 2.0
     """stall: seconds of stall clock drained per second of improving SA."""
     emotion_min_gain: float = 0.005
@@ -184,6 +191,8 @@ class DriveConfig:
         if not self.emotion_stall_time > 0 or not self.emotion_drain_rate >= 0:
             raise ValueError("emotion_stall_time must be positive and emotion_drain_rate "
                              "zero or positive")
+        if not 0.0 < self.emotion_sa_calm <= 1.0:
+            raise ValueError(f"emotion_sa_calm must lie in (0, 1], got {self.emotion_sa_calm}")
         if not 0.0 < self.emotion_sa_threshold <= 1.0 or not self.emotion_min_gain >= 0:
             raise ValueError("emotion_sa_threshold must lie in (0, 1] and emotion_min_gain "
                              "be zero or positive")

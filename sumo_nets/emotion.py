@@ -15,6 +15,11 @@
     progress. e = min(1, 2^(W / T) - 1) with T = ``stall_time``: 0 without a stall, 0.5
     after 0.585 T, 1 after T seconds without progress. An agent that queues from its
     spawn has SA near 0 and no improvement, so its clock runs from its first decision.
+  - ``sa-level`` (for ablations): e = min(1, 2^(1 - SA / ``sa_calm``) - 1) below
+    ``sa_calm``, 0 above it: the noise as an inverse function of SA's level (thesis 6.3.4,
+    "the magnitude of the noise is increased exponentially"), with no reference to SA's
+    change. It fires on every agent that is slow on average, including one whose SA is
+    still warming up after its spawn (SA starts at 0, so e = 1 at the first decision).
   - ``peak-drop`` (the earlier model, kept for ablations): while SA is improving (higher
     than ``window`` decisions ago) e = 0 and the reference level follows SA; otherwise
     e = min(1, exp(gain * (reference - SA)) - 1), a truncated exponential of the drop in
@@ -47,13 +52,15 @@ class Mood:
     gamma: float = _DEFAULTS.sa_gamma
     """Discount of the SA sum per decision (eq. 6.3)."""
     model: str = _DEFAULTS.emotion_model
-    """Emotion model: stall | peak-drop."""
+    """Emotion model: stall | peak-drop | sa-level."""
     gain: float = _DEFAULTS.emotion_gain
     """peak-drop: kappa in e = min(1, exp(kappa * SA drop) - 1)."""
     stall_time: float = _DEFAULTS.emotion_stall_time
     """stall: T (s), the stall-clock time at which e reaches 1."""
     sa_threshold: float = _DEFAULTS.emotion_sa_threshold
     """stall: the clock runs only while SA is below this."""
+    sa_calm: float = _DEFAULTS.emotion_sa_calm
+    """sa-level: the SA at and above which e = 0."""
     drain_rate: float = _DEFAULTS.emotion_drain_rate
     """stall: seconds of stall clock drained per second of improving SA."""
     min_gain: float = _DEFAULTS.emotion_min_gain
@@ -81,7 +88,8 @@ class Mood:
         """The mood of a new agent under a `sumo_nets.config.DriveConfig`."""
         return cls(cfg.emotion_window, gamma=cfg.sa_gamma, model=cfg.emotion_model,
                    gain=cfg.emotion_gain, stall_time=cfg.emotion_stall_time,
-                   sa_threshold=cfg.emotion_sa_threshold, drain_rate=cfg.emotion_drain_rate,
+                   sa_threshold=cfg.emotion_sa_threshold, sa_calm=cfg.emotion_sa_calm,
+                   drain_rate=cfg.emotion_drain_rate,
                    min_gain=cfg.emotion_min_gain, dt=dt)
 
     # Runs for every agent at every decision: locals and conditionals rather than
@@ -90,6 +98,10 @@ class Mood:
         """One decision with speed term `r_speed` in [0, 1]: SA, then emotion."""
         gamma, window = self.gamma, self.window
         sa = self.sa = gamma * self.sa + (1.0 - gamma) * float(r_speed)
+        if self.model == "sa-level":
+            calm = self.sa_calm
+            self.emotion = 0.0 if sa >= calm else 2.0 ** (1.0 - sa / calm) - 1.0
+            return
         history = self.history
         history.append(sa)
         held = len(history)

@@ -5,7 +5,10 @@
 #   mkdir ROOT-noise && ln -s "$PWD"/ROOT/t-intersection-{ippo,nepo}-s* ROOT-noise/
 #   oih sweep drive-results-noise --scale full --out ROOT-noise
 # The training trials (same names, budget and commands) are found complete and only the
-# new evaluations run, into each training run's eval/obs and eval/act.
+# new evaluations run, into each training run's eval/obs and eval/act. obs-sa-level and
+# act-sa-level: the same noise with the sa-level emotion model (e an inverse function of SA's
+# level, the thesis' wording in 6.3.4), which fires on the learned drivers, where the
+# default stall model waits for a stall that they do not make.
 description: Driving results under emotion noise (table 6.3) - IPPO against NePO
 world: drive
 thesis: table-6-3
@@ -16,7 +19,7 @@ grid:
   - {scenario: [t-intersection], method: [ippo, nepo], seed: [3]}
   - {scenario: [t-intersection], method: [ippo, nepo], seed: [4]}
 budget: 3000000
-emotion: ["off", obs, act]
+emotion: ["off", obs, act, obs-sa-level, act-sa-level]
 train: {workers: 1, overlap: true, respawn-slots: entry, batch: 16384}
 eval: {episodes: 10, workers: 1}
 scales:

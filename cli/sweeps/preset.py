@@ -10,7 +10,8 @@ A preset names a world and a grid; `scales` override parts of it per `--scale`::
       method: [ippo, copo, nepo]
       seed: [0, 1, 2, 3, 4]
     budget: 1000000               # drive: --steps; nav: --budget (e.g. 2000episodes)
-    emotion: [off]                # drive: eval modes, all from the same trained policy
+    emotion: [off]                # drive: eval modes, all from the same trained policy;
+                                  # MODE-MODEL (act-sa-level) also sets the emotion model
     train: {horizon: 1000}        # more options of the train command (names without --)
     eval: {episodes: 20}
     scales:
@@ -195,6 +196,20 @@ def _check_layer(where: str, world: str, layer: dict, prefix: str) -> None:
             _options(where, layer[key], prefix + key)
 
 
+def eval_emotion(entry: str, where: str = "preset") -> tuple[str, str | None]:
+    """(mode, model) of a drive preset's eval emotion entry: ``act`` or ``act-sa-level``
+    (the mode, then the emotion model, as `oih drive eval` names its default folder)."""
+    from sumo_nets.config import EMOTION_MODELS, EMOTION_MODES
+
+    mode, _, model = entry.partition("-")
+    if mode not in EMOTION_MODES or (model and model not in EMOTION_MODELS) \
+            or (model and mode == "off"):
+        raise PresetError(f"{where}: unknown eval emotion {entry!r}: a mode "
+                          f"({', '.join(EMOTION_MODES)}), optionally '-' and an emotion model "
+                          f"({', '.join(EMOTION_MODELS)}) after a mode other than off")
+    return mode, model or None
+
+
 def load_preset(name_or_path: str, scale: str = "mini") -> Preset:
     """Read, check and resolve a preset at `scale` (its `scales.<scale>` merged in)."""
     if scale not in SCALES:
@@ -240,6 +255,8 @@ def load_preset(name_or_path: str, scale: str = "mini") -> Preset:
                               f"axis {missing[0]!r}")
         if world != "drive-rollout" and "budget" not in g and layer.get("budget") is None:
             raise PresetError(f"{where}: key 'budget' is missing (at scale {scale})")
+    for entry in layer.get("emotion") or []:
+        eval_emotion(entry, where)
     # a preset without scales is the same at every --scale: "any", so a rerun with another
     # --scale is the same sweep
     return Preset(name=name, source=where, world=world, scale=scale if scales else "any",

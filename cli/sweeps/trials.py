@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cli.sweeps.preset import AXES, Preset
+from cli.sweeps.preset import AXES, Preset, eval_emotion
 
 
 @dataclass
@@ -111,7 +111,9 @@ def _steps(preset: Preset, v: dict[str, Any], run: Path) -> list[Step]:
                  *options_args(preset.train), "--out", str(run)]
         steps = [Step("train", train, str(run), ["--resume"])]
         for emotion in preset.emotion:
-            steps.append(Step("eval", ["drive", "eval", str(run), "--emotion", emotion,
+            mode, model = eval_emotion(emotion)
+            chosen = ["--emotion", mode] + (["--emotion-model", model] if model else [])
+            steps.append(Step("eval", ["drive", "eval", str(run), *chosen,
                                        *options_args(preset.eval)], str(run / "eval" / emotion)))
         return steps
     train = ["nav", "train", "--method", str(v["method"]), "--seed", str(v["seed"]),

@@ -98,6 +98,13 @@ def test_dry_run_lists_the_grid_and_runs_nothing(oih, tmp_path):
     assert res.stdout.count("oih drive eval") == 12  # off, obs and act per trial
     assert "--emotion obs" in res.stdout and "--steps 20000" in res.stdout
     assert not root.exists()
+    path = tmp_path / "models.yaml"  # an eval emotion may name the emotion model too
+    path.write_text("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\n"
+                    "budget: 10\nemotion: [act-sa-level, obs]\n")
+    trial, = plan(load_preset(str(path)), str(root))
+    assert [s.args[s.args.index("--emotion"):] for s in trial.steps[1:]] == [
+        ["--emotion", "act", "--emotion-model", "sa-level"], ["--emotion", "obs"]]
+    assert [Path(s.output).name for s in trial.steps[1:]] == ["act-sa-level", "obs"]
     res = oih("sweep", "table-6-1", "--scale", "full", "--dry-run", "--out", root)
     assert res.stdout.count("pending") == 15 and "--steps 1000000" in res.stdout
 
@@ -114,6 +121,10 @@ def test_dry_run_lists_the_grid_and_runs_nothing(oih, tmp_path):
     ("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\nbudget: 10\n"
      "train: {seed: 3}\n", "train.seed"),
     ("world: drives\ngrid: {}\n", "'world'"),
+    ("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\nbudget: 10\n"
+     "emotion: [act-calm]\n", "'act-calm'"),
+    ("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\nbudget: 10\n"
+     "emotion: [off-stall]\n", "'off-stall'"),
 ])
 def test_malformed_preset_gets_one_line_naming_the_key(oih, tmp_path, text, key):
     path = tmp_path / "bad.yaml"

@@ -136,3 +136,33 @@ def test_random_drivers_stalled_at_spawn_meet_the_criteria(env_factory):
                       num_agents=20)
     n_long, angry_long, _, _ = criteria(run(env, 0, policy))
     assert n_long >= 10 and angry_long >= 0.7, (n_long, angry_long)
+
+
+def test_sa_level_noise_follows_how_slow_the_agent_has_been(env_factory):
+    """The sa-level model: an agent placed at rest is fully emotional from its first decision
+    (SA starts at 0); one placed at 15 m/s calms down as its SA warms up and stays calm at a
+    steady speed, with its noise off; when it then stops, the noise returns as SA falls."""
+    env = env_factory("bottleneck", respawn=False, emotion="act", irrational_fraction=1.0,
+                      emotion_model="sa-level")
+    env.reset(seed=0, options={"initial_agents": 0})
+    parked = env.add_agent("we_in", "we_out", lane=0, pos=40.0, speed=0.0, irrational=True)
+    cruiser = env.add_agent("ew_in", "ew_out", lane=0, pos=5.0, speed=15.0, irrational=True)
+    env.step({})
+    calm = env.cfg.emotion_sa_calm
+    rows = []
+    for t in range(180):
+        brake = -1.0 if t >= 70 else 0.0  # the cruiser keeps its speed, then stops
+        _, _, _, _, info = env.step({parked: np.array([-1.0, 0.0]),
+                                     cruiser: np.array([brake, 0.0])})
+        rows.append((info[parked]["emotion"], info[cruiser]["sa"], info[cruiser]["emotion"],
+                     info[cruiser]["noise"]["act_std"], info[cruiser]["speed"]))
+    parked_e, sa, e, act_std, speed = map(np.array, zip(*rows, strict=True))
+    assert parked_e.min() > 0.95
+    assert e[0] > 0.9 and e[:10].min() > 0.5  # warming up: SA still near 0
+    warm = np.flatnonzero(sa >= calm)
+    assert len(warm) and 40 <= warm[0] <= 70, warm[:1]  # ~5 s at 15 m/s from SA 0
+    # a step's action noise follows the emotion the agent had when it chose the action
+    assert np.all(e[warm[0]:70] == 0.0) and np.all(act_std[warm[0] + 1:71] == 0.0)
+    stopped = np.flatnonzero(speed < 0.5)
+    assert len(stopped) and e[-1] > 0.3 and act_std[-1] > 0.3 * env.cfg.act_noise_std
+    env.close()

@@ -346,7 +346,9 @@ def test_rational_agents_get_no_noise(env_factory):
 
 @pytest.mark.parametrize("bad, match", [
     ({"emotion": "angry"}, "valid choices: off, obs, act, both"),
-    ({"emotion_model": "calm"}, "unknown emotion model 'calm'; valid choices: stall, peak-drop"),
+    ({"emotion_model": "calm"},
+     "unknown emotion model 'calm'; valid choices: stall, peak-drop, sa-level"),
+    ({"emotion_sa_calm": 0.0}, "emotion_sa_calm must lie in"),
     ({"emotion_stall_time": 0.0}, "emotion_stall_time must be positive"),
     ({"emotion_sa_threshold": 0.0}, "emotion_sa_threshold must lie in"),
     ({"num_agents": 0}, "num_agents must be a positive"),
