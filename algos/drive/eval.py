@@ -73,8 +73,8 @@ class EvalConfig:
     """Decisions an agent that ended without success stays stopped on the road (None: the
     training env's)."""
     emotion_model: str | None = None
-    """How emotion follows SA, stall | peak-drop (`sumo_nets.emotion`; None: the training
-    env's). Moot when ``emotion`` is off."""
+    """How emotion follows SA, stall | peak-drop | sa-level (`sumo_nets.emotion`; None: the
+    training env's). Moot when ``emotion`` is off."""
     workers: int = 1
     """Processes running episodes in parallel (0: in the calling process)."""
     deterministic: bool = False
