@@ -73,7 +73,7 @@ ENV_TEXT = {"horizon": "horizon", "cut": "episode cut (end_factor x horizon)",
             "agents": "agents", "irrational": "irrational fraction", "life_cap": "life cap",
             "respawn": "respawn slots (entry | any)",
             "delay_done": "delay_done (decisions an agent that ended without success stays)",
-            "emotion_model": "emotion model (stall | peak-drop)",
+            "emotion_model": "emotion model (stall | peak-drop | sa-level)",
             "checkpoint": "checkpoint", "actions": "actions (sample | mean)",
             "training": "training settings:"}
 NO_TRAINING = "-"
