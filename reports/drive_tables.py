@@ -120,7 +120,7 @@ def drive_runs_frame(run_dirs: Iterable[str | Path | DriveRun],
     runs = load_runs(run_dirs)
     for run, own in zip(runs, run_keys(runs, keys), strict=True):
         row: dict[str, Any] = {"path": str(run.path), "status": run.status,
-                               "source": str(run.config.get("source_run") or "-")}
+                               "source": run.source_id()}
         row.update(own)
         # the bare method: the thesis' orderings name methods, and test each variant
         row["method_name"] = run.key("method")

@@ -138,6 +138,18 @@ class DriveRun(EpisodeRun):
             return None
         return str(source), self.config.get("train_seed")
 
+    def source_id(self) -> str:
+        """The training run an evaluation evaluated, one string however its path was typed
+        (relative, absolute, through a symlinked sweep root): the run holding the
+        evaluation's folder (RUN/eval/NAME), else the recorded ``source_run``, resolved;
+        "-" for a rollout. Evaluations of one policy pair by it (table 6.3's changes)."""
+        if self.source_key() is None:
+            return "-"
+        holder = self.path.parent.parent
+        if self.path.parent.name == "eval" and (holder / "run.json").is_file():
+            return str(holder.resolve())
+        return str(Path(str(self.config["source_run"])).resolve())
+
     def training_config(self) -> dict[str, Any] | None:
         """The training config of the policy an evaluation evaluated: the one it recorded,
         or (evaluations recorded before they did) that of the training run that holds its

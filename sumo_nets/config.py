@@ -107,7 +107,7 @@ class DriveConfig:
     itself, the thesis' wording in 6.3.4, for ablations; it also fires while a new agent's SA
     warms up)."""
     emotion_window: int = 10
-    """Decisions over which SA must rise to count as improving (both models)."""
+    """Decisions over which SA must rise to count as improving (stall, peak-drop)."""
     emotion_gain: float = 3.0
     """peak-drop: kappa in e = min(1, exp(kappa * SA drop) - 1)."""
     emotion_stall_time: float = 6.0

@@ -3,7 +3,7 @@
 - SA (eq. 6.3, speed term only, normalised): SA(t) = g * SA(t-1) + (1 - g) * r_speed(t), with
   r_speed = speed / max_speed * on_route in [0, 1], so SA stays in [0, 1].
 - Emotion (thesis 2.2.2.1: a truncated exponential of the temporal difference in SA; anger
-  grows as the improvement of SA drops), two models (`DriveConfig.emotion_model`):
+  grows as the improvement of SA drops), three models (`DriveConfig.emotion_model`):
 
   - ``stall`` (default): a stall clock W (seconds). SA counts as *improving* when it rose by
     more than ``min_gain`` over the last ``window`` decisions (pro rata over the decisions
@@ -19,7 +19,7 @@
     ``sa_calm``, 0 above it: the noise as an inverse function of SA's level (thesis 6.3.4,
     "the magnitude of the noise is increased exponentially"), with no reference to SA's
     change. It fires on every agent that is slow on average, including one whose SA is
-    still warming up after its spawn (SA starts at 0, so e = 1 at the first decision).
+    still warming up after its spawn (SA starts at 0, so e = 1 at the spawn).
   - ``peak-drop`` (the earlier model, kept for ablations): while SA is improving (higher
     than ``window`` decisions ago) e = 0 and the reference level follows SA; otherwise
     e = min(1, exp(gain * (reference - SA)) - 1), a truncated exponential of the drop in
@@ -82,6 +82,12 @@ class Mood:
     def __post_init__(self):
         # bounded, so an append drops the value that has left the window
         self.history = deque(self.history, maxlen=self.window + 1)
+        if self.model == "sa-level":  # a new agent's SA is 0: its spawn step is noisy too
+            self.emotion = self._sa_level(self.sa)
+
+    def _sa_level(self, sa: float) -> float:
+        calm = self.sa_calm
+        return 0.0 if sa >= calm else 2.0 ** (1.0 - sa / calm) - 1.0
 
     @classmethod
     def of(cls, cfg: DriveConfig, dt: float) -> Mood:
@@ -99,8 +105,7 @@ class Mood:
         gamma, window = self.gamma, self.window
         sa = self.sa = gamma * self.sa + (1.0 - gamma) * float(r_speed)
         if self.model == "sa-level":
-            calm = self.sa_calm
-            self.emotion = 0.0 if sa >= calm else 2.0 ** (1.0 - sa / calm) - 1.0
+            self.emotion = self._sa_level(sa)
             return
         history = self.history
         history.append(sa)

@@ -57,7 +57,7 @@ WORLD_KEYS = {"drive": ("budget", "emotion", "train", "eval"),
               "drive-rollout": ("train",)}
 # Options the runner passes itself: a preset may not set them in train/eval.
 RESERVED = ("out", "resume", "force", "seed", "scenario", "method", "policy", "steps", "budget",
-            "emotion", "split", "rooms", "setup")
+            "emotion", "emotion-model", "split", "rooms", "setup")
 
 
 class PresetError(ValueError):
@@ -201,9 +201,8 @@ def eval_emotion(entry: str, where: str = "preset") -> tuple[str, str | None]:
     (the mode, then the emotion model, as `oih drive eval` names its default folder)."""
     from sumo_nets.config import EMOTION_MODELS, EMOTION_MODES
 
-    mode, _, model = entry.partition("-")
-    if mode not in EMOTION_MODES or (model and model not in EMOTION_MODELS) \
-            or (model and mode == "off"):
+    mode, dash, model = entry.partition("-")
+    if mode not in EMOTION_MODES or (dash and (model not in EMOTION_MODELS or mode == "off")):
         raise PresetError(f"{where}: unknown eval emotion {entry!r}: a mode "
                           f"({', '.join(EMOTION_MODES)}), optionally '-' and an emotion model "
                           f"({', '.join(EMOTION_MODELS)}) after a mode other than off")

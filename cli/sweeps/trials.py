@@ -110,11 +110,19 @@ def _steps(preset: Preset, v: dict[str, Any], run: Path) -> list[Step]:
                  "--seed", str(v["seed"]), "--steps", str(v["budget"]),
                  *options_args(preset.train), "--out", str(run)]
         steps = [Step("train", train, str(run), ["--resume"])]
+        from algos.drive.eval import EvalConfig, default_out
+
+        opts = preset.eval
         for emotion in preset.emotion:
             mode, model = eval_emotion(emotion)
             chosen = ["--emotion", mode] + (["--emotion-model", model] if model else [])
-            steps.append(Step("eval", ["drive", "eval", str(run), *chosen,
-                                       *options_args(preset.eval)], str(run / "eval" / emotion)))
+            # the folder `oih drive eval` writes without --out, so a done step is found
+            cfg = EvalConfig(emotion=mode, emotion_model=model,
+                             respawn_slots=opts.get("respawn-slots"),
+                             delay_done=opts.get("delay-done"),
+                             checkpoint=str(opts.get("checkpoint", "latest")))
+            steps.append(Step("eval", ["drive", "eval", str(run), *chosen, *options_args(opts)],
+                              str(default_out(run, cfg))))
         return steps
     train = ["nav", "train", "--method", str(v["method"]), "--seed", str(v["seed"]),
              "--budget", str(v["budget"])]

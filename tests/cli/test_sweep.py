@@ -98,13 +98,18 @@ def test_dry_run_lists_the_grid_and_runs_nothing(oih, tmp_path):
     assert res.stdout.count("oih drive eval") == 12  # off, obs and act per trial
     assert "--emotion obs" in res.stdout and "--steps 20000" in res.stdout
     assert not root.exists()
-    path = tmp_path / "models.yaml"  # an eval emotion may name the emotion model too
+    # an eval emotion may name the emotion model too; each eval step expects the folder the
+    # command writes, whatever other eval options name it
+    path = tmp_path / "models.yaml"
     path.write_text("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\n"
-                    "budget: 10\nemotion: [act-sa-level, obs]\n")
+                    "budget: 10\nemotion: [act-sa-level, obs]\n"
+                    "eval: {delay-done: 25, episodes: 1}\n")
     trial, = plan(load_preset(str(path)), str(root))
-    assert [s.args[s.args.index("--emotion"):] for s in trial.steps[1:]] == [
-        ["--emotion", "act", "--emotion-model", "sa-level"], ["--emotion", "obs"]]
-    assert [Path(s.output).name for s in trial.steps[1:]] == ["act-sa-level", "obs"]
+    assert [s.args[s.args.index("--emotion"):s.args.index("--emotion") + 4]
+            for s in trial.steps[1:]] == [["--emotion", "act", "--emotion-model", "sa-level"],
+                                          ["--emotion", "obs", "--delay-done", "25"]]
+    assert [Path(s.output).name for s in trial.steps[1:]] == ["act-delay25-sa-level",
+                                                              "obs-delay25"]
     res = oih("sweep", "table-6-1", "--scale", "full", "--dry-run", "--out", root)
     assert res.stdout.count("pending") == 15 and "--steps 1000000" in res.stdout
 
@@ -125,6 +130,10 @@ def test_dry_run_lists_the_grid_and_runs_nothing(oih, tmp_path):
      "emotion: [act-calm]\n", "'act-calm'"),
     ("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\nbudget: 10\n"
      "emotion: [off-stall]\n", "'off-stall'"),
+    ("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\nbudget: 10\n"
+     "emotion: [act-]\n", "'act-'"),
+    ("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\nbudget: 10\n"
+     "eval: {emotion-model: stall}\n", "eval.emotion-model"),
 ])
 def test_malformed_preset_gets_one_line_naming_the_key(oih, tmp_path, text, key):
     path = tmp_path / "bad.yaml"

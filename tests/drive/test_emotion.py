@@ -159,6 +159,7 @@ def test_sa_level_noise_follows_how_slow_the_agent_has_been(env_factory):
     parked_e, sa, e, act_std, speed = map(np.array, zip(*rows, strict=True))
     assert parked_e.min() > 0.95
     assert e[0] > 0.9 and e[:10].min() > 0.5  # warming up: SA still near 0
+    assert act_std[0] > 0.99 * env.cfg.act_noise_std  # its first action: SA 0, e = 1
     warm = np.flatnonzero(sa >= calm)
     assert len(warm) and 40 <= warm[0] <= 70, warm[:1]  # ~5 s at 15 m/s from SA 0
     # a step's action noise follows the emotion the agent had when it chose the action

@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import json
 import math
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -539,3 +540,36 @@ def test_the_committed_records_pool_their_seeds_and_only_them():
     labels = per_run.groupby("folder")["training"].agg(set)
     assert all(len(v) == 1 for v in labels) and len(set().union(*labels)) == len(labels)
     assert "batch 2048" in next(iter(labels["drive-records-any"]))
+
+
+def test_evals_of_one_policy_pair_however_its_path_was_typed(tmp_path, monkeypatch):
+    """Table 6.3's changes pair the noisy and the emotion-off evaluation of one training run
+    by that run, recorded as typed: relative (eval off), through a symlinked sweep root
+    (eval act, as the noise preset is run) or absolute (an evaluation beside its run)."""
+    from reports.claims import check_claims
+
+    monkeypatch.chdir(tmp_path)
+    root, link = tmp_path / "root", tmp_path / "root-noise"
+    link.mkdir()
+    dirs = []
+    for seed, method in enumerate(("ippo", "ippo", "nepo", "nepo")):
+        name = f"{method}-s{seed}"
+        for emotion, lost, where in (("off", 0, Path("root")), ("act", seed + 1, link)):
+            rows_ = [row(0, f"a{k}", "success" if k < 8 - lost else "crash", 1.0, 30.0)
+                     for k in range(10)]
+            if where == link and not (link / name).exists():
+                (link / name).symlink_to(root / name)
+            dirs.append(trained_eval(where, name, rows_, method=method, seed=seed,
+                                     emotion=emotion))
+    beside = trained_eval(tmp_path.resolve() / "root", "nepo-s2", ROWS_A, method="nepo",
+                          seed=2, inside=False, emotion="obs")
+    per_run = drive_runs_frame(dirs + [beside])
+    sources = per_run.groupby("source")["emotion"].apply(sorted).to_dict()
+    assert sources == {str((root / f"{m}-s{s}").resolve()):
+                       sorted(["act", "off"] + (["obs"] if s == 2 else []))
+                       for s, m in enumerate(("ippo", "ippo", "nepo", "nepo"))}
+    entry = {"source": "s", "match": {}, "claims": [
+        {"metric": "success_rate", "a": "nepo", "direction": "less", "b": "ippo",
+         "degradation": "act"}]}
+    (v,) = check_claims(per_run, entry)
+    assert v.a == pytest.approx([-0.3, -0.4]) and v.b == pytest.approx([-0.1, -0.2])
