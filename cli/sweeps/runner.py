@@ -51,7 +51,8 @@ def read_manifest(root: Path) -> dict[str, Any]:
 
 def check_same_sweep(root: Path, preset: Preset, trials: list[Trial]) -> None:
     """Refuse a ROOT whose started trials were run with other commands (another preset,
-    scale or budget): skipping them as complete would mix two experiments."""
+    scale or budget): skipping them as complete would mix two experiments. Steps appended
+    to a trial's (a new evaluation of the same trained policy) change none of what ran."""
     old = read_manifest(root)
     if not old:
         return
@@ -62,8 +63,9 @@ def check_same_sweep(root: Path, preset: Preset, trials: list[Trial]) -> None:
     before = {t.get("name"): t.get("steps") for t in old.get("trials", [])
               if isinstance(t, dict)}
     for t in trials:
+        ran = [s["args"] for s in before.get(t.name) or []]
         if t.name in before and trial_status(t) != "pending" and \
-                [s["args"] for s in before[t.name] or []] != [s.args for s in t.steps]:
+                [s.args for s in t.steps[:len(ran)]] != ran:
             raise UserError(f"trial {t.name} in {root} was run with other commands (the "
                             "preset changed); choose another --out or remove "
                             f"{root / t.name}")

@@ -253,6 +253,31 @@ def test_sigterm_interrupts_the_running_commands_cleanly(tmp_path):
     assert manifest["trials"][0]["status"] == "interrupted"
 
 
+def test_a_root_takes_evaluations_appended_to_its_trials_and_refuses_other_changes(tmp_path):
+    from cli.sweeps.runner import Manifest, UserError, check_same_sweep
+
+    def noise_preset(emotions, budget=20000):
+        path = tmp_path / "noise.yaml"
+        path.write_text("world: drive\ngrid: {scenario: [t-intersection], method: [ippo], "
+                        f"seed: [0]}}\nbudget: {budget}\nemotion: {json.dumps(emotions)}\n")
+        return load_preset(str(path))
+
+    root = tmp_path / "root"
+    first = noise_preset(["off", "act"])
+    trials = plan(first, root)
+    for step in trials[0].steps:
+        _fake_run(Path(step.output), "complete")
+    Manifest(root, first, trials, "local").update(trials[0].name, status="complete")
+    more = noise_preset(["off", "act", "act-sa-level"])
+    longer = plan(more, root)
+    assert trial_status(longer[0]) == "partial"
+    check_same_sweep(root, more, longer)  # only the new evaluation is to run
+    assert [command_for(s) is None for s in longer[0].steps] == [True, True, True, False]
+    for changed in (noise_preset(["act", "off"]), noise_preset(["off", "act"], budget=30000)):
+        with pytest.raises(UserError, match="was run with other commands"):
+            check_same_sweep(root, changed, plan(changed, root))
+
+
 def test_a_root_is_not_reused_for_another_preset_or_changed_commands(oih, tmp_path):
     root = tmp_path / "root"
     assert oih("sweep", rollout_preset(tmp_path, seeds=(0,)), "--out", root).returncode == 0
