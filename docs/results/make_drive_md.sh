@@ -4,6 +4,8 @@
 #   oih drive eval RUN --emotion obs|act --episodes 10 --workers 1   # IPPO and NePO (table 6.3)
 #   oih drive eval RUN --episodes 30 --workers 1 --out RUN/eval/off-e30   # IPPO, CoPO, NePO
 #   oih drive eval RUN --emotion act --emotion-model peak-drop --episodes 10 --workers 1  # seed 0
+#   mkdir runs/drive-noise-5 && ln -s "$PWD"/runs/drive-results-5/t-intersection-{ippo,nepo}-s* runs/drive-noise-5/
+#   oih sweep drive-results-noise --scale full --out runs/drive-noise-5   # + eval/*-sa-level
 #   bash docs/results/export_records.sh runs/drive-results-5 docs/results/drive-records
 # Tables: `oih report table` (mean ± 95 % t-interval over seeds, the thesis' numbers beside
 # ours, and each claimed ordering tested); curves: `oih drive curves`. The page is built from
@@ -76,6 +78,19 @@ records_table() {
   oih report table $(for m in ippo nepo; do for e in off obs act; do evals "$RECORDS" $m $e; done; done) \
     --thesis table-6-3
   echo
+  if ls "$RECORDS"/*/eval/act-sa-level/episodes.csv > /dev/null 2>&1; then
+    echo "### Table 6.3 under the sa-level emotion model"
+    echo
+    echo "The same checkpoints and episodes with the noise as an inverse function of SA's level"
+    echo "(\`--emotion-model sa-level\`: e = 2^(1 − SA/0.5) − 1 below SA 0.5; in"
+    echo "eval/obs-sa-level and eval/act-sa-level, \`oih sweep drive-results-noise\`), beside the"
+    echo "same emotion-off evaluations. The changes of table 6.3's claims pair each training"
+    echo "run's noisy evaluation with its own emotion-off one."
+    echo
+    oih report table $(for m in ippo nepo; do for e in off obs-sa-level act-sa-level; do
+      evals "$RECORDS" $m $e; done; done) --thesis table-6-3
+    echo
+  fi
   if ls "$RECORDS"/*/eval/act-peak-drop/episodes.csv > /dev/null 2>&1; then
     echo "The act noise under the ablation emotion model (\`--emotion-model peak-drop\`, in"
     echo "eval/act-peak-drop), beside the default model's (stall), for the runs evaluated both"

@@ -531,7 +531,8 @@ def test_the_committed_records_pool_their_seeds_and_only_them():
     per_run["eval"] = [Path(p).name for p in per_run["path"]]
     keys = [c for c in per_run.columns if c in
             ("scenario", "method", "emotion", "horizon", "cut", "agents", "irrational",
-             "life_cap", "respawn", "delay_done", "checkpoint", "actions", "training")]
+             "life_cap", "respawn", "delay_done", "emotion_model", "checkpoint", "actions",
+             "training")]
     for _, group in per_run.groupby(keys, dropna=False):
         assert group["folder"].nunique() == 1, group["path"].tolist()
     for (_, method, name), group in per_run.groupby(["folder", "method", "eval"]):
