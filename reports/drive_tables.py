@@ -226,8 +226,14 @@ def drive_summary(run_dirs: Iterable[str | Path | DriveRun],
     """
     keys = group_keys(group_by)
     runs = load_runs(run_dirs)
-    out = aggregate(drive_runs_frame(runs, keys), keys, METRICS)
+    per_run = drive_runs_frame(runs, keys)
+    out = aggregate(per_run, keys, METRICS)
     out.attrs["key_labels"] = [key_label(k, runs) for k in keys]
+    # two evaluations of one policy in a row (eval/off and eval/off-e30, say) are not two
+    # seeds: the row's interval is then not over seeds, and the note says so
+    own = per_run["source"].where(per_run["source"] != "-", per_run["path"])
+    out["policies"] = own.groupby([per_run[k] for k in keys], sort=False,
+                                  dropna=False).nunique()
     return out
 
 
@@ -278,11 +284,19 @@ def summary_note(summary: pd.DataFrame, base: str = TABLE_NOTE) -> str:
     # nor is an emotion model no row names (emotion off everywhere, or not recorded)
     shared = {k: v for k, v in _shared_env(summary).items()
               if (k, v) not in (("training", NO_TRAINING), ("emotion_model", "-"))}
-    if not shared:
-        return base
-    said = ", ".join(f"{ENV_TEXT[k]} {'not recorded' if v == '-' else v}"
-                     for k, v in shared.items())
-    return f"{base} Env settings of every row: {said}."
+    note = base
+    if shared:
+        said = ", ".join(f"{ENV_TEXT[k]} {'not recorded' if v == '-' else v}"
+                         for k, v in shared.items())
+        note = f"{base} Env settings of every row: {said}."
+    if "policies" in summary.columns:
+        repeated = [f"{' / '.join(map(str, idx[:3]))} ({r} evaluations of {n} policies)"
+                    for idx, r, n in zip(summary.index, summary["runs"], summary["policies"],
+                                         strict=True) if n < r]
+        if repeated:
+            note += (" Warning: rows that evaluate one training run more than once, so that "
+                     f"their Runs and intervals are not over seeds: {'; '.join(repeated)}.")
+    return note
 
 
 def format_summary(summary: pd.DataFrame) -> pd.DataFrame:

@@ -574,3 +574,18 @@ def test_evals_of_one_policy_pair_however_its_path_was_typed(tmp_path, monkeypat
          "degradation": "act"}]}
     (v,) = check_claims(per_run, entry)
     assert v.a == pytest.approx([-0.3, -0.4]) and v.b == pytest.approx([-0.1, -0.2])
+
+
+def test_a_row_holding_two_evaluations_of_one_policy_is_flagged(tmp_path, runs):
+    # eval/off and a re-evaluation beside it of the same training run, and another seed:
+    # three runs, two policies; the note says the row's interval is not over seeds
+    a = trained_eval(tmp_path, "a-train", ROWS_A)
+    again = trained_eval(tmp_path, "a-train", ROWS_B, inside=False)
+    b = trained_eval(tmp_path, "b-train", ROWS_B, seed=1)
+    summary = drive_summary([a, again, b])
+    assert summary["runs"].tolist() == [3] and summary["policies"].tolist() == [2]
+    assert "t-intersection / ippo / off (3 evaluations of 2 policies)" in summary_note(summary)
+    # distinct seeds, and runs that evaluate no training run (rollouts), are not flagged
+    assert "Warning" not in summary_note(drive_summary([a, b]))
+    assert drive_summary(runs)["policies"].tolist() == drive_summary(runs)["runs"].tolist()
+    assert "Warning" not in summary_note(drive_summary(runs))
