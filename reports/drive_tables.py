@@ -290,9 +290,11 @@ def summary_note(summary: pd.DataFrame, base: str = TABLE_NOTE) -> str:
                          for k, v in shared.items())
         note = f"{base} Env settings of every row: {said}."
     if "policies" in summary.columns:
-        repeated = [f"{' / '.join(map(str, idx[:3]))} ({r} evaluations of {n} policies)"
-                    for idx, r, n in zip(summary.index, summary["runs"], summary["policies"],
-                                         strict=True) if n < r]
+        # a row is named by its group keys, not by the settings behind them
+        grouped = [i for i, k in enumerate(summary.index.names) if k not in TABLE_SETTINGS]
+        repeated = [f"{' / '.join(str(idx[i]) for i in grouped)} ({r} evaluations of {n} "
+                    "policies)" for idx, r, n in zip(summary.index, summary["runs"],
+                                                    summary["policies"], strict=True) if n < r]
         if repeated:
             note += (" Warning: rows that evaluate one training run more than once, so that "
                      f"their Runs and intervals are not over seeds: {'; '.join(repeated)}.")
