@@ -432,9 +432,14 @@ class CachedViews:
         if self.has_rgb:
             obs["rgb"] = np.array(self._d["rgb"][state])
         if self.has_features:
-            f = self._d["features"][state].astype(np.float32)
-            obs["features"] = pooled_vector(f) if self.features == "pooled" else f
+            obs["features"] = np.asarray(self.raw_features(state), np.float32)
         return obs
+
+    def raw_features(self, state: int) -> np.ndarray:
+        """The `features` observation of `state` before its cast to float32: the cached
+        float16 map (a view, not to be written), or the pooled vector."""
+        f = self._d["features"][state]
+        return pooled_vector(f.astype(np.float32)) if self.features == "pooled" else f
 
     def rgb(self, state: int) -> np.ndarray | None:
         return np.array(self._d["rgb"][state]) if self.has_rgb else None

@@ -206,6 +206,12 @@ class ObjectNavEnv(gym.Env):
         )
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        info = self.begin(seed=seed, options=options)
+        return self._observe(), info
+
+    def begin(self, *, seed: int | None = None, options: dict | None = None) -> dict:
+        """`reset` without building the observation: its info (a batched env reads the
+        features of many envs with `raw_features` and casts them at once)."""
         super().reset(seed=seed)
         ep = self._pick(options)
         self.episode = ep
@@ -220,10 +226,16 @@ class ObjectNavEnv(gym.Env):
         self._steps = 0
         self._done = False
         self._shortest = int(self._dist[self._state]) + 1
-        return self._observe(), self._info(False)
+        return self._info(False)
 
     # ---- stepping -------------------------------------------------------------------
     def step(self, action):
+        reward, terminated, truncated, info = self.advance(action)
+        return self._observe(), reward, terminated, truncated, info
+
+    def advance(self, action) -> tuple[float, bool, bool, dict]:
+        """`step` without building the observation: (reward, terminated, truncated,
+        info)."""
         if self._done:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         a = int(action)
@@ -240,7 +252,17 @@ class ObjectNavEnv(gym.Env):
         reward = SUCCESS_REWARD if success else STEP_PENALTY
         truncated = not terminated and self._steps >= self.config.max_steps
         self._done = terminated or truncated
-        return self._observe(), reward, terminated, truncated, self._info(success)
+        return reward, terminated, truncated, self._info(success)
+
+    @property
+    def target_index(self) -> int:
+        """The current target's category index (the observation's ``target``)."""
+        return self._target
+
+    def raw_features(self) -> np.ndarray:
+        """The current state's ``features`` in the cache's own dtype (float16 for a map;
+        the observation casts it to float32). Cached envs with encoder features only."""
+        return self.views.raw_features(self._state)
 
     def _observe(self) -> dict:
         obs = self.views.observe(self._state)

@@ -28,7 +28,11 @@ class Chain:
     def __init__(self):
         self.inputs: list[Tensor] = []
         self.states: list[Tensor] = []
-        self.gate_grads: list[Tensor | None] = []
+        self.gate_grads: Tensor | None = None
+        """[steps, n, 4H]: each step's backward writes its gate gradients in its row (the
+        first backward is the last step's, which sizes it), so that the weight gradients
+        multiply them without first concatenating them (a copy of them all)."""
+        self.has_grad: list[bool] = []
         self.tables: tuple[Tensor, ...] | None = None
         """What the model computes once per chain (`NavNet`: the gates' share of every
         target and previous action, and the input columns of the rest)."""
@@ -58,7 +62,7 @@ class _Step(torch.autograd.Function):
         ctx.chain, ctx.index = chain, len(chain.inputs)
         chain.inputs.append(x.detach())
         chain.states.append(h.detach())
-        chain.gate_grads.append(None)
+        chain.has_grad.append(False)
         return o * tanh_c, c_new
 
     @staticmethod
@@ -69,10 +73,16 @@ class _Step(torch.autograd.Function):
         dct = dh * o * (1 - tanh_c * tanh_c)
         if dc is not None:
             dct = dct + dc
-        dgates = torch.cat([dct * g * i * (1 - i), dct * c * f * (1 - f),
-                            dct * i * (1 - g * g), dh * tanh_c * o * (1 - o)], 1)
         chain = ctx.chain
-        chain.gate_grads[ctx.index] = dgates
+        if chain.gate_grads is None:
+            chain.gate_grads = dct.new_empty(ctx.index + 1, dct.shape[0], 4 * dct.shape[1])
+        dgates = chain.gate_grads[ctx.index]
+        di, df, dg, do = dgates.chunk(4, 1)  # written in place, torch's gate order
+        torch.mul(dct * g * i, 1 - i, out=di)
+        torch.mul(dct * c * f, 1 - f, out=df)
+        torch.mul(dct * i, 1 - g * g, out=dg)
+        torch.mul(dh * tanh_c * o, 1 - o, out=do)
+        chain.has_grad[ctx.index] = True
         need = ctx.needs_input_grad
         dx = dgates @ w_x if need[0] else None
         dh_prev = dgates @ w_hh if need[2] else None
@@ -85,10 +95,14 @@ class _Step(torch.autograd.Function):
 
 def _weight_grads(chain: Chain) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     """Gradients of w_x, w_hh, b_ih and b_hh summed over the chain's steps."""
-    done = [k for k, gr in enumerate(chain.gate_grads) if gr is not None]
-    grads = torch.cat([chain.gate_grads[k] for k in done])
-    x = torch.cat([chain.inputs[k] for k in done])
-    h = torch.cat([chain.states[k] for k in done])
+    grads = chain.gate_grads
+    for k in range(len(grads)):
+        if not chain.has_grad[k]:  # a step the loss does not reach adds nothing
+            grads[k].zero_()
+    steps = len(grads)
+    grads = grads.flatten(0, 1)
+    x = torch.cat(chain.inputs[:steps])
+    h = torch.cat(chain.states[:steps])
     bias = grads.sum(0)
-    chain.gate_grads = [None] * len(chain.gate_grads)
+    chain.gate_grads, chain.has_grad = None, [False] * len(chain.has_grad)
     return grads.t() @ x, grads.t() @ h, bias, bias.clone()

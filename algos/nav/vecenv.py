@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import torch
 
 from navsim.env import NavConfig, ObjectNavEnv
 
@@ -63,7 +64,8 @@ class VecNavEnv:
         self.envs = [ObjectNavEnv(NavConfig(**options)) for _ in range(n)]
         self.n = n
         self.feature_shape = _features_shape(self.envs[0])
-        self.features = np.zeros((n, *self.feature_shape), np.float32)
+        self._raw: np.ndarray | None = None  # the slots' features, the cache's dtype
+        self._features: np.ndarray | None = None  # their float32 cast, made when read
         self.targets = np.zeros(n, np.int64)
         self.first = np.ones(n, bool)  # the slot's current observation starts an episode
         self.active = np.zeros(n, bool)
@@ -72,27 +74,43 @@ class VecNavEnv:
         self.info: list[dict | None] = [None] * n
         if seeds is not None:
             for i in range(n):
-                self._start(i, self.envs[i].reset(seed=int(seeds[i])))
+                self._start(i, self.envs[i].begin(seed=int(seeds[i])))
 
-    def _start(self, i: int, reset) -> None:
-        obs, info = reset
-        self._observe(i, obs)
+    @property
+    def features(self) -> np.ndarray:
+        """Every slot's current features [n, ...], float32. A new array after every change,
+        so what a caller took of an earlier observation never changes; the cached float16
+        rows are cast together, once per read (one cast per env costs more than the env
+        step)."""
+        if self._raw is None:  # no slot has started an episode yet
+            return np.zeros((self.n, *self.feature_shape), np.float32)
+        if self._features is None:
+            self._features = torch.from_numpy(self._raw).float().numpy()
+        return self._features
+
+    def _start(self, i: int, info: dict) -> None:
+        self._observe(i)
         self.info[i] = info
         self.first[i], self.active[i] = True, True
         self._steps[i], self._return[i] = 0, 0.0
 
-    def _observe(self, i: int, obs: dict) -> None:
-        self.features[i] = obs["features"]
-        self.targets[i] = obs["target"]
+    def _observe(self, i: int) -> None:
+        env = self.envs[i]
+        raw = env.raw_features()
+        if self._raw is None:
+            self._raw = np.zeros((self.n, *self.feature_shape), raw.dtype)
+        self._raw[i] = raw
+        self._features = None
+        self.targets[i] = env.target_index
 
     def assign(self, i: int, episode, seed: int) -> None:
         """Start slot i on a given episode (evaluation's fixed lists; call it after a step,
         before the observation is read)."""
-        self._start(i, self.envs[i].reset(seed=seed, options={"episode": episode}))
+        self._start(i, self.envs[i].begin(seed=seed, options={"episode": episode}))
 
     def restart(self, i: int) -> None:
         """Start slot i's next training episode (after `step_no_reset` ended one)."""
-        self._start(i, self.envs[i].reset())
+        self._start(i, self.envs[i].begin())
 
     def idle(self, i: int) -> None:
         """Slot i takes no further episodes (its actions are ignored)."""
@@ -108,15 +126,15 @@ class VecNavEnv:
         return self._step(actions, auto_reset=False)
 
     def _step(self, actions, auto_reset: bool):
-        # new arrays each step: what a caller took of the last observation never changes
-        self.features, self.targets = self.features.copy(), self.targets.copy()
+        # a new array each step: what a caller took of the last observation never changes
+        self.targets = self.targets.copy()
         rewards = np.zeros(self.n, np.float32)
         done = np.zeros(self.n, bool)
         ended: list[EpisodeEnd] = []
         self.first[:] = False
         for i in np.flatnonzero(self.active):
             env = self.envs[i]
-            obs, r, term, trunc, info = env.step(int(actions[i]))
+            r, term, trunc, info = env.advance(int(actions[i]))
             rewards[i] = r
             self._steps[i] += 1
             self._return[i] += r
@@ -125,14 +143,14 @@ class VecNavEnv:
                 done[i] = True
                 ended.append(EpisodeEnd(int(i), info, int(self._steps[i]),
                                         float(self._return[i]), bool(trunc),
-                                        np.asarray(obs["features"], np.float32) if trunc
-                                        else None))
+                                        np.asarray(env.raw_features(), np.float32)
+                                        if trunc else None))
                 if auto_reset:
-                    self._start(i, env.reset())
+                    self._start(i, env.begin())
                 else:
                     self.active[i] = False
             else:
-                self._observe(i, obs)
+                self._observe(i)
         return rewards, done, ended
 
     def close(self) -> None:
