@@ -85,7 +85,7 @@ class VecNavEnv:
         if self._raw is None:  # no slot has started an episode yet
             return np.zeros((self.n, *self.feature_shape), np.float32)
         if self._features is None:
-            self._features = torch.from_numpy(self._raw).float().numpy()
+            self._features = torch.from_numpy(self._raw).to(torch.float32, copy=True).numpy()
         return self._features
 
     def _start(self, i: int, info: dict) -> None:
