@@ -143,3 +143,12 @@ class GVEHead(nn.Module):
     def forward(self, features: Tensor, node_words: Tensor) -> Tensor:
         """features (B, feat_dim), node_words (n, word_dim) -> Q (B, out_dim)."""
         return self.out(self.node_embedding(features, node_words).flatten(1))
+
+    def readout(self, features: Tensor, node_words: Tensor, w: Tensor) -> Tensor:
+        """Q wᵀ for a readout w (k, out_dim) -> (B, k): eq 4.5's W1·Q without Q. Q is
+        affine in the flattened node embedding e, so Q wᵀ = e (W_outᵀ wᵀ) + b_out wᵀ:
+        the (n · node_dim) × out_dim product is taken once per batch, not once per
+        sample (it was half of a GVE training frame's products). Equal to
+        ``forward(...) @ w.T`` up to rounding."""
+        e = self.node_embedding(features, node_words).flatten(1)
+        return e @ (self.out.weight.t() @ w.t()) + self.out.bias @ w.t()

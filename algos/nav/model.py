@@ -267,8 +267,8 @@ class NavNet(nn.Module):
         (not ForeSI's: its critic attends over the episode, `foresi.episode_values`)."""
         v = self.critic(hidden).reshape(-1)
         if "gve" in self.parts:
-            q = self.gve(self.pooled(features), self.word_vectors(self.nodes))
-            v = v + self.gve_value(q).reshape(-1)
+            v = v + self.gve.readout(self.pooled(features), self.word_vectors(self.nodes),
+                                     self.gve_value.weight).reshape(-1)
         return v
 
     def forward(self, *args, part: str = "step"):

@@ -80,6 +80,32 @@ def test_broadcast_split_equals_explicit_concatenation():
     assert (fast > 0).any()  # not all clipped by the ReLU: the comparison is not trivial
 
 
+def test_gve_readout_is_w1_times_q_with_the_same_gradients():
+    """The critic's V_gve = W1·Q (eq 4.5), taken without Q (`GVEHead.readout`), equals W1
+    applied to the encoder's Q, and so do the gradients of every parameter and of W1."""
+    torch.manual_seed(3)
+    head = GVEHead(random_prior(n=9), feat_dim=16, word_dim=12, node_dim=8, out_dim=10)
+    head.double()
+    with torch.no_grad():
+        head.channel_logits.normal_()
+    f = torch.randn(5, 16, dtype=torch.float64)
+    words = torch.randn(9, 12, dtype=torch.float64)
+    w1 = torch.randn(1, 10, dtype=torch.float64, requires_grad=True)
+    weights = torch.rand(5, dtype=torch.float64)  # a loss that weighs the samples apart
+
+    def grads(v):
+        params = [*head.parameters(), w1]
+        return v, torch.autograd.grad((weights * v.reshape(-1)).sum(), params)
+
+    v_fast, g_fast = grads(head.readout(f, words, w1))
+    v_ref, g_ref = grads(head(f, words) @ w1.t())
+    assert v_fast.shape == (5, 1)
+    torch.testing.assert_close(v_fast, v_ref)
+    for a, b in zip(g_fast, g_ref, strict=True):
+        torch.testing.assert_close(a, b)
+    assert v_ref.std() > 0  # the samples' values differ: the comparison is not of constants
+
+
 def test_gve_shapes_finite_and_gradients_reach_channels_and_words(
         assert_gradient_matches_central_differences):
     """d ‖Q‖² / d (channel logits, words) equals the central difference (float64), and the
