@@ -89,7 +89,8 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
                 overlap: str = typer.Option("off", help="on | off | both: train with "
                                                         "--overlap (collect the next "
                                                         "fragment while learning)"),
-                envs: int = typer.Option(32, help="nav: envs per learner process"),
+                envs: str = typer.Option("32", help="nav: envs per learner process; "
+                                                    "comma-separated to compare"),
                 rollout: int = typer.Option(20, help="nav: steps per env between updates"),
                 threads: str = typer.Option("1", help="nav: torch threads per process; "
                                                       "comma-separated to compare"),
@@ -102,16 +103,16 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
     one row each, and the fastest setting of each method is printed (goals: ippo >= 8000,
     nepo >= 5000 agent-steps/s). With --world nav: A3C training frames/s on the cached
     env, with the env-only rate beside it (goals on a 2-core machine: a3c >= 10,000,
-    gve >= 5,000, savn >= 3,000 frames/s); several methods, worker or thread counts are
-    measured one after another. Both worlds print the matrix-product roofline beside the
-    rate: FLOPs per frame (nav) or per learner agent-step (drive), the machine's best
+    gve >= 5,000, savn >= 3,000 frames/s); several methods, worker, thread or env counts
+    are measured one after another. Both worlds print the matrix-product roofline beside
+    the rate: FLOPs per frame (nav) or per learner agent-step (drive), the machine's best
     one-thread product rate, the rate they allow (bound_...) and the share reached
     (train_over_bound)."""
     choice(world, ["drive", "nav"], "world")
     counts = int_list(workers, "--workers")
     if world == "nav":
-        _train_nav(method or "a3c", counts, int_list(threads, "--threads"), envs, rollout,
-                   seconds, seed, as_json)
+        _train_nav(method or "a3c", counts, int_list(threads, "--threads"),
+                   int_list(envs, "--envs"), rollout, seconds, seed, as_json)
         return
     from algos.drive.bench import bench_train
     from algos.drive.train import METHODS, TrainConfig
@@ -170,8 +171,8 @@ def _fastest(results: list[dict], rate: str = "train_agent_steps_per_s") -> list
     return list(best.values())
 
 
-def _train_nav(methods: str, workers: list[int], threads: list[int], envs: int, rollout: int,
-               seconds: float, seed: int, as_json: bool) -> None:
+def _train_nav(methods: str, workers: list[int], threads: list[int], envs: list[int],
+               rollout: int, seconds: float, seed: int, as_json: bool) -> None:
     from algos.nav.bench import bench_train_nav
     from algos.nav.config import NavTrainConfig
     from algos.nav.model import METHODS
@@ -183,20 +184,21 @@ def _train_nav(methods: str, workers: list[int], threads: list[int], envs: int, 
             raise UserError("random does not train; bench a learning method")
     positive(seconds, "--seconds")
     results = []
+    settings = [(w, t, n) for n in envs for w in workers for t in threads]
     for m in names:
-        flops = None  # counted once per method: workers and threads do not change it
-        for w in workers:
-            for t in threads:
-                if len(names) * len(workers) * len(threads) > 1:
-                    typer.echo(f"bench train: {m}, {w} workers, {t} threads ...", err=True)
-                cfg = NavTrainConfig(method=m, seed=seed, workers=w, envs=envs, rollout=rollout,
-                                     threads=t, rooms=("bathroom", "kitchen"))
-                results.append(bench_train_nav(cfg, seconds, flops))
-                flops = results[-1].pop("flops_per_frame")
+        flops = {}  # per env count: workers and threads do not change it
+        for w, t, n in settings:
+            if len(names) * len(settings) > 1:
+                typer.echo(f"bench train: {m}, {w} workers, {t} threads, {n} envs ...",
+                           err=True)
+            cfg = NavTrainConfig(method=m, seed=seed, workers=w, envs=n, rollout=rollout,
+                                 threads=t, rooms=("bathroom", "kitchen"))
+            results.append(bench_train_nav(cfg, seconds, flops.get(n)))
+            flops[n] = results[-1].pop("flops_per_frame")
     _print_settings(results, "train_frames_per_s", as_json,
                     lambda r: f"fastest {r['method']}: {r['train_frames_per_s']} frames/s "
-                              f"with {r['workers']} workers x {r['threads']} threads "
-                              f"(env only {r['env_frames_per_s']})")
+                              f"with {r['workers']} workers x {r['threads']} threads x "
+                              f"{r['envs']} envs (env only {r['env_frames_per_s']})")
 
 
 def _print(res: dict, as_json: bool) -> None:

@@ -55,3 +55,10 @@ def test_bench_all_refuses_a_bad_out_before_running_anything(oih_inprocess, tmp_
     code, out, err = oih_inprocess("bench", "all", "--out", tmp_path / "bench.txt")
     assert code == 2 and out == "" and err.startswith("error: ") and ".md" in err
     assert len(err.strip().splitlines()) == 1 and not (tmp_path / "bench.txt").exists()
+
+
+def test_bench_train_nav_refuses_a_bad_env_count_before_running_anything(oih_inprocess):
+    for bad, why in (("32,0", "must be a positive number"), ("32,x", "comma-separated")):
+        code, out, err = oih_inprocess("bench", "train", "--world", "nav", "--envs", bad)
+        assert code == 2 and out == "" and err.startswith("error: ") and why in err, err
+        assert len(err.strip().splitlines()) == 1
