@@ -115,6 +115,14 @@ def default_dir(resolution: int) -> Path:
     return truth.nav_cache_dir() / f"views-r{resolution}"
 
 
+def identity(resolution: int, cache_dir: str | Path | None = None) -> dict[str, str | None]:
+    """What a run trained on: the cache's fingerprint and its encoder's (None where the
+    cache has no manifest), recorded in a training run's run.json."""
+    man = _manifest(Path(cache_dir) if cache_dir else default_dir(resolution)) or {}
+    return {"fingerprint": man.get("fingerprint"),
+            "encoder": (man.get("settings") or {}).get("encoder")}
+
+
 def _manifest(path: Path) -> dict | None:
     file = Path(path) / "manifest.json"
     if not file.is_file():

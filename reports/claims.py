@@ -37,7 +37,7 @@ import pandas as pd
 
 from reports.drive_tables import COLUMNS
 from reports.records import RunDirError
-from reports.runs import TABLE_SETTINGS
+from reports.runs import MOOT, TABLE_SETTINGS
 
 ALPHA = 0.05
 DIRECTIONS = {"less": "<", "greater": ">"}
@@ -49,7 +49,7 @@ ENV_TEXT = {"scenario": "scenario", "horizon": "horizon", "cut": "cut", "agents"
             "delay_done": "delay_done", "emotion_model": "emotion model",
             "checkpoint": "checkpoint",
             "actions": "actions", "split": "split", "setup": "setup", "starts": "starts",
-            "rooms": "rooms", "training": "training"}
+            "rooms": "rooms", "training": "training", "evaluation": "evaluation"}
 
 
 def thesis_claims() -> dict:
@@ -167,6 +167,19 @@ def _by_context(rows: pd.DataFrame, context: list[str]):
     return rows.groupby(context, sort=False)
 
 
+def _spread_moot(frame: pd.DataFrame, context: list[str]) -> pd.DataFrame:
+    """A row whose context value is moot (`reports.runs.MOOT`, "": a nav random run has
+    no training settings) stands in every context the other rows name: one copy per
+    value of that column, so the baseline is tested against each budget's runs."""
+    for col in context:
+        moot = frame[col].astype(str) == MOOT
+        values = list(dict.fromkeys(frame.loc[~moot, col].astype(str)))
+        if moot.any() and values:
+            copies = [frame[moot].assign(**{col: v}) for v in values]
+            frame = pd.concat([frame[~moot], *copies], ignore_index=True)
+    return frame
+
+
 def _context(entry: dict, frame: pd.DataFrame) -> list[str]:
     return [c for c in entry.get("context", CONTEXT) if c in frame.columns]
 
@@ -182,6 +195,7 @@ def check_claims(frame: pd.DataFrame, entry: dict) -> list[Verdict]:
             frame = frame[frame[key].astype(str) == str(value)]
     level_emotion = (entry.get("match") or {}).get("emotion")
     context = _context(entry, frame)
+    frame = _spread_moot(frame, context)
     verdicts = []
     for raw in entry["claims"]:
         claim = Claim(**raw)

@@ -9,6 +9,9 @@
 
 A run's value is over its episodes; a group's cell is the mean over its runs ± their
 sample std (ddof=1), a run whose value is undefined (no episode with L* >= 5) left out.
+Runs share a group only when they also share the training and evaluation settings that
+differ between the table's runs (`reports.nav_settings`: A3C after 15 minutes and after
+600k frames are two rows, not six seeds of one).
 """
 
 from __future__ import annotations
@@ -20,19 +23,23 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from reports.nav_settings import settings_columns
 from reports.result_table import CI_NOTE, MISSING, Metric, ResultTable, mean_and_std, mean_std
-from reports.runs import NavRun, load_nav_run
+from reports.runs import MOOT, NavRun, load_nav_run
 
 ROOM_ORDER = ("bathroom", "bedroom", "kitchen", "living_room")  # the thesis' table 4.4 order
 LONG = 5  # SR>5 and SPL>5 use episodes with L* >= LONG
 NAV_METRIC_KEYS = ("SPL", "SR", "SPL>5", "SR>5")
 NAV_METRICS = [Metric(k, k, 2, True) for k in NAV_METRIC_KEYS]
-# A group's key columns (`nav_group`) in the summary table; the per-room table has all but
-# "rooms", and `oih report table` heads them capitalised.
-GROUP_COLUMNS = ("method", "split", "setup", "starts", "rooms")
-ROOM_TABLE_KEYS = ["method", "split", "setup", "starts"]
-RESULT_KEYS = ["Method", "Split", "Setup", "Starts", "Rooms"]
-RESULT_CONTEXT = ["Split", "Setup", "Starts", "Rooms"]  # rows sharing these compete for "best"
+# A group's key columns (`nav_group`, then the training and evaluation settings that differ
+# between the table's runs, `reports.nav_settings`) in the summary table; the per-room table
+# has all but "rooms", and `oih report table` heads them capitalised. The two settings
+# columns are shown only where some runs differ in them.
+GROUP_COLUMNS = ("method", "split", "setup", "starts", "rooms", "training", "evaluation")
+SETTINGS_COLUMNS = ("training", "evaluation")
+ROOM_TABLE_KEYS = ["method", "split", "setup", "starts", "training", "evaluation"]
+RESULT_KEYS = [c.capitalize() for c in GROUP_COLUMNS]
+RESULT_CONTEXT = RESULT_KEYS[1:]  # rows sharing these compete for "best"
 # The start rule of a run recorded before the rule was (every start was far then).
 LEGACY_STARTS = "far"
 DECIMALS = 2
@@ -76,19 +83,42 @@ def _loaded(runs: Iterable[str | Path | NavRun]) -> list[NavRun]:
     return [item if isinstance(item, NavRun) else load_nav_run(item) for item in runs]
 
 
-def _groups(runs: Iterable[NavRun]) -> dict[tuple, list[pd.DataFrame]]:
-    """Episodes of each run by `nav_group`, groups in the order of their first run."""
+def _keys(runs: list[NavRun]) -> list[tuple[str, ...]]:
+    """Each run's `GROUP_COLUMNS` values: `nav_group` and its settings texts."""
+    return [(*nav_group(run.config), *settings)
+            for run, settings in zip(runs, settings_columns(runs), strict=True)]
+
+
+def _groups(runs: list[NavRun]) -> dict[tuple, list[pd.DataFrame]]:
+    """Episodes of each run by `_keys`, groups in the order of their first run."""
     groups: dict[tuple, list[pd.DataFrame]] = {}
-    for run in runs:
-        groups.setdefault(nav_group(run.config), []).append(run.episodes)
+    for run, key in zip(runs, _keys(runs), strict=True):
+        groups.setdefault(key, []).append(run.episodes)
     return groups
+
+
+NO_LEARNING = "none (no learning)"
+"""How a table says the settings of a run that has none (random's)."""
+
+
+def _shown(frame: pd.DataFrame) -> pd.DataFrame:
+    """`frame` without the settings columns in which no run differs, and with random's
+    moot settings named."""
+    cols = [c for c in frame.columns if c.lower() in SETTINGS_COLUMNS]
+    same = [c for c in cols if set(frame[c].astype(str)) <= {"-", MOOT}]
+    frame = frame.drop(columns=same)
+    for c in cols:
+        if c not in same:
+            frame[c] = frame[c].replace(MOOT, NO_LEARNING)
+    return frame
 
 
 def nav_runs_frame(runs: Iterable[str | Path | NavRun]) -> pd.DataFrame:
     """One row per run: `GROUP_COLUMNS`, its metrics (`nav_metrics`) and `source` (the
     run directory)."""
-    rows = [{**dict(zip(GROUP_COLUMNS, nav_group(run.config), strict=True)),
-             **nav_metrics(run.episodes), "source": str(run.path)} for run in _loaded(runs)]
+    runs = _loaded(runs)
+    rows = [{**dict(zip(GROUP_COLUMNS, key, strict=True)), **nav_metrics(run.episodes),
+             "source": str(run.path)} for run, key in zip(runs, _keys(runs), strict=True)]
     return pd.DataFrame(rows, columns=[*GROUP_COLUMNS, *NAV_METRIC_KEYS, "episodes", "source"])
 
 
@@ -112,7 +142,7 @@ def nav_tables(runs: Iterable[str | Path | NavRun]) -> tuple[pd.DataFrame, pd.Da
             if vals:
                 row[room] = f"{_cell([v[0] for v in vals])} / {_cell([v[1] for v in vals])}"
         rooms.append(row)
-    return pd.DataFrame(summary), pd.DataFrame(rooms).fillna(MISSING)
+    return _shown(pd.DataFrame(summary)), _shown(pd.DataFrame(rooms).fillna(MISSING))
 
 
 def nav_markdown(summary: pd.DataFrame, rooms: pd.DataFrame) -> str:
@@ -123,7 +153,8 @@ def nav_markdown(summary: pd.DataFrame, rooms: pd.DataFrame) -> str:
 
 def nav_csv(summary: pd.DataFrame, rooms: pd.DataFrame) -> str:
     """Both tables of `nav_tables` as one CSV: a group's summary and per-room cells."""
-    return summary.merge(rooms, on=ROOM_TABLE_KEYS).to_csv(index=False)
+    on = [c for c in ROOM_TABLE_KEYS if c in summary.columns and c in rooms.columns]
+    return summary.merge(rooms, on=on).to_csv(index=False)
 
 
 def nav_result_table(runs: Iterable[str | Path | NavRun]) -> ResultTable:
@@ -131,7 +162,7 @@ def nav_result_table(runs: Iterable[str | Path | NavRun]) -> ResultTable:
     per-run values (`ResultTable.per_run`) the thesis' orderings are tested on."""
     runs = _loaded(runs)
     groups = {key: [nav_metrics(df) for df in dfs] for key, dfs in _groups(runs).items()}
-    keys = pd.DataFrame(list(groups), columns=RESULT_KEYS)
+    keys = _shown(pd.DataFrame(list(groups), columns=RESULT_KEYS))
     means, stds, counts = {}, {}, {}
     for m in NAV_METRICS:
         values = [[r[m.key] for r in group] for group in groups.values()]
@@ -140,6 +171,7 @@ def nav_result_table(runs: Iterable[str | Path | NavRun]) -> ResultTable:
         stds[m.header] = [std for _, std in pairs]
         counts[m.header] = [sum(not math.isnan(x) for x in v) for v in values]
     return ResultTable(keys, pd.DataFrame(means), pd.DataFrame(stds),
-                       [len(r) for r in groups.values()], NAV_METRICS, RESULT_CONTEXT,
+                       [len(r) for r in groups.values()], NAV_METRICS,
+                       [c for c in RESULT_CONTEXT if c in keys.columns],
                        note=f"SPL, SR, SPL>5, SR>5 in percent: {CI_NOTE}.",
                        counts=pd.DataFrame(counts), per_run=nav_runs_frame(runs))

@@ -44,6 +44,7 @@ from algos.nav.foresi import SubgoalBuffer, SuccessTracker, noise_variance, trai
 from algos.nav.losses import a2c_loss
 from algos.nav.model import N_ACTIONS, build_model
 from algos.nav.vecenv import VecNavEnv, feature_shape
+from navsim.cache import identity as cache_identity
 from navsim.env import ObjectNavEnv
 from navsim.rollout import spl
 from reports.records import RunDir, RunDirError
@@ -380,6 +381,7 @@ def train(cfg: NavTrainConfig, out: str | Path, *, resume: bool = False, force: 
         learner = Learner(cfg)
         run = RunDir.create(out, world="nav", command="nav train", seed=cfg.seed,
                             config=asdict(cfg), force=force)
+        run.set_status("running", cache=cache_identity(cfg.resolution, cfg.cache_dir))
     value, unit = parse_budget(cfg.budget)
     with run.tracking():
         try:

@@ -17,7 +17,7 @@ table-4-1:
   # claim, and so are GVE and SAVN above A3C, so a sweep with some of the rows tests what it
   # has.
   source: "thesis table 4.1: GVE+SAVN > SAVN > A3C+Graph > A3C > Random; GVE > A3C+Graph"
-  context: [split, setup, starts, rooms]
+  context: [split, setup, starts, rooms, training, evaluation]
   match: {split: test}
   claims:
     - {metric: SR, a: a3c, direction: greater, b: random}
@@ -33,7 +33,7 @@ table-4-1:
 
 table-5-1:
   source: "thesis table 5.1: ForeSI lifts A3C and SAVN (A3C+MAML)"
-  context: [split, setup, starts, rooms]
+  context: [split, setup, starts, rooms, training, evaluation]
   match: {split: test}
   claims:
     - {metric: SR, a: foresi, direction: greater, b: a3c}

@@ -4,6 +4,7 @@ loss, resume, determinism and CLI errors."""
 
 import contextlib
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -462,7 +463,13 @@ def test_same_seed_same_progress_and_resume_continues(world, tmp_path):
     prog = pd.read_csv(r.path / "progress.csv")
     assert list(prog.episodes) == list(range(6, r.meta["episodes"] + 1, 6))
     assert r.meta["episodes"] >= done + 12
-    assert json.loads((r.path / "run.json").read_text())["status"] == "complete"
+    meta = json.loads((r.path / "run.json").read_text())
+    assert meta["status"] == "complete"
+    # the run says which cache (and so which encoder) it trained on, and resume keeps it
+    man = json.loads((Path(world["cache"]) / "manifest.json").read_text())
+    assert man["settings"]["encoder"] not in (None, "none")
+    assert meta["cache"] == {"fingerprint": man["fingerprint"],
+                             "encoder": man["settings"]["encoder"]}
     assert load_checkpoint(r.path / "checkpoints" / "latest.pt")["counters"]["episodes"] == \
         r.meta["episodes"]
 

@@ -162,3 +162,81 @@ def test_table_4_1_orderings_are_tested_on_the_per_seed_values(tmp_path):
     ((_, drive_claims),) = result_tables(find_runs([tmp_path]), "table-6-1")
     assert drive_claims.verdicts == []
     assert "over the 4 tested claim(s)" in table.verdicts[0]
+
+
+def nav_trained(root, name, episodes, *, method="a3c", budget="15minutes", envs=32,
+                encoder=None, checkpoint="best"):
+    """A training run (run.json of `oih nav train`) holding its test evaluation at
+    ROOT/NAME/eval/test, as a sweep writes them; returns the evaluation's folder."""
+    rooms = ("bathroom", "bedroom", "kitchen", "living_room")
+    train = RunDir.create(root / name, world="nav", command="nav train", seed=0,
+                          config={"method": method, "budget": budget, "envs": envs,
+                                  "algorithm": "a2c", "ppo_epochs": 4, "features": "map",
+                                  "hp": {"entropy": 0.01, "savn_steps": 4}})
+    train.set_status("complete", **({"cache": {"encoder": encoder}} if encoder else {}))
+    path = nav_run(root / name / "eval" / "test", episodes, method=method, rooms=rooms)
+    meta = json.loads((path / "run.json").read_text())
+    meta["config"].update(checkpoint=checkpoint, train_run="elsewhere")
+    (path / "run.json").write_text(json.dumps(meta))
+    return path
+
+
+def wins(k, n=10):
+    rooms = ("bathroom", "bedroom", "kitchen", "living_room")
+    return [(rooms[i % 4], int(i < k), 0.5 * (i < k), 6) for i in range(n)]
+
+
+def test_runs_trained_or_evaluated_differently_are_never_seeds_of_one_row(tmp_path):
+    """A3C after 15 minutes and after 600k frames are two rows; the settings a method never
+    reads (PPO's with A2C, SAVN's without SAVN) and random's (it learns nothing) do not
+    split rows; the encoder a run recorded does, and so does the checkpoint evaluated."""
+    runs = [nav_trained(tmp_path, "a-15m-0", wins(5)), nav_trained(tmp_path, "a-15m-1", wins(7)),
+            nav_trained(tmp_path, "a-600k-0", wins(1), budget="600000frames"),
+            nav_trained(tmp_path, "r-0", wins(0), method="random", budget="1000episodes")]
+    summary, _ = nav_tables(runs)
+    assert summary[["method", "training", "runs", "SR"]].values.tolist() == [
+        ["a3c", "budget 15minutes", 2, "60.00 ± 14.14"],
+        ["a3c", "budget 600000frames", 1, "10.00"],
+        ["random", "none (no learning)", 1, "0.00"]]
+    assert "evaluation" not in summary.columns  # every run was evaluated alike
+    # PPO's epochs differ, but A2C never reads them; SAVN's steps, but A3C has no SAVN
+    for name, key, value in (("ppo", "ppo_epochs", 8), ("savn", "hp", {"savn_steps": 9})):
+        run = nav_trained(tmp_path, f"a-{name}", wins(6))
+        meta = json.loads((run.parent.parent / "run.json").read_text())
+        meta["config"][key] = value if key != "hp" else {**meta["config"]["hp"], **value}
+        (run.parent.parent / "run.json").write_text(json.dumps(meta))
+        runs.append(run)
+    summary, _ = nav_tables(runs)
+    assert summary[summary.training == "budget 15minutes"].runs.tolist() == [4]
+    # a run that recorded no encoder agrees with any; two recorded encoders differ
+    summary, _ = nav_tables(runs + [nav_trained(tmp_path, "a-e1", wins(6), encoder="e1")])
+    assert summary.runs.tolist() == [5, 1, 1]
+    other = [nav_trained(tmp_path, "a-e2", wins(6), encoder="e2"),
+             nav_trained(tmp_path, "a-latest", wins(6), checkpoint="latest")]
+    summary, _ = nav_tables(runs + [tmp_path / "a-e1" / "eval" / "test"] + other)
+    assert summary.runs.tolist() == [4, 1, 1, 1, 1, 1]
+    assert summary.training.tolist()[3:5] == ["budget 15minutes, encoder e1",
+                                              "budget 15minutes, encoder e2"]
+    assert summary.evaluation.tolist()[5] == "checkpoint latest"
+
+
+def test_random_is_the_baseline_of_every_budget_in_the_orderings(tmp_path):
+    """a3c > random is tested once per a3c budget, each time on random's three seeds."""
+    from scipy import stats
+
+    from reports.claims import check_claims, thesis_claims
+    from reports.nav_tables import nav_runs_frame
+
+    runs = [nav_trained(tmp_path, f"r-{s}", wins(k), method="random", budget="1000episodes")
+            for s, k in enumerate((1, 0, 1))]
+    runs += [nav_trained(tmp_path, f"a-15m-{s}", wins(k)) for s, k in enumerate((5, 6, 7))]
+    runs += [nav_trained(tmp_path, f"a-600k-{s}", wins(k), budget="600000frames")
+             for s, k in enumerate((2, 3, 2))]
+    verdicts = [v for v in check_claims(nav_runs_frame(runs), thesis_claims()["table-4-1"])
+                if v.claim.metric == "SR" and v.claim.b == "random"]
+    assert [v.where["training"] for v in verdicts] == ["budget 15minutes",
+                                                       "budget 600000frames"]
+    assert [v.b for v in verdicts] == [[10.0, 0.0, 10.0]] * 2
+    expected = stats.ttest_ind([20, 30, 20], [10, 0, 10], equal_var=False,
+                               alternative="greater").pvalue
+    assert verdicts[1].a == [20.0, 30.0, 20.0] and verdicts[1].p == pytest.approx(expected)
