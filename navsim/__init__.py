@@ -5,6 +5,7 @@
 
 from gymnasium.envs.registration import register, registry
 
+from navsim.cache import identity as cache_identity
 from navsim.catalog import CATEGORIES, ROOM_TYPES, SPLITS, TARGETS
 from navsim.env import NavConfig, ObjectNavEnv
 from navsim.generator import generate_scene
@@ -21,5 +22,6 @@ __all__ = [
     "ROOM_TYPES",
     "SPLITS",
     "TARGETS",
+    "cache_identity",
     "generate_scene",
 ]

@@ -44,7 +44,7 @@ from algos.nav.foresi import SubgoalBuffer, SuccessTracker, noise_variance, trai
 from algos.nav.losses import a2c_loss
 from algos.nav.model import N_ACTIONS, build_model
 from algos.nav.vecenv import VecNavEnv, feature_shape
-from navsim.cache import identity as cache_identity
+from navsim import cache_identity
 from navsim.env import ObjectNavEnv
 from navsim.rollout import spl
 from reports.records import RunDir, RunDirError
