@@ -34,7 +34,7 @@ _EXPORTS: dict[str, str] = {
     ),
     **dict.fromkeys(["compute_gae", "contiguous_order"], "algos.gae"),
     **dict.fromkeys(
-        ["MINE", "estimate_mi", "mi_lower_bound", "shuffled", "train_mine"], "algos.mine"
+        ["MINE", "estimate_mi", "shuffled", "train_mine"], "algos.mine"
     ),
     **dict.fromkeys(
         ["ActorCritic", "ActOutput", "SquashedGaussian", "tanh_log_det_jacobian"],

@@ -248,12 +248,3 @@ def estimate_mi(
     t_marg = torch.cat([mine.from_x_part(hx, reference()) for _ in range(n_marginal)])
     log_mean_exp = torch.logsumexp(t_marg, 0) - math.log(t_marg.shape[0])
     return (t_joint - log_mean_exp).item()
-
-
-def mi_lower_bound(
-    mine: MINE, x: Tensor, z: Tensor, generator: torch.Generator | None = None
-) -> Tensor:
-    """Differentiable DV bound for a policy update: gradients flow through z (e.g. the
-    reparameterised actions) to whatever produced it. It also fills T's .grad; only
-    step the policy's optimiser (``train_mine`` overwrites T's gradients before use)."""
-    return mine.lower_bound(x, z, shuffled(z, generator))

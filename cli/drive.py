@@ -22,6 +22,9 @@ RESPAWN_HELP = ("where agents respawn: entry (each lane's first slot, as MetaDri
                 "(every free slot)")
 DELAY_HELP = ("decisions an agent that ended without success (crash, off route, timeout) "
               "stays stopped on the road, an obstacle (MetaDrive: 25)")
+LIFE_HELP = ("decisions an agent may live before it times out, as MetaDrive's per-agent "
+             "cap (default: 1000, or what the episode cut leaves an agent spawned at the "
+             "horizon)")
 
 app = typer.Typer(no_args_is_help=True,
                   help="The driving world: reference-policy rollouts, trajectory maps, "
@@ -45,6 +48,8 @@ def rollout(
                                                     "emotion follows SA)"),
     agents: int = typer.Option(None, help="agents on the road (default: the scenario's)"),
     horizon: int = typer.Option(1000, help="decisions during which agents respawn"),
+    end_factor: int = typer.Option(5, help="episode cut at end_factor x horizon decisions"),
+    life_cap: int = typer.Option(None, help=LIFE_HELP),
     respawn_slots: str = typer.Option(None, help=RESPAWN_HELP + " (default: entry)"),
     delay_done: int = typer.Option(0, help=DELAY_HELP),
     irrational: float = typer.Option(0.3, help="fraction of irrational agents"),
@@ -70,13 +75,17 @@ def rollout(
     positive(video_episodes, "--video-episodes")
     non_negative(seed, "--seed")
     positive(horizon, "--horizon")
+    positive(end_factor, "--end-factor")
     non_negative(background, "--background")
     non_negative(delay_done, "--delay-done")
     if agents is not None:
         positive(agents, "--agents")
     options = {"emotion": emotion, "horizon": horizon, "irrational_fraction": irrational,
                "background_vehicles": background, "emotion_model": emotion_model,
-               "delay_done": delay_done}
+               "delay_done": delay_done, "end_factor": end_factor}
+    if life_cap is not None:
+        positive(life_cap, "--life-cap")
+        options["life_cap"] = life_cap
     if respawn_slots is not None:
         choice(respawn_slots, RESPAWN_SLOTS, "respawn slots")
         options["respawn_slots"] = respawn_slots
@@ -144,6 +153,7 @@ def train(
     agents: int = typer.Option(None, help="agents on the road (default: the scenario's)"),
     horizon: int = typer.Option(1000, help="decisions during which agents respawn"),
     end_factor: int = typer.Option(5, help="episode cut at end_factor x horizon decisions"),
+    life_cap: int = typer.Option(None, help=LIFE_HELP),
     respawn_slots: str = typer.Option(None, help=RESPAWN_HELP + " (default: entry)"),
     delay_done: int = typer.Option(0, help=DELAY_HELP),
     central_critic: bool = typer.Option(False, help="ippo: neighbourhood-mean critic input"),
@@ -204,6 +214,8 @@ def train(
     positive(mi_horizon, "--mi-horizon")
     if agents is not None:
         positive(agents, "--agents")
+    if life_cap is not None:
+        positive(life_cap, "--life-cap")
     if resume and force:
         raise ValueError("--resume and --force exclude each other")
     cfg = TrainConfig(scenario=scenario, method=method, seed=seed, steps=steps, workers=workers,
@@ -216,6 +228,7 @@ def train(
                       nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef,
                                                mi_horizon=mi_horizon,
                                                marginal=mi_marginal),
+                      env={} if life_cap is None else {"life_cap": life_cap},
                       **({} if respawn_slots is None else {"respawn_slots": respawn_slots}))
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
@@ -259,6 +272,7 @@ def eval_(
     end_factor: int = typer.Option(None, help="episode cut at end_factor x horizon decisions "
                                               "(default: the training env's)"),
     agents: int = typer.Option(None, help="agents on the road (default: the training env's)"),
+    life_cap: int = typer.Option(None, help=LIFE_HELP + " (default: the training env's)"),
     respawn_slots: str = typer.Option(None, help=RESPAWN_HELP + " (default: the training "
                                                                 "env's)"),
     delay_done: int = typer.Option(None, help=DELAY_HELP + " (default: the training env's)"),
@@ -284,7 +298,7 @@ def eval_(
     non_negative(seed, "--seed")
     non_negative(workers, "--workers")
     for value, name in ((horizon, "--horizon"), (end_factor, "--end-factor"),
-                        (agents, "--agents")):
+                        (agents, "--agents"), (life_cap, "--life-cap")):
         if value is not None:
             positive(value, name)
     if delay_done is not None:
@@ -296,7 +310,8 @@ def eval_(
     cfg = EvalConfig(episodes=episodes, emotion=emotion, irrational_fraction=irrational,
                      seed=seed, checkpoint=checkpoint, workers=workers,
                      deterministic=deterministic, horizon=horizon, end_factor=end_factor,
-                     num_agents=agents, respawn_slots=respawn_slots, delay_done=delay_done,
+                     num_agents=agents, life_cap=life_cap, respawn_slots=respawn_slots,
+                     delay_done=delay_done,
                      emotion_model=emotion_model, validation_episodes=validation_episodes)
     run = evaluate(run_dir, cfg, out, force=force,
                    on_episode=lambda k: typer.echo(f"episode {k + 1}/{episodes} done"))

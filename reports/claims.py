@@ -46,7 +46,8 @@ DIRECTIONS = {"less": "<", "greater": ">"}
 CONTEXT = ("scenario", *TABLE_SETTINGS)
 ENV_TEXT = {"scenario": "scenario", "horizon": "horizon", "cut": "cut", "agents": "agents",
             "irrational": "irrational", "life_cap": "life cap", "respawn": "respawn slots",
-            "delay_done": "delay_done", "emotion_model": "emotion model",
+            "delay_done": "delay_done", "background": "background vehicles",
+            "emotion_model": "emotion model",
             "checkpoint": "checkpoint",
             "actions": "actions", "split": "split", "setup": "setup", "starts": "starts",
             "rooms": "rooms", "training": "training", "evaluation": "evaluation"}

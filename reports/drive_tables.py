@@ -12,6 +12,7 @@ settings, mean ± 95 % t-interval over runs.
 Each run directory gives one value per metric (`reports.metrics.run_metrics`: the mean
 over its env episodes). Runs share a row only when they also share their env settings
 (`reports.runs.ENV_SETTINGS`: horizon, episode cut, agents, irrational fraction, life cap,
+background vehicles,
 where agents respawn, how long an agent that ended without success stays (delay_done), the
 emotion model of a noisy evaluation, the checkpoint evaluated and whether its actions were
 sampled or the mean) and the settings their policies were trained with (`run_keys`: batch,
@@ -67,12 +68,14 @@ METHOD_LABELS = ("Method", "Policy", "Method / Policy")
 TABLE_NOTE = (f"{CI_NOTE}. Safety, Crash Rate, Off-route Rate and CV: lower is better.")
 ENV_LABELS = {"horizon": "Horizon", "cut": "Cut", "agents": "Agents",
               "irrational": "Irrational", "life_cap": "Life cap", "respawn": "Respawn",
-              "delay_done": "Delay done", "emotion_model": "Emotion model",
+              "delay_done": "Delay done", "background": "Background",
+              "emotion_model": "Emotion model",
               "checkpoint": "Checkpoint", "actions": "Actions", "training": "Training"}
 ENV_TEXT = {"horizon": "horizon", "cut": "episode cut (end_factor x horizon)",
             "agents": "agents", "irrational": "irrational fraction", "life_cap": "life cap",
             "respawn": "respawn slots (entry | any)",
             "delay_done": "delay_done (decisions an agent that ended without success stays)",
+            "background": "background vehicles (SUMO-driven)",
             "emotion_model": "emotion model (stall | peak-drop | sa-level)",
             "checkpoint": "checkpoint", "actions": "actions (sample | mean)",
             "training": "training settings:"}

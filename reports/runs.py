@@ -34,12 +34,13 @@ TRAIN_COMMANDS = {"drive": "drive train", "nav": "nav train"}
 # The settings of a drive run that make two runs incomparable (`DriveRun.env_settings`):
 # the horizon, the episode cut (end_factor x horizon, in decisions), the agents on the road,
 # the irrational fraction, the per-agent life cap, where agents respawn (entry | any), the
-# decisions an agent that ended without success stays on the road (delay_done), how emotion
+# decisions an agent that ended without success stays on the road (delay_done), the
+# SUMO-driven background vehicles beside the agents (background), how emotion
 # follows SA (emotion_model: "-" when the run's emotion is off, where it is moot), the
 # checkpoint an evaluation ran (latest | best: one training run evaluated both ways is one
 # seed, not two), and how it acted (sample | mean).
 ENV_SETTINGS = ("horizon", "cut", "agents", "irrational", "life_cap", "respawn",
-                "delay_done", "emotion_model", "checkpoint", "actions")
+                "delay_done", "background", "emotion_model", "checkpoint", "actions")
 TABLE_SETTINGS = (*ENV_SETTINGS, "training")
 """The env settings and the training settings (`training_settings`, the ones that differ
 between a table's runs): runs that differ in any never share a row."""
@@ -194,6 +195,8 @@ class DriveRun(EpisodeRun):
                   "respawn": find("respawn_slots") or LEGACY_RESPAWN_SLOTS,
                   # runs recorded before the option took ended agents out at once
                   "delay_done": find("delay_done") or 0,
+                  # SUMO-driven traffic beside the agents (rollouts; 0 before the option)
+                  "background": find("background_vehicles") or 0,
                   # moot without noise, so an eval with emotion off pairs with any model's
                   "emotion_model": (self._emotion_model(find("emotion_model"))
                                     if self.config.get("emotion", "off") != "off" else None),

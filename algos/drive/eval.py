@@ -67,6 +67,8 @@ class EvalConfig:
     """Episode cut at end_factor x horizon decisions (None: the training env's)."""
     num_agents: int | None = None
     """Agents on the road (None: the training env's)."""
+    life_cap: int | None = None
+    """Decisions an agent may live before it times out (None: the training env's)."""
     respawn_slots: str | None = None
     """Where agents respawn, entry | any (None: the training env's)."""
     delay_done: int | None = None
@@ -88,12 +90,18 @@ class EvalConfig:
 
 
 def default_out(run_dir: Path, cfg: EvalConfig) -> Path:
-    """RUN/eval/EMOTION, with -RULE when the respawn rule is overridden, -delayN when the
-    delay_done is, -MODEL when the emotion model is, and -best for the validated
-    checkpoint, so that no re-evaluation lands on another's folder."""
-    suffix = "" if cfg.respawn_slots is None else f"-{cfg.respawn_slots}"
-    suffix += "" if cfg.delay_done is None else f"-delay{cfg.delay_done}"
-    suffix += "" if cfg.emotion_model is None else f"-{cfg.emotion_model}"
+    """RUN/eval/EMOTION, with a suffix for each env setting the evaluation overrides
+    (-hN horizon, -cutN end factor, -nN agents, -lifeN life cap, -irrX irrational
+    fraction, -RULE respawn
+    rule, -delayN delay_done, -MODEL emotion model), -mean for mean actions and -best for
+    the validated checkpoint, so that an evaluation under another protocol never lands on
+    (and is refused by, or with --force overwrites) another's folder."""
+    parts = [("h", cfg.horizon), ("cut", cfg.end_factor), ("n", cfg.num_agents),
+             ("life", cfg.life_cap), ("irr", cfg.irrational_fraction), ("", cfg.respawn_slots),
+             ("delay", cfg.delay_done), ("", cfg.emotion_model)]
+    suffix = "".join(f"-{tag}{value:g}" if isinstance(value, float) else f"-{tag}{value}"
+                     for tag, value in parts if value is not None)
+    suffix += "-mean" if cfg.deterministic else ""
     suffix += "" if cfg.checkpoint == "latest" else f"-{cfg.checkpoint}"
     return Path(run_dir) / "eval" / f"{cfg.emotion}{suffix}"
 
@@ -130,7 +138,8 @@ def evaluate(run_dir: str | Path, cfg: EvalConfig, out: str | Path | None = None
     env_options: dict[str, Any] = {**trained, "central": "none", "emotion": cfg.emotion}
     overrides = {"irrational_fraction": cfg.irrational_fraction, "horizon": cfg.horizon,
                  "end_factor": cfg.end_factor, "num_agents": cfg.num_agents,
-                 "respawn_slots": cfg.respawn_slots, "delay_done": cfg.delay_done,
+                 "life_cap": cfg.life_cap, "respawn_slots": cfg.respawn_slots,
+                 "delay_done": cfg.delay_done,
                  "emotion_model": cfg.emotion_model}
     env_options.update({k: v for k, v in overrides.items() if v is not None})
     env_cfg = resolve_config(train_cfg["scenario"], **env_options)

@@ -74,9 +74,11 @@ def run_drive_rollout(cfg: RolloutConfig, out, env_options: dict | None = None, 
     options["driver"] = "sumo" if cfg.policy == "sumo" else "learning"
     # validates scenario and options before writing
     env = make_env(cfg.scenario, render_mode="rgb_array" if cfg.video > 0 else None, **options)
+    resolved = resolve_config(cfg.scenario, **options)
     config = {"scenario": cfg.scenario, "policy": cfg.policy, "episodes": cfg.episodes,
               "trajectory_every": cfg.trajectory_every, "video": cfg.video,
-              **resolve_config(cfg.scenario, **options).to_dict()}
+              # the life cap in force (the default is derived): what a table row says
+              **resolved.to_dict(), "life_cap": resolved.agent_life}
     if cfg.seed < 0 or cfg.episodes <= 0 or cfg.video < 0:
         raise ValueError("seed and video must be >= 0 and episodes > 0")
     rng = np.random.default_rng(cfg.seed)

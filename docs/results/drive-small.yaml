@@ -1,5 +1,6 @@
-# The small-budget driving sweep behind docs/results/drive.md as an `oih sweep` preset (it
-# replaces run_drive.sh): horizon 100, episodes cut at 1100 decisions (an agent
+# An early small-budget driving sweep as an `oih sweep` preset, kept for quick looks (the
+# results page is made by the drive-results and drive-results-noise presets, at 3M
+# agent-steps and batches of 16,384): horizon 100, episodes cut at 1100 decisions (an agent
 # spawned at the horizon keeps its 1000-decision life cap), 200k agent-steps,
 # 1 rollout process with --overlap; each run evaluated on 20 episodes with emotion off,
 # obs and act. 3 seeds on the T-intersection, 1 on the bottleneck and the roundabout.

@@ -7,9 +7,9 @@ import math
 import pytest
 import torch
 
-from algos.mine import MINE, estimate_mi, mi_lower_bound, shuffled, train_mine
+from algos.mine import MINE, estimate_mi, shuffled, train_mine
 from algos.nepo import CrossEmpowerment, NePOConfig, acting_policy_sampler
-from algos.policy import ActorCritic, SquashedGaussian
+from algos.policy import SquashedGaussian
 
 # Measured over 12 seeds with these settings (8192 train / 8192 held-out pairs, hidden
 # 64, Adam 3e-3, 30 epochs of 512-pair minibatches): ρ = 0.8 in 1-D gave 0.493–0.521
@@ -87,30 +87,6 @@ def test_train_mine_default_is_five_epochs_of_512_pairs():
     mine = MINE(1, 1, hidden=16)
     bounds = train_mine(mine, torch.optim.Adam(mine.parameters(), 1e-3), x, z, generator=g)
     assert len(bounds) == 5 * 2
-
-
-def test_mi_term_sends_gradient_to_policy_through_reparameterised_action(
-        assert_gradient_matches_central_differences):
-    """d bound / d (actor, log_std) equals the central difference of the bound through the
-    action sampling with its noise held fixed (float64, h = 1e-5: errors ≈ 1e-11). The
-    derivatives are ≥ 6e-6, so an action detached from the policy (gradient 0) fails."""
-    torch.manual_seed(0)
-    policy = ActorCritic(obs_dim=3, act_dim=2, hidden=(8,)).double()
-    mine = MINE(x_dim=3 + 1, z_dim=2, hidden=16).double()
-    obs = torch.randn(64, 3, dtype=torch.float64)
-    neighbour_sa = torch.rand(64, 1, dtype=torch.float64)
-    x = torch.cat([obs, neighbour_sa], dim=-1)
-
-    def bound():  # the same noise ε and the same shuffle on every call
-        action, _, _ = policy.rsample(obs, generator=torch.Generator().manual_seed(0))
-        return mi_lower_bound(mine, x, action, generator=torch.Generator().manual_seed(1))
-
-    bound().backward()
-    assert_gradient_matches_central_differences(
-        bound, dict(policy.named_parameters()),
-        [("actor.0.weight", (2, 1)), ("actor.0.bias", (5,)), ("actor.2.weight", (1, 3)),
-         ("actor.2.bias", (0,)), ("log_std", (0,)), ("log_std", (1,))],
-        1e-5, floor=1e-6, rel=1e-6, abs_tol=1e-9)
 
 
 # ---- the fast paths equal the plain definitions ----------------

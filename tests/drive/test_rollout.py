@@ -91,8 +91,19 @@ def test_cli_rollout_report_and_plot(oih, tmp_path):
               "80", "--seed", "2", "--out", str(out))
     assert res.returncode == 0, res.stderr
     assert "success" in res.stdout and (out / "episodes.csv").is_file()
-    assert json.loads((out / "run.json").read_text())["status"] == "complete"
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "complete"
+    # the life cap in force is recorded: the cut at 5 x 80 leaves a late spawn 320 decisions
+    assert meta["config"]["end_factor"] == 5 and meta["config"]["life_cap"] == 320
     assert not (out / "videos").exists()
+    capped = tmp_path / "capped"
+    res = oih("drive", "rollout", "--scenario", "bottleneck", "--agents", "4", "--horizon",
+              "20", "--end-factor", "3", "--life-cap", "30", "--out", str(capped))
+    assert res.returncode == 0, res.stderr
+    cfg = json.loads((capped / "run.json").read_text())["config"]
+    assert (cfg["end_factor"], cfg["life_cap"]) == (3, 30)
+    ends = pd.read_csv(capped / "episodes.csv")
+    assert (ends.end_step - ends.spawn_step).max() <= 30
     filmed = tmp_path / "filmed"
     res = oih("drive", "rollout", "--scenario", "bottleneck", "--agents", "4", "--horizon",
               "20", "--episodes", "3", "--video", "--video-episodes", "2", "--out", str(filmed))
@@ -126,6 +137,9 @@ def test_cli_rollout_report_and_plot(oih, tmp_path):
     (["--video-episodes", "0"], "--video-episodes must be a positive"),
     (["--agents", "-4"], "--agents must be a positive"),
     (["--horizon", "0"], "--horizon must be a positive"),
+    (["--end-factor", "0"], "--end-factor must be a positive"),
+    (["--life-cap", "0"], "--life-cap must be a positive"),
+    (["--horizon", "80", "--life-cap", "500"], "life_cap 500 exceeds the 320"),
     (["--seed", "-1"], "--seed must be zero or positive"),
     (["--episodes", "abc"], "Invalid value for '--episodes'"),
     (["--warp", "9"], "No such option: --warp"),

@@ -492,23 +492,27 @@ def test_runs_recorded_before_the_respawn_option_resume_and_evaluate_as_they_ran
     save_checkpoint(path, payload)
     quick = {"episodes": 1, "workers": 0, "horizon": 20, "end_factor": 2}
     ev = evaluate(out, EvalConfig(**quick))
-    assert ev.path == out / "eval" / "off" and ev.config["env"]["respawn_slots"] == "any"
+    # each folder names the protocol it overrides (-h20-cut2: horizon and cut)
+    assert ev.path == out / "eval" / "off-h20-cut2"
+    assert ev.config["env"]["respawn_slots"] == "any"
     assert ev.config["env"]["delay_done"] == 0
     # and it records the checkpoint's training settings as the trainer reads them
     assert ev.config["training"]["respawn_slots"] == "any"
     assert (ev.config["training"]["seed"], ev.config["training"]["steps"]) == (7, 512)
     ev = evaluate(out, EvalConfig(**quick, respawn_slots="entry"))
-    assert ev.path == out / "eval" / "off-entry" and ev.config["env"]["respawn_slots"] == "entry"
+    assert ev.path == out / "eval" / "off-h20-cut2-entry"
+    assert ev.config["env"]["respawn_slots"] == "entry"
     # a table's protocol may keep ended agents on the road: its own folder, recorded
     ev = evaluate(out, EvalConfig(**quick, delay_done=25))
-    assert ev.path == out / "eval" / "off-delay25" and ev.config["env"]["delay_done"] == 25
+    assert ev.path == out / "eval" / "off-h20-cut2-delay25"
+    assert ev.config["env"]["delay_done"] == 25
     # so may the emotion model of its noisy evaluation
     stall = evaluate(out, EvalConfig(**quick, emotion="act"))
     ablation = evaluate(out, EvalConfig(**quick, emotion="act", emotion_model="peak-drop"))
-    assert ablation.path == out / "eval" / "act-peak-drop"
+    assert ablation.path == out / "eval" / "act-h20-cut2-peak-drop"
     assert (stall.config["env"]["emotion_model"], ablation.config["env"]["emotion_model"]) \
         == ("stall", "peak-drop")
-    table = drive_table([out / "eval" / "off", stall.path, ablation.path])
+    table = drive_table([out / "eval" / "off-h20-cut2", stall.path, ablation.path])
     assert list(table["Emotion model"]) == ["-", "stall", "peak-drop"]
     with pytest.raises(ValueError, match="unknown emotion model 'calm'"):
         evaluate(out, EvalConfig(**quick, emotion="act", emotion_model="calm"))
@@ -531,7 +535,7 @@ def test_eval_records_for_report(tmp_path):
     for emotion in ("off", "act"):
         ev = evaluate(out, EvalConfig(episodes=2, emotion=emotion, workers=0,
                                       irrational_fraction=1.0))
-        assert ev.path == out / "eval" / emotion
+        assert ev.path == out / "eval" / f"{emotion}-irr1"  # its own irrational fraction
         rows = ev.read_table("episodes.csv")
         assert sorted(rows["episode"].unique()) == [0, 1]
         assert {"irrational", "mean_emotion", "max_emotion"} <= set(rows.columns)
@@ -543,9 +547,12 @@ def test_eval_records_for_report(tmp_path):
     assert list(table["Emotion"]) == ["off", "act"]
     # a table's protocol overrides the training env's, and the eval records what it ran
     ev = evaluate(out, EvalConfig(episodes=1, workers=0, horizon=20, end_factor=3,
-                                  num_agents=2), out / "eval" / "short")
+                                  num_agents=2, life_cap=25), out / "eval" / "short")
     env = ev.config["env"]
     assert (env["horizon"], env["end_factor"], env["num_agents"]) == (20, 3, 2)
+    assert env["life_cap"] == 25
+    rows = ev.read_table("episodes.csv")
+    assert (rows.end_step - rows.spawn_step).max() <= 25
     assert ev.config["horizon"] == 20 and ev.config["checkpoint"] == "latest"
     table = drive_table([runs[0], ev.path])
     assert list(table["Horizon"]) == ["30", "20"] and list(table["Agents"]) == ["4", "2"]
@@ -604,6 +611,10 @@ def test_ippo_shaped_is_ippo_with_the_shaped_reward():
     (["drive", "eval", ".", "--horizon", "0"], "--horizon must be a positive"),
     (["drive", "eval", ".", "--end-factor", "-1"], "--end-factor must be a positive"),
     (["drive", "eval", ".", "--emotion-model", "calm"], "unknown emotion model 'calm'"),
+    (["drive", "eval", ".", "--life-cap", "0"], "--life-cap must be a positive"),
+    (["drive", "train", "--life-cap", "0", "--out", "x"], "--life-cap must be a positive"),
+    (["drive", "train", "--horizon", "100", "--end-factor", "2", "--life-cap", "500", "--out",
+      "x"], "life_cap 500 exceeds the 100"),
     (["drive", "train", "--mi-marginal", "joint", "--out", "x"], "unknown MI marginal 'joint'"),
 ])
 def test_cli_errors_are_one_line(oih, args, message):
@@ -737,3 +748,10 @@ def test_best_checkpoint_is_picked_by_a_validation_run(tmp_path):
     assert ev.config["checkpoint"] == "best" and ev.config["checkpoint_update"] == 2
     assert "validation" in ev.config["checkpoint_basis"]
     assert default_out(out, EvalConfig(checkpoint="best")) == out / "eval" / "off-best"
+    # an evaluation under another protocol gets its own folder, whatever it overrides
+    assert default_out(out, EvalConfig()) == out / "eval" / "off"
+    assert default_out(out, EvalConfig(emotion="act", horizon=1000, end_factor=5,
+                                       num_agents=20, irrational_fraction=0.3,
+                                       respawn_slots="any", delay_done=25,
+                                       emotion_model="stall", deterministic=True)) == \
+        out / "eval" / "act-h1000-cut5-n20-irr0.3-any-delay25-stall-mean"

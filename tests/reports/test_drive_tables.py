@@ -28,14 +28,15 @@ HORIZON = 100
 # The env settings of `make_run`'s runs as the summary's index holds them: horizon, cut
 # (end_factor not recorded), agents, irrational fraction, life cap (not recorded), the
 # respawn rule (not recorded: the rule of runs before the option, any), delay_done (not
-# recorded: 0, ended agents taken out at once), the emotion model (not recorded), the
-# checkpoint evaluated and the actions (sampled or the mean; neither recorded), then the
-# training settings that differ between the runs (these runs evaluate no training run: "-").
-# horizon, cut, agents, irrational, life cap, respawn, delay_done, emotion model,
-# checkpoint, actions, training
-ENV = ("100", "-", "4", "-", "-", "any", "0", "-", "-", "-", "-")
+# recorded: 0, ended agents taken out at once), the background vehicles (not recorded: 0),
+# the emotion model (not recorded), the checkpoint evaluated and the actions (sampled or
+# the mean; neither recorded), then the training settings that differ between the runs
+# (these runs evaluate no training run: "-").
+# horizon, cut, agents, irrational, life cap, respawn, delay_done, background, emotion
+# model, checkpoint, actions, training
+ENV = ("100", "-", "4", "-", "-", "any", "0", "0", "-", "-", "-", "-")
 # a noisy run made today that does not record its emotion model ran today's default
-NOISY_ENV = (*ENV[:7], "stall", *ENV[8:])
+NOISY_ENV = (*ENV[:8], "stall", *ENV[9:])
 # t_{0.975} quantiles with 1 and 2 degrees of freedom (two and three runs), from a t table.
 T1, T2 = 12.706204736174698, 4.302652729911275
 
@@ -183,7 +184,7 @@ def test_method_key_and_custom_group_by(tmp_path):
     assert "Method" in t.columns and list(t["Method"]) == ["copo", "nepo"]
     s = drive_summary([a, b], group_by=["scenario"])
     # grouped without the emotion, the emotion model (which qualifies it) splits nothing
-    assert list(s.index) == [("t-intersection", *ENV[:7], *ENV[8:])] and s["runs"].iloc[0] == 2
+    assert list(s.index) == [("t-intersection", *ENV[:8], *ENV[9:])] and s["runs"].iloc[0] == 2
     mixed = drive_table([a, make_run(tmp_path / "c", ROWS_C)])
     assert "Method / Policy" in mixed.columns
 
@@ -230,6 +231,12 @@ def test_runs_with_other_env_settings_never_share_a_row(tmp_path):
                  env={"delay_done": 25})
     t = drive_table([h, m, n])
     assert t["Runs"].tolist() == [2, 1] and t["Delay done"].tolist() == ["0", "25"]
+    # rollouts beside 20 SUMO-driven vehicles and beside none (recorded 0, or not recorded:
+    # before the option) are two rows
+    q = make_run(tmp_path / "bg0", ROWS_A, end_factor=5, background_vehicles=0)
+    r = make_run(tmp_path / "bg20", ROWS_B, end_factor=5, background_vehicles=20)
+    t = drive_table([a, q, r])
+    assert t["Runs"].tolist() == [2, 1] and t["Background"].tolist() == ["0", "20"]
 
 
 def test_noise_lines_compare_episode_noise_with_seed_spread(runs, tmp_path):
