@@ -31,6 +31,13 @@ app = typer.Typer(no_args_is_help=True,
                        "training, evaluation, training curves and emotion pictures.")
 
 
+def _warn_short_life(env_cfg) -> None:
+    """One warning line when the protocol's agents cannot live as long as a short trip."""
+    warning = env_cfg.short_life_warning()
+    if warning:
+        typer.echo(f"warning: {warning}", err=True)
+
+
 def scenario_names() -> list[str]:
     from sumo_nets import SCENARIOS
 
@@ -93,6 +100,9 @@ def rollout(
         options["num_agents"] = agents
     cfg = RolloutConfig(scenario=scenario, policy=policy, episodes=episodes, seed=seed,
                         video=min(video_episodes, episodes) if video else 0)
+    from sumo_nets import resolve_config
+
+    _warn_short_life(resolve_config(scenario, **options))
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("episodes  {task.fields[decision]}"), transient=True) as bar:
         task = bar.add_task(f"{scenario} / {policy}", total=episodes, decision="")
@@ -233,6 +243,12 @@ def train(
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
+    from algos.drive.train import env_options_for, validate
+    from sumo_nets import resolve_config
+
+    if not resume:
+        validate(cfg)
+        _warn_short_life(resolve_config(scenario, **env_options_for(cfg)))
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("agent-steps  {task.fields[line]}")) as bar:
         task = bar.add_task(f"{method} on {scenario}", total=steps, line="")
@@ -315,6 +331,11 @@ def eval_(
                      emotion_model=emotion_model, validation_episodes=validation_episodes)
     run = evaluate(run_dir, cfg, out, force=force,
                    on_episode=lambda k: typer.echo(f"episode {k + 1}/{episodes} done"))
+    from sumo_nets.config import DriveConfig
+
+    env = run.config["env"]
+    _warn_short_life(DriveConfig.from_options(**{k: env[k] for k in (
+        "horizon", "end_factor", "life_cap", "decision_repeat", "step_length")}))
     m = run_metrics(run.read_table("episodes.csv"), int(run.config["horizon"]))
     typer.echo(f"wrote {run.path}: {episodes} episode(s), {run.config['method']} on "
                f"{run.config['scenario']}, emotion {emotion}")

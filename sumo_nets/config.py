@@ -13,6 +13,9 @@ LEGACY_RESPAWN_SLOTS = "any"
 """The rule of runs recorded before `DriveConfig.respawn_slots` existed."""
 CENTRAL_FEATURES = ("none", "nbr_sa", "nbr_mean")
 DEFAULT_LIFE_CAP = 1000
+SHORTEST_TRIP_S = 14.0
+"""Seconds of the shortest trips SUMO's own drivers make on the shipped scenarios (the
+bottleneck's; 14-20 s over the three)."""
 """Per-agent step limit of MetaDrive's multi-agent envs (its horizon), in decisions."""
 
 
@@ -204,6 +207,17 @@ class DriveConfig:
     def late_spawn_room(self) -> int:
         """Decisions between the horizon (the last spawn) and the episode cut."""
         return (self.end_factor - 1) * self.horizon
+
+    def short_life_warning(self) -> str | None:
+        """A warning when an agent's life (`agent_life`) is shorter than the shortest trips
+        SUMO's own drivers make (`SHORTEST_TRIP_S`): then few agents can finish, whatever
+        the policy, and success measures the cap. None otherwise."""
+        seconds = self.agent_life * self.decision_repeat * self.step_length
+        if seconds >= SHORTEST_TRIP_S:
+            return None
+        return (f"agents live at most {self.agent_life} decisions ({seconds:g} s), less than "
+                f"the {SHORTEST_TRIP_S:g} s of the shortest trips with SUMO's own drivers: few "
+                f"can finish (raise --end-factor or --life-cap)")
 
     @property
     def agent_life(self) -> int:

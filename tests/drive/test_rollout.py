@@ -95,6 +95,7 @@ def test_cli_rollout_report_and_plot(oih, tmp_path):
     assert meta["status"] == "complete"
     # the life cap in force is recorded: the cut at 5 x 80 leaves a late spawn 320 decisions
     assert meta["config"]["end_factor"] == 5 and meta["config"]["life_cap"] == 320
+    assert "warning" not in res.stderr  # 32 s: longer than the shortest trips (14 s)
     assert not (out / "videos").exists()
     capped = tmp_path / "capped"
     res = oih("drive", "rollout", "--scenario", "bottleneck", "--agents", "4", "--horizon",
@@ -102,6 +103,9 @@ def test_cli_rollout_report_and_plot(oih, tmp_path):
     assert res.returncode == 0, res.stderr
     cfg = json.loads((capped / "run.json").read_text())["config"]
     assert (cfg["end_factor"], cfg["life_cap"]) == (3, 30)
+    # 30 decisions are 3 s: the run goes ahead, with one warning line that says why
+    warn = [ln for ln in res.stderr.splitlines() if ln.startswith("warning:")]
+    assert len(warn) == 1 and "at most 30 decisions (3 s)" in warn[0]
     ends = pd.read_csv(capped / "episodes.csv")
     assert (ends.end_step - ends.spawn_step).max() <= 30
     filmed = tmp_path / "filmed"
