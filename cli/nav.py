@@ -513,6 +513,11 @@ def train(
     envs: int = typer.Option(32, help="envs per learner process, stepped together"),
     rollout: int = typer.Option(20, help="steps per env between updates (at most 50)"),
     algorithm: str = typer.Option("a2c", help="a2c (A3C's loss, synchronous) | ppo"),
+    ppo_epochs: int = typer.Option(4, help="ppo: passes over each rollout"),
+    ppo_minibatches: int = typer.Option(4, help="ppo: minibatches (of envs) per pass"),
+    ppo_clip: float = typer.Option(0.2, help="ppo: clip range of the probability ratio"),
+    dropout: float = typer.Option(0.0, help="dropout on the visual embedding in training "
+                                            "(the SAVN reference's backbone: 0.25)"),
     device: str = typer.Option("cpu", help="cpu | cuda: where the learner runs"),
     threads: int = typer.Option(1, help="torch CPU threads per learner process"),
     precision: str = typer.Option("fp32", help="fp32 | bf16 (bfloat16 autocast of the "
@@ -542,7 +547,14 @@ def train(
     checkpoints/ (latest.pt, best.pt by val SR)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from algos.nav.config import ALGORITHMS, DEVICES, PRECISIONS, NavTrainConfig, parse_budget
+    from algos.nav.config import (
+        ALGORITHMS,
+        DEVICES,
+        PRECISIONS,
+        A3CParams,
+        NavTrainConfig,
+        parse_budget,
+    )
     from algos.nav.model import METHODS
     from algos.nav.train import train as run_train
     from navsim.cache import FEATURE_VIEWS
@@ -561,9 +573,13 @@ def train(
     positive(threads, "threads")
     positive(val_episodes, "val episodes")
     positive(log_every, "log every")
+    if not ppo_clip > 0:
+        raise UserError(f"ppo clip must be positive, got {ppo_clip}")
     value, unit = parse_budget(budget)
     cfg = NavTrainConfig(method=method, seed=seed, budget=budget, workers=workers, envs=envs,
-                         rollout=rollout, algorithm=algorithm, device=device, threads=threads,
+                         rollout=rollout, algorithm=algorithm, ppo_epochs=ppo_epochs,
+                         ppo_minibatches=ppo_minibatches, ppo_clip=ppo_clip,
+                         hp=A3CParams(dropout=dropout), device=device, threads=threads,
                          precision=precision, rooms=_rooms(rooms), setup=setup,
                          start_rule=start_rule, features=features,
                          scenes=_scene_ints(scenes, "--scenes"),

@@ -624,7 +624,10 @@ def test_cli_errors_are_one_line_and_write_nothing(oih, world, tmp_path):
                       ([*cache, "--device", "tpu"], "unknown device"),
                       ([*cache, "--device", "cuda", "--workers", "2"], "one learner process"),
                       ([*cache, "--features", "cells"], "unknown features"),
-                      ([*cache, "--start-rule", "near"], "unknown start rule")):
+                      ([*cache, "--start-rule", "near"], "unknown start rule"),
+                      ([*cache, "--dropout", "1.5"], "dropout must be within [0, 1)"),
+                      ([*cache, "--ppo-clip", "0"], "ppo clip must be positive"),
+                      ([*cache, "--ppo-epochs", "0"], "ppo epochs must be positive")):
         res = oih("nav", "train", "--out", str(out), *args)
         assert res.returncode != 0 and res.stderr.startswith("error:"), res.stderr
         assert msg in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr

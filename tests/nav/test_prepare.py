@@ -53,3 +53,24 @@ def test_the_commands_train_the_encoder_the_config_describes():
                 command.__name__, name)
     held_out = inspect.signature(nav.perception_train).parameters["val_views_per_scene"]
     assert held_out.default.default == PerceptionConfig.val_views_per_scene
+
+
+def test_nav_train_defaults_are_the_configs():
+    """`oih nav train` runs what NavTrainConfig and A3CParams describe (the documented
+    protocol) unless told otherwise: every option that names a config field defaults to it."""
+    import dataclasses
+    import inspect
+
+    from algos.nav.config import A3CParams, NavTrainConfig
+    from cli import nav
+
+    params = inspect.signature(nav.train).parameters
+    fields = {f.name: f.default for f in dataclasses.fields(NavTrainConfig)
+              if f.default is not dataclasses.MISSING}
+    fields["dropout"] = A3CParams.dropout
+    shared = [name for name in params if name in fields and name not in ("rooms", "scenes",
+                                                                        "targets", "budget")]
+    assert {"envs", "rollout", "algorithm", "ppo_epochs", "ppo_clip", "dropout", "lr"} <= \
+        set(shared)
+    for name in shared:
+        assert params[name].default.default == fields[name], name
