@@ -95,6 +95,9 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
                 threads: str = typer.Option("1", help="nav: torch threads per process; "
                                                       "comma-separated to compare"),
                 seconds: float = typer.Option(60.0, help="nav: training seconds per setting"),
+                rooms: str = typer.Option("bathroom,kitchen", help="nav: room types trained "
+                                                                   "on, comma-separated, or "
+                                                                   "'all'"),
                 as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
                 ) -> None:
     """Training agent-steps/s against env-only agent-steps/s (random actions), same
@@ -111,8 +114,11 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
     choice(world, ["drive", "nav"], "world")
     counts = int_list(workers, "--workers")
     if world == "nav":
+        from navsim.catalog import parse_rooms
+
         _train_nav(method or "a3c", counts, int_list(threads, "--threads"),
-                   int_list(envs, "--envs"), rollout, seconds, seed, as_json)
+                   int_list(envs, "--envs"), rollout, seconds, seed, parse_rooms(rooms),
+                   as_json)
         return
     from algos.drive.bench import bench_train
     from algos.drive.train import METHODS, TrainConfig
@@ -172,7 +178,8 @@ def _fastest(results: list[dict], rate: str = "train_agent_steps_per_s") -> list
 
 
 def _train_nav(methods: str, workers: list[int], threads: list[int], envs: list[int],
-               rollout: int, seconds: float, seed: int, as_json: bool) -> None:
+               rollout: int, seconds: float, seed: int, rooms: tuple[str, ...],
+               as_json: bool) -> None:
     from algos.nav.bench import bench_train_nav
     from algos.nav.config import NavTrainConfig
     from algos.nav.model import METHODS
@@ -192,7 +199,7 @@ def _train_nav(methods: str, workers: list[int], threads: list[int], envs: list[
                 typer.echo(f"bench train: {m}, {w} workers, {t} threads, {n} envs ...",
                            err=True)
             cfg = NavTrainConfig(method=m, seed=seed, workers=w, envs=n, rollout=rollout,
-                                 threads=t, rooms=("bathroom", "kitchen"))
+                                 threads=t, rooms=rooms)
             results.append(bench_train_nav(cfg, seconds, flops.get(n)))
             flops[n] = results[-1].pop("flops_per_frame")
     _print_settings(results, "train_frames_per_s", as_json,
