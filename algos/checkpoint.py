@@ -27,17 +27,25 @@ class CheckpointError(ValueError):
 
 
 def rng_states(generator: torch.Generator | None = None) -> dict[str, Any]:
+    """The CPU, numpy and Python RNG states, `generator`'s, and the CUDA devices' when a
+    GPU is in use (a learner on cuda draws its dropout masks and noise there)."""
     state = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),
              "python": random.getstate()}
+    if torch.cuda.is_available() and torch.cuda.is_initialized():
+        state["cuda"] = torch.cuda.get_rng_state_all()
     if generator is not None:
         state["generator"] = generator.get_state()
     return state
 
 
 def set_rng_states(state: dict[str, Any], generator: torch.Generator | None = None) -> None:
+    """Restore what `rng_states` saved; a CUDA state is restored where a GPU is present (a
+    run resumed on a machine without one continues on the CPU streams only)."""
     torch.set_rng_state(state["torch"])
     np.random.set_state(state["numpy"])
     random.setstate(state["python"])
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
     if generator is not None and "generator" in state:
         generator.set_state(state["generator"])
 
