@@ -1,12 +1,13 @@
 # The navigation methods at an equal number of training frames, beside `nav-results`'
-# equal wall clock: there GVE, ForeSI and SAVN see two thirds, half and a sixth of A3C's
-# frames in the same 15 minutes, so the thesis' orderings are tested there against a
-# budget the slower methods lose on speed. Here every learned run trains 600,000 frames,
-# about what A3C reaches in 15 minutes; everything else (setup 1, all room types,
+# equal wall clock: there (2026-12-24) GVE, ForeSI and SAVN saw about two thirds, two
+# fifths and an eighth of A3C's 2.0-2.4 M frames in the same 15 minutes, so the thesis'
+# orderings are tested there against a budget the slower methods lose on speed. Here
+# every learned run trains 600,000 frames; everything else (setup 1, all room types,
 # uniform starts, one learner process per trial, best.pt by val SR, the same 250 test
 # episodes per room type, figure 4.3's value error for A3C and GVE) is nav-results'.
-# full: 3 seeds. On a 2-core machine at nav-results' rates a seed takes about 15 (A3C),
-# 20 (GVE), 30 (ForeSI) and 90 (SAVN) minutes, so the sweep runs for hours; it resumes.
+# full: 3 seeds. On the 2-core machine (2026-12-24, two trials at a time) a seed took
+# about 6 (A3C), 6 (GVE), 15 (ForeSI) and 50 (SAVN) minutes, so the sweep runs for hours;
+# it resumes.
 # Needs the prepared house world (oih nav prepare).
 description: Navigation at equal frames - random / A3C / GVE / SAVN / ForeSI, 600k frames each, setup 1
 world: nav

@@ -4,8 +4,8 @@
 # It does not state its seed count for table 4.1; we use 3. `value_error` runs
 # `oih nav value-error` on the learned methods' trials (figure 4.3 compares the baseline's
 # value error with GVE's; random has no value function).
-# Needs the offline view cache, perception encoder and prior of every scene first
-# (docs/nav.md: oih nav perception train, oih nav cache build, oih nav prior build).
+# Needs the prepared house world first (oih nav prepare: the perception encoder, the
+# offline view cache of every scene and the prior; docs/nav.md).
 # eval/value-error episodes are per room type.
 description: Table 4.1 / figure 4.3 - GVE against the navigation baselines (setup 1)
 world: nav

@@ -2,8 +2,8 @@
 # in setup 2 (success within 1.5 m). The thesis' setup-2 rows use the ORG backbone, which
 # oih does not have, so they are not matched to ours. The thesis does not state chapter
 # 5's episode budget; full uses chapter 4's seven million episodes and 3 seeds.
-# Needs the offline view cache, perception encoder and prior of every scene first
-# (docs/nav.md: oih nav perception train, oih nav cache build, oih nav prior build).
+# Needs the prepared house world first (oih nav prepare: the perception encoder, the
+# offline view cache of every scene and the prior; docs/nav.md).
 # eval/value-error episodes are per room type.
 description: Table 5.1 - ForeSI on A3C and SAVN (setup 1), and in setup 2
 world: nav
