@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from cli.errors import UserError, out_file, writable_folder
+from cli.errors import UserError, choice, out_file, writable_folder
 
 if TYPE_CHECKING:  # reports/ imports pandas; the commands import it when they run
     from reports.runs import EpisodeRun
@@ -125,15 +125,19 @@ def table(paths: list[Path] = typer.Argument(..., help="sweep roots or run direc
 def curves(paths: list[Path] = typer.Argument(..., help="sweep roots or training runs"),
            out: Path = typer.Option(Path("curves.png"), help="output image"),
            metric: str = typer.Option(None, help="progress.csv column (default: drive "
-                                                 "episode_return, nav sr)")) -> None:
+                                                 "episode_return, nav sr; nav val_sr: the "
+                                                 "validation SR)"),
+           x: str = typer.Option("episodes", help="nav: the x axis, episodes | frames "
+                                                  "(drive: agent-steps)")) -> None:
     """Training curves, mean ± std over seeds (thesis figure 6.2); drive and nav runs
     each give one figure (nav: OUT with a -nav suffix when both are present)."""
-    from reports.curves import training_figures
+    from reports.curves import NAV_X, training_figures
     from reports.maps import FIGURE_SUFFIXES
     from reports.runs import find_runs
 
+    choice(x, list(NAV_X), "x axis")
     out_file(out, FIGURE_SUFFIXES, "figure")
-    for written in training_figures(find_runs(paths), out, metric).values():
+    for written in training_figures(find_runs(paths), out, metric, x).values():
         typer.echo(f"wrote {written}")
 
 

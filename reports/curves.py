@@ -2,7 +2,8 @@
 
 - `plot_curves` (`load_curves`): drive training runs, one panel per scenario, one line per
   method (mean over seeds, shaded ± std), x = agent-steps (thesis figure 6.2).
-- `nav_curves`: nav training runs, one panel per success setup, x = training episodes.
+- `nav_curves`: nav training runs, one panel per success setup, x = training episodes or
+  frames.
 - `training_figures`: both for the training runs `reports.runs.find_runs` found.
 - `value_error_figure`: value_error.csv files (`oih nav value-error`), thesis figure 4.3.
 - `plot_bands`: the panels of mean ± std bands the training curves are drawn with.
@@ -106,13 +107,22 @@ def plot_bands(data: pd.DataFrame, out: str | Path, xlabel: str, ylabel: str,
     return out
 
 
-def nav_curves(run_dirs: Iterable[str | Path], out: str | Path, metric: str = "sr") -> Path:
-    """Training success rate (or another progress.csv column) against episodes; one panel
-    per success setup, mean ± std over seeds per method."""
+NAV_X = {"episodes": "training episodes", "frames": "training frames"}
+"""What a nav curve's x axis can count, and its label."""
+
+
+def nav_curves(run_dirs: Iterable[str | Path], out: str | Path, metric: str = "sr",
+               x: str = "episodes") -> Path:
+    """Training success rate (or another progress.csv column, e.g. val_sr) against
+    training episodes or frames (`NAV_X`: methods that differ in speed per episode are
+    compared at equal frames); one panel per success setup, mean ± std over seeds per
+    method."""
+    if x not in NAV_X:
+        raise ValueError(f"unknown x axis {x!r}; valid choices: {', '.join(NAV_X)}")
     frames = []
     for path in run_dirs:
-        run, prog = read_progress(path, "nav", ("episodes", metric))
-        frame = pd.DataFrame({"x": prog["episodes"], "value": prog[metric]}).dropna()
+        run, prog = read_progress(path, "nav", (x, metric))
+        frame = pd.DataFrame({"x": prog[x], "value": prog[metric]}).dropna()
         cfg = run.config
         setup = cfg.get("setup", (cfg.get("env") or {}).get("setup", "-"))
         frame["panel"] = f"nav, setup {setup}"
@@ -121,21 +131,23 @@ def nav_curves(run_dirs: Iterable[str | Path], out: str | Path, metric: str = "s
         frames.append(frame)
     if not frames:
         raise RunDirError("no nav training runs given")
-    label = {"sr": "success rate (%)", "spl": "SPL (%)"}.get(metric, metric)
-    return plot_bands(pd.concat(frames, ignore_index=True), out, "training episodes", label)
+    label = {"sr": "success rate (%)", "spl": "SPL (%)", "val_sr": "val success rate (%)",
+             "val_spl": "val SPL (%)"}.get(metric, metric)
+    return plot_bands(pd.concat(frames, ignore_index=True), out, NAV_X[x], label)
 
 
-def training_figures(found: FoundRuns, out: Path, metric: str | None = None
-                     ) -> dict[str, Path]:
+def training_figures(found: FoundRuns, out: Path, metric: str | None = None,
+                     nav_x: str = "episodes") -> dict[str, Path]:
     """World -> the training-curve figure of its training runs: drive into `out`, nav into
     `out` too when there are no drive runs, else beside it with a -nav suffix. `metric`:
-    the progress.csv column (default: drive episode_return, nav sr)."""
+    the progress.csv column (default: drive episode_return, nav sr); `nav_x`: the nav
+    curves' x axis (`NAV_X`; drive's is agent-steps)."""
     written: dict[str, Path] = {}
     if found.train["drive"]:
         written["drive"] = plot_curves(found.train["drive"], out, metric or "episode_return")
     if found.train["nav"]:
         nav_out = out if not written else out.with_name(f"{out.stem}-nav{out.suffix}")
-        written["nav"] = nav_curves(found.train["nav"], nav_out, metric or "sr")
+        written["nav"] = nav_curves(found.train["nav"], nav_out, metric or "sr", nav_x)
     if not written:
         raise RunDirError("no training runs found")
     return written

@@ -205,9 +205,18 @@ def test_value_error_and_nav_curve_figures(oih, tmp_path, monkeypatch):
     assert line.get_xdata()[[0, -1]].tolist() == [50, 250]
     assert line.get_ydata()[[0, -1]] == pytest.approx([8.0, 23.0])
     assert np.all(np.diff(line.get_ydata()) > 0)
-    res = oih("report", "curves", tmp_path, "--out", tmp_path / "curves.png")
+    # against frames (900 per 50 episodes): the same values, the x axis in frames
+    nav_curves([tmp_path / f"savn-s{s}" for s in (0, 1)], tmp_path / "curves.png", x="frames")
+    (ax,) = drawn[-1].axes
+    (line,) = ax.get_lines()
+    assert line.get_xdata()[[0, -1]].tolist() == [900, 4500]
+    assert line.get_ydata()[[0, -1]] == pytest.approx([8.0, 23.0])
+    assert ax.get_xlabel() == "training frames"
+    res = oih("report", "curves", tmp_path, "--out", tmp_path / "curves.png", "--x", "frames")
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    res = oih("report", "curves", tmp_path, "--x", "steps")
+    assert res.returncode == 2 and "valid choices: episodes, frames" in res.stderr
 
 
 def test_value_error_report_tests_figure_4_3s_ordering(oih, tmp_path):
