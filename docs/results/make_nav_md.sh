@@ -9,15 +9,29 @@
 # Hand-written notes: nav_notes.md.
 set -euo pipefail
 RECORDS=${RECORDS:-docs/results/nav-records}
+# the nav-frames sweep (every learned run 600,000 frames), when its records are there:
+#   oih sweep nav-frames --scale full --out runs/nav-frames
+#   bash docs/results/export_records.sh runs/nav-frames docs/results/nav-records-frames
+FRAMES=${FRAMES:-docs/results/nav-records-frames}
 DOC=docs/results/nav.md
-evals() { for m in "$@"; do for d in "$RECORDS"/$m-b*-s[0-9]*/eval/test; do
+evals_in() { root=$1; shift; for m in "$@"; do for d in "$root"/$m-b*-s[0-9]*/eval/test; do
   [ -f "$d/episodes.csv" ] && echo "$d"; done; done; return 0; }
-trains() { for m in "$@"; do for d in "$RECORDS"/$m-b*-s[0-9]*; do
+trains_in() { root=$1; shift; for m in "$@"; do for d in "$root"/$m-b*-s[0-9]*; do
   [ -f "$d/progress.csv" ] && echo "$d"; done; done; return 0; }
+evals() { evals_in "$RECORDS" "$@"; }
+trains() { trains_in "$RECORDS" "$@"; }
 ve_lines=$(oih report value-error $(trains a3c gve) --out docs/results/nav_value_error.png | tail -n +2)
 oih report curves $(trains a3c gve savn foresi) --metric sr --out docs/results/nav_curves.png >/dev/null
+oih report curves $(trains a3c gve savn foresi) --metric val_sr --x frames \
+  --out docs/results/nav_val_frames.png >/dev/null
+if [ -d "$FRAMES" ]; then
+  ve_frames=$(oih report value-error $(trains_in "$FRAMES" a3c gve) \
+    --out docs/results/nav_value_error_frames.png | tail -n +2)
+  oih report curves $(trains_in "$FRAMES" a3c gve savn foresi) --metric val_sr --x frames \
+    --out docs/results/nav_val_frames_600k.png >/dev/null
+fi
 # frames each run reached in its budget, and ForeSI's generator fits (loss before -> after)
-frames_table() { python - "$RECORDS" <<'PY'
+frames_table() { python - "${1:-$RECORDS}" <<'PY'
 import json, sys
 from pathlib import Path
 
@@ -75,6 +89,41 @@ trap 'rm -f "$tmp"' EXIT
   echo "## Training curves (training-episode SR, mean ± std over seeds)"
   echo
   echo "![curves](nav_curves.png)"
+  echo
+  echo "The val SR of the same runs (200 val episodes every 2,500 training episodes, what"
+  echo "picks best.pt) against training frames, where the methods meet at equal frames:"
+  echo
+  echo "![val SR against frames](nav_val_frames.png)"
+  if [ -d "$FRAMES" ]; then
+    echo
+    cat docs/results/nav_frames_notes.md
+    echo
+    echo "### Table 4.1 at 600,000 frames"
+    echo
+    oih report table $(evals_in "$FRAMES" random a3c gve savn) --thesis table-4-1
+    echo
+    echo "### Table 5.1 at 600,000 frames"
+    echo
+    oih report table $(evals_in "$FRAMES" a3c savn foresi) --thesis table-5-1
+    echo
+    echo "### Frames, episodes and wall time of the 600,000-frame runs"
+    echo
+    frames_table "$FRAMES"
+    echo
+    echo "### Per room type at 600,000 frames (mean ± std over seeds)"
+    echo
+    oih report nav $(evals_in "$FRAMES" random a3c gve savn foresi)
+    echo
+    echo "### Value-estimation error at 600,000 frames (figure 4.3)"
+    echo
+    echo "$ve_frames"
+    echo
+    echo "![value error at 600k frames](nav_value_error_frames.png)"
+    echo
+    echo "### Val SR against training frames (600,000-frame runs)"
+    echo
+    echo "![val SR, 600k-frame runs](nav_val_frames_600k.png)"
+  fi
 } > "$tmp"
 mv "$tmp" "$DOC"
 echo "wrote $DOC"
