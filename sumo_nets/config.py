@@ -13,10 +13,10 @@ LEGACY_RESPAWN_SLOTS = "any"
 """The rule of runs recorded before `DriveConfig.respawn_slots` existed."""
 CENTRAL_FEATURES = ("none", "nbr_sa", "nbr_mean")
 DEFAULT_LIFE_CAP = 1000
+"""Per-agent step limit of MetaDrive's multi-agent envs (its horizon), in decisions."""
 SHORTEST_TRIP_S = 14.0
 """Seconds of the shortest trips SUMO's own drivers make on the shipped scenarios (the
 bottleneck's; 14-20 s over the three)."""
-"""Per-agent step limit of MetaDrive's multi-agent envs (its horizon), in decisions."""
 
 
 @dataclass

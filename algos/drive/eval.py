@@ -91,12 +91,12 @@ class EvalConfig:
 
 def default_out(run_dir: Path, cfg: EvalConfig) -> Path:
     """RUN/eval/EMOTION, with a suffix for each env setting the evaluation overrides
-    (-hN horizon, -cutN end factor, -nN agents, -lifeN life cap, -irrX irrational
+    (-hN horizon, -efN end factor, -nN agents, -lifeN life cap, -irrX irrational
     fraction, -RULE respawn
     rule, -delayN delay_done, -MODEL emotion model), -mean for mean actions and -best for
     the validated checkpoint, so that an evaluation under another protocol never lands on
     (and is refused by, or with --force overwrites) another's folder."""
-    parts = [("h", cfg.horizon), ("cut", cfg.end_factor), ("n", cfg.num_agents),
+    parts = [("h", cfg.horizon), ("ef", cfg.end_factor), ("n", cfg.num_agents),
              ("life", cfg.life_cap), ("irr", cfg.irrational_fraction), ("", cfg.respawn_slots),
              ("delay", cfg.delay_done), ("", cfg.emotion_model)]
     suffix = "".join(f"-{tag}{value:g}" if isinstance(value, float) else f"-{tag}{value}"

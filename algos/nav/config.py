@@ -161,6 +161,10 @@ class NavTrainConfig:
         if self.rollout > 50:
             raise ValueError(f"rollout must be at most 50 steps (an update at least every 50 "
                              f"steps of each env), got {self.rollout}")
+        if self.algorithm == "ppo" and self.ppo_minibatches > self.envs:
+            # a minibatch is a set of envs: learner processes count on exactly this many
+            raise ValueError(f"ppo minibatches ({self.ppo_minibatches}) cannot exceed the "
+                             f"envs ({self.envs}): each minibatch holds at least one env")
         if self.algorithm not in ALGORITHMS:
             raise ValueError(f"unknown algorithm {self.algorithm!r}; valid choices: "
                              f"{', '.join(ALGORITHMS)}")

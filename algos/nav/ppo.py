@@ -68,7 +68,9 @@ def ppo_steps(model, ro: Rollout, start: dict, history, cfg, rng: torch.Generato
     n = actions.shape[1]
     for _ in range(cfg.ppo_epochs):
         order = torch.randperm(n, generator=rng).to(actions.device)
-        for rows in order.chunk(cfg.ppo_minibatches):
+        # exactly ppo_minibatches parts (chunk can give fewer: 6 envs in 4 gives 3), the
+        # number of steps the learner processes synchronise on
+        for rows in order.tensor_split(cfg.ppo_minibatches):
             model.zero_grad(set_to_none=True)
             with precision():
                 sub = replay(model, ro, start, rows, hp)

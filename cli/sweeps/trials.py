@@ -98,6 +98,27 @@ def _name(values: dict[str, Any], varying: set[str], world: str) -> str:
     return "-".join(parts + [f"s{values['seed']}"])
 
 
+EVAL_FOLDER_OPTIONS = {"horizon": ("horizon", int), "end-factor": ("end_factor", int),
+                       "agents": ("num_agents", int), "life-cap": ("life_cap", int),
+                       "irrational": ("irrational_fraction", float),
+                       "respawn-slots": ("respawn_slots", str),
+                       "delay-done": ("delay_done", int), "deterministic": ("deterministic", bool)}
+"""`oih drive eval` options that name its default folder (`algos.drive.eval.default_out`)
+-> the EvalConfig field and its type."""
+
+
+def _folder_options(opts: dict[str, Any]) -> dict[str, Any]:
+    """The EvalConfig fields of a preset's eval options that name the eval's folder (a
+    preset may spell them with - or _)."""
+    out = {}
+    for name, value in opts.items():
+        key = str(name).replace("_", "-")
+        if key in EVAL_FOLDER_OPTIONS and value is not None:
+            field, kind = EVAL_FOLDER_OPTIONS[key]
+            out[field] = kind(value)
+    return out
+
+
 def _steps(preset: Preset, v: dict[str, Any], run: Path) -> list[Step]:
     if preset.world == "drive-rollout":
         args = ["drive", "rollout", "--scenario", str(v["scenario"]), "--policy",
@@ -118,9 +139,8 @@ def _steps(preset: Preset, v: dict[str, Any], run: Path) -> list[Step]:
             chosen = ["--emotion", mode] + (["--emotion-model", model] if model else [])
             # the folder `oih drive eval` writes without --out, so a done step is found
             cfg = EvalConfig(emotion=mode, emotion_model=model,
-                             respawn_slots=opts.get("respawn-slots"),
-                             delay_done=opts.get("delay-done"),
-                             checkpoint=str(opts.get("checkpoint", "latest")))
+                             checkpoint=str(opts.get("checkpoint", "latest")),
+                             **_folder_options(opts))
             steps.append(Step("eval", ["drive", "eval", str(run), *chosen, *options_args(opts)],
                               str(default_out(run, cfg))))
         return steps

@@ -110,6 +110,16 @@ def test_dry_run_lists_the_grid_and_runs_nothing(oih, tmp_path):
                                           ["--emotion", "obs", "--delay-done", "25"]]
     assert [Path(s.output).name for s in trial.steps[1:]] == ["act-delay25-sa-level",
                                                               "obs-delay25"]
+    # every eval option that names the folder is read (a protocol override, mean actions,
+    # the validated checkpoint), so a done step is found where the command wrote it
+    path.write_text("world: drive\ngrid: {scenario: [bottleneck], method: [ippo], seed: [0]}\n"
+                    "budget: 10\nemotion: [act-sa-level]\n"
+                    "eval: {horizon: 20, end-factor: 3, agents: 2, life_cap: 25, "
+                    "irrational: 0.5, respawn-slots: any, delay-done: 25, deterministic: true, "
+                    "checkpoint: best, episodes: 1}\n")
+    trial, = plan(load_preset(str(path)), str(root))
+    assert Path(trial.steps[1].output).name == \
+        "act-h20-ef3-n2-life25-irr0.5-any-delay25-sa-level-mean-best"
     res = oih("sweep", "table-6-1", "--scale", "full", "--dry-run", "--out", root)
     assert res.stdout.count("pending") == 15 and "--steps 1000000" in res.stdout
 

@@ -492,27 +492,27 @@ def test_runs_recorded_before_the_respawn_option_resume_and_evaluate_as_they_ran
     save_checkpoint(path, payload)
     quick = {"episodes": 1, "workers": 0, "horizon": 20, "end_factor": 2}
     ev = evaluate(out, EvalConfig(**quick))
-    # each folder names the protocol it overrides (-h20-cut2: horizon and cut)
-    assert ev.path == out / "eval" / "off-h20-cut2"
+    # each folder names the protocol it overrides (-h20-ef2: horizon and cut)
+    assert ev.path == out / "eval" / "off-h20-ef2"
     assert ev.config["env"]["respawn_slots"] == "any"
     assert ev.config["env"]["delay_done"] == 0
     # and it records the checkpoint's training settings as the trainer reads them
     assert ev.config["training"]["respawn_slots"] == "any"
     assert (ev.config["training"]["seed"], ev.config["training"]["steps"]) == (7, 512)
     ev = evaluate(out, EvalConfig(**quick, respawn_slots="entry"))
-    assert ev.path == out / "eval" / "off-h20-cut2-entry"
+    assert ev.path == out / "eval" / "off-h20-ef2-entry"
     assert ev.config["env"]["respawn_slots"] == "entry"
     # a table's protocol may keep ended agents on the road: its own folder, recorded
     ev = evaluate(out, EvalConfig(**quick, delay_done=25))
-    assert ev.path == out / "eval" / "off-h20-cut2-delay25"
+    assert ev.path == out / "eval" / "off-h20-ef2-delay25"
     assert ev.config["env"]["delay_done"] == 25
     # so may the emotion model of its noisy evaluation
     stall = evaluate(out, EvalConfig(**quick, emotion="act"))
     ablation = evaluate(out, EvalConfig(**quick, emotion="act", emotion_model="peak-drop"))
-    assert ablation.path == out / "eval" / "act-h20-cut2-peak-drop"
+    assert ablation.path == out / "eval" / "act-h20-ef2-peak-drop"
     assert (stall.config["env"]["emotion_model"], ablation.config["env"]["emotion_model"]) \
         == ("stall", "peak-drop")
-    table = drive_table([out / "eval" / "off-h20-cut2", stall.path, ablation.path])
+    table = drive_table([out / "eval" / "off-h20-ef2", stall.path, ablation.path])
     assert list(table["Emotion model"]) == ["-", "stall", "peak-drop"]
     with pytest.raises(ValueError, match="unknown emotion model 'calm'"):
         evaluate(out, EvalConfig(**quick, emotion="act", emotion_model="calm"))
@@ -754,4 +754,4 @@ def test_best_checkpoint_is_picked_by_a_validation_run(tmp_path):
                                        num_agents=20, irrational_fraction=0.3,
                                        respawn_slots="any", delay_done=25,
                                        emotion_model="stall", deterministic=True)) == \
-        out / "eval" / "act-h1000-cut5-n20-irr0.3-any-delay25-stall-mean"
+        out / "eval" / "act-h1000-ef5-n20-irr0.3-any-delay25-stall-mean"

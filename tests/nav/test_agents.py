@@ -164,7 +164,7 @@ def test_vec_env_equals_separate_envs_and_keeps_what_it_returned(world):
 def test_ppo_replays_the_rollout_exactly(world):
     """PPO's minibatch replay from the rollout's entering state gives the acting logits
     (ratio 1 before the first step), ForeSI's sub-goals and a mid-rollout reset included."""
-    from algos.nav.ppo import replay
+    from algos.nav.ppo import ppo_steps, replay
     from algos.nav.train import Learner, RankActor, RankSpec
 
     for method in ("a3c", "foresi"):
@@ -174,6 +174,7 @@ def test_ppo_replays_the_rollout_exactly(world):
         for _ in range(2):
             actor.agent.detach()
             start = actor.agent.snapshot()
+            snap = actor.history.snapshot() if actor.history is not None else None
             with torch.no_grad():
                 ro = collect(actor.agent, actor.vec, 12, actor.rng, actor.history)
                 rows = torch.tensor([0, 3, 4])
@@ -181,7 +182,14 @@ def test_ppo_replays_the_rollout_exactly(world):
             assert any(bool(s[rows].any()) for s in ro.starts[1:])  # an episode restarted
             torch.testing.assert_close(torch.stack(sub.logits), torch.stack(ro.logits)[:, rows],
                                        rtol=0, atol=1e-5)
+        # exactly epochs x minibatches steps, the count learner processes wait on: 5 envs in
+        # 4 minibatches are 2, 1, 1, 1 envs (chunking would give 3 minibatches)
+        steps = list(ppo_steps(learner.model, ro, start, snap, cfg,
+                               torch.Generator().manual_seed(0)))
+        assert len(steps) == actor.steps_per_rollout() == cfg.ppo_epochs * 4
         actor.close()
+    with pytest.raises(ValueError, match="ppo minibatches \\(4\\) cannot exceed the envs \\(3\\)"):
+        tiny(world, "a3c", algorithm="ppo", envs=3)
 
 
 def _reference_savn(model, hp, data, e, train):
