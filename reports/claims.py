@@ -4,7 +4,8 @@
   table, method A's metric less or greater than method B's, as a level or as the change
   under emotion noise (table 6.3's "degrades less"). A table's `context` names the
   columns its two sides must share (default: the driving scenario, env settings and
-  training settings; the navigation tables: split, setup, start rule and room types).
+  training settings; the navigation tables: split, setup, start rule, room types and the
+  training and evaluation settings that differ, `reports.nav_settings`).
 - `holm`: Holm's step-down adjusted p-values.
 - `value_error_frame`, `value_error_lines`: figure 4.3's ordering (GVE's value error below
   A3C's) on one number per run, printed by `oih report value-error`.
@@ -169,16 +170,24 @@ def _by_context(rows: pd.DataFrame, context: list[str]):
 
 
 def _spread_moot(frame: pd.DataFrame, context: list[str]) -> pd.DataFrame:
-    """A row whose context value is moot (`reports.runs.MOOT`, "": a nav random run has
-    no training settings) stands in every context the other rows name: one copy per
-    value of that column, so the baseline is tested against each budget's runs."""
-    for col in context:
-        moot = frame[col].astype(str) == MOOT
-        values = list(dict.fromkeys(frame.loc[~moot, col].astype(str)))
-        if moot.any() and values:
-            copies = [frame[moot].assign(**{col: v}) for v in values]
-            frame = pd.concat([frame[~moot], *copies], ignore_index=True)
-    return frame
+    """A row with moot context values (`reports.runs.MOOT`, "": a nav random run has no
+    training settings) stands in every context the other rows have that agrees with its
+    values that are not moot: one copy per such context, so the baseline is tested against
+    each budget's runs, and no context is made up that no learned run has."""
+    if not context or frame.empty:
+        return frame
+    text = frame[context].astype(str)
+    moot = (text == MOOT).any(axis=1)
+    if not moot.any() or moot.all():
+        return frame
+    contexts = text[~moot].drop_duplicates()
+    copies = []
+    for i in frame.index[moot]:
+        row = text.loc[i]
+        fits = contexts[((contexts == row) | (row == MOOT)).all(axis=1)]
+        for _, where in fits.iterrows():
+            copies.append(frame.loc[[i]].assign(**where.to_dict()))
+    return pd.concat([frame[~moot], *copies], ignore_index=True)
 
 
 def _context(entry: dict, frame: pd.DataFrame) -> list[str]:

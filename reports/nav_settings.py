@@ -8,18 +8,22 @@ evaluation run carries:
 - its training settings (`training_settings`): the training run's config (found by
   `training_config`), flattened ("hp.entropy"), without what does not change what is
   learned (the seed, device, threads, logging and checkpoint cadence, paths) or what the
-  table already groups by (method, room types, success setup, start rule), with the
-  encoder the training cache was built with where the run recorded it. A setting the
-  method never reads is moot (`MOOT`): PPO's with A2C, SAVN's and ForeSI's without those
-  parts, and every one for ``random``, which learns nothing;
+  table already groups by (method, room types, success setup), with the encoder the
+  training cache was built with where the run recorded it. PPO's settings are moot
+  (`MOOT`) with A2C. The settings only a method's parts read (SAVN's inner steps,
+  ForeSI's generator) are its own: compared among that method's runs only, they name a
+  variant of the method ("savn (hp.savn_steps 9)") instead of a context, so that the
+  orderings between methods are still tested;
 - its evaluation settings (`evaluation_settings`): the checkpoint evaluated (best |
   latest), how it acted (sample | greedy) and the scenes it was restricted to.
 
-`settings_columns` turns a table's runs into two short texts per run, "budget
-15minutes, envs 32", naming only the settings that differ between the table's runs, so
-identical runs get identical texts and group together. A run whose every setting is moot
-gets "" (`MOOT`), which the claims' tests (`reports.claims`) let stand beside any
-context: random is the baseline of every budget.
+`settings_columns` turns a table's runs into short texts per run, "budget 15minutes,
+envs 32", naming only the settings that differ between the table's runs, so identical
+runs get identical texts and group together. A run that learned nothing (random, a
+reference-policy rollout) gets "" (`MOOT`) for its training, and for its evaluation when
+it played the whole split: the claims' tests (`reports.claims`) let it stand in every
+context the learned runs have, as the baseline of every budget. An evaluation whose
+training run is not found says so (`NOT_FOUND`) and is a group of its own.
 """
 
 from __future__ import annotations
@@ -39,8 +43,11 @@ from reports.runs import (
 )
 
 NOT_TRAINING = ("method", "seed", "device", "threads", "log_every", "checkpoint_every",
-                "cache_dir", "prior", "rooms", "setup", "start_rule")
-"""Config keys that do not change what is learned, or that the table already groups by."""
+                "cache_dir", "prior", "rooms", "setup")
+"""Config keys that do not change what is learned, or that the table already groups by (the
+start rule stays: an evaluation may play other starts than its policy trained on)."""
+NOT_FOUND = "training run not found"
+"""The training text of an evaluation whose training run is not where it says."""
 LEGACY_SETTINGS = {"features": "pooled"}
 """What a run recorded before a setting existed did (the trainer reads it so on resume)."""
 PART_SETTINGS = {"savn": ("hp.savn_",),
@@ -50,6 +57,7 @@ PART_OF = {"savn": "savn", "savn-gve": "savn", "savn-foresi": "savn"}
 LABELS = {"budget": "budget", "workers": "learners", "envs": "envs", "rollout": "rollout",
           "algorithm": "algorithm", "features": "features", "encoder": "encoder",
           "lr": "lr", "grad_clip": "grad clip", "precision": "precision",
+          "start_rule": "train starts",
           "hp.entropy": "entropy", "hp.dropout": "dropout", "val_every": "val every",
           "val_episodes": "val episodes", "scenes": "scenes", "targets": "targets",
           "checkpoint": "checkpoint", "actions": "actions"}
@@ -81,8 +89,23 @@ def training_config(run: NavRun) -> tuple[dict[str, Any], dict[str, Any]] | None
     return None
 
 
-def training_settings(config: dict[str, Any], meta: dict[str, Any]) -> dict[str, str]:
-    """Dotted key -> value as text of a nav training run (see the module docstring)."""
+NO_LEARNING = {"random"}
+"""Methods that learn nothing: their training settings are all moot."""
+
+
+def learns(run: NavRun) -> bool:
+    """A run whose policy was trained: not random, and not a reference-policy rollout."""
+    return (run.run.meta.get("command") != "nav rollout"
+            and str(run.config.get("method")) not in NO_LEARNING)
+
+
+def training_settings(config: dict[str, Any], meta: dict[str, Any]
+                      ) -> tuple[dict[str, str], dict[str, str]]:
+    """A nav training run's settings as (shared, own): dotted key -> value as text. Own
+    settings are those only its method's parts read (SAVN's inner steps, ForeSI's
+    generator): they are compared among runs of one method only, so that a SAVN variant
+    does not take SAVN out of the comparisons with A3C. PPO's settings are moot (`MOOT`)
+    with A2C. See the module docstring for what is left out."""
     method = str(config.get("method"))
     config = {**LEGACY_SETTINGS, **config}
     flat = _flatten({k: v for k, v in config.items() if k not in NOT_TRAINING})
@@ -90,50 +113,82 @@ def training_settings(config: dict[str, Any], meta: dict[str, Any]) -> dict[str,
     if encoder is not None:
         flat["encoder"] = encoder
     parts = _parts(method)
-    out = {}
+    shared, own = {}, {}
     for key, value in flat.items():
-        moot = (method == "random"
-                or (key.startswith("ppo_") and config.get("algorithm") != "ppo")
-                or any(key.startswith(prefixes) for part, prefixes in PART_SETTINGS.items()
-                       if part not in parts))
-        out[key] = MOOT if moot else _text(value)
-    return out
+        part = next((p for p, prefixes in PART_SETTINGS.items() if key.startswith(prefixes)),
+                    None)
+        if part is not None:
+            if part in parts:
+                own[key] = _text(value)
+            continue
+        moot = key.startswith("ppo_") and config.get("algorithm") != "ppo"
+        shared[key] = MOOT if moot else _text(value)
+    return shared, own
 
 
 def evaluation_settings(run: NavRun) -> dict[str, str]:
-    """checkpoint, actions (sample | greedy) and scenes of an evaluation; {} for a
-    training run's own episodes; all moot for ``random`` (no checkpoint, no policy)."""
+    """checkpoint, actions (sample | greedy) and scenes of an evaluation; {} for other
+    runs' episodes. Without a learned policy (random) the checkpoint and the actions are
+    moot; so are the scenes when it played the whole split."""
     if run.run.meta.get("command") != "nav eval":
         return {}
     ev = run.config.get("eval") or {}
     out = {"checkpoint": _text(run.config.get("checkpoint", ev.get("checkpoint"))),
            "actions": "greedy" if ev.get("greedy") else "sample",
            "scenes": _text(ev.get("scenes"))}
-    if run.config.get("method") == "random":
-        out = dict.fromkeys(out, MOOT)
+    if not learns(run):
+        out["checkpoint"] = out["actions"] = MOOT
+        if ev.get("scenes") is None:
+            out["scenes"] = MOOT
     return out
 
 
-def _said(settings: list[dict[str, str]]) -> list[str]:
-    """One text per run: the settings that differ between the runs ("" if all moot)."""
+def _said(settings: list[dict[str, str] | None]) -> list[str]:
+    """One text per run: the settings that differ between the runs; `NOT_FOUND` where a
+    run's settings are unknown (None), `MOOT` where every one is moot."""
     order = list(LABELS)
-    vary = sorted(varying_settings(settings),
+    known = [s for s in settings if s is not None]
+    vary = sorted(varying_settings(known),
                   key=lambda k: (order.index(k) if k in order else len(order), k))
     out = []
     for s in settings:
-        if vary and all(s.get(k, MOOT) == MOOT for k in s):
+        if s is None:
+            out.append(NOT_FOUND)
+        elif s and all(v == MOOT for v in s.values()):
             out.append(MOOT)
-            continue
-        out.append(", ".join(f"{LABELS.get(k, k)} {s.get(k) or '-'}" for k in vary)
-                   if vary else "-")
+        elif vary:
+            out.append(", ".join(f"{LABELS.get(k, k)} {s.get(k) or '-'}" for k in vary))
+        else:
+            out.append("-")
     return out
 
 
-def settings_columns(runs: Sequence[NavRun]) -> list[tuple[str, str]]:
-    """(training, evaluation) text of each run: the settings that differ between `runs`
-    ("-" when none does; `MOOT` for a run whose every setting is moot)."""
-    train = []
+def settings_columns(runs: Sequence[NavRun]) -> list[tuple[str, str, str]]:
+    """(training, evaluation, variant) text of each run. Training and evaluation name the
+    settings that differ between `runs` ("-" when none does; `MOOT` for a run that learned
+    nothing; `NOT_FOUND` for an evaluation whose training run is not found); the variant
+    names the method's own settings that differ between the runs of its method ("" when
+    none does)."""
+    shared: list[dict[str, str] | None] = []
+    own: list[dict[str, str]] = []
     for run in runs:
-        found = training_config(run)
-        train.append({} if found is None else training_settings(*found))
-    return list(zip(_said(train), _said([evaluation_settings(r) for r in runs]), strict=True))
+        found = training_config(run) if learns(run) else None
+        if not learns(run):
+            shared.append({"learning": MOOT})
+            own.append({})
+        elif found is None:
+            shared.append(None)
+            own.append({})
+        else:
+            a, b = training_settings(*found)
+            shared.append(a)
+            own.append(b)
+    variants = [""] * len(runs)
+    methods = [str(r.config.get("method")) for r in runs]
+    for method in dict.fromkeys(methods):
+        idx = [i for i, m in enumerate(methods) if m == method]
+        said = _said([own[i] for i in idx])
+        for i, text in zip(idx, said, strict=True):
+            variants[i] = "" if text in ("-", MOOT) else text
+    return list(zip(_said(shared), _said([evaluation_settings(r) for r in runs]), variants,
+                    strict=True))

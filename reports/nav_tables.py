@@ -4,8 +4,9 @@
 - `nav_tables`, `nav_markdown`, `nav_csv`: the two tables of `oih report nav`.
 - `nav_result_table`, `NAV_METRICS`: the nav table of `oih report table` (a
   `reports.result_table.ResultTable`, with bold best and thesis columns).
-- `nav_runs_frame`: one row per evaluation run (its group and metrics), the per-seed
-  values the thesis' orderings are tested on (`reports.claims`).
+- `nav_runs_frame`: one row per evaluation run (its group, the bare method as
+  ``method_name``, and metrics), the per-seed values the thesis' orderings are tested on
+  (`reports.claims`).
 
 A run's value is over its episodes; a group's cell is the mean over its runs ± their
 sample std (ddof=1), a run whose value is undefined (no episode with L* >= 5) left out.
@@ -84,9 +85,13 @@ def _loaded(runs: Iterable[str | Path | NavRun]) -> list[NavRun]:
 
 
 def _keys(runs: list[NavRun]) -> list[tuple[str, ...]]:
-    """Each run's `GROUP_COLUMNS` values: `nav_group` and its settings texts."""
-    return [(*nav_group(run.config), *settings)
-            for run, settings in zip(runs, settings_columns(runs), strict=True)]
+    """Each run's `GROUP_COLUMNS` values: `nav_group`, the method named with the own
+    settings its variant differs in ("savn (hp.savn_steps 9)"), and the settings texts."""
+    out = []
+    for run, (train, ev, variant) in zip(runs, settings_columns(runs), strict=True):
+        method, *rest = nav_group(run.config)
+        out.append((f"{method} ({variant})" if variant else method, *rest, train, ev))
+    return out
 
 
 def _groups(runs: list[NavRun]) -> dict[tuple, list[pd.DataFrame]]:
@@ -105,7 +110,8 @@ def _shown(frame: pd.DataFrame) -> pd.DataFrame:
     """`frame` without the settings columns in which no run differs, and with random's
     moot settings named."""
     cols = [c for c in frame.columns if c.lower() in SETTINGS_COLUMNS]
-    same = [c for c in cols if set(frame[c].astype(str)) <= {"-", MOOT}]
+    same = [c for c in cols if set(frame[c].astype(str)) <= {"-", MOOT}
+            or frame[c].astype(str).nunique() == 1]
     frame = frame.drop(columns=same)
     for c in cols:
         if c not in same:
@@ -117,9 +123,11 @@ def nav_runs_frame(runs: Iterable[str | Path | NavRun]) -> pd.DataFrame:
     """One row per run: `GROUP_COLUMNS`, its metrics (`nav_metrics`) and `source` (the
     run directory)."""
     runs = _loaded(runs)
-    rows = [{**dict(zip(GROUP_COLUMNS, key, strict=True)), **nav_metrics(run.episodes),
+    rows = [{**dict(zip(GROUP_COLUMNS, key, strict=True)),
+             "method_name": nav_group(run.config)[0], **nav_metrics(run.episodes),
              "source": str(run.path)} for run, key in zip(runs, _keys(runs), strict=True)]
-    return pd.DataFrame(rows, columns=[*GROUP_COLUMNS, *NAV_METRIC_KEYS, "episodes", "source"])
+    return pd.DataFrame(rows, columns=[*GROUP_COLUMNS, "method_name", *NAV_METRIC_KEYS,
+                                       "episodes", "source"])
 
 
 def _cell(values: Iterable[float]) -> str:

@@ -165,14 +165,15 @@ def test_table_4_1_orderings_are_tested_on_the_per_seed_values(tmp_path):
 
 
 def nav_trained(root, name, episodes, *, method="a3c", budget="15minutes", envs=32,
-                encoder=None, checkpoint="best"):
+                encoder=None, checkpoint="best", savn_steps=4, start_rule="uniform"):
     """A training run (run.json of `oih nav train`) holding its test evaluation at
     ROOT/NAME/eval/test, as a sweep writes them; returns the evaluation's folder."""
     rooms = ("bathroom", "bedroom", "kitchen", "living_room")
     train = RunDir.create(root / name, world="nav", command="nav train", seed=0,
                           config={"method": method, "budget": budget, "envs": envs,
                                   "algorithm": "a2c", "ppo_epochs": 4, "features": "map",
-                                  "hp": {"entropy": 0.01, "savn_steps": 4}})
+                                  "start_rule": start_rule,
+                                  "hp": {"entropy": 0.01, "savn_steps": savn_steps}})
     train.set_status("complete", **({"cache": {"encoder": encoder}} if encoder else {}))
     path = nav_run(root / name / "eval" / "test", episodes, method=method, rooms=rooms)
     meta = json.loads((path / "run.json").read_text())
@@ -240,3 +241,69 @@ def test_random_is_the_baseline_of_every_budget_in_the_orderings(tmp_path):
     expected = stats.ttest_ind([20, 30, 20], [10, 0, 10], equal_var=False,
                                alternative="greater").pvalue
     assert verdicts[1].a == [20.0, 30.0, 20.0] and verdicts[1].p == pytest.approx(expected)
+
+
+def test_an_evaluation_whose_training_run_is_gone_is_a_group_of_its_own(tmp_path):
+    """Not random, not a seed of the runs it cannot be compared with, and not a baseline."""
+    from reports.claims import check_claims, thesis_claims
+    from reports.nav_tables import nav_runs_frame
+
+    runs = [nav_trained(tmp_path, f"a-{s}", wins(k)) for s, k in enumerate((5, 6, 7))]
+    runs += [nav_trained(tmp_path, f"r-{s}", wins(k), method="random", budget="1000episodes")
+             for s, k in enumerate((1, 0, 1))]
+    orphan = nav_run(tmp_path / "moved", wins(5), method="a3c",
+                     rooms=("bathroom", "bedroom", "kitchen", "living_room"))
+    summary, _ = nav_tables([*runs, orphan])
+    assert summary[["method", "training", "runs"]].values.tolist() == [
+        ["a3c", "-", 3], ["random", "none (no learning)", 3],
+        ["a3c", "training run not found", 1]]
+    verdicts = [v for v in check_claims(nav_runs_frame([*runs, orphan]),
+                                        thesis_claims()["table-4-1"])
+                if v.claim.metric == "SR" and v.claim.b == "random"]
+    assert [(v.where["training"], v.a) for v in verdicts] == [
+        ("-", [50.0, 60.0, 70.0]), ("training run not found", [50.0])]
+    assert verdicts[0].tested and not verdicts[1].tested  # one seed: too few
+
+
+def test_a_methods_own_settings_name_a_variant_and_it_is_still_compared(tmp_path):
+    """SAVN runs with 4 and 9 inner steps are two variants of SAVN, each tested against
+    A3C (whose runs never read the setting); no context is left without A3C's runs."""
+    from reports.claims import check_claims, thesis_claims
+    from reports.nav_tables import nav_runs_frame
+
+    runs = [nav_trained(tmp_path, f"a-{s}", wins(k)) for s, k in enumerate((5, 6, 7))]
+    runs += [nav_trained(tmp_path, f"s4-{s}", wins(k), method="savn")
+             for s, k in enumerate((6, 7, 8))]
+    runs += [nav_trained(tmp_path, f"s9-{s}", wins(k), method="savn", savn_steps=9)
+             for s, k in enumerate((2, 3, 2))]
+    summary, _ = nav_tables(runs)
+    assert summary.method.tolist() == ["a3c", "savn (hp.savn_steps 4)", "savn (hp.savn_steps 9)"]
+    assert "training" not in summary.columns  # the shared settings agree
+    verdicts = [v for v in check_claims(nav_runs_frame(runs), thesis_claims()["table-4-1"])
+                if v.claim.metric == "SR" and v.claim.a == "savn" and v.claim.b == "a3c"]
+    assert [(v.names[0], v.a, v.b) for v in verdicts] == [
+        ("savn (hp.savn_steps 4)", [60.0, 70.0, 80.0], [50.0, 60.0, 70.0]),
+        ("savn (hp.savn_steps 9)", [20.0, 30.0, 20.0], [50.0, 60.0, 70.0])]
+    assert all(v.tested for v in verdicts)
+
+
+def test_random_joins_only_the_contexts_learned_runs_have(tmp_path):
+    """a3c after 15 minutes from best.pt and after 600k frames from latest.pt: two contexts
+    (budget x checkpoint), not four, and random's seeds stand in each once; a policy
+    trained on far starts is no seed of one trained on uniform starts."""
+    from reports.claims import check_claims, thesis_claims
+    from reports.nav_tables import nav_runs_frame
+
+    runs = [nav_trained(tmp_path, f"r-{s}", wins(k), method="random", budget="1000episodes")
+            for s, k in enumerate((1, 0, 1))]
+    runs += [nav_trained(tmp_path, f"a-15m-{s}", wins(k)) for s, k in enumerate((5, 6, 7))]
+    runs += [nav_trained(tmp_path, f"a-600k-{s}", wins(k), budget="600000frames",
+                         checkpoint="latest") for s, k in enumerate((2, 3, 2))]
+    verdicts = [v for v in check_claims(nav_runs_frame(runs), thesis_claims()["table-4-1"])
+                if v.claim.metric == "SR" and v.claim.b == "random"]
+    assert [(v.where["training"], v.where["evaluation"]) for v in verdicts] == [
+        ("budget 15minutes", "checkpoint best"), ("budget 600000frames", "checkpoint latest")]
+    assert all(v.tested and v.b == [10.0, 0.0, 10.0] for v in verdicts)
+    far = nav_trained(tmp_path, "a-far", wins(9), start_rule="far")
+    summary, _ = nav_tables([*runs[3:6], far])
+    assert summary.training.tolist() == ["train starts uniform", "train starts far"]
