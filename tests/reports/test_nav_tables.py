@@ -8,7 +8,7 @@ import json
 import pandas as pd
 import pytest
 
-from reports.nav_tables import nav_result_table, nav_tables
+from reports.nav_tables import nav_result_table, nav_runs_frame, nav_tables
 from reports.records import RunDir, RunDirError
 from reports.result_table import MISSING
 from reports.runs import load_nav_run
@@ -307,3 +307,25 @@ def test_random_joins_only_the_contexts_learned_runs_have(tmp_path):
     far = nav_trained(tmp_path, "a-far", wins(9), start_rule="far")
     summary, _ = nav_tables([*runs[3:6], far])
     assert summary.training.tolist() == ["train starts uniform", "train starts far"]
+
+
+def test_the_committed_nav_records_pool_their_seeds_and_only_them():
+    """The results pages' records: sweeps of other budgets, env counts and encoders. Each
+    learned row of one table over all of them holds the runs of one sweep folder, all the
+    seeds that folder has of its method; random, which learns nothing, pools its seeds."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2] / "docs" / "results"
+    evals = sorted(p for f in root.glob("nav-records*") for p in f.glob("*/eval/test")
+                   if (p / "episodes.csv").is_file())
+    if not evals:
+        pytest.skip("no committed nav records")
+    per_run = nav_runs_frame(evals)
+    per_run["folder"] = [Path(p).parents[2].name for p in per_run["source"]]
+    learned = per_run[per_run.method != "random"]
+    keys = ["method", "split", "setup", "starts", "rooms", "training", "evaluation"]
+    for _, group in learned.groupby(keys):
+        assert group["folder"].nunique() == 1, group["source"].tolist()
+    for (_folder, _method), group in learned.groupby(["folder", "method"]):
+        assert group.groupby(keys).ngroups == 1, group["source"].tolist()
+    assert set(per_run[per_run.method == "random"].training) == {""}
