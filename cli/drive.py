@@ -100,9 +100,6 @@ def rollout(
         options["num_agents"] = agents
     cfg = RolloutConfig(scenario=scenario, policy=policy, episodes=episodes, seed=seed,
                         video=min(video_episodes, episodes) if video else 0)
-    from sumo_nets import resolve_config
-
-    _warn_short_life(resolve_config(scenario, **options))
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("episodes  {task.fields[decision]}"), transient=True) as bar:
         task = bar.add_task(f"{scenario} / {policy}", total=episodes, decision="")
@@ -113,6 +110,10 @@ def rollout(
                        decision=f"decision {t}")
 
         run = run_drive_rollout(cfg, out, options, force=force, on_step=tick)
+    from sumo_nets import resolve_config
+
+    # after the run: input that fails still gets one error line, and nothing else
+    _warn_short_life(resolve_config(scenario, **options))
     m = run_metrics(run.read_table("episodes.csv"), horizon)
     typer.echo(f"wrote {out}: {episodes} episode(s) of {scenario} with the {policy} policy, "
                f"emotion {emotion}")
@@ -246,14 +247,18 @@ def train(
     from algos.drive.train import env_options_for, validate
     from sumo_nets import resolve_config
 
+    short = None
     if not resume:
         validate(cfg)
-        _warn_short_life(resolve_config(scenario, **env_options_for(cfg)))
+        short = resolve_config(scenario, **env_options_for(cfg))
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("agent-steps  {task.fields[line]}")) as bar:
         task = bar.add_task(f"{method} on {scenario}", total=steps, line="")
 
         def show(row: dict) -> None:
+            if row["update"] == 1 and short is not None:
+                # once training runs: input that fails still gets one error line only
+                _warn_short_life(short)
             line = (f"fps {row['fps']:.0f}  agent return {row['agent_return']:.1f}  "
                     f"episode return {row['episode_return']:.1f}  "
                     f"success {row['success_rate']:.2f}  crash {row['crash_rate']:.2f}")
