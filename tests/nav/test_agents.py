@@ -698,15 +698,18 @@ def test_evaluation_rows_do_not_depend_on_the_batch(world, tmp_path):
 
 @pytest.mark.slow
 def test_a2c_learns_every_bathroom_target_of_four_scenes_well_above_random(tmp_path_factory):
-    """Learning regression (fixed seed, one process, about six minutes on a 2-core machine,
-    most of it training): the batched A2C trainer (A3C's loss, default lr 1e-4) on
+    """Learning regression (fixed seed, one process, 145-147 s on the 2-core machine in
+    CI on 2026-12-24, most of it training): the batched A2C trainer (A3C's loss, default lr 1e-4) on
     bathrooms 1-4, all four bathroom targets, success within 1.5 m, far starts, 200k frames,
     reading the (128, 4, 4) maps of an encoder trained on 100 views of those scenes for 4
     epochs (held-out mAP 65 %). It asks for 20 points above random on the same 200 fixed
     training episodes.
 
-    Measured on a 2-core AMD EPYC VM, random 4.0 %: this configuration 33.5 % (sink 74,
-    soap bottle 47, toilet paper and light switch 8). The margin is not wide across seeds:
+    Measured on a 2-core AMD EPYC VM, random 4.0 %: this configuration 27.0 % on
+    2026-12-24 (sink 44, soap bottle 44, toilet paper and light switch 10; `pytest -s`
+    prints it), 3 points above the bar. Before the chained LSTM's backward (not bit
+    for bit the same rounding) it scored 33.5 % (sink 74, soap bottle 47, toilet paper
+    and light switch 8). The margin is not wide across seeds:
     at lr 2e-4 seeds 0 / 2 reached 30.5 / 14.0 (two workers, 240k frames), on bathrooms 1-3
     11.0 / 21.0, on bathrooms 1-2 49.0 / 23.5; at lr 4e-4 and 120k frames 19.5 / 38.0 /
     11.5 (seeds 0 / 1 / 2). Training SR swings between an early-Stop policy and a searching
@@ -739,6 +742,7 @@ def test_a2c_learns_every_bathroom_target_of_four_scenes_well_above_random(tmp_p
         assert {r["target"] for r in rows} == set(TARGETS["bathroom"])
         sr[name] = 100 * np.mean([r["success"] for r in rows])
         per_target[name] = pd.DataFrame(rows).groupby("target").success.mean().round(2)
+    print(f"SR {sr}; per target {per_target['a3c'].to_dict()}")  # shown with pytest -s
     assert sr["a3c"] >= sr["random"] + 20, (sr, per_target)
 
 
