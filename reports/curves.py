@@ -78,6 +78,7 @@ def plot_bands(data: pd.DataFrame, out: str | Path, xlabel: str, ylabel: str,
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     panels = list(dict.fromkeys(data["panel"]))
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4),
@@ -99,6 +100,8 @@ def plot_bands(data: pd.DataFrame, out: str | Path, xlabel: str, ylabel: str,
             ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2)
         ax.set_title(str(panel))
         ax.set_xlabel(xlabel)
+        # 200k, 1.5M: frames and agent-steps run to millions, whose plain ticks collide
+        ax.xaxis.set_major_formatter(matplotlib.ticker.EngFormatter(sep=""))
         ax.set_ylabel(ylabel)
         ax.legend(fontsize=8)
     out = Path(out)
