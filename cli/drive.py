@@ -247,18 +247,18 @@ def train(
     from algos.drive.train import env_options_for, validate
     from sumo_nets import resolve_config
 
-    short = None
+    env_cfg = None
     if not resume:
         validate(cfg)
-        short = resolve_config(scenario, **env_options_for(cfg))
+        env_cfg = resolve_config(scenario, **env_options_for(cfg))
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("agent-steps  {task.fields[line]}")) as bar:
         task = bar.add_task(f"{method} on {scenario}", total=steps, line="")
 
         def show(row: dict) -> None:
-            if row["update"] == 1 and short is not None:
+            if row["update"] == 1 and env_cfg is not None:
                 # once training runs: input that fails still gets one error line only
-                _warn_short_life(short)
+                _warn_short_life(env_cfg)
             line = (f"fps {row['fps']:.0f}  agent return {row['agent_return']:.1f}  "
                     f"episode return {row['episode_return']:.1f}  "
                     f"success {row['success_rate']:.2f}  crash {row['crash_rate']:.2f}")

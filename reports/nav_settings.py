@@ -53,7 +53,6 @@ LEGACY_SETTINGS = {"features": "pooled"}
 PART_SETTINGS = {"savn": ("hp.savn_",),
                  "foresi": ("hp.sigma2_max", "hp.buffer_size", "hp.generator_")}
 """A method part -> the prefixes of the settings only it reads."""
-PART_OF = {"savn": "savn", "savn-gve": "savn", "savn-foresi": "savn"}
 LABELS = {"budget": "budget", "workers": "learners", "envs": "envs", "rollout": "rollout",
           "algorithm": "algorithm", "features": "features", "encoder": "encoder",
           "lr": "lr", "grad_clip": "grad clip", "precision": "precision",
@@ -65,8 +64,8 @@ LABELS = {"budget": "budget", "workers": "learners", "envs": "envs", "rollout": 
 
 
 def _parts(method: str) -> set[str]:
-    parts = {part for part, prefixes in PART_SETTINGS.items() if part in method}
-    return parts | ({PART_OF[method]} if method in PART_OF else set())
+    """The parts a method has, by name: savn-gve has SAVN's, savn-foresi both."""
+    return {part for part in PART_SETTINGS if part in method}
 
 
 def training_config(run: NavRun) -> tuple[dict[str, Any], dict[str, Any]] | None:
@@ -173,16 +172,9 @@ def settings_columns(runs: Sequence[NavRun]) -> list[tuple[str, str, str]]:
     own: list[dict[str, str]] = []
     for run in runs:
         found = training_config(run) if learns(run) else None
-        if not learns(run):
-            shared.append({"learning": MOOT})
-            own.append({})
-        elif found is None:
-            shared.append(None)
-            own.append({})
-        else:
-            a, b = training_settings(*found)
-            shared.append(a)
-            own.append(b)
+        a, b = training_settings(*found) if found is not None else (None, {})
+        shared.append(a if learns(run) else {"learning": MOOT})
+        own.append(b)
     variants = [""] * len(runs)
     methods = [str(r.config.get("method")) for r in runs]
     for method in dict.fromkeys(methods):
