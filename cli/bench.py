@@ -272,7 +272,8 @@ def run_all(quick: bool) -> list[dict]:
                     repeats=1 if quick else 3)
     rows += _rows("nav", f"{nav['scene']}, {nav['resolution']} px", nav, {
         "live_steps_per_s": "live env steps/s", "raw_renders_per_s": "raw getCameraImage/s",
-        "live_over_raw": "live / raw", "cached_steps_per_s": "cached env steps/s",
+        "live_over_raw": "live / raw", "own_renders_per_s": "env's own renders/s",
+        "live_over_own": "live / own renders", "cached_steps_per_s": "cached env steps/s",
         "cache_build_s_per_scene": "cache build s/scene", "peak_memory_mb": "peak RSS MB"})
     typer.echo("bench train (drive ippo, bottleneck, 1 worker, overlap) ...", err=True)
     cfg = TrainConfig(scenario="bottleneck", method="ippo", seed=0, workers=1,

@@ -36,7 +36,7 @@ from navsim.catalog import CATEGORIES, TARGETS, scene_name
 from navsim.generator import generate_scene
 from navsim.views import pixel_threshold, visible_categories
 from navsim.visibility import VisibilityConfig
-from navsim.world import EYE_HEIGHT, FOV, World
+from navsim.world import EYE_HEIGHT, FOV, RENDERER, World
 from reports.records import atomic_write
 
 FEATURE_VIEWS = ("map", "pooled")
@@ -69,7 +69,7 @@ class CacheSettings:
     """Camera height (m)."""
     fov: float = FOV
     """Field of view (deg)."""
-    renderer: str = "pybullet-tiny"
+    renderer: str = RENDERER
     """The renderer that drew the views (part of the fingerprint: never mix renderers in one
     experiment)."""
     visibility: tuple[int, int] = (VisibilityConfig().resolution, VisibilityConfig().min_pixels)

@@ -38,7 +38,7 @@ from navsim.encoder import (
 from navsim.generator import generate_scene
 from navsim.labels import N_CATEGORIES, render_labelled
 from navsim.visibility import VisibilityConfig, pixel_counts
-from navsim.world import World
+from navsim.world import RENDERER, World
 from reports.records import atomic_write
 
 __all__ = ["OBJECTS", "Encoder", "PerceptionConfig", "ViewSet", "average_precision",
@@ -355,6 +355,7 @@ def train_encoder(cfg: PerceptionConfig, out: Path, progress=None) -> dict:
     t_eval = time.perf_counter() - t0 - t_render - t_train
     result.update(train_views=n_train, val_views=len(va.rgb), config=asdict(cfg),
                   input=INPUT, feature_shape=list(FEATURE_SHAPE), n_categories=N_CATEGORIES,
+                  renderer=RENDERER,
                   labels=list(CATEGORIES), train_loss=stats,
                   seconds={"render": round(t_render, 1), "train": round(t_train, 1),
                            "evaluate": round(t_eval, 1)})

@@ -17,7 +17,7 @@ from navsim.catalog import TARGETS
 from navsim.generator import generate_scene
 from navsim.scene import Scene
 from navsim.visibility import VisibilityConfig, success_sets, success_sets_within
-from navsim.world import World
+from navsim.world import RENDERER, World
 from reports.records import atomic_write, cache_root
 
 SETUP_DISTANCE = {1: 1.0, 2: 1.5}
@@ -49,7 +49,8 @@ def _shared_world() -> World:
 
 
 def _success_path(scene: Scene, distance: float, vis: VisibilityConfig) -> Path:
-    key = f"{scene.name}-{scene_hash(scene)}-d{distance:g}-r{vis.resolution}-p{vis.min_pixels}"
+    key = (f"{scene.name}-{scene_hash(scene)}-d{distance:g}-r{vis.resolution}-p{vis.min_pixels}"
+           f"-{RENDERER}")
     return nav_cache_dir() / "success" / f"{key}.npz"
 
 

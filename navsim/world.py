@@ -15,6 +15,7 @@ import numpy as np
 
 from navsim.catalog import CATEGORY_INDEX
 from navsim.scene import Scene
+from navsim.shell import SHELL_CATEGORIES, WALL_FACE_OF_SIDE, RoomShell
 
 
 @contextlib.contextmanager
@@ -43,6 +44,10 @@ with _quiet_stderr():
 EYE_HEIGHT = 1.5  # camera height above the floor (m)
 FOV = 90.0  # vertical field of view (deg); images are square, so horizontal too
 NEAR, FAR = 0.02, 12.0
+_FAR_NEAR = np.float32(FAR * NEAR)
+RENDERER = "pybullet-tiny+cast-shell"
+"""What draws the views: PyBullet's TinyRenderer for the items, rays for the room shell
+(`navsim.shell`). Caches, success sets and encoders of another renderer are not reused."""
 _LIGHT = dict(
     lightDirection=[0.4, 0.6, 1.0],
     lightColor=[1, 1, 1],
@@ -53,12 +58,45 @@ _LIGHT = dict(
 )
 
 
-class World:
-    """One PyBullet client holding one scene at a time."""
+# (yaw, horizon) of the view from the middle of the room that sees face f (navsim.shell)
+_PROBES = ((180.0, 0.0), (0.0, 0.0), (270.0, 0.0), (90.0, 0.0), (0.0, 89.0), (0.0, -89.0))
 
-    def __init__(self) -> None:
+
+def _shell_faces(scene: Scene) -> dict[int, int] | None:
+    """Shell face -> index of the item whose first part is that face; None when the scene
+    has no closed shell of one floor, one ceiling and four walls (a hand-built scene)."""
+    faces = {}
+    for k, item in enumerate(scene.items):
+        if item.category == "floor":
+            faces[4] = k
+        elif item.category == "ceiling":
+            faces[5] = k
+        elif item.category == "wall":
+            faces[WALL_FACE_OF_SIDE[_wall_side(scene, item)]] = k
+    structure = sum(it.category in SHELL_CATEGORIES for it in scene.items)
+    return faces if len(faces) == 6 and structure == 6 else None
+
+
+def _wall_side(scene: Scene, item) -> int:
+    """Side (0 south, 1 east, 2 north, 3 west) of a wall item, from where it stands."""
+    x, y = item.pos[0], item.pos[1]
+    gaps = (abs(y), abs(x - scene.width), abs(y - scene.depth), abs(x))
+    return int(np.argmin(gaps))
+
+
+class World:
+    """One PyBullet client holding one scene at a time.
+
+    `cast_shell` (the default) casts the room shell's pixels (`navsim.shell`) and has
+    TinyRenderer draw only the items in it, about twice as fast; False, or a scene without
+    a closed shell (hand-built ones of the tests), draws the whole scene with TinyRenderer,
+    the reference the cast shell is tested against."""
+
+    def __init__(self, cast_shell: bool = True) -> None:
         with _quiet_stderr():
             self.client = pb.connect(pb.DIRECT)
+        self.cast_shell = bool(cast_shell)
+        self.shell: RoomShell | None = None
         self.scene: Scene | None = None
         self.item_of_body = np.zeros(0, np.int32)
         self._proj = pb.computeProjectionMatrixFOV(FOV, 1.0, NEAR, FAR)
@@ -78,42 +116,17 @@ class World:
     def load(self, scene: Scene) -> None:
         if self.scene == scene:
             return
-        c = self.client
-        pb.resetSimulation(physicsClientId=c)
-        bodies = []
-        for k, item in enumerate(scene.items):
-            vis = []
-            for part in item.parts:
-                kw = dict(rgbaColor=list(part.rgba), physicsClientId=c)
-                if part.shape == "box":
-                    v = pb.createVisualShape(pb.GEOM_BOX, halfExtents=list(part.dims), **kw)
-                elif part.shape == "cylinder":
-                    v = pb.createVisualShape(
-                        pb.GEOM_CYLINDER, radius=part.dims[0], length=part.dims[1], **kw
-                    )
-                else:
-                    v = pb.createVisualShape(pb.GEOM_SPHERE, radius=part.dims[0], **kw)
-                vis.append(v)
-            n = len(vis)
-            body = pb.createMultiBody(
-                0,
-                -1,
-                -1,
-                basePosition=list(item.pos),
-                baseOrientation=pb.getQuaternionFromEuler([0, 0, item.quarter * math.pi / 2]),
-                linkMasses=[0] * n,
-                linkCollisionShapeIndices=[-1] * n,
-                linkVisualShapeIndices=vis,
-                linkPositions=[list(p.offset) for p in item.parts],
-                linkOrientations=[pb.getQuaternionFromEuler(list(p.rpy)) for p in item.parts],
-                linkInertialFramePositions=[[0, 0, 0]] * n,
-                linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
-                linkParentIndices=[0] * n,
-                linkJointTypes=[pb.JOINT_FIXED] * n,
-                linkJointAxis=[[0, 0, 1]] * n,
-                physicsClientId=c,
-            )
-            bodies.append((body, k))
+        pb.resetSimulation(physicsClientId=self.client)
+        self.shell = None
+        parts_of = [item.parts for item in scene.items]
+        faces = _shell_faces(scene) if self.cast_shell else None
+        if faces is not None:
+            # the shell's faces are cast (navsim.shell); TinyRenderer draws the rest
+            self.shell = self._calibrate_shell(scene, faces)
+            for k in faces.values():
+                parts_of[k] = parts_of[k][1:]
+        bodies = [(self._body(scene.items[k], parts), k)
+                  for k, parts in enumerate(parts_of) if parts]
         top = max(b for b, _ in bodies)
         self.item_of_body = -np.ones(top + 2, np.int32)  # index body + 1; -1 -> background
         for body, k in bodies:
@@ -122,6 +135,59 @@ class World:
             [CATEGORY_INDEX[it.category] for it in scene.items], np.int32
         )
         self.scene = scene
+
+    def _body(self, item, parts) -> int:
+        c = self.client
+        vis = []
+        for part in parts:
+            kw = dict(rgbaColor=list(part.rgba), physicsClientId=c)
+            if part.shape == "box":
+                v = pb.createVisualShape(pb.GEOM_BOX, halfExtents=list(part.dims), **kw)
+            elif part.shape == "cylinder":
+                v = pb.createVisualShape(
+                    pb.GEOM_CYLINDER, radius=part.dims[0], length=part.dims[1], **kw
+                )
+            else:
+                v = pb.createVisualShape(pb.GEOM_SPHERE, radius=part.dims[0], **kw)
+            vis.append(v)
+        n = len(vis)
+        return pb.createMultiBody(
+            0,
+            -1,
+            -1,
+            basePosition=list(item.pos),
+            baseOrientation=pb.getQuaternionFromEuler([0, 0, item.quarter * math.pi / 2]),
+            linkMasses=[0] * n,
+            linkCollisionShapeIndices=[-1] * n,
+            linkVisualShapeIndices=vis,
+            linkPositions=[list(p.offset) for p in parts],
+            linkOrientations=[pb.getQuaternionFromEuler(list(p.rpy)) for p in parts],
+            linkInertialFramePositions=[[0, 0, 0]] * n,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
+            linkParentIndices=[0] * n,
+            linkJointTypes=[pb.JOINT_FIXED] * n,
+            linkJointAxis=[[0, 0, 1]] * n,
+            physicsClientId=c,
+        )
+
+    def _calibrate_shell(self, scene: Scene, faces: dict[int, int]) -> RoomShell:
+        """Each face's colour as TinyRenderer shades it: the shell's boxes alone, one small
+        view of each face from the middle of the room (a flat face has one colour)."""
+        body_of = {f: self._body(scene.items[k], scene.items[k].parts[:1])
+                   for f, k in faces.items()}
+        colors = np.zeros((6, 3), np.uint8)
+        cx, cy = scene.width / 2, scene.depth / 2
+        for f, (yaw, hor) in enumerate(_PROBES):
+            _, _, rgba, _, mask = self.raw(self.view_matrix(cx, cy, yaw, hor), 8)
+            rgb = np.asarray(rgba, np.uint8).reshape(-1, 4)[:, :3]
+            on = np.asarray(mask).reshape(-1) == body_of[f]
+            if not on.any():
+                raise RuntimeError(f"scene {scene.name}: shell face {f} not in its probe view")
+            values, counts = np.unique(rgb[on], axis=0, return_counts=True)
+            colors[f] = values[np.argmax(counts)]
+        pb.resetSimulation(physicsClientId=self.client)
+        items = np.array([faces[f] for f in range(6)], np.int32)
+        return RoomShell(scene.width, scene.depth, scene.height, colors, items, FOV)
 
     # ---- camera -----------------------------------------------------------------
     @staticmethod
@@ -151,21 +217,33 @@ class World:
         self, x: float, y: float, yaw_deg: float, horizon_deg: float, size: int, seg: bool = True
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """RGB (size x size x 3 uint8) and, if `seg`, the item index per pixel (-1: none)."""
-        _, _, rgba, _, mask = self.raw(self.view_matrix(x, y, yaw_deg, horizon_deg), size, seg)
-        rgb = np.asarray(rgba, np.uint8).reshape(size, size, 4)[:, :, :3].copy()
-        if not seg:
-            return rgb, None
-        return rgb, self._items(mask, size)
-
-    def _items(self, mask, size: int) -> np.ndarray:
-        mask = np.asarray(mask, np.int64).reshape(size, size)
-        return self.item_of_body[np.clip(mask, -1, len(self.item_of_body) - 2) + 1]
+        rgb, items, _ = self._view(x, y, yaw_deg, horizon_deg, size, seg)
+        return rgb, items
 
     def render_depth(
         self, x: float, y: float, yaw_deg: float, horizon_deg: float, size: int
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """RGB, item index per pixel and the raw depth buffer (in [0, 1]; metres via
         `navsim.labels.metric_depth`) of one render: the same call as `render`."""
-        _, _, rgba, depth, mask = self.raw(self.view_matrix(x, y, yaw_deg, horizon_deg), size)
+        return self._view(x, y, yaw_deg, horizon_deg, size, True)
+
+    def _view(self, x, y, yaw_deg, horizon_deg, size, seg):
+        _, _, rgba, depth, mask = self.raw(self.view_matrix(x, y, yaw_deg, horizon_deg), size, seg)
         rgb = np.asarray(rgba, np.uint8).reshape(size, size, 4)[:, :, :3].copy()
-        return rgb, self._items(mask, size), np.asarray(depth, np.float32).reshape(size, size)
+        items = self._items(mask, size) if seg else None
+        depth = np.asarray(depth, np.float32).reshape(size, size)
+        if self.shell is None:
+            return rgb, items, depth
+        face, z_shell = self.shell.cast((x, y, EYE_HEIGHT), yaw_deg, horizon_deg, size)
+        # an item pixel stands where the item is nearer than the shell behind it
+        z_items = _FAR_NEAR / (FAR - (FAR - NEAR) * depth)
+        mine = (depth < 1.0) & (z_items < z_shell)
+        rgb = np.where(mine[:, :, None], rgb, self.shell.colors[face])
+        if items is not None:
+            items = np.where(mine, items, self.shell.items[face])
+        depth = np.where(mine, depth, (FAR - _FAR_NEAR / z_shell) / (FAR - NEAR))
+        return rgb, items, depth.astype(np.float32)
+
+    def _items(self, mask, size: int) -> np.ndarray:
+        mask = np.asarray(mask, np.int64).reshape(size, size)
+        return self.item_of_body[np.clip(mask, -1, len(self.item_of_body) - 2) + 1]

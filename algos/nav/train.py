@@ -357,8 +357,18 @@ def _resume(cfg: NavTrainConfig, out: Path) -> tuple[NavTrainConfig, RunDir, dic
         if getattr(prev, key) != getattr(cfg, key):
             raise RunDirError(f"cannot resume {out}: it was trained with {key} "
                               f"{getattr(prev, key)!r}, not {getattr(cfg, key)!r}")
-    return config_from_dict({**old, "budget": cfg.budget, "workers": cfg.workers,
-                             "device": cfg.device}), run, payload
+    resumed = config_from_dict({**old, "budget": cfg.budget, "workers": cfg.workers,
+                                "device": cfg.device})
+    # the same cache and encoder, or the run would go on seeing other views (a run.json
+    # from before runs recorded them cannot be checked)
+    was = run.meta.get("cache") or {}
+    now = cache_identity(resumed.resolution, resumed.cache_dir)
+    for key in ("fingerprint", "encoder"):
+        if was.get(key) and was.get(key) != now.get(key):
+            raise RunDirError(f"cannot resume {out}: it was trained on a cache with {key} "
+                              f"{was[key]}, the cache now has {now.get(key)} (rebuilt or "
+                              f"another encoder); train a new run")
+    return resumed, run, payload
 
 
 def train(cfg: NavTrainConfig, out: str | Path, *, resume: bool = False, force: bool = False,

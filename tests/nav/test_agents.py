@@ -482,6 +482,28 @@ def test_same_seed_same_progress_and_resume_continues(world, tmp_path):
         r.meta["episodes"]
 
 
+def test_resume_refuses_a_cache_rebuilt_since(world, tmp_path):
+    """A run goes on only on the views it trained on: after the cache's manifest names
+    another encoder (a rebuild), --resume is refused with one line, nothing rewritten."""
+    import shutil
+
+    from reports.records import RunDirError
+
+    cache = tmp_path / "cache"
+    shutil.copytree(world["cache"], cache)
+    run = train(tiny(world, "a3c", val_every=0, budget="6episodes", cache_dir=str(cache)),
+                tmp_path / "run")
+    before = (run.path / "progress.csv").read_text()
+    file = cache / "manifest.json"
+    man = json.loads(file.read_text())
+    man["settings"]["encoder"] = "0123456789abcdef"
+    file.write_text(json.dumps(man))
+    with pytest.raises(RunDirError, match="encoder .* the cache now has 0123456789abcdef"):
+        train(tiny(world, "a3c", val_every=0, budget="12episodes", cache_dir=str(cache)),
+              run.path, resume=True)
+    assert (run.path / "progress.csv").read_text() == before
+
+
 def test_the_model_reads_the_features_the_run_asks_for(world, tmp_path):
     """--features map gives the model the encoder's (C, H, W) map and pooled the 512-d view of
     it; run.json records the choice, evaluation serves the same view, resume refuses the
@@ -698,43 +720,46 @@ def test_evaluation_rows_do_not_depend_on_the_batch(world, tmp_path):
 
 @pytest.mark.slow
 def test_a2c_learns_every_bathroom_target_of_four_scenes_well_above_random(tmp_path_factory):
-    """Learning regression (fixed seed, one process, 145-147 s on the 2-core machine in
-    CI on 2026-12-24, most of it training): the batched A2C trainer (A3C's loss, default lr 1e-4) on
-    bathrooms 1-4, all four bathroom targets, success within 1.5 m, far starts, 200k frames,
-    reading the (128, 4, 4) maps of an encoder trained on 100 views of those scenes for 4
-    epochs (held-out mAP 65 %). It asks for 20 points above random on the same 200 fixed
-    training episodes.
+    """Learning regression (fixed seed, one process, about 3 minutes on the 2-core machine,
+    most of it training): the batched A2C trainer (A3C's loss, default lr 1e-4) on
+    bathrooms 1-4, all four bathroom targets, success within 1.5 m, far starts, 300k
+    frames, reading the (128, 4, 4) maps of an encoder trained (in float32, so that every
+    CPU trains the same one) on 100 views of those scenes for 4 epochs (held-out mAP 60 %).
+    As the results do, it evaluates best.pt, the checkpoint of the best validation SR
+    (40 episodes of bathrooms 21-22 every 500 episodes), on the same 200 fixed training
+    episodes as random, and asks for 20 points above random.
 
-    Measured on a 2-core AMD EPYC VM, random 4.0 %: this configuration 27.0 % on
-    2026-12-24 (sink 44, soap bottle 44, toilet paper and light switch 10; `pytest -s`
-    prints it), 3 points above the bar. Before the chained LSTM's backward (not bit
-    for bit the same rounding) it scored 33.5 % (sink 74, soap bottle 47, toilet paper
-    and light switch 8). The margin is not wide across seeds:
-    at lr 2e-4 seeds 0 / 2 reached 30.5 / 14.0 (two workers, 240k frames), on bathrooms 1-3
-    11.0 / 21.0, on bathrooms 1-2 49.0 / 23.5; at lr 4e-4 and 120k frames 19.5 / 38.0 /
-    11.5 (seeds 0 / 1 / 2). Training SR swings between an early-Stop policy and a searching
-    one (for example 24.6 % at 131k frames, 6.8 % at 163k), and the latest checkpoint lands
-    wherever the swing is. Same-kind machines give the same figures (the earlier sink test
-    failed in CI at exactly the 9 % measured here), so the test is pinned to a measured
-    configuration; a change to the trainer that moves these figures should re-measure."""
+    Why best.pt and 300k frames: training SR swings, and at 200k frames the latest
+    checkpoint landed wherever the swing was. Measured on 2026-12-24 (2-core AMD EPYC VM,
+    random 4.0 %) at 200k frames, latest.pt: seeds 0 / 1 / 2 27.5 / 3.0 / 34.5 % (seed 1
+    scored 31.0 % at 190k and 4.5 % at 196k: a few updates turned it into a policy that
+    never stops), and 20.5 % for seed 0 with the bfloat16 encoder that CPUs with bfloat16
+    units trained. At 300k frames, latest.pt / best.pt: seed 0 40.5 / 35.5, seed 1 34.0 /
+    34.5, seed 2 34.5 / 38.0, seed 3 5.5 / 33.0 (`pytest -s` prints the figures). Before
+    the cast room shell (the same views but for TinyRenderer's black specks and seams), this
+    test at 200k frames and latest.pt scored 27.0 % (2026-12-24, AVX2 VM, float32 encoder)
+    and 32.0 % (bfloat16 encoder). A change to the trainer that moves these figures should
+    re-measure."""
     from algos.nav.eval import evaluate_model
     from navsim.cache import build, settings_for
     from navsim.perception import PerceptionConfig, train_encoder
 
-    scenes = (1, 2, 3, 4)
+    scenes, val_scenes = (1, 2, 3, 4), (21, 22)
     root = tmp_path_factory.mktemp("learn")
     enc = root / "encoder.pt"
     train_encoder(PerceptionConfig(views_per_scene=100, val_views_per_scene=10, epochs=4,
                                    rooms=("bathroom",), train_scenes=scenes,
-                                   val_scenes=(21,), workers=1, threads=1), enc)
+                                   val_scenes=(21,), workers=1, threads=1, bf16=False), enc)
     build(root / "cache", settings_for(128, str(enc)),
-          [("bathroom", i) for i in scenes], images=False, encoder_path=str(enc), workers=1)
-    cfg = NavTrainConfig(method="a3c", seed=0, budget="200000frames", workers=0,
-                         rooms=("bathroom",), scenes=scenes, setup=2, start_rule="far",
-                         val_every=0, log_every=500, checkpoint_every=100000,
-                         cache_dir=str(root / "cache"))
+          [("bathroom", i) for i in scenes + val_scenes], images=False,
+          encoder_path=str(enc), workers=1)
+    cfg = NavTrainConfig(method="a3c", seed=0, budget="300000frames", workers=0,
+                         rooms=("bathroom",), scenes=scenes, val_scenes=val_scenes, setup=2,
+                         start_rule="far", val_every=500, val_episodes=40, log_every=500,
+                         checkpoint_every=100000, cache_dir=str(root / "cache"))
     run = train(cfg, root / "run")
-    model, tcfg, _ = load_run_model(run.path, "latest")
+    model, tcfg, used = load_run_model(run.path, "best")
+    assert used == "best"
     sr, per_target = {}, {}
     for name, m in (("a3c", model), ("random", None)):
         rows = evaluate_model(m, tcfg.env_options("train"), 200, seed=0, hp=tcfg.hp)

@@ -1,0 +1,79 @@
+"""The room shell (floor, ceiling, four walls) drawn by casting one ray per pixel.
+
+PyBullet's TinyRenderer tests every pixel of each triangle's screen bounding box, so the
+six faces of the shell, which fill every view, cost about three quarters of a 128 px
+render (4.3 of 5.7 ms in a kitchen). The shell is the box [0, W] x [0, D] x [0, H], seen
+from inside, and each of its faces has one colour: TinyRenderer's shading of a flat face
+depends on the face's normal and the light, not on the viewer. So the first face a
+pixel's ray leaves the box through, and its depth, are a few array operations.
+
+`World` renders the other items with TinyRenderer and lays them over the shell where they
+are nearer. The face colours are read from TinyRenderer itself (one small render of the
+shell alone per face when a scene is loaded), the pixel rays sample where TinyRenderer
+samples (pixel corners, `ndc = 2 i / R - 1`), so a composed view equals TinyRenderer's
+whole-scene render but for pixels on the seams between faces (`tests/nav` bounds them).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+SHELL_CATEGORIES = ("floor", "ceiling", "wall")
+"""Items whose main box is a face of the shell (a wall's skirting board is not)."""
+
+# faces: 0 x = 0 (west), 1 x = W (east), 2 y = 0 (south), 3 y = D (north), 4 floor, 5 ceiling
+WALL_FACE_OF_SIDE = (2, 1, 3, 0)
+"""Face of the wall on side s (0 south, 1 east, 2 north, 3 west; `navsim.walls`)."""
+
+
+@lru_cache(maxsize=8)
+def _ndc(size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised device x (columns) and y (rows, top row first) of every pixel, as
+    TinyRenderer samples them: at integer screen coordinates, with row 0 at the top
+    after its final flip."""
+    i = np.arange(size, dtype=np.float32)
+    x = 2.0 * i / size - 1.0
+    y = 2.0 * (size - 1 - i) / size - 1.0
+    return x[None, :], y[:, None]
+
+
+def camera_basis(yaw_deg: float, horizon_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Forward, right and up unit vectors of the camera, as `computeViewMatrix` builds them."""
+    yaw, hor = math.radians(yaw_deg), math.radians(horizon_deg)
+    f = np.array([math.cos(yaw) * math.cos(hor), math.sin(yaw) * math.cos(hor), -math.sin(hor)])
+    up = np.array([math.cos(yaw) * math.sin(hor), math.sin(yaw) * math.sin(hor), math.cos(hor)])
+    s = np.cross(f, up)
+    s /= np.linalg.norm(s)
+    return f, s, np.cross(s, f)
+
+
+class RoomShell:
+    """The shell of one scene: its size, each face's colour and item index."""
+
+    def __init__(self, width: float, depth: float, height: float, colors: np.ndarray,
+                 items: np.ndarray, fov_deg: float):
+        self.size = np.array([width, depth, height], np.float32)[:, None, None]
+        self.colors = np.asarray(colors, np.uint8).reshape(6, 3)
+        self.items = np.asarray(items, np.int32).reshape(6)
+        self.tan = np.float32(math.tan(math.radians(fov_deg) / 2.0))
+
+    def cast(self, eye: tuple[float, float, float], yaw_deg: float, horizon_deg: float,
+             size: int) -> tuple[np.ndarray, np.ndarray]:
+        """Face index (size x size) and z-depth along the optical axis (float32, m) of the
+        shell at every pixel of a square view from `eye` (inside the box)."""
+        f, s, u = (v.astype(np.float32)[:, None, None] for v in camera_basis(yaw_deg, horizon_deg))
+        x, y = _ndc(size)
+        # the ray f + x s + y u has unit forward component, so the parameter t of its hit
+        # is the hit's z-depth; per axis it leaves through the wall it moves towards
+        d = f + (self.tan * x) * s + (self.tan * y) * u
+        ahead = d > 0
+        e = np.asarray(eye, np.float32)[:, None, None]
+        with np.errstate(divide="ignore"):
+            t = np.where(ahead, self.size - e, e) / np.abs(d)
+        axis = t.argmin(0)
+        depth = np.take_along_axis(t, axis[None], 0)[0]
+        face = 2 * axis + np.take_along_axis(ahead, axis[None], 0)[0]
+        return face, depth
