@@ -31,8 +31,10 @@ class VisibilityConfig:
 
 def pixel_counts(seg: np.ndarray) -> dict[int, int]:
     """item index -> number of pixels, for every item in a segmentation image."""
-    ids, counts = np.unique(seg[seg >= 0], return_counts=True)
-    return dict(zip(ids.tolist(), counts.tolist(), strict=True))
+    flat = np.asarray(seg).ravel()
+    counts = np.bincount(flat[flat >= 0])  # a scene holds tens of items: no sort needed
+    ids = np.flatnonzero(counts)
+    return dict(zip(ids.tolist(), counts[ids].tolist(), strict=True))
 
 
 def _corners(item, margin: float = 0.08) -> np.ndarray:

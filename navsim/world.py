@@ -47,7 +47,8 @@ NEAR, FAR = 0.02, 12.0
 _FAR_NEAR = np.float32(FAR * NEAR)
 RENDERER = "pybullet-tiny+cast-shell"
 """What draws the views: PyBullet's TinyRenderer for the items, rays for the room shell
-(`navsim.shell`). Caches, success sets and encoders of another renderer are not reused."""
+(`navsim.shell`). It is part of the cache fingerprint and of the success sets' key, so
+none made by another renderer is reused; an encoder records it in its metadata."""
 _LIGHT = dict(
     lightDirection=[0.4, 0.6, 1.0],
     lightColor=[1, 1, 1],
@@ -63,18 +64,37 @@ _PROBES = ((180.0, 0.0), (0.0, 0.0), (270.0, 0.0), (90.0, 0.0), (0.0, 89.0), (0.
 
 
 def _shell_faces(scene: Scene) -> dict[int, int] | None:
-    """Shell face -> index of the item whose first part is that face; None when the scene
-    has no closed shell of one floor, one ceiling and four walls (a hand-built scene)."""
+    """Shell face -> index of the item whose first part is that face; None unless the
+    scene's floor, ceiling and four walls are boxes whose inner faces are exactly the box
+    [0, W] x [0, D] x [0, H] the rays are cast in (a hand-built scene of the tests is not)."""
+    W, D, H = scene.width, scene.depth, scene.height
     faces = {}
     for k, item in enumerate(scene.items):
+        if item.category not in SHELL_CATEGORIES:
+            continue
+        part = item.parts[0] if item.parts else None
+        if part is None or part.shape != "box" or item.quarter or any(part.rpy):
+            return None
+        lo = [item.pos[i] + part.offset[i] - part.dims[i] for i in range(3)]
+        hi = [item.pos[i] + part.offset[i] + part.dims[i] for i in range(3)]
+        spans = [lo[0] <= 0 and hi[0] >= W, lo[1] <= 0 and hi[1] >= D, lo[2] <= 0 and hi[2] >= H]
         if item.category == "floor":
-            faces[4] = k
+            face, ok = 4, _near(hi[2], 0) and spans[0] and spans[1]
         elif item.category == "ceiling":
-            faces[5] = k
-        elif item.category == "wall":
-            faces[WALL_FACE_OF_SIDE[_wall_side(scene, item)]] = k
-    structure = sum(it.category in SHELL_CATEGORIES for it in scene.items)
-    return faces if len(faces) == 6 and structure == 6 else None
+            face, ok = 5, _near(lo[2], H) and spans[0] and spans[1]
+        else:
+            side = _wall_side(scene, item)
+            face = WALL_FACE_OF_SIDE[side]
+            plane = (hi[1], lo[0], lo[1], hi[0])[side]
+            ok = _near(plane, (0, W, D, 0)[side]) and spans[0 if side % 2 == 0 else 1] and spans[2]
+        if not ok or face in faces:
+            return None
+        faces[face] = k
+    return faces if len(faces) == 6 else None
+
+
+def _near(a: float, b: float) -> bool:
+    return abs(a - b) < 1e-6
 
 
 def _wall_side(scene: Scene, item) -> int:
@@ -116,13 +136,15 @@ class World:
     def load(self, scene: Scene) -> None:
         if self.scene == scene:
             return
+        # forget the old scene first: a load that fails half way must not pass for it
+        self.scene, self.shell = None, None
         pb.resetSimulation(physicsClientId=self.client)
-        self.shell = None
         parts_of = [item.parts for item in scene.items]
         faces = _shell_faces(scene) if self.cast_shell else None
+        shell = None
         if faces is not None:
             # the shell's faces are cast (navsim.shell); TinyRenderer draws the rest
-            self.shell = self._calibrate_shell(scene, faces)
+            shell = self._calibrate_shell(scene, faces)
             for k in faces.values():
                 parts_of[k] = parts_of[k][1:]
         bodies = [(self._body(scene.items[k], parts), k)
@@ -134,7 +156,7 @@ class World:
         self.category_of_item = np.array(
             [CATEGORY_INDEX[it.category] for it in scene.items], np.int32
         )
-        self.scene = scene
+        self.scene, self.shell = scene, shell
 
     def _body(self, item, parts) -> int:
         c = self.client
@@ -200,7 +222,8 @@ class World:
         return pb.computeViewMatrix(eye, (x + fx, y + fy, EYE_HEIGHT + fz), up)
 
     def raw(self, view: list[float], size: int, seg: bool = True):
-        """The bare `getCameraImage` call the env makes (used by the benchmark too)."""
+        """The bare `getCameraImage` call the env makes (used by the benchmark too). With a
+        cast shell it draws the items only, on white: `render` composes the view."""
         flags = 0 if seg else pb.ER_NO_SEGMENTATION_MASK
         return pb.getCameraImage(
             size,
@@ -235,9 +258,10 @@ class World:
         if self.shell is None:
             return rgb, items, depth
         face, z_shell = self.shell.cast((x, y, EYE_HEIGHT), yaw_deg, horizon_deg, size)
-        # an item pixel stands where the item is nearer than the shell behind it
+        # an item pixel stands where the item is nearer than the shell behind it (or where
+        # TinyRenderer drew it with a NaN depth: it drew something there)
         z_items = _FAR_NEAR / (FAR - (FAR - NEAR) * depth)
-        mine = (depth < 1.0) & (z_items < z_shell)
+        mine = ~(depth >= 1.0) & ~(z_items >= z_shell)
         rgb = np.where(mine[:, :, None], rgb, self.shell.colors[face])
         if items is not None:
             items = np.where(mine, items, self.shell.items[face])

@@ -501,6 +501,14 @@ def test_resume_refuses_a_cache_rebuilt_since(world, tmp_path):
     with pytest.raises(RunDirError, match="encoder .* the cache now has 0123456789abcdef"):
         train(tiny(world, "a3c", val_every=0, budget="12episodes", cache_dir=str(cache)),
               run.path, resume=True)
+    # a rebuild under other settings (another renderer, say) changes the fingerprint
+    man["settings"]["encoder"] = json.loads((Path(world["cache"]) / "manifest.json")
+                                            .read_text())["settings"]["encoder"]
+    man["fingerprint"] = "fedcba9876543210"
+    file.write_text(json.dumps(man))
+    with pytest.raises(RunDirError, match="fingerprint .* the cache now has fedcba9876543210"):
+        train(tiny(world, "a3c", val_every=0, budget="12episodes", cache_dir=str(cache)),
+              run.path, resume=True)
     assert (run.path / "progress.csv").read_text() == before
 
 

@@ -1,5 +1,7 @@
 """The cast room shell against known geometry and against TinyRenderer's whole-scene render."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -68,10 +70,10 @@ def test_composed_views_match_tinyrenderer_but_for_its_artifacts(room, index):
         other += (differ & ~obj & ~artifact & ~edge).sum()
         same = (sa == sb) & np.isfinite(metric_depth(da))
         assert np.abs(metric_depth(da) - metric_depth(db))[same].max() < 2e-3
+        assert (sb >= 0).all()  # the cast shell leaves no holes
     assert wrong_objects <= max(2, objects // 10_000)
     assert other == 0
     assert seams <= 0.002 * len(states) * 96 * 96
-    assert (sb >= 0).all()  # the cast shell leaves no holes
 
 
 def _edges(seg):
@@ -84,15 +86,40 @@ def _edges(seg):
     return edge
 
 
-def test_shell_colours_are_the_faces_own():
+def test_every_face_has_tinyrenderers_colour_and_item():
+    """The shell alone (each wall keeps its skirting board), seen square on from the middle
+    of the room, face by face: the composed view is TinyRenderer's, pixel for pixel, but
+    for the seams where two faces meet."""
     scene = generate_scene("bathroom", 21)
+    shell_only = dataclasses.replace(
+        scene, items=tuple(it for it in scene.items if it.category in SHELL_CATEGORIES))
     cast, whole = World(), World(cast_shell=False)
-    cast.load(scene)
-    whole.load(scene)
-    # facing each wall square on from the middle: the centre pixel shows that wall
-    for face, yaw in ((0, 180.0), (1, 0.0), (2, 270.0), (3, 90.0)):
-        rgb, seg = whole.render(scene.width / 2, scene.depth / 2, yaw, 0.0, 33)
-        k = cast.shell.items[face]
-        if seg[16, 16] == k:  # not hidden by furniture
-            assert tuple(cast.shell.colors[face]) == tuple(rgb[16, 16])
-        assert scene.items[k].category == "wall"
+    cast.load(shell_only)
+    whole.load(shell_only)
+    assert sorted(scene.items[k].category for k in cast.shell.items) == \
+        ["ceiling", "floor", "wall", "wall", "wall", "wall"]
+    for face, (yaw, hor) in enumerate(((180.0, 0.0), (0.0, 0.0), (270.0, 0.0), (90.0, 0.0),
+                                       (0.0, 60.0), (0.0, -60.0))):
+        pose = (scene.width / 2, scene.depth / 2, yaw, hor)
+        ra, sa = whole.render(*pose, 48)
+        rb, sb = cast.render(*pose, 48)
+        assert sb[24, 24] == cast.shell.items[face] == sa[24, 24]
+        differ = (ra != rb).any(-1) | (sa != sb)
+        assert not (differ & ~_edges(sa) & ~_edges(sb)).any()
+        assert differ.mean() < 0.02
+
+
+def test_every_generated_scene_is_drawn_with_a_cast_shell():
+    """The rays are cast only in a box the scene's floor, ceiling and walls really bound: every
+    generated scene passes that check (so none is silently drawn the slow way), and a
+    ceiling moved off the wall height fails it."""
+    from navsim.catalog import ROOM_TYPES
+    from navsim.world import _shell_faces
+
+    for room in ROOM_TYPES:
+        for index in range(1, 31):
+            assert _shell_faces(generate_scene(room, index)) is not None, (room, index)
+    scene = generate_scene("bedroom", 5)
+    items = tuple(dataclasses.replace(it, pos=(it.pos[0], it.pos[1], it.pos[2] + 0.1))
+                  if it.category == "ceiling" else it for it in scene.items)
+    assert _shell_faces(dataclasses.replace(scene, items=items)) is None
