@@ -5,13 +5,17 @@ LSTM state, the previous action, SAVN's inner-step updates (`savn.Deltas`) and F
 imagined sub-goal, made from the first state of the episode and its target (eq 5.6).
 
 SAVN: every `savn_interval` steps of an episode, at most `savn_steps` times, the envs due
-take an inner step on the learned loss of their last `savn_interval` steps. Those steps
-are replayed for just those envs from the state that entered the window (the ring of
-the last steps' inputs), recording every adapted map's inputs and outputs, so the update
-is the gradient of the learned loss with respect to the weights those steps used, as
-eq 4.1. In training the replay stays in the graph (second order: the policy loss of
-later steps reaches the learned loss and the shared weights through the update); at test
-time the replay starts from a detached state and the update is detached (first order).
+take an inner step on the learned loss of their last `savn_interval` steps: the gradient
+of that loss with respect to the weights those steps used, as eq 4.1, from every adapted
+map's inputs and outputs in those steps. In training the acting steps themselves record
+them (their graph is the one the policy loss goes back through, so the update stays in
+it: second order, the policy loss of later steps reaches the learned loss and the shared
+weights through the update). Where the window began before the rollout's truncated-BPTT
+cut, where few envs are due (`RECORDED_SHARE`), or at test time, its steps are replayed
+for just the envs due from the state that entered the window (the ring of the last
+steps' inputs) instead; at test time the
+replay starts from a detached state and the update is detached (first order). Both give
+the same update (the replayed steps compute what the acting steps computed).
 """
 
 from __future__ import annotations
@@ -28,6 +32,12 @@ from algos.nav.lstm_chain import Chain
 from algos.nav.model import CRITIC_PREFIXES, NO_ACTION, NavNet
 from algos.nav.savn import Deltas
 
+RECORDED_SHARE = 0.5
+"""SAVN in training: an inner step is taken through the acting steps' record of its window
+when at least this share of the envs is due, else its window is replayed for those alone
+(the record's gradient runs over every env's rows; early in training most episodes end
+before their first inner step)."""
+
 
 @dataclass
 class _Entered:
@@ -40,12 +50,25 @@ class _Entered:
     c: torch.Tensor
 
 
+@dataclass
+class _Recorded:
+    """One acting step's adapted-map (input, output) pairs, state and logits, in the
+    graph of the current rollout (SAVN's window without a replay)."""
+
+    maps: dict[str, list]
+    h: torch.Tensor
+    logits: torch.Tensor
+
+
 class Agent:
     """The acting state of n envs (see the module docstring)."""
 
     def __init__(self, model: NavNet, n: int, hp: A3CParams, *, train: bool,
-                 sigma2: float = 0.0):
+                 sigma2: float = 0.0, recorded_share: float = RECORDED_SHARE):
+        """recorded_share: see `RECORDED_SHARE` (0: every window the acting steps
+        recorded is taken from them; inf: every window is replayed; the same updates)."""
         self.model, self.n, self.hp, self.train = model, n, hp, train
+        self.recorded_share = recorded_share
         self.device = model.device
         self.h, self.c = model.initial_state(n)
         self.prev = torch.full((n,), NO_ACTION, dtype=torch.long, device=self.device)
@@ -71,6 +94,10 @@ class Agent:
             self.since = torch.zeros(n, dtype=torch.long, device=self.device)
             self.inner = torch.zeros(n, dtype=torch.long, device=self.device)
             self.ring: deque[_Entered] = deque(maxlen=hp.savn_interval)
+            self.recorded: deque[_Recorded | None] = deque(maxlen=hp.savn_interval)
+            self.replays = 0
+            """Inner steps that replayed their window (it began before a cut, or fewer
+            than `recorded_share` of the envs were due, or at test time)."""
         else:
             self.deltas = None
 
@@ -85,6 +112,7 @@ class Agent:
             self.deltas.detach()
             self.ring = deque((_Entered(e.features, e.prev, e.drop, e.h.detach(), e.c.detach())
                                for e in self.ring), maxlen=self.ring.maxlen)
+            self.recorded.clear()  # their graph is gone: a window across the cut replays
 
     def snapshot(self) -> dict[str, torch.Tensor]:
         """The state entering a rollout (detached), for a replay (`restore`); not SAVN's."""
@@ -119,8 +147,11 @@ class Agent:
             keep = 1.0 - self.dropout
             drop = torch.bernoulli(torch.full((self.n, 256), keep, device=self.device)) / keep
         goal = None  # SAVN's per-env weights, or a chained step: the model makes it
+        record = (self.savn and self.train and self.recorded_share <= 1
+                  and torch.is_grad_enabled())
         if self.savn:
             self.ring.append(_Entered(features, self.prev, drop, self.h, self.c))
+            self.deltas.recording = {} if record else None
         elif not self.chain.active(features):
             if self.goal_table is None:
                 self.goal_table = m.goal_table()
@@ -131,7 +162,11 @@ class Agent:
             self.subgoal = subgoal
         elif self.foresi and bool(starts.any()):
             self._imagine(starts, target, noise)
-        return self.h, m.logits(self.h, self.subgoal, self.deltas), drop
+        logits = m.logits(self.h, self.subgoal, self.deltas)
+        if self.savn:
+            maps, self.deltas.recording = self.deltas.recording, None
+            self.recorded.append(_Recorded(maps, self.h, logits) if record else None)
+        return self.h, logits, drop
 
     @torch.no_grad()
     def peek(self, features: torch.Tensor, prev: torch.Tensor,
@@ -181,6 +216,19 @@ class Agent:
 
     def _inner_step(self, rows: torch.Tensor) -> None:
         m, hp = self.model, self.hp
+        steps = list(self.recorded)
+        recorded = len(steps) == hp.savn_interval and None not in steps
+        # the recorded steps' gradient runs over every env, a replay's over the due ones
+        if self.train and recorded and len(rows) >= self.recorded_share * self.n:
+            hs = torch.stack([s.h.index_select(0, rows) for s in steps], 1)
+            ps = torch.stack([F.softmax(s.logits.index_select(0, rows), dim=1) for s in steps], 1)
+            with torch.enable_grad():
+                loss = m.learned_loss(hs, ps).sum()
+                pairs = {k: [p for s in steps for p in s.maps.get(k, ())] for k in steps[0].maps}
+                new = self.deltas.update(loss, hp.savn_lr, True, pairs, rows)
+            self._written(rows, new)
+            return
+        self.replays += 1
         sub = self.deltas.rows(rows)
         sub.recording = {}
         first = self.ring[0]
@@ -197,6 +245,9 @@ class Agent:
                 ps.append(F.softmax(m.logits(h, subgoal, sub), dim=1))
             loss = m.learned_loss(torch.stack(hs, 1), torch.stack(ps, 1)).sum()
             new = sub.update(loss, hp.savn_lr, create_graph=self.train)
+        self._written(rows, new)
+
+    def _written(self, rows: torch.Tensor, new: dict) -> None:
         self.deltas.write(rows, self.inner[rows], new)
         self.inner = self.inner.index_add(0, rows, torch.ones_like(rows))
         self.since = self.since.index_fill(0, rows, 0)

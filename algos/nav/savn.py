@@ -113,6 +113,7 @@ class Deltas:
         self.maps, self.n, self.steps, self.window = maps, n, steps, window
         self.recording: dict[str, list] | None = None
         self._fused: dict[str, dict[str, Tensor]] = {}
+        self._live: tuple[int, ...] | None = None
         self.dense: dict[str, bool] = {}
         self.t: dict[str, list[dict[str, Tensor]]] = {}
         self.alive = torch.zeros(n, steps, device=device, dtype=dtype)
@@ -151,38 +152,52 @@ class Deltas:
         slots = self.t.get(name)
         if not slots:  # not adapted, or no inner steps at all (savn_steps 0)
             return y
-        cells = x.ndim == 3
-        xs = x if cells else x.unsqueeze(1)
-        f = self._fuse(name)
-        if "D" in f:
-            corr = xs @ f["D"]
-        else:  # alive weighs the rank axis: a reset changes no factor
-            live = self.alive.to(y.dtype).repeat_interleave(self.window, dim=1)
-            corr = ((xs @ f["A"]) * live.unsqueeze(1)) @ f["B"]
-        if "b" in f:
-            corr = corr + f["b"].unsqueeze(1)
-        out = y + (corr if cells else corr.squeeze(1))
+        ks = self.live_slots()
+        if ks:
+            cells = x.ndim == 3
+            f = self._fuse(name, ks)
+            if "D" in f:
+                corr = x @ f["D"] if cells else _RowTimes.apply(x, f["D"])
+            else:  # alive weighs the rank axis: a reset changes no factor
+                live = self.alive[:, list(ks)].to(y.dtype).repeat_interleave(self.window, 1)
+                if cells:
+                    corr = ((x @ f["A"]) * live.unsqueeze(1)) @ f["B"]
+                else:
+                    corr = _RowTimes.apply(_RowTimes.apply(x, f["A"]) * live, f["B"])
+            if "b" in f:
+                corr = corr + (f["b"].unsqueeze(1) if cells else f["b"])
+            out = y + corr
+        else:  # no env has an update yet: the shared map alone
+            out = y
         if self.recording is not None:
             self.recording.setdefault(name, []).append((x, out))
         return out
 
-    def _fuse(self, name: str) -> dict[str, Tensor]:
-        """The slots of map `name` as one update, so `apply` takes one product per map
-        instead of one per slot: the low-rank factors concatenated along the rank (alive
-        is applied on that axis in `apply`), the dense ΔW and the Δb summed with their
-        alive weights. The factors are kept until a slot changes (`write`, `detach`), the
-        alive-weighted sums also until `reset`: every change of `t` or `alive` must clear
-        what depends on it in `_fused`, or steps would use a stale update. Gradients flow
-        through it."""
+    def live_slots(self) -> tuple[int, ...]:
+        """The slots some env's current episode has written (the others add nothing to
+        any row, so `apply` leaves them out: early in episodes most slots are empty)."""
+        if self._live is None:
+            self._live = tuple((self.alive != 0).any(0).nonzero().flatten().tolist())
+        return self._live
+
+    def _fuse(self, name: str, ks: tuple[int, ...]) -> dict[str, Tensor]:
+        """The live slots `ks` of map `name` as one update, so `apply` takes one product
+        per map instead of one per slot: the low-rank factors concatenated along the rank
+        (alive is applied on that axis in `apply`), the dense ΔW and the Δb summed with
+        their alive weights. The factors are kept until a slot changes (`write`,
+        `detach`) or the live slots do, the alive-weighted sums also until `reset`: every
+        change of `t` or `alive` must clear what depends on it in `_fused`, or steps
+        would use a stale update. Gradients flow through it."""
         slots, f, live = self.t[name], self._fused.setdefault(name, {}), self.alive
         if "D" in slots[0]:
             if "D" not in f:
-                f["D"] = sum(t["D"] * live[:, k].view(-1, 1, 1) for k, t in enumerate(slots))
-        elif "A" not in f:
-            f["A"] = torch.cat([t["A"] for t in slots], dim=2)
-            f["B"] = torch.cat([t["B"] for t in slots], dim=1)
+                f["D"] = sum(slots[k]["D"] * live[:, k].view(-1, 1, 1) for k in ks)
+        elif f.get("slots") != ks:
+            f["A"] = torch.cat([slots[k]["A"] for k in ks], dim=2)
+            f["B"] = torch.cat([slots[k]["B"] for k in ks], dim=1)
+            f["slots"] = ks
         if "b" in slots[0] and "b" not in f:
-            f["b"] = sum(t["b"] * live[:, k].view(-1, 1) for k, t in enumerate(slots))
+            f["b"] = sum(slots[k]["b"] * live[:, k].view(-1, 1) for k in ks)
         return f
 
     def weight_delta(self, name: str) -> Tensor:
@@ -207,9 +222,11 @@ class Deltas:
         """A new episode starts where `mask`: its updates no longer apply."""
         if bool(mask.any()):
             self.alive = self.alive * (~mask).to(self.alive.dtype).unsqueeze(1)
-            # the factors do not depend on alive; the alive-weighted sums do
-            self._fused = {m: {k: v for k, v in f.items() if k in ("A", "B")}
+            # the factors do not depend on alive (but on the live slots, checked when
+            # used); the alive-weighted sums do
+            self._fused = {m: {k: v for k, v in f.items() if k in ("A", "B", "slots")}
                            for m, f in self._fused.items()}
+            self._live = None
 
     def detach(self) -> None:
         self.t = {m: [{k: v.detach() for k, v in t.items()} for t in slots]
@@ -217,20 +234,33 @@ class Deltas:
         self._fused = {}
 
     # ---- the inner step ----------------------------------------------------------------
-    def update(self, loss: Tensor, lr: float, create_graph: bool) -> dict[str, dict]:
+    def update(self, loss: Tensor, lr: float, create_graph: bool,
+               recording: dict[str, list] | None = None,
+               rows: Tensor | None = None) -> dict[str, dict]:
         """One inner SGD step on `loss` over the maps' recorded window (w pairs each): the
         new slot of each map, ΔW = −lr Σ_s x_sᵀ g_s (as factors X = [x_s], G = [−lr g_s]
-        or dense) and Δb = −lr Σ_s g_s, g_s = ∂loss/∂y_s. For `write`."""
-        rec = self.recording
-        self.recording = None
+        or dense) and Δb = −lr Σ_s g_s, g_s = ∂loss/∂y_s. For `write`.
+
+        `recording`: the window's (input, output) pairs of each map (None: this object's
+        own, which it then forgets); `rows`: the rows of those tensors the step is for
+        (None: all), when the pairs were recorded on more envs than take the step (the
+        acting steps of every env, `acting.Agent`): the gradient is taken with respect to
+        the whole outputs, then the rows are read from it."""
+        rec = self.recording if recording is None else recording
+        if recording is None:
+            self.recording = None
         names = [m for m in self.t if rec.get(m)]
         outs = [y for m in names for _, y in rec[m]]
         grads = torch.autograd.grad(loss, outs, create_graph=create_graph, allow_unused=True)
+
+        def pick(v: Tensor) -> Tensor:
+            return v if rows is None else v.index_select(0, rows)
+
         new, i = {}, 0
         for m in names:
             pairs = rec[m]
-            xs = [x for x, _ in pairs]
-            gs = [torch.zeros_like(y) if g is None else g
+            xs = [pick(x) for x, _ in pairs]
+            gs = [pick(torch.zeros_like(y) if g is None else g)
                   for (_, y), g in zip(pairs, grads[i:i + len(pairs)], strict=True)]
             i += len(pairs)
             if len(xs) != self.window:
@@ -260,4 +290,30 @@ class Deltas:
             live = torch.zeros_like(self.alive)
             live[rows, k] = 1
             self.alive = torch.maximum(self.alive, live)
-        self._fused = {}
+        self._fused, self._live = {}, None
+
+
+class _RowTimes(torch.autograd.Function):
+    """v (E, k) times M (E, k, n), row e by matrix e: (E, n). As a batched product of
+    one-row matrices, but the gradient of M, an outer product per row, is a broadcast
+    product: autograd's batched product with an inner dimension of one was several times
+    slower here, and it runs for every adapted map at every step. The backward is made of
+    differentiable operations, so second-order gradients flow through it."""
+
+    @staticmethod
+    def forward(ctx, v: Tensor, M: Tensor) -> Tensor:
+        out = torch.bmm(v.unsqueeze(1), M).squeeze(1)
+        # under autocast the product ran in its own dtype: the backward casts to it, so
+        # that the casts stay in the graph of a second-order gradient
+        ctx.save_for_backward(v, M)
+        ctx.dtype = out.dtype
+        return out
+
+    @staticmethod
+    def backward(ctx, g: Tensor):
+        v, M = (t.to(ctx.dtype) for t in ctx.saved_tensors)
+        g = g.to(ctx.dtype)
+        need_v, need_m = ctx.needs_input_grad
+        gv = torch.bmm(g.unsqueeze(1), M.transpose(1, 2)).squeeze(1) if need_v else None
+        gm = v.unsqueeze(2) * g.unsqueeze(1) if need_m else None
+        return gv, gm

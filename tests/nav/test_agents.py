@@ -4,6 +4,7 @@ loss, resume, determinism and CLI errors."""
 
 import contextlib
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -220,11 +221,13 @@ def _reference_savn(model, hp, data, e, train):
     return torch.stack(out)
 
 
-def test_savn_batched_adaptation_equals_the_one_env_dense_path(world):
+@pytest.mark.parametrize("record", [True, False])
+def test_savn_batched_adaptation_equals_the_one_env_dense_path(world, record):
     """The production SAVN path (`Agent`: per-env low-rank updates of the maps of the
     production exclusion) against one env at a time on dense parameters: the same logits
     at test time (first order), and in training the same gradient of a loss on the logits
-    for every parameter, the learned loss's included (second order), float64."""
+    for every parameter, the learned loss's included (second order), float64; in training
+    with the windows the acting steps recorded and with every window replayed."""
     with default_dtype(torch.float64):
         torch.manual_seed(0)
         model = NavNet("savn", None, (8, 3, 3))
@@ -244,7 +247,10 @@ def test_savn_batched_adaptation_equals_the_one_env_dense_path(world):
         assert (L - plain).abs().max() > 1e-5  # the inner steps changed the policy
         w = torch.randn(20, 3, 6)
         model.zero_grad()
-        (_play(Agent(model, 3, hp, train=True), *data, torch.arange(3))[1] * w).sum().backward()
+        agent = Agent(model, 3, hp, train=True, recorded_share=0 if record else math.inf)
+        (_play(agent, *data, torch.arange(3))[1] * w).sum().backward()
+        # six inner-step calls (t = 5, 9, 11, 14, 15, 17), none across a cut
+        assert agent.replays == (0 if record else 6)
         batched = {k: p.grad.clone() for k, p in model.named_parameters() if p.grad is not None}
         model.zero_grad()
         sum((_reference_savn(model, hp, data, e, True) * w[:, e]).sum()
@@ -253,6 +259,82 @@ def test_savn_batched_adaptation_equals_the_one_env_dense_path(world):
         assert set(batched) == set(dense) and "learned_loss.convs.0.weight" in dense
         for k in dense:
             torch.testing.assert_close(batched[k], dense[k], rtol=1e-9, atol=1e-12, msg=k)
+
+
+def test_savn_recorded_windows_equal_replays_across_a_rollout_cut():
+    """A truncated-BPTT cut (`detach`) inside SAVN windows: the windows it splits are
+    replayed, the later ones taken from the acting steps; the logits and the second-order
+    gradient of a loss on them equal those of replaying every window (float64)."""
+    with default_dtype(torch.float64):
+        torch.manual_seed(1)
+        model = NavNet("savn", None, (8, 3, 3))
+        hp = A3CParams(savn_lr=0.5)
+        feats, targets, actions, starts, noise = _inputs(20, 3, (8, 3, 3), seed=3)
+        w = torch.randn(20, 3, 6)
+        out = {}
+        for record in (True, False):
+            agent = Agent(model, 3, hp, train=True, recorded_share=0 if record else math.inf)
+            model.zero_grad()
+            logits = []
+            for t in range(20):
+                if t == 8:  # env 0's window 6-11 and env 2's 4-9 span the cut
+                    agent.detach()
+                logits.append(agent.step(feats[t], targets, starts[t], noise[t])[1])
+                agent.acted(actions[t], torch.zeros(3, dtype=torch.bool))
+            L = torch.stack(logits)
+            (L * w).sum().backward()
+            out[record] = (L.detach(), agent.replays,
+                           {k: p.grad.clone() for k, p in model.named_parameters()
+                            if p.grad is not None})
+        (l1, replays1, g1), (l0, replays0, g0) = out[True], out[False]
+        torch.testing.assert_close(l1, l0, rtol=0, atol=1e-12)
+        assert set(g1) == set(g0) and "learned_loss.convs.0.weight" in g1
+        for k in g0:
+            torch.testing.assert_close(g1[k], g0[k], rtol=1e-9, atol=1e-12, msg=k)
+        assert (replays1, replays0) == (2, 6)
+
+
+def test_savn_trains_under_bf16_autocast():
+    """SAVN's rollout and second-order backward under bfloat16 autocast (`--precision
+    bf16`): the gradient points where the float32 one does."""
+    torch.manual_seed(0)
+    model = NavNet("savn", None, (8, 3, 3))
+    hp = A3CParams(savn_lr=0.5)
+    data = _inputs(14, 3, (8, 3, 3))
+    w = torch.randn(14, 3, 6)
+    grads = []
+    for bf16 in (False, True):
+        model.zero_grad()
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            L = _play(Agent(model, 3, hp, train=True), *data, torch.arange(3))[1]
+        (L.float() * w).sum().backward()
+        grads.append(torch.cat([p.grad.flatten() for p in model.parameters()
+                                if p.grad is not None]))
+    assert grads[1].dtype == torch.float32 and len(grads[0]) == len(grads[1])
+    assert torch.nn.functional.cosine_similarity(grads[0], grads[1], dim=0) > 0.99
+
+
+def test_savn_row_products_keep_second_order_gradients_under_autocast():
+    """`savn._RowTimes` (the per-env products of `Deltas`) against autograd's batched
+    product under bfloat16 autocast: the first and the second derivatives (a gradient of
+    a gradient, as SAVN's outer step takes) agree, none of them lost to a cast."""
+    from algos.nav.savn import _RowTimes
+
+    g = torch.Generator().manual_seed(0)
+    v0, M0 = torch.randn(4, 5, generator=g), torch.randn(4, 5, 7, generator=g)
+    w = torch.randn(4, 7, generator=g)
+    out = []
+    for fn in (_RowTimes.apply, lambda v, M: torch.bmm(v.unsqueeze(1), M).squeeze(1)):
+        v, M = v0.clone().requires_grad_(), M0.clone().requires_grad_()
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            y = fn(torch.tanh(v), M * 1.5)
+            gv, gm = torch.autograd.grad((y.float() * w).sum(), [v, M], create_graph=True)
+            second = torch.autograd.grad((gv.float() ** 2).sum() + (gm.float() ** 3).sum(),
+                                         [v, M])
+        out.append([y, gv, gm, *second])
+    for a, b in zip(*out, strict=True):
+        assert a.dtype == b.dtype
+        torch.testing.assert_close(a.float(), b.float(), rtol=0.02, atol=0.02)
 
 
 def test_method_parts_act_where_they_belong(world):
