@@ -13,9 +13,9 @@ it: second order, the policy loss of later steps reaches the learned loss and th
 weights through the update). Where the window began before the rollout's truncated-BPTT
 cut, where few envs are due (`RECORDED_SHARE`), or at test time, its steps are replayed
 for just the envs due from the state that entered the window (the ring of the last
-steps' inputs) instead; at test time the
-replay starts from a detached state and the update is detached (first order). Both give
-the same update (the replayed steps compute what the acting steps computed).
+steps' inputs) instead; at test time the replay starts from a detached state and the
+update is detached (first order). Both give the same update (the replayed steps compute
+what the acting steps computed).
 """
 
 from __future__ import annotations
