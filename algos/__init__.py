@@ -6,7 +6,8 @@
   ``gae`` (GAE over a flat multi-agent batch), ``policy`` (the squashed-Gaussian
   actor-critic), ``copo`` (LCF distribution, coordinated advantage, meta-gradient),
   ``mine`` (the MINE estimator), ``nepo`` (cross-empowerment on MINE),
-  ``checkpoint`` (atomic checkpoints, RNG states).
+  ``checkpoint`` (atomic checkpoints, RNG states), ``roofline`` (the benches' product
+  rates), ``tanh`` (numpy's tanh with torch's derivatives, for the MLPs and LSTMs).
 
 The core's public names are re-exported here, lazily: ``import algos.x`` for a module
 that needs no torch (e.g. a rollout with a scripted policy) must not pay for importing

@@ -20,6 +20,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from algos.tanh import Tanh
+
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 _LOG_2PI = math.log(2.0 * math.pi)
 
@@ -70,18 +72,29 @@ class SquashedGaussian:
         return torch.tanh(self.mean)
 
 
+class OutputLinear(nn.Linear):
+    """A network's last layer, in float32 even under autocast: the policy mean and the
+    values keep float32's resolution (a value of 250 in bfloat16 is rounded to a whole
+    number), for a negligible share of the products."""
+
+    def forward(self, x: Tensor) -> Tensor:
+        with torch.autocast(x.device.type, enabled=False):
+            return super().forward(x.to(self.weight.dtype))
+
+
 def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, out_gain: float) -> nn.Sequential:
     """Tanh MLP with orthogonal init (PPO practice: gain √2 hidden, small policy output
-    so the initial policy is near its prior, gain 1 for values)."""
+    so the initial policy is near its prior, gain 1 for values); tanh is `algos.tanh`'s
+    (torch's CPU tanh was a sixth of a learner update)."""
     layers: list[nn.Module] = []
     d = in_dim
     for h in hidden:
         lin = nn.Linear(d, h)
         nn.init.orthogonal_(lin.weight, math.sqrt(2.0))
         nn.init.zeros_(lin.bias)
-        layers += [lin, nn.Tanh()]
+        layers += [lin, Tanh()]
         d = h
-    out = nn.Linear(d, out_dim)
+    out = OutputLinear(d, out_dim)
     nn.init.orthogonal_(out.weight, out_gain)
     nn.init.zeros_(out.bias)
     layers.append(out)

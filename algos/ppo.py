@@ -53,6 +53,16 @@ class PPOConfig:
     ``kl_target`` by `adapt_kl_coef`."""
     kl_target: float = 0.01
     """The KL per update the adaptive penalty steers to (RLlib's kl_target)."""
+    precision: str = "fp32"
+    """fp32 | bf16: the minibatches' forward (and so their backward) under bfloat16
+    autocast on the CPU: the hidden layers multiply in bfloat16, the output layers, the
+    losses, the gradients and Adam stay float32 (`algos.policy.OutputLinear`). The
+    rollouts and any ``extra_loss`` term stay float32, so the first minibatch's ratio is 1
+    to bfloat16's rounding of the policy mean. bfloat16 products ran 4x float32's on the
+    AVX-512 BF16 CPU of the benches; CPUs without bfloat16 units run them slower."""
+
+
+PRECISIONS = ("fp32", "bf16")
 
 
 def adam(params: Iterable[Tensor], lr: float, eps: float = 1e-8) -> torch.optim.Adam:
@@ -248,11 +258,17 @@ def ppo_update(
     ``extra_loss(idx)`` adds a term per minibatch (NePO: −coef · MI bound of the
     minibatch's reparameterised actions); ``kl_coef``: the KL penalty's current β (the
     caller adapts it with `adapt_kl_coef` from the returned ``approx_kl``)."""
+    if cfg.precision not in PRECISIONS:
+        raise ValueError(f"unknown precision {cfg.precision!r}; valid choices: "
+                         f"{', '.join(PRECISIONS)}")
     totals: dict[str, float] = {}
     count = 0
     for idx in minibatch_indices(len(batch), cfg.minibatch_size, cfg.epochs, generator):
         central = None if batch.central is None else batch.central[idx]
-        log_prob, entropy, values = policy.evaluate(batch.obs[idx], batch.raw[idx], central)
+        with torch.autocast(batch.obs.device.type, dtype=torch.bfloat16,
+                            enabled=cfg.precision == "bf16"):
+            log_prob, entropy, values = policy.evaluate(batch.obs[idx], batch.raw[idx],
+                                                        central)
         out = ppo_loss(
             log_prob,
             batch.log_prob[idx],

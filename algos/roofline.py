@@ -6,7 +6,8 @@ of a piece of work (forward and backward, torch's `FlopCounterMode`), `matmul_ra
 measures this machine's best fp32 product rate, and their quotient bounds the rate a
 benchmark can reach: a goal above the bound needs a smaller model or a faster machine,
 not a faster trainer. Elementwise work, the env and Python are not counted, so the bound
-is optimistic. The rate is fp32's: a run under bf16 autocast is held to the fp32 bound.
+is optimistic. The rate is that of the products' dtype: a run under bfloat16 autocast is
+held to bfloat16's rate (on CPUs with bfloat16 units several times fp32's).
 """
 
 from __future__ import annotations
@@ -26,16 +27,17 @@ def flops_of(work: Callable[[], object]) -> tuple[float, object]:
     return float(counter.get_total_flops()), out
 
 
-def matmul_rate(threads: int = 1, seconds: float = 1.0, size: int = 1024) -> float:
-    """FLOP/s of a (size x size) @ (size x size) fp32 product on `threads` torch threads,
-    the best of repeated timings over about `seconds` (a shared machine's slow moments
-    are not the machine's rate)."""
+def matmul_rate(threads: int = 1, seconds: float = 1.0, size: int = 1024,
+                dtype: torch.dtype = torch.float32) -> float:
+    """FLOP/s of a (size x size) @ (size x size) product of `dtype` on `threads` torch
+    threads, the best of repeated timings over about `seconds` (a shared machine's slow
+    moments are not the machine's rate)."""
     if threads < 1 or seconds <= 0 or size < 1:
         raise ValueError("threads, seconds and size must be positive")
     before = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        a, b = torch.randn(size, size), torch.randn(size, size)
+        a, b = torch.randn(size, size, dtype=dtype), torch.randn(size, size, dtype=dtype)
         a @ b  # warm-up: thread pool and caches
         best, t_end = float("inf"), time.perf_counter() + seconds
         while time.perf_counter() < t_end:

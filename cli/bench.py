@@ -98,6 +98,10 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
                 rooms: str = typer.Option("bathroom,kitchen", help="nav: room types trained "
                                                                    "on, comma-separated, or "
                                                                    "'all'"),
+                precision: str = typer.Option("fp32", help="fp32 | bf16 (the "
+                                                           "learner's products under "
+                                                           "bfloat16 autocast); "
+                                                           "comma-separated to compare"),
                 as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
                 ) -> None:
     """Training agent-steps/s against env-only agent-steps/s (random actions), same
@@ -113,15 +117,17 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
     (train_over_bound)."""
     choice(world, ["drive", "nav"], "world")
     counts = int_list(workers, "--workers")
+    precisions = _precisions(precision)
     if world == "nav":
         from navsim.catalog import parse_rooms
 
         _train_nav(method or "a3c", counts, int_list(threads, "--threads"),
                    int_list(envs, "--envs"), rollout, seconds, seed, parse_rooms(rooms),
-                   as_json)
+                   precisions, as_json)
         return
     from algos.drive.bench import bench_train
     from algos.drive.train import METHODS, TrainConfig
+    from algos.ppo import PPOConfig
     from sumo_nets import SCENARIOS
 
     methods = [m.strip() for m in (method or "ippo").split(",") if m.strip()]
@@ -136,18 +142,20 @@ def train_bench(world: str = typer.Option("drive", help="drive | nav"),
         raise ValueError(f"--updates must be at least 2 (the first is warm-up), got {updates}")
     overlaps = {"on": [True], "off": [False], "both": [False, True]}[overlap]
     results = []
+    settings = [(w, ov, p) for w in counts for ov in overlaps for p in precisions]
     for m in methods:
-        for w in counts:
-            for ov in overlaps:
-                if len(methods) * len(counts) * len(overlaps) > 1:
-                    typer.echo(f"bench train: {m}, {w} workers, overlap {ov} ...", err=True)
-                cfg = TrainConfig(scenario=scenario, method=m, seed=seed, workers=w,
-                                  batch_size=batch, num_agents=agents, overlap=ov)
-                results.append(bench_train(cfg, updates))
+        for w, ov, p in settings:
+            if len(methods) * len(settings) > 1:
+                typer.echo(f"bench train: {m}, {w} workers, overlap {ov}, {p} ...", err=True)
+            cfg = TrainConfig(scenario=scenario, method=m, seed=seed, workers=w,
+                              batch_size=batch, num_agents=agents, overlap=ov,
+                              ppo=PPOConfig(precision=p))
+            results.append(bench_train(cfg, updates))
     _print_settings(results, "train_agent_steps_per_s", as_json,
                     lambda r: f"fastest {r['method']}: {r['train_agent_steps_per_s']} "
                               f"agent-steps/s with {r['workers']} workers, overlap "
-                              f"{r['overlap']} (train_over_env {r['train_over_env']})")
+                              f"{r['overlap']}, {r['precision']} "
+                              f"(train_over_env {r['train_over_env']})")
 
 
 def _print_settings(results: list[dict], rate: str, as_json: bool,
@@ -177,9 +185,20 @@ def _fastest(results: list[dict], rate: str = "train_agent_steps_per_s") -> list
     return list(best.values())
 
 
+def _precisions(text: str) -> list[str]:
+    from algos.nav.config import PRECISIONS
+
+    names = [p.strip() for p in text.split(",") if p.strip()]
+    if not names:
+        raise UserError("--precision names no precision")
+    for p in names:
+        choice(p, PRECISIONS, "--precision")
+    return names
+
+
 def _train_nav(methods: str, workers: list[int], threads: list[int], envs: list[int],
                rollout: int, seconds: float, seed: int, rooms: tuple[str, ...],
-               as_json: bool) -> None:
+               precisions: list[str], as_json: bool) -> None:
     from algos.nav.bench import bench_train_nav
     from algos.nav.config import NavTrainConfig
     from algos.nav.model import METHODS
@@ -191,21 +210,23 @@ def _train_nav(methods: str, workers: list[int], threads: list[int], envs: list[
             raise UserError("random does not train; bench a learning method")
     positive(seconds, "--seconds")
     results = []
-    settings = [(w, t, n) for n in envs for w in workers for t in threads]
+    settings = [(w, t, n, p) for n in envs for w in workers for t in threads
+                for p in precisions]
     for m in names:
-        flops = {}  # per env count: workers and threads do not change it
-        for w, t, n in settings:
+        flops = {}  # per env count: workers, threads and precision do not change it
+        for w, t, n, p in settings:
             if len(names) * len(settings) > 1:
-                typer.echo(f"bench train: {m}, {w} workers, {t} threads, {n} envs ...",
+                typer.echo(f"bench train: {m}, {w} workers, {t} threads, {n} envs, {p} ...",
                            err=True)
             cfg = NavTrainConfig(method=m, seed=seed, workers=w, envs=n, rollout=rollout,
-                                 threads=t, rooms=rooms)
+                                 threads=t, rooms=rooms, precision=p)
             results.append(bench_train_nav(cfg, seconds, flops.get(n)))
             flops[n] = results[-1].pop("flops_per_frame")
     _print_settings(results, "train_frames_per_s", as_json,
                     lambda r: f"fastest {r['method']}: {r['train_frames_per_s']} frames/s "
                               f"with {r['workers']} workers x {r['threads']} threads x "
-                              f"{r['envs']} envs (env only {r['env_frames_per_s']})")
+                              f"{r['envs']} envs, {r['precision']} "
+                              f"(env only {r['env_frames_per_s']})")
 
 
 def _print(res: dict, as_json: bool) -> None:

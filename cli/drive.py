@@ -194,6 +194,9 @@ def train(
                                                  "(0: none)"),
     overlap: bool = typer.Option(False, help="collect the next fragment while learning "
                                              "(one update of policy lag)"),
+    precision: str = typer.Option("fp32", help="fp32 | bf16: the PPO minibatches' hidden "
+                                               "layers under bfloat16 autocast (output "
+                                               "layers, losses and rollouts float32)"),
 ) -> None:
     """Train IPPO, CoPO, NePO or IPPO with reward shaping; writes a run directory."""
     import dataclasses
@@ -202,12 +205,13 @@ def train(
     from algos.drive.train import METHODS, TrainConfig
     from algos.drive.train import train as run_training
     from algos.nepo import MARGINALS, NePOConfig
-    from algos.ppo import GRAD_CLIPS, PPOConfig
+    from algos.ppo import GRAD_CLIPS, PRECISIONS, PPOConfig
     from sumo_nets.config import RESPAWN_SLOTS
 
     choice(scenario, scenario_names(), "scenario")
     choice(method, METHODS, "method")
     choice(grad_clip, GRAD_CLIPS, "grad clip")
+    choice(precision, PRECISIONS, "--precision")
     choice(lcf_gradient, LCF_GRADIENTS, "LCF gradient")
     choice(mi_marginal, MARGINALS, "MI marginal")
     if respawn_slots is not None:
@@ -235,7 +239,7 @@ def train(
                       checkpoint_every=checkpoint_every, snapshot_every=snapshot_every,
                       overlap=overlap, lcf_gradient=lcf_gradient, delay_done=delay_done,
                       ppo=PPOConfig(lr=lr, grad_clip=grad_clip, kl_coef=kl_coef,
-                                    max_grad_norm=max_grad_norm),
+                                    max_grad_norm=max_grad_norm, precision=precision),
                       nepo=dataclasses.replace(NePOConfig(), mi_coef=mi_coef,
                                                mi_horizon=mi_horizon,
                                                marginal=mi_marginal),

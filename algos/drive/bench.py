@@ -22,6 +22,7 @@ import tempfile
 from typing import Any
 
 import numpy as np
+import torch
 
 from algos.drive.pool import WorkerPool
 from algos.drive.train import TrainConfig, env_options_for, policy_spec, train
@@ -57,14 +58,15 @@ def bench_train(cfg: TrainConfig, updates: int = 6) -> dict[str, Any]:
         train(cfg, tmp, on_update=rows.append)
     later = rows[1:]
     flops = learner_flops_per_step(cfg)
-    rate = matmul_rate(1)
+    # the products' own rate: bfloat16's where the minibatches' products are
+    rate = matmul_rate(1, dtype=torch.bfloat16 if cfg.ppo.precision == "bf16" else torch.float32)
     ceiling = bound(flops, rate)
     steps = sum(r["steps"] - p["steps"] for p, r in zip(rows[:-1], rows[1:], strict=True))
     wall = sum(r["rollout_s"] + r["learn_s"] for r in later)
     train_rate = steps / wall
     return {
         "scenario": cfg.scenario, "method": cfg.method, "workers": cfg.workers,
-        "overlap": cfg.overlap, "batch_size": cfg.batch_size,
+        "overlap": cfg.overlap, "precision": cfg.ppo.precision, "batch_size": cfg.batch_size,
         "agents": env_options.get("num_agents", "scenario default"),
         "updates_timed": len(later),
         "train_agent_steps_per_s": round(train_rate, 1),

@@ -47,7 +47,15 @@ from algos.drive.batch import TrainBatch, build_batch
 from algos.drive.pool import WorkerPool, numpy_params
 from algos.drive.workers import Fragment, PolicySpec, build_policy
 from algos.nepo import MARGINALS, CrossEmpowerment, NePOConfig
-from algos.ppo import GRAD_CLIPS, PPOConfig, adam, adapt_kl_coef, normalize, ppo_update
+from algos.ppo import (
+    GRAD_CLIPS,
+    PRECISIONS,
+    PPOConfig,
+    adam,
+    adapt_kl_coef,
+    normalize,
+    ppo_update,
+)
 from reports.records import RunDir, RunDirError
 from sumo_nets.config import DEFAULT_RESPAWN_SLOTS, LEGACY_RESPAWN_SLOTS
 
@@ -237,6 +245,9 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.lcf_gradient not in LCF_GRADIENTS:
         raise ValueError(f"unknown LCF gradient {cfg.lcf_gradient!r}; valid choices: "
                          f"{', '.join(LCF_GRADIENTS)}")
+    if cfg.ppo.precision not in PRECISIONS:
+        raise ValueError(f"unknown precision {cfg.ppo.precision!r}; valid choices: "
+                         f"{', '.join(PRECISIONS)}")
     if cfg.ppo.grad_clip not in GRAD_CLIPS:
         raise ValueError(f"unknown grad clip {cfg.ppo.grad_clip!r}; valid choices: "
                          f"{', '.join(GRAD_CLIPS)}")

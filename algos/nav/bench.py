@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import torch
 
 from algos.nav.config import NavTrainConfig
 from algos.nav.train import Learner, RankActor, RankSpec, train
@@ -91,13 +92,15 @@ def bench_train_nav(cfg: NavTrainConfig, seconds: float = 60.0,
         raise ValueError("the run was too short to measure; raise --seconds")
     if flops is None:  # after the timed run: its rollouts would warm rank 0's scene caches
         flops = training_flops_per_frame(cfg)
-    rate = matmul_rate(1)
+    # the products' own rate: bfloat16's where the run's products are
+    rate = matmul_rate(1, dtype=torch.bfloat16 if cfg.precision == "bf16" else torch.float32)
     ceiling = bound(flops, rate, min(n * cfg.threads, usable_cores()))
     frames = half.frames.iloc[-1] - half.frames.iloc[0]
     wall = half.wall_s.iloc[-1] - half.wall_s.iloc[0]
     train_fps = float(frames / wall)
     return {"method": cfg.method, "algorithm": cfg.algorithm, "workers": cfg.workers,
             "envs": cfg.envs, "rollout": cfg.rollout, "threads": cfg.threads,
+            "precision": cfg.precision,
             "rooms": ",".join(cfg.rooms), "features": cfg.features, "start_rule": cfg.start_rule,
             "train_frames_per_s": round(train_fps, 1), "env_frames_per_s": round(env_fps, 1),
             "train_over_env": round(train_fps / env_fps, 4),

@@ -103,8 +103,10 @@ class NavTrainConfig:
     """Torch CPU threads per learner process."""
     precision: str = "fp32"
     """fp32, or bf16: the rollout's forward (and so its backward) under bfloat16 autocast,
-    float32 weights, optimiser and loss terms (2x the matrix throughput on CPUs with AMX;
-    slower on CPUs without bfloat16 units). Evaluation is always float32."""
+    float32 weights, optimiser and loss terms (the chained LSTM steps multiply in
+    bfloat16 and keep their cell state in float32). bfloat16 products ran 4x fp32's on
+    the AVX-512 BF16 VM of the benches; CPUs without bfloat16 units run them slower.
+    Evaluation is always float32."""
     rooms: tuple[str, ...] = ("kitchen", "living_room", "bedroom", "bathroom")
     """Room types to train on."""
     setup: int = 1

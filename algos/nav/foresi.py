@@ -21,6 +21,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from algos.tanh import Tanh
+
 
 def sinusoidal_positions(max_len: int, dim: int) -> Tensor:
     """Transformer position embedding (Vaswani et al.): (max_len, dim)."""
@@ -116,7 +118,7 @@ class SubgoalGenerator(nn.Module):
         sizes = [dim + goal_dim, *widths, dim]
         layers: list[nn.Module] = []
         for a, b in zip(sizes[:-1], sizes[1:], strict=True):
-            layers += [nn.Linear(a, b), nn.Tanh()]
+            layers += [nn.Linear(a, b), Tanh()]
         self.net = nn.Sequential(*layers)
 
     def forward(self, s0: Tensor, g: Tensor) -> Tensor:

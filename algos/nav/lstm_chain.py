@@ -14,12 +14,19 @@ A chain holds the steps of one recurrence from a state without gradient (a rollo
 the truncated-BPTT cut, a replay from its snapshot); an episode reset inside it (h times
 a mask) keeps it one chain. A backward of a loss that does not reach the chain's first
 step would leave the weights without gradient, so only `acting.Agent` makes chains.
+
+Under autocast (`--precision bf16`) the chain's products run in the autocast dtype, as
+autocast would run them (inputs and weights cast, float32 accumulation, the product
+rounded to the low dtype), the weights cast once per chain; the gates' nonlinearities,
+the cell state and the gradients it returns are float32.
 """
 
 from __future__ import annotations
 
 import torch
 from torch import Tensor
+
+from algos.tanh import tanh
 
 
 class Chain:
@@ -36,30 +43,58 @@ class Chain:
         self.tables: tuple[Tensor, ...] | None = None
         """What the model computes once per chain (`NavNet`: the gates' share of every
         target and previous action, and the input columns of the rest)."""
+        self.low: torch.dtype | None = None
+        """The products' dtype under autocast (None: the inputs' own)."""
+        self._casts: dict[int, tuple[Tensor, Tensor]] = {}
 
     @staticmethod
     def active(x: Tensor) -> bool:
-        """Whether a step on `x` would be chained (in autograd, outside autocast)."""
-        return torch.is_grad_enabled() and not torch.is_autocast_enabled(x.device.type)
+        """Whether a step on `x` would be chained (in autograd)."""
+        return torch.is_grad_enabled()
+
+    def cast(self, w: Tensor) -> Tensor:
+        """`w` in the products' dtype, cast once per chain (the weights do not change
+        within one)."""
+        if self.low is None or w.dtype == self.low:
+            return w
+        key = id(w)
+        if key not in self._casts or self._casts[key][0] is not w:
+            self._casts[key] = (w, w.detach().to(self.low))
+        return self._casts[key][1]
+
+    def mm(self, a: Tensor, b: Tensor) -> Tensor:
+        """a @ b in the products' dtype, as float32."""
+        if self.low is None:
+            return a @ b
+        return (a.to(self.low) @ b.to(self.low)).float()
 
     def step(self, x: Tensor, extra: Tensor, h: Tensor, c: Tensor, w_x: Tensor, w_hh: Tensor,
              b_ih: Tensor, b_hh: Tensor) -> tuple[Tensor, Tensor]:
         """(h, c) after one LSTM step whose gates are x w_xᵀ + extra + h w_hhᵀ + b_ih + b_hh
         (`extra`: the share of inputs the caller multiplied once per chain)."""
-        return _Step.apply(x, extra, h, c, w_x, w_hh, b_ih, b_hh, self)
+        device = x.device.type
+        self.low = torch.get_autocast_dtype(device) if torch.is_autocast_enabled(device) \
+            else None
+        with torch.autocast(device, enabled=False):  # the step casts its products itself
+            return _Step.apply(x, extra, h, c, w_x, w_hh, b_ih, b_hh, self)
 
 
 class _Step(torch.autograd.Function):
     @staticmethod
     def forward(ctx, x, extra, h, c, w_x, w_hh, b_ih, b_hh, chain: Chain):
-        gates = torch.addmm(torch.addmm(extra + b_ih + b_hh, x, w_x.t()), h, w_hh.t())
+        if chain.low is None:
+            gates = torch.addmm(torch.addmm(extra + b_ih + b_hh, x, w_x.t()), h, w_hh.t())
+        else:
+            gates = chain.mm(x, chain.cast(w_x).t()) + chain.mm(h, chain.cast(w_hh).t()) \
+                + (extra.float() + b_ih + b_hh)
         i, f, g, o = gates.chunk(4, 1)  # torch's gate order
-        i, f, g, o = i.sigmoid(), f.sigmoid(), g.tanh(), o.sigmoid()
+        i, f, g, o = i.sigmoid(), f.sigmoid(), tanh(g), o.sigmoid()
         c_new = f * c + i * g
-        tanh_c = c_new.tanh()
+        tanh_c = tanh(c_new)
         ctx.save_for_backward(c, i, f, g, o, tanh_c, w_x, w_hh)
         ctx.set_materialize_grads(False)  # an output without gradient arrives as None
-        ctx.chain, ctx.index = chain, len(chain.inputs)
+        ctx.chain, ctx.index, ctx.x_dtype = chain, len(chain.inputs), x.dtype
+        ctx.extra_dtype = extra.dtype
         chain.inputs.append(x.detach())
         chain.states.append(h.detach())
         chain.has_grad.append(False)
@@ -84,13 +119,14 @@ class _Step(torch.autograd.Function):
         torch.mul(dh * tanh_c * o, 1 - o, out=do)
         chain.has_grad[ctx.index] = True
         need = ctx.needs_input_grad
-        dx = dgates @ w_x if need[0] else None
-        dh_prev = dgates @ w_hh if need[2] else None
+        dx = chain.mm(dgates, chain.cast(w_x)).to(ctx.x_dtype) if need[0] else None
+        dh_prev = chain.mm(dgates, chain.cast(w_hh)) if need[2] else None
         dc_prev = dct * f if need[3] else None
         weights = (None,) * 4
         if ctx.index == 0:  # the chain's first step: its backward comes last
             weights = _weight_grads(chain)
-        return (dx, dgates if need[1] else None, dh_prev, dc_prev, *weights, None)
+        dextra = dgates.to(ctx.extra_dtype) if need[1] else None
+        return (dx, dextra, dh_prev, dc_prev, *weights, None)
 
 
 def _weight_grads(chain: Chain) -> tuple[Tensor, Tensor, Tensor, Tensor]:
@@ -105,4 +141,4 @@ def _weight_grads(chain: Chain) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     h = torch.cat(chain.states[:steps])
     bias = grads.sum(0)
     chain.gate_grads, chain.has_grad = None, [False] * len(chain.has_grad)
-    return grads.t() @ x, grads.t() @ h, bias, bias.clone()
+    return chain.mm(grads.t(), x), chain.mm(grads.t(), h), bias, bias.clone()

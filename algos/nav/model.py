@@ -39,6 +39,7 @@ from torch import nn
 from algos.nav.foresi import AttentionCritic, SubgoalGenerator
 from algos.nav.graph import GVEHead, PriorGCN
 from algos.nav.savn import LearnedLoss
+from algos.tanh import tanh
 from navsim.catalog import CATEGORIES, CATEGORY_INDEX
 from navsim.grid import ACTIONS
 
@@ -226,8 +227,8 @@ class NavNet(nn.Module):
         gates = self._lin("lstm_ih", _Affine(m.weight_ih, m.bias_ih), x, ctx) \
             + self._lin("lstm_hh", _Affine(m.weight_hh, m.bias_hh), h, ctx)
         i, f, g, o = gates.chunk(4, 1)
-        c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
-        return torch.sigmoid(o) * torch.tanh(c), c
+        c = torch.sigmoid(f) * c + torch.sigmoid(i) * tanh(g)
+        return torch.sigmoid(o) * tanh(c), c
 
     def step(self, features, target, prev_action, h, c, goal=None, ctx=None, drop=None,
              chain=None):

@@ -60,7 +60,9 @@ def test_bench_all_refuses_a_bad_out_before_running_anything(oih_inprocess, tmp_
 def test_bench_train_nav_refuses_a_bad_env_count_before_running_anything(oih_inprocess):
     for args, why in ((["--envs", "32,0"], "must be a positive number"),
                       (["--envs", "32,x"], "comma-separated"),
-                      (["--rooms", "garage"], "garage")):
+                      (["--rooms", "garage"], "garage"),
+                      (["--precision", "fp32,fp16"], "fp16"),
+                      (["--precision", ","], "no precision")):
         code, out, err = oih_inprocess("bench", "train", "--world", "nav", *args)
         assert code == 2 and out == "" and err.startswith("error: ") and why in err, err
         assert len(err.strip().splitlines()) == 1

@@ -122,3 +122,20 @@ def test_centralised_critic_reads_neighbourhood_but_actor_does_not():
                                     eps=1e-6, atol=1e-8, rtol=1e-6)
     with pytest.raises(ValueError, match="central"):
         net.values(obs)
+
+
+def test_output_layers_keep_float32_resolution_under_autocast():
+    """Values of a few hundred (driving returns) keep float32's resolution under bfloat16
+    autocast: a bfloat16 output layer would round 250.3 to a whole number."""
+    policy = ActorCritic(12, 2, hidden=(64, 64))
+    with torch.no_grad():
+        policy.critic[-1].bias.fill_(250.3)
+    obs = torch.randn(256, 12)
+    exact = policy.values(obs)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        low = policy.values(obs)
+        mean = policy.distribution(obs).mean
+    assert low.dtype == mean.dtype == torch.float32
+    # the hidden layers' bfloat16 rounding only, far below bfloat16's spacing of 1 at 250
+    assert (low - exact).abs().max() < 0.05
+    assert (low - 250.3).abs().min() < 0.2 and not torch.equal(low, low.round())

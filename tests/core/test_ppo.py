@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from algos.ppo import (
+    PPOBatch,
     PPOConfig,
     adapt_kl_coef,
     clipped_surrogate_loss,
@@ -13,6 +14,7 @@ from algos.ppo import (
     kl_estimate,
     minibatch_indices,
     ppo_loss,
+    ppo_update,
 )
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -158,3 +160,50 @@ def test_kl_penalty_adds_beta_times_the_estimate_to_the_loss():
     kl = sum(r - 1 - math.log(r) for r in RATIOS) / len(RATIOS)
     assert plain.approx_kl == pytest.approx(kl) and penalised.approx_kl == pytest.approx(kl)
     assert (penalised.total - plain.total).item() == pytest.approx(0.5 * kl)
+
+
+def _batch_and_policy(n=1024, seed=0):
+    from algos.policy import ActorCritic
+
+    torch.manual_seed(seed)
+    policy = ActorCritic(24, 2, hidden=(128, 128))
+    obs = torch.randn(n, 24)
+    with torch.no_grad():
+        out = policy.act(obs)
+    returns = out.values + 5 * torch.randn(n, 1)
+    batch = PPOBatch(obs, out.raw, out.log_prob, torch.randn(n), out.values, returns)
+    return policy, batch
+
+
+def test_bf16_update_follows_the_float32_update():
+    """--precision bf16: the same minibatches, the same parameters after one update to
+    bfloat16's rounding of the hidden layers (the step's direction), and the ratio at the
+    rollout parameters is 1 to that rounding."""
+    import copy
+
+    policy, batch = _batch_and_policy()
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        log_prob, _, values = policy.evaluate(batch.obs, batch.raw)
+    assert values.dtype == log_prob.dtype == torch.float32
+    assert (log_prob - batch.log_prob).exp().sub(1).abs().max() < 1e-2
+    start = {k: v.clone() for k, v in policy.state_dict().items()}
+    moved = {}
+    for precision in ("fp32", "bf16"):
+        p = copy.deepcopy(policy)
+        p.load_state_dict(start)
+        cfg = PPOConfig(minibatch_size=256, epochs=1, precision=precision)
+        stats = ppo_update(p, torch.optim.Adam(p.parameters(), lr=1e-3), batch, cfg,
+                           torch.Generator().manual_seed(0))
+        assert math.isfinite(stats["policy_loss"])
+        moved[precision] = torch.cat([(p.state_dict()[k] - start[k]).flatten()
+                                      for k in start])
+    cos = torch.nn.functional.cosine_similarity(moved["fp32"], moved["bf16"], dim=0)
+    assert cos > 0.98
+    assert not torch.equal(moved["fp32"], moved["bf16"])  # the bf16 products did run
+
+
+def test_unknown_precision_is_refused():
+    policy, batch = _batch_and_policy(n=64)
+    with pytest.raises(ValueError, match="unknown precision 'fp16'"):
+        ppo_update(policy, torch.optim.Adam(policy.parameters()), batch,
+                   PPOConfig(precision="fp16"))

@@ -10,21 +10,24 @@ from algos.nav.lstm_chain import Chain
 from algos.nav.model import NavNet
 
 
-def _grads(model, chain, features, targets, resets, weights):
+def _grads(model, chain, features, targets, resets, weights, precision=None):
     """Gradients of every parameter and of the features for a loss over the steps' h
-    (c only through the recurrence: the last step's c gets no gradient)."""
+    (c only through the recurrence: the last step's c gets no gradient); `precision`: an
+    autocast dtype for the forward."""
     model.zero_grad(set_to_none=True)
     features = features.clone().requires_grad_()
     n = features.shape[1]
     h, c = model.initial_state(n)
     prev = torch.full((n,), 6, dtype=torch.long)
     loss = 0
-    for t in range(features.shape[0]):
-        keep = (~resets[t]).float().unsqueeze(1)
-        h, c = h * keep, c * keep
-        h, c = model.step(features[t], targets[t], prev, h, c, None, None, None, chain)
-        loss = loss + (h * weights[t]).sum()
-        prev = torch.full((n,), t % 6, dtype=torch.long)
+    with torch.autocast("cpu", dtype=precision or torch.bfloat16, enabled=precision is not None):
+        for t in range(features.shape[0]):
+            keep = (~resets[t]).float().unsqueeze(1)
+            h, c = h * keep, c * keep
+            h, c = model.step(features[t], targets[t], prev, h, c, None, None, None, chain)
+            assert h.dtype == c.dtype == torch.float32
+            loss = loss + (h * weights[t]).sum()
+            prev = torch.full((n,), t % 6, dtype=torch.long)
     loss.backward()
     out = {name: p.grad.clone() for name, p in model.named_parameters() if p.grad is not None}
     out["features"] = features.grad
@@ -73,3 +76,33 @@ def test_a_training_agent_chains_its_steps_and_starts_a_chain_at_each_cut():
         agent.step(torch.randn(3, 16), torch.zeros(3, dtype=torch.long),
                    torch.zeros(3, dtype=torch.bool))
     assert not agent.chain.inputs
+
+
+@pytest.mark.parametrize("method", ["a3c", "a3c-graph"])
+def test_chained_steps_under_bf16_autocast_follow_the_float32_gradients(method):
+    """`--precision bf16`: the chain multiplies in bfloat16 (as autocast's plain cell
+    does) and returns float32 gradients close to float32's, and the plain cell under
+    autocast agrees with it as closely."""
+    torch.manual_seed(1)
+    prior = None
+    if method == "a3c-graph":
+        adjacency = (np.random.default_rng(0).random((6, 6, 3)) < 0.4).astype(np.float32)
+        prior = (adjacency, [0, 3, 7, 11, 20, 30])
+    model = NavNet(method, prior, (8, 2, 2))
+    T, n = 6, 8
+    args = (torch.randn(T, n, 8, 2, 2), torch.randint(0, 40, (T, n)),
+            torch.zeros(T, n, dtype=torch.bool), torch.randn(T, n, 512))
+    exact = _grads(model, None, *args)
+    chain = Chain()
+    low = _grads(model, chain, *args, precision=torch.bfloat16)
+    assert len(chain.inputs) == T and chain.low == torch.bfloat16
+    plain_low = _grads(model, None, *args, precision=torch.bfloat16)
+    assert set(low) == set(exact) == set(plain_low)
+    for name, g in exact.items():
+        assert low[name].dtype == g.dtype, name
+        for other in (low[name], plain_low[name]):
+            cos = torch.nn.functional.cosine_similarity(other.flatten(), g.flatten(), dim=0)
+            assert cos > 0.995, name
+        # the chain is no further from float32 than autocast's own cell, give or take
+        err, err_plain = (low[name] - g).norm(), (plain_low[name] - g).norm()
+        assert err <= 2 * err_plain + 1e-6 * g.norm(), name

@@ -1,0 +1,85 @@
+"""tanh through numpy's vectorised kernel on the CPU, with torch's derivatives.
+
+torch's CPU tanh of this build (MKL's vector maths) is slow on the AMD CPU this toolkit
+is measured on: 390–520 µs for 512 × 256 floats on one thread, against 29–47 µs for
+numpy's and 42–71 µs for torch's own sigmoid (2026-12-24, timed by hand; exp, log and sin
+are 1.5–3× numpy's, tanh 13×). The policy and value MLPs of the driving PPO spent about a
+sixth of a learner update in it (torch's profiler).
+`tanh` computes the value with numpy and the derivatives with torch's fused
+``tanh_backward`` (itself differentiable, so second-order gradients, as SAVN's
+meta-gradient takes, are exact), and supports ``torch.func``'s transforms (CoPO takes a
+forward-mode product through the actor). numpy's tanh agrees with torch's to a few units
+in the last place.
+
+bfloat16 tensors (autocast's) are computed in float32 and rounded (torch's bfloat16 tanh
+is as slow). Elsewhere it is ``torch.tanh``: on other devices, for half, and for tensors
+below `MIN_NUMEL` elements, where the Python cost of the custom function outweighs the
+kernel (a rollout step's batch of a few dozen agents).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+MIN_NUMEL = 4096
+"""Fewer elements than this: ``torch.tanh`` (the custom function's overhead, ~10 µs, is
+about what numpy saves on 4,096 floats)."""
+_NUMPY_DTYPES = (torch.float32, torch.float64, torch.bfloat16)
+
+
+def _numpy_tanh(x: Tensor) -> Tensor:
+    if x.dtype == torch.bfloat16:  # numpy has no bfloat16: computed in float32, rounded
+        return _numpy_tanh(x.float()).to(torch.bfloat16)
+    # into torch's own (64-byte aligned) memory: products on numpy's buffers ran slower
+    out = torch.empty(x.shape, dtype=x.dtype)
+    np.tanh(x.detach().numpy(), out=out.numpy())
+    return out
+
+
+class _Tanh(torch.autograd.Function):
+    @staticmethod
+    def forward(x):
+        return _numpy_tanh(x)
+
+    @staticmethod
+    def setup_context(ctx, inputs, output):
+        ctx.save_for_backward(output)
+        ctx.save_for_forward(output)
+
+    @staticmethod
+    def backward(ctx, grad):
+        (y,) = ctx.saved_tensors
+        return torch.ops.aten.tanh_backward(grad, y)
+
+    @staticmethod
+    def jvp(ctx, tangent):
+        (y,) = ctx.saved_tensors
+        return torch.ops.aten.tanh_backward(tangent, y)
+
+    @staticmethod
+    def vmap(info, in_dims, x):
+        # elementwise: the batched tensor goes through as it is, batch dim where it was
+        return _Tanh.apply(x), in_dims[0]
+
+
+def uses_numpy(x: Tensor) -> bool:
+    """Whether `tanh` computes `x`'s value with numpy (CPU, float32/64 or bfloat16, large
+    enough)."""
+    return (x.device.type == "cpu" and x.dtype in _NUMPY_DTYPES
+            and x.numel() >= MIN_NUMEL and not x.is_complex())
+
+
+def tanh(x: Tensor) -> Tensor:
+    """tanh(x), as ``torch.tanh``; see the module docstring."""
+    if not uses_numpy(x):
+        return torch.tanh(x)
+    return _Tanh.apply(x)
+
+
+class Tanh(nn.Module):
+    """``nn.Tanh`` through `tanh` (no parameters: a state dict is the same)."""
+
+    def forward(self, x: Tensor) -> Tensor:
+        return tanh(x)
