@@ -7,7 +7,9 @@ measures this machine's best fp32 product rate, and their quotient bounds the ra
 benchmark can reach: a goal above the bound needs a smaller model or a faster machine,
 not a faster trainer. Elementwise work, the env and Python are not counted, so the bound
 is optimistic. The rate is that of the products' dtype: a run under bfloat16 autocast is
-held to bfloat16's rate (on CPUs with bfloat16 units several times fp32's).
+held to bfloat16's rate (on CPUs with bfloat16 units several times fp32's) for all its
+products, including those it runs in float32 (output layers, rollouts in the learner
+process, NePO's MINE, CoPO's LCF), which makes that bound more optimistic still.
 """
 
 from __future__ import annotations

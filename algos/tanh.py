@@ -7,9 +7,10 @@ are 1.5–3× numpy's, tanh 13×). The policy and value MLPs of the driving PPO 
 sixth of a learner update in it (torch's profiler).
 `tanh` computes the value with numpy and the derivatives with torch's fused
 ``tanh_backward`` (itself differentiable, so second-order gradients, as SAVN's
-meta-gradient takes, are exact), and supports ``torch.func``'s transforms (CoPO takes a
-forward-mode product through the actor). numpy's tanh agrees with torch's to a few units
-in the last place.
+meta-gradient takes, are exact), autograd's forward mode too. Inside ``torch.func``'s
+transforms (CoPO takes a forward-mode product through the actor) it is torch's own tanh,
+which nests them all. numpy's tanh agrees with torch's to a few units in the last place.
+The result is contiguous whatever the input's layout; numpy's kernel runs on one thread.
 
 bfloat16 tensors (autocast's) are computed in float32 and rounded (torch's bfloat16 tanh
 is as slow). Elsewhere it is ``torch.tanh``: on other devices, for half, and for tensors
@@ -34,7 +35,7 @@ def _numpy_tanh(x: Tensor) -> Tensor:
         return _numpy_tanh(x.float()).to(torch.bfloat16)
     # into torch's own (64-byte aligned) memory: products on numpy's buffers ran slower
     out = torch.empty(x.shape, dtype=x.dtype)
-    np.tanh(x.detach().numpy(), out=out.numpy())
+    np.tanh(x.detach().resolve_neg().numpy(), out=out.numpy())
     return out
 
 
@@ -46,7 +47,7 @@ class _Tanh(torch.autograd.Function):
     @staticmethod
     def setup_context(ctx, inputs, output):
         ctx.save_for_backward(output)
-        ctx.save_for_forward(output)
+        ctx.save_for_forward(inputs[0])
 
     @staticmethod
     def backward(ctx, grad):
@@ -54,21 +55,25 @@ class _Tanh(torch.autograd.Function):
         return torch.ops.aten.tanh_backward(grad, y)
 
     @staticmethod
-    def jvp(ctx, tangent):
-        (y,) = ctx.saved_tensors
-        return torch.ops.aten.tanh_backward(tangent, y)
+    def jvp(ctx, tangent):  # autograd's forward mode (dual tensors)
+        (x,) = ctx.saved_tensors
+        return torch.ops.aten.tanh_backward(tangent, torch.tanh(x))
 
-    @staticmethod
-    def vmap(info, in_dims, x):
-        # elementwise: the batched tensor goes through as it is, batch dim where it was
-        return _Tanh.apply(x), in_dims[0]
+
+def _transformed(x: Tensor) -> bool:
+    """Whether `x` is inside a ``torch.func`` transform (vmap, grad, jvp, ...), where
+    torch's own tanh keeps every nesting of them right (a custom function's forward-mode
+    rule does not nest: forward over forward came out zero). Without the check torch
+    offers (it is private), every tensor counts as transformed: torch's tanh, slower."""
+    check = getattr(getattr(torch._C, "_functorch", None), "is_functorch_wrapped_tensor", None)
+    return check is None or bool(check(x))
 
 
 def uses_numpy(x: Tensor) -> bool:
     """Whether `tanh` computes `x`'s value with numpy (CPU, float32/64 or bfloat16, large
     enough)."""
     return (x.device.type == "cpu" and x.dtype in _NUMPY_DTYPES
-            and x.numel() >= MIN_NUMEL and not x.is_complex())
+            and x.numel() >= MIN_NUMEL and not _transformed(x))
 
 
 def tanh(x: Tensor) -> Tensor:

@@ -64,11 +64,12 @@ SETTING_LABELS = {"batch_size": "batch", "steps": "steps", "respawn_slots": "res
                   "num_agents": "agents", "ppo.lr": "lr", "ppo.kl_coef": "KL",
                   "ppo.max_grad_norm": "grad clip", "reward": "reward",
                   "nepo.mi_coef": "MI coef", "nepo.mi_horizon": "MI horizon",
-                  "nepo.marginal": "MI marginal"}
+                  "nepo.marginal": "MI marginal", "ppo.precision": "precision"}
 """Short names of settings, in the order they are said; others by their dotted key."""
 LEGACY_SETTINGS = {"respawn_slots": LEGACY_RESPAWN_SLOTS, "delay_done": 0,
                    "ppo.kl_coef": 0.0, "ppo.kl_target": 0.01, "ppo.grad_clip": "joint",
-                   "lcf_gradient": "per-sample", "nepo.marginal": "conditional"}
+                   "lcf_gradient": "per-sample", "nepo.marginal": "conditional",
+                   "ppo.precision": "fp32"}
 """What runs recorded before a setting existed did (as the trainer reads them on resume)."""
 STALL_SINCE = "2026-12-16T16:33:28+00:00"
 """When the stall model became the default emotion model (peak-drop before): what a noisy

@@ -5,8 +5,11 @@ The rollout is collected without gradients; its advantages are GAE(γ, τ) from 
 acting-time values. Each of `ppo_epochs` passes splits the envs into `ppo_minibatches`
 groups and replays each group's whole T-step sequences from the state that entered the
 rollout, with the same dropout masks and ForeSI sub-goals, so the recomputed policy is the
-acting one until the parameters move; one optimiser step per group (`algos.ppo.ppo_loss`:
-clipped surrogate, clipped value loss, entropy bonus, advantages standardised).
+acting one until the parameters move (in float32 to rounding; under `--precision bf16` the
+replay's chained LSTM steps round their bfloat16 products apart from the acting cell's one
+product, and the first ratios are 1 to about 5e-4); one optimiser step per group
+(`algos.ppo.ppo_loss`: clipped surrogate, clipped value loss, entropy bonus, advantages
+standardised).
 """
 
 from __future__ import annotations

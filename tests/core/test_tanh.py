@@ -58,14 +58,26 @@ def test_second_order_gradient_through_a_layer_equals_torchs():
 
 
 def test_forward_mode_product_equals_the_derivative():
+    import torch.autograd.forward_ad as fwad
+
     x, v = big(), big(seed=1)
-    y, dy = jvp(tanh, (x,), (v,))
+    assert uses_numpy(x)
+    with fwad.dual_level():  # autograd's forward mode: the custom function's own rule
+        y, dy = fwad.unpack_dual(tanh(fwad.make_dual(x, v)))
     torch.testing.assert_close(y, torch.tanh(x))
     torch.testing.assert_close(dy, v * (1 - torch.tanh(x) ** 2))
 
 
-def test_vmap_and_per_sample_gradients_equal_a_loop():
-    x = big()  # 64 rows of 128
+def test_torch_func_transforms_nest_as_torchs_tanh():
+    """Inside torch.func (CoPO's jvp, vmap, grad) it is torch's tanh: forward over forward
+    and per-sample gradients come out as torch's (a custom rule gave zero for the first)."""
+    x, v = big(), big(seed=1)
+
+    def second(fn):
+        return jvp(lambda a: jvp(fn, (a,), (v,))[1], (x,), (v,))[1]
+
+    torch.testing.assert_close(second(tanh), second(torch.tanh))
+    assert second(tanh).abs().max() > 1
 
     def f(row, w):
         return tanh(row.repeat(MIN_NUMEL // row.numel()) * w).sum()
@@ -74,11 +86,13 @@ def test_vmap_and_per_sample_gradients_equal_a_loop():
     per_row = vmap(grad(f, argnums=1), in_dims=(0, None))(x, w)
     loop = torch.stack([grad(f, argnums=1)(r, w) for r in x])
     torch.testing.assert_close(per_row, loop)
-    rows = big().view(2, -1)  # samples large enough for numpy's path
-    assert uses_numpy(rows[0])
-    torch.testing.assert_close(vmap(tanh)(rows), torch.tanh(rows))
-    cols = rows.t().contiguous()
-    torch.testing.assert_close(vmap(tanh, in_dims=1)(cols), torch.tanh(rows))
+    rows = x.view(2, -1)
+    torch.testing.assert_close(vmap(tanh, in_dims=1)(rows.t().contiguous()), torch.tanh(rows))
+
+
+def test_neg_views_are_read_as_their_values():
+    x = torch._neg_view(big())
+    torch.testing.assert_close(tanh(x), torch.tanh(x.resolve_neg()))
 
 
 def test_bfloat16_is_the_float32_value_rounded_with_bfloat16_gradients():

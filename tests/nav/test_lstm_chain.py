@@ -96,6 +96,8 @@ def test_chained_steps_under_bf16_autocast_follow_the_float32_gradients(method):
     chain = Chain()
     low = _grads(model, chain, *args, precision=torch.bfloat16)
     assert len(chain.inputs) == T and chain.low == torch.bfloat16
+    # the two gate weights, cast to bfloat16 once for the whole chain
+    assert [w.dtype for _, w in chain._casts.values()] == [torch.bfloat16] * 2
     plain_low = _grads(model, None, *args, precision=torch.bfloat16)
     assert set(low) == set(exact) == set(plain_low)
     for name, g in exact.items():

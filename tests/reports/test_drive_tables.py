@@ -431,6 +431,15 @@ def test_method_settings_split_only_their_own_method(tmp_path):
     assert drive_table([runs[2], g])["Training"].tolist() == ["-", "training run not found"]
 
 
+def test_precisions_make_rows_and_a_run_that_does_not_record_one_trained_in_float32(tmp_path):
+    runs = [trained_eval(tmp_path, "old", ROWS_A),  # before --precision: float32
+            trained_eval(tmp_path, "f", ROWS_B, seed=1, ppo={"lr": 3e-4, "precision": "fp32"}),
+            trained_eval(tmp_path, "b", ROWS_B, seed=2, ppo={"lr": 3e-4, "precision": "bf16"})]
+    t = drive_table(runs)
+    assert t["Training"].tolist() == ["precision fp32", "precision bf16"]
+    assert t["Runs"].tolist() == [2, 1]
+
+
 def test_budget_numbers_and_moot_settings(tmp_path):
     # the latest checkpoint of a run still training is a smaller budget than the run's;
     # a validation-picked one is the run's budget whatever update it was taken from
