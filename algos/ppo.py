@@ -59,7 +59,9 @@ class PPOConfig:
     losses, the gradients and Adam stay float32 (`algos.policy.OutputLinear`). The
     rollouts and any ``extra_loss`` term stay float32, so the first minibatch's ratio is 1
     to bfloat16's rounding of the policy mean. bfloat16 products ran 4x float32's on the
-    AVX-512 BF16 CPU of the benches; CPUs without bfloat16 units run them slower."""
+    AVX-512 BF16 CPU of the benches; CPUs without bfloat16 units run them slower. Not shown
+    to learn as well: two IPPO seeds trained under bf16 evaluated lower (success 0.73 and
+    0.74 against 0.79 and 0.78, T-intersection, 1M agent-steps)."""
 
 
 PRECISIONS = ("fp32", "bf16")
