@@ -23,7 +23,7 @@ ALLOWED = {
     "cli": {"*"},
 }
 CORE = {"algos", "algos.ppo", "algos.gae", "algos.policy", "algos.copo", "algos.mine",
-        "algos.nepo", "algos.checkpoint", "algos.roofline"}
+        "algos.nepo", "algos.checkpoint", "algos.roofline", "algos.tanh"}
 # the families stand on the core and their own world, never on each other
 FAMILY = {"algos.drive": {"algos.drive", "algos.drive.*", "sumo_nets", "sumo_nets.*"},
           "algos.nav": {"algos.nav", "algos.nav.*", "navsim", "navsim.*"}}
