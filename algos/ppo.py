@@ -64,7 +64,9 @@ class PPOConfig:
     0.74 against 0.79 and 0.78, T-intersection, 1M agent-steps)."""
 
 
-PRECISIONS = ("fp32", "bf16")
+PRECISION_DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16}
+"""A learner's precision setting (PPO's here, the nav trainer's too) -> its products' dtype."""
+PRECISIONS = tuple(PRECISION_DTYPES)
 
 
 def adam(params: Iterable[Tensor], lr: float, eps: float = 1e-8) -> torch.optim.Adam:
@@ -267,8 +269,8 @@ def ppo_update(
     count = 0
     for idx in minibatch_indices(len(batch), cfg.minibatch_size, cfg.epochs, generator):
         central = None if batch.central is None else batch.central[idx]
-        with torch.autocast(batch.obs.device.type, dtype=torch.bfloat16,
-                            enabled=cfg.precision == "bf16"):
+        with torch.autocast(batch.obs.device.type, dtype=PRECISION_DTYPES[cfg.precision],
+                            enabled=cfg.precision != "fp32"):
             log_prob, entropy, values = policy.evaluate(batch.obs[idx], batch.raw[idx],
                                                         central)
         out = ppo_loss(

@@ -3,7 +3,7 @@
 torch's CPU tanh of this build (MKL's vector maths) is slow on the AMD CPU this toolkit
 is measured on: 390–520 µs for 512 × 256 floats on one thread, against 29–47 µs for
 numpy's and 42–71 µs for torch's own sigmoid (2026-12-24, timed by hand; exp, log and sin
-are 1.5–3× numpy's, tanh 13×). The policy and value MLPs of the driving PPO spent about a
+took 1.9–3.3× numpy's time, tanh 13×). The policy and value MLPs of the driving PPO spent about a
 sixth of a learner update in it (torch's profiler).
 `tanh` computes the value with numpy and the derivatives with torch's fused
 ``tanh_backward`` (itself differentiable, so second-order gradients, as SAVN's
@@ -60,13 +60,15 @@ class _Tanh(torch.autograd.Function):
         return torch.ops.aten.tanh_backward(tangent, torch.tanh(x))
 
 
+_WRAPPED = getattr(getattr(torch._C, "_functorch", None), "is_functorch_wrapped_tensor", None)
+
+
 def _transformed(x: Tensor) -> bool:
     """Whether `x` is inside a ``torch.func`` transform (vmap, grad, jvp, ...), where
     torch's own tanh keeps every nesting of them right (a custom function's forward-mode
     rule does not nest: forward over forward came out zero). Without the check torch
     offers (it is private), every tensor counts as transformed: torch's tanh, slower."""
-    check = getattr(getattr(torch._C, "_functorch", None), "is_functorch_wrapped_tensor", None)
-    return check is None or bool(check(x))
+    return _WRAPPED is None or bool(_WRAPPED(x))
 
 
 def uses_numpy(x: Tensor) -> bool:

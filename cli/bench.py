@@ -186,7 +186,7 @@ def _fastest(results: list[dict], rate: str = "train_agent_steps_per_s") -> list
 
 
 def _precisions(text: str) -> list[str]:
-    from algos.nav.config import PRECISIONS
+    from algos.ppo import PRECISIONS
 
     names = [p.strip() for p in text.split(",") if p.strip()]
     if not names:

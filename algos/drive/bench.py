@@ -22,10 +22,10 @@ import tempfile
 from typing import Any
 
 import numpy as np
-import torch
 
 from algos.drive.pool import WorkerPool
 from algos.drive.train import TrainConfig, env_options_for, policy_spec, train
+from algos.ppo import PRECISION_DTYPES
 from algos.roofline import bound, flops_of, matmul_rate
 
 
@@ -58,8 +58,7 @@ def bench_train(cfg: TrainConfig, updates: int = 6) -> dict[str, Any]:
         train(cfg, tmp, on_update=rows.append)
     later = rows[1:]
     flops = learner_flops_per_step(cfg)
-    # the products' own rate: bfloat16's where the minibatches' products are
-    rate = matmul_rate(1, dtype=torch.bfloat16 if cfg.ppo.precision == "bf16" else torch.float32)
+    rate = matmul_rate(1, dtype=PRECISION_DTYPES[cfg.ppo.precision])  # the products' own
     ceiling = bound(flops, rate)
     steps = sum(r["steps"] - p["steps"] for p, r in zip(rows[:-1], rows[1:], strict=True))
     wall = sum(r["rollout_s"] + r["learn_s"] for r in later)

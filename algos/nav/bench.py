@@ -26,11 +26,11 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-import torch
 
 from algos.nav.config import NavTrainConfig
 from algos.nav.train import Learner, RankActor, RankSpec, train
 from algos.nav.vecenv import VecNavEnv
+from algos.ppo import PRECISION_DTYPES
 from algos.roofline import bound, flops_of, matmul_rate, usable_cores
 
 
@@ -92,8 +92,7 @@ def bench_train_nav(cfg: NavTrainConfig, seconds: float = 60.0,
         raise ValueError("the run was too short to measure; raise --seconds")
     if flops is None:  # after the timed run: its rollouts would warm rank 0's scene caches
         flops = training_flops_per_frame(cfg)
-    # the products' own rate: bfloat16's where the run's products are
-    rate = matmul_rate(1, dtype=torch.bfloat16 if cfg.precision == "bf16" else torch.float32)
+    rate = matmul_rate(1, dtype=PRECISION_DTYPES[cfg.precision])  # the products' own
     ceiling = bound(flops, rate, min(n * cfg.threads, usable_cores()))
     frames = half.frames.iloc[-1] - half.frames.iloc[0]
     wall = half.wall_s.iloc[-1] - half.wall_s.iloc[0]

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from algos.nav.model import check_method, needs_prior
+from algos.ppo import PRECISIONS
 from navsim.catalog import parse_rooms
 from navsim.env import DEFAULT_START_RULE, FEATURE_VIEWS, check_start_rule
 from navsim.truth import nav_cache_dir
@@ -20,7 +21,6 @@ from navsim.truth import nav_cache_dir
 BUDGET_UNITS = ("episodes", "frames", "minutes")
 ALGORITHMS = ("a2c", "ppo")
 DEVICES = ("cpu", "cuda")
-PRECISIONS = ("fp32", "bf16")
 
 
 @dataclass
