@@ -70,6 +70,8 @@ class Encoder(nn.Module):
             nn.init.constant_(head.bias, -4.6)
         nn.init.constant_(self.view.bias, -4.6 - math.log(GRID * GRID))
         nn.init.constant_(self.depth.bias, math.log(2.0))
+        # channels-last convolutions: 1.2x (training) to 1.3x (encoding) as fast on this CPU
+        self.to(memory_format=torch.channels_last)
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """(B, 3, INPUT, INPUT) normalised views -> (B, C, GRID, GRID) map."""
@@ -95,13 +97,25 @@ def _soft_max_cells(logits: torch.Tensor) -> torch.Tensor:
 
 
 def prep(rgb: np.ndarray | torch.Tensor) -> torch.Tensor:
-    """uint8 (N, R, R, 3) views -> the encoder's normalised (N, 3, INPUT, INPUT) input."""
+    """uint8 (N, R, R, 3) views -> the encoder's normalised (N, 3, INPUT, INPUT) input,
+    channels-last in memory as the encoder's convolutions are."""
+    if isinstance(rgb, np.ndarray) and rgb.dtype == np.uint8 and rgb.shape[1:] == (INPUT, INPUT, 3):
+        # a byte has 256 values: look them up (the table is the formula below) instead of
+        # three passes over the floats; views are channels-last already
+        return torch.from_numpy(_NORMALISED[rgb]).permute(0, 3, 1, 2)
     x = torch.as_tensor(np.ascontiguousarray(rgb)).permute(0, 3, 1, 2).float() / 255.0
     if x.shape[-1] > INPUT:
         x = F.interpolate(x, size=(INPUT, INPUT), mode="area")
     elif x.shape[-1] < INPUT:
         x = F.interpolate(x, size=(INPUT, INPUT), mode="bilinear", align_corners=False)
+    return _normalise(x).contiguous(memory_format=torch.channels_last)
+
+
+def _normalise(x: torch.Tensor) -> torch.Tensor:
     return (x - 0.5) / 0.25
+
+
+_NORMALISED = _normalise(torch.arange(256, dtype=torch.float32) / 255.0).numpy()
 
 
 def bf16_supported() -> bool:
@@ -121,7 +135,7 @@ def encode_images(model: Encoder, rgb: np.ndarray, batch: int = 256) -> np.ndarr
     for i in range(0, len(rgb), batch):
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16_supported()):
             f = model.features(prep(rgb[i:i + batch]))
-        out.append(f.float().numpy())
+        out.append(f.float().contiguous().numpy())
     shape = (0, *FEATURE_SHAPE)
     return np.concatenate(out) if out else np.zeros(shape, np.float32)
 

@@ -64,16 +64,36 @@ class RoomShell:
              size: int) -> tuple[np.ndarray, np.ndarray]:
         """Face index (size x size) and z-depth along the optical axis (float32, m) of the
         shell at every pixel of a square view from `eye` (inside the box)."""
-        f, s, u = (v.astype(np.float32)[:, None, None] for v in camera_basis(yaw_deg, horizon_deg))
-        x, y = _ndc(size)
-        # the ray f + x s + y u has unit forward component, so the parameter t of its hit
-        # is the hit's z-depth; per axis it leaves through the wall it moves towards
-        d = f + (self.tan * x) * s + (self.tan * y) * u
-        ahead = d > 0
-        e = np.asarray(eye, np.float32)[:, None, None]
+        ahead, dist, faces = _rays(float(yaw_deg), float(horizon_deg), size, float(self.tan))
+        e = np.asarray(eye, np.float32)
+        room = self.size[:, 0, 0]
+        # per axis the ray leaves through the wall it moves towards; its parameter there is
+        # the hit's z-depth (the ray has unit forward component). The first of the three
+        # (ties to the lower axis) is the face it sees.
         with np.errstate(divide="ignore"):
-            t = np.where(ahead, self.size - e, e) / np.abs(d)
-        axis = t.argmin(0)
-        depth = np.take_along_axis(t, axis[None], 0)[0]
-        face = 2 * axis + np.take_along_axis(ahead, axis[None], 0)[0]
+            t = [np.where(ahead[a], room[a] - e[a], e[a]) / dist[a] for a in range(3)]
+        y_first = t[1] < t[0]
+        nearest = np.minimum(t[0], t[1])
+        z_first = t[2] < nearest
+        depth = np.where(z_first, t[2], nearest)
+        face = np.where(z_first, faces[2], np.where(y_first, faces[1], faces[0]))
         return face, depth
+
+
+@lru_cache(maxsize=64)
+def _rays(yaw_deg: float, horizon_deg: float, size: int, tan: float
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What the rays of one camera direction share at every eye: per axis (3, size, size)
+    whether each ray moves towards the box's upper wall, the absolute component it moves
+    by, and the face it leaves through on that axis. A grid has a few directions (yaws x
+    horizons), so a cache build computes each once."""
+    f, s, u = (v.astype(np.float32)[:, None, None] for v in camera_basis(yaw_deg, horizon_deg))
+    x, y = _ndc(size)
+    tan = np.float32(tan)
+    d = f + (tan * x) * s + (tan * y) * u
+    ahead = d > 0
+    faces = (2 * np.arange(3)[:, None, None] + ahead).astype(np.int64)
+    out = (ahead, np.abs(d), faces)
+    for a in out:
+        a.setflags(write=False)
+    return out

@@ -157,6 +157,9 @@ class World:
             [CATEGORY_INDEX[it.category] for it in scene.items], np.int32
         )
         self.scene, self.shell = scene, shell
+        if shell is not None:  # each face's RGB as the 32-bit word of an RGBA pixel
+            rgba = np.concatenate([shell.colors, np.full((6, 1), 255, np.uint8)], axis=1)
+            self._shell_words = np.ascontiguousarray(rgba).view(np.uint32)[:, 0]
 
     def _body(self, item, parts) -> int:
         c = self.client
@@ -240,7 +243,7 @@ class World:
         self, x: float, y: float, yaw_deg: float, horizon_deg: float, size: int, seg: bool = True
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """RGB (size x size x 3 uint8) and, if `seg`, the item index per pixel (-1: none)."""
-        rgb, items, _ = self._view(x, y, yaw_deg, horizon_deg, size, seg)
+        rgb, items, _ = self._view(x, y, yaw_deg, horizon_deg, size, seg, depth=False)
         return rgb, items
 
     def render_depth(
@@ -248,25 +251,30 @@ class World:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """RGB, item index per pixel and the raw depth buffer (in [0, 1]; metres via
         `navsim.labels.metric_depth`) of one render: the same call as `render`."""
-        return self._view(x, y, yaw_deg, horizon_deg, size, True)
+        return self._view(x, y, yaw_deg, horizon_deg, size, True, depth=True)
 
-    def _view(self, x, y, yaw_deg, horizon_deg, size, seg):
-        _, _, rgba, depth, mask = self.raw(self.view_matrix(x, y, yaw_deg, horizon_deg), size, seg)
-        rgb = np.asarray(rgba, np.uint8).reshape(size, size, 4)[:, :, :3].copy()
+    def _view(self, x, y, yaw_deg, horizon_deg, size, seg, depth):
+        _, _, rgba, buf, mask = self.raw(self.view_matrix(x, y, yaw_deg, horizon_deg), size, seg)
+        rgba = np.asarray(rgba, np.uint8).reshape(size, size, 4)
         items = self._items(mask, size) if seg else None
-        depth = np.asarray(depth, np.float32).reshape(size, size)
+        buf = np.asarray(buf, np.float32).reshape(size, size)
         if self.shell is None:
-            return rgb, items, depth
+            return rgba[:, :, :3].copy(), items, buf
         face, z_shell = self.shell.cast((x, y, EYE_HEIGHT), yaw_deg, horizon_deg, size)
         # an item pixel stands where the item is nearer than the shell behind it (or where
         # TinyRenderer drew it with a NaN depth: it drew something there)
-        z_items = _FAR_NEAR / (FAR - (FAR - NEAR) * depth)
-        mine = ~(depth >= 1.0) & ~(z_items >= z_shell)
-        rgb = np.where(mine[:, :, None], rgb, self.shell.colors[face])
+        z_items = _FAR_NEAR / (FAR - (FAR - NEAR) * buf)
+        shell = (buf >= 1.0) | (z_items >= z_shell)
+        # composed as one 32-bit word per pixel: three channels at once
+        words = np.ascontiguousarray(rgba).view(np.uint32)[:, :, 0]
+        words = np.where(shell, self._shell_words[face], words)
+        rgb = words.view(np.uint8).reshape(size, size, 4)[:, :, :3].copy()
         if items is not None:
-            items = np.where(mine, items, self.shell.items[face])
-        depth = np.where(mine, depth, (FAR - _FAR_NEAR / z_shell) / (FAR - NEAR))
-        return rgb, items, depth.astype(np.float32)
+            items = np.where(shell, self.shell.items[face], items)
+        if not depth:
+            return rgb, items, None
+        buf = np.where(shell, (FAR - _FAR_NEAR / z_shell) / (FAR - NEAR), buf)
+        return rgb, items, buf.astype(np.float32)
 
     def _items(self, mask, size: int) -> np.ndarray:
         mask = np.asarray(mask, np.int64).reshape(size, size)

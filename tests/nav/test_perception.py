@@ -15,7 +15,7 @@ from navsim.cache import (
     settings_for,
 )
 from navsim.catalog import CATEGORY_INDEX, ROOM_TYPES, SCENES_PER_ROOM
-from navsim.encoder import FEATURE_SHAPE, Encoder
+from navsim.encoder import FEATURE_SHAPE, INPUT, Encoder, prep
 from navsim.env import ObjectNavEnv
 from navsim.generator import generate_scene
 from navsim.labels import N_CATEGORIES
@@ -115,6 +115,23 @@ def test_encoder_maps_are_frozen_and_deterministic(encoder_file, tmp_path):
     torch.save({"state_dict": {}, "meta": {"labels": []}}, old)
     with pytest.raises(ValueError, match="before the feature map"):
         load_encoder(old)
+
+
+def test_views_are_normalised_by_the_formula_in_channels_last_order():
+    # every byte value in every channel, at odd positions; the mirrored view is not contiguous
+    values = np.arange(INPUT * INPUT * 3 * 2) * 7 % 256
+    rgb = values.astype(np.uint8).reshape(2, INPUT, INPUT, 3)
+    for views in (rgb, rgb[:, :, ::-1]):
+        x = prep(views)
+        assert x.shape == (2, 3, INPUT, INPUT) and x.dtype == torch.float32
+        assert x.is_contiguous(memory_format=torch.channels_last)
+        want = (views.transpose(0, 3, 1, 2).astype(np.float64) / 255 - 0.5) / 0.25
+        assert np.abs(x.numpy() - want).max() < 1e-6
+        # the byte table and the float path (a tensor, or another size) give the same numbers
+        assert torch.equal(x, prep(torch.from_numpy(np.ascontiguousarray(views))))
+    small = prep(rgb[:, ::2, ::2])
+    assert small.shape == (2, 3, INPUT, INPUT)
+    assert small.is_contiguous(memory_format=torch.channels_last)
 
 
 def test_pooled_vector_by_hand():

@@ -31,6 +31,13 @@ def test_cast_hits_the_faces_a_known_room_puts_there():
     assert face[64, 0] == 3 and z[64, 0] == pytest.approx(1.5, abs=1e-5)
     # right column samples x = 2 * 127 / 128 - 1 < 1, southwards: the south wall at 1.5 m
     assert face[64, 127] == 2 and z[64, 127] == pytest.approx(1.5 / (2 * 127 / 128 - 1), abs=1e-5)
+    # the rays of a direction are kept between casts: another eye and another room see
+    # their own walls
+    face, z = _shell().cast((3.5, 1.5, 1.5), 0.0, 0.0, 128)
+    assert face[64, 64] == 1 and z[64, 64] == pytest.approx(0.5, abs=1e-5)
+    face, z = _shell(width=7.0, depth=1.0).cast((1.0, 0.5, 1.5), 0.0, 0.0, 128)
+    assert face[64, 64] == 1 and z[64, 64] == pytest.approx(6.0, abs=1e-5)
+    assert face[64, 0] == 3 and z[64, 0] == pytest.approx(0.5, abs=1e-5)
 
 
 def test_cast_looking_down_sees_the_floor_at_eye_height():
