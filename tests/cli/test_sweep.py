@@ -89,6 +89,29 @@ def test_nav_frames_preset_differs_from_nav_results_only_in_the_budget():
     assert not {t.name for t in learned} & {t.name for t in clock}
 
 
+def test_nav_graph_preset_adds_a3c_graph_to_the_equal_frames_protocol():
+    """A3C and GVE are nav-frames' own trials, step for step, and A3C+Graph differs from
+    A3C in its method alone (and so in its name and folder), with no value-error step."""
+    def steps(trial, method):
+        return [[method if a == trial.values["method"] else a
+                 for a in s.args] for s in trial.steps]
+
+    graph = {t.name: t for t in plan(load_preset("nav-graph", "full"), "/r")}
+    frames = {t.name: t for t in plan(load_preset("nav-frames", "full"), "/r")}
+    learned = {n: t for n, t in graph.items() if t.values["method"] != "random"}
+    assert {(t.values["method"], t.values["seed"]) for t in learned.values()} == {
+        (m, s) for m in ("a3c", "a3c-graph", "gve") for s in (0, 1, 2)}
+    for name, trial in graph.items():
+        if trial.values["method"] != "a3c-graph":
+            assert [s.args for s in trial.steps] == [s.args for s in frames[name].steps]
+    for seed in (0, 1, 2):
+        a3c = graph[f"a3c-b600000frames-s{seed}"]
+        a3c_graph = graph[f"a3c-graph-b600000frames-s{seed}"]
+        twin = [[a.replace("/a3c-graph-", "/a3c-") for a in s] for s in steps(a3c_graph, "a3c")]
+        assert [s.kind for s in a3c_graph.steps] == ["train", "eval"]
+        assert twin == [s.args for s in a3c.steps[:2]]
+
+
 def test_dry_run_lists_the_grid_and_runs_nothing(oih, tmp_path):
     root = tmp_path / "root"
     res = oih("sweep", "table-6-3", "--dry-run", "--out", root)
