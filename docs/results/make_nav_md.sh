@@ -6,13 +6,17 @@
 # ours, each claimed ordering tested) and `oih report nav` (per room type); figure 4.3 and
 # its ordering: `oih report value-error`; curves: `oih report curves`. The page is built
 # from the committed records (RECORDS), so it can be remade without the checkpoints.
-# Hand-written notes: nav_notes.md.
+# Hand-written notes: nav_notes.md, nav_frames_notes.md, nav_graph_notes.md.
 set -euo pipefail
 RECORDS=${RECORDS:-docs/results/nav-records}
 # the nav-frames sweep (every learned run 600,000 frames), when its records are there:
 #   oih sweep nav-frames --scale full --out runs/nav-frames
 #   bash docs/results/export_records.sh runs/nav-frames docs/results/nav-records-frames
 FRAMES=${FRAMES:-docs/results/nav-records-frames}
+# the nav-graph sweep (A3C, A3C+Graph and GVE at 600,000 frames, on later caches):
+#   oih sweep nav-graph --scale full --out runs/nav-graph
+#   bash docs/results/export_records.sh runs/nav-graph docs/results/nav-records-graph
+GRAPH=${GRAPH:-docs/results/nav-records-graph}
 DOC=docs/results/nav.md
 evals_in() { root=$1; shift; for m in "$@"; do for d in "$root"/$m-b*-s[0-9]*/eval/test; do
   [ -f "$d/episodes.csv" ] && echo "$d"; done; done; return 0; }
@@ -29,6 +33,12 @@ if [ -d "$FRAMES" ]; then
     --out docs/results/nav_value_error_frames.png | tail -n +2)
   oih report curves $(trains_in "$FRAMES" a3c gve savn foresi) --metric val_sr --x frames \
     --out docs/results/nav_val_frames_600k.png >/dev/null
+fi
+if [ -d "$GRAPH" ]; then
+  ve_graph=$(oih report value-error $(trains_in "$GRAPH" a3c gve) \
+    --out docs/results/nav_value_error_graph.png | tail -n +2)
+  oih report curves $(trains_in "$GRAPH" a3c a3c-graph gve) --metric val_sr --x frames \
+    --out docs/results/nav_val_frames_graph.png >/dev/null
 fi
 # frames each run reached in its budget, and ForeSI's generator fits (loss before -> after)
 frames_table() { python - "${1:-$RECORDS}" <<'PY'
@@ -123,6 +133,32 @@ trap 'rm -f "$tmp"' EXIT
     echo "### Val SR against training frames (600,000-frame runs)"
     echo
     echo "![val SR, 600k-frame runs](nav_val_frames_600k.png)"
+  fi
+  if [ -d "$GRAPH" ]; then
+    echo
+    cat docs/results/nav_graph_notes.md
+    echo
+    echo "### Table 4.1's A3C side at 600,000 frames: A3C, A3C+Graph, GVE"
+    echo
+    oih report table $(evals_in "$GRAPH" random a3c a3c-graph gve) --thesis table-4-1
+    echo
+    echo "### Frames, episodes and wall time of the A3C+Graph sweep's runs"
+    echo
+    frames_table "$GRAPH"
+    echo
+    echo "### Per room type, A3C+Graph sweep (mean ± std over seeds)"
+    echo
+    oih report nav $(evals_in "$GRAPH" random a3c a3c-graph gve)
+    echo
+    echo "### Value-estimation error, A3C+Graph sweep (figure 4.3)"
+    echo
+    echo "$ve_graph"
+    echo
+    echo "![value error, A3C+Graph sweep](nav_value_error_graph.png)"
+    echo
+    echo "### Val SR against training frames, A3C+Graph sweep"
+    echo
+    echo "![val SR, A3C+Graph sweep](nav_val_frames_graph.png)"
   fi
 } > "$tmp"
 mv "$tmp" "$DOC"
