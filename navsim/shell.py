@@ -58,12 +58,16 @@ class RoomShell:
         self.size = np.array([width, depth, height], np.float32)[:, None, None]
         self.colors = np.asarray(colors, np.uint8).reshape(6, 3)
         self.items = np.asarray(items, np.int32).reshape(6)
+        rgba = np.concatenate([self.colors, np.full((6, 1), 255, np.uint8)], axis=1)
+        self.words = np.ascontiguousarray(rgba).view(np.uint32)[:, 0]
+        """Each face's colour as the 32-bit word of an RGBA pixel (views are composed so)."""
         self.tan = np.float32(math.tan(math.radians(fov_deg) / 2.0))
 
     def cast(self, eye: tuple[float, float, float], yaw_deg: float, horizon_deg: float,
              size: int) -> tuple[np.ndarray, np.ndarray]:
         """Face index (size x size) and z-depth along the optical axis (float32, m) of the
-        shell at every pixel of a square view from `eye` (inside the box)."""
+        shell at every pixel of a square view from `eye`, strictly inside the box (from an
+        eye on a face, a ray along that face divides 0 by 0: its hit is undefined)."""
         ahead, dist, faces = _rays(float(yaw_deg), float(horizon_deg), size, float(self.tan))
         e = np.asarray(eye, np.float32)
         room = self.size[:, 0, 0]

@@ -157,9 +157,6 @@ class World:
             [CATEGORY_INDEX[it.category] for it in scene.items], np.int32
         )
         self.scene, self.shell = scene, shell
-        if shell is not None:  # each face's RGB as the 32-bit word of an RGBA pixel
-            rgba = np.concatenate([shell.colors, np.full((6, 1), 255, np.uint8)], axis=1)
-            self._shell_words = np.ascontiguousarray(rgba).view(np.uint32)[:, 0]
 
     def _body(self, item, parts) -> int:
         c = self.client
@@ -267,7 +264,7 @@ class World:
         shell = (buf >= 1.0) | (z_items >= z_shell)
         # composed as one 32-bit word per pixel: three channels at once
         words = np.ascontiguousarray(rgba).view(np.uint32)[:, :, 0]
-        words = np.where(shell, self._shell_words[face], words)
+        words = np.where(shell, self.shell.words[face], words)
         rgb = words.view(np.uint8).reshape(size, size, 4)[:, :, :3].copy()
         if items is not None:
             items = np.where(shell, self.shell.items[face], items)
