@@ -55,7 +55,7 @@ class RoomShell:
 
     def __init__(self, width: float, depth: float, height: float, colors: np.ndarray,
                  items: np.ndarray, fov_deg: float):
-        self.size = np.array([width, depth, height], np.float32)[:, None, None]
+        self.size = np.array([width, depth, height], np.float32)
         self.colors = np.asarray(colors, np.uint8).reshape(6, 3)
         self.items = np.asarray(items, np.int32).reshape(6)
         rgba = np.concatenate([self.colors, np.full((6, 1), 255, np.uint8)], axis=1)
@@ -69,8 +69,7 @@ class RoomShell:
         shell at every pixel of a square view from `eye`, strictly inside the box (from an
         eye on a face, a ray along that face divides 0 by 0: its hit is undefined)."""
         ahead, dist, faces = _rays(float(yaw_deg), float(horizon_deg), size, float(self.tan))
-        e = np.asarray(eye, np.float32)
-        room = self.size[:, 0, 0]
+        e, room = np.asarray(eye, np.float32), self.size
         # per axis the ray leaves through the wall it moves towards; its parameter there is
         # the hit's z-depth (the ray has unit forward component). The first of the three
         # (ties to the lower axis) is the face it sees.
