@@ -1,0 +1,30 @@
+# SAVN's family at an equal number of training frames: table 4.1's claim SAVN+GVE > SAVN
+# and table 5.1's ForeSI lifts SAVN (A3C+MAML), which nav-results and nav-frames could not
+# test (they ran SAVN but neither SAVN+GVE nor SAVN+ForeSI). SAVN's second-order inner
+# steps make it the slowest learner here (about 250-300 frames/s per trial, two trials
+# at a time), so the budget is 300,000 frames, half of nav-frames': where nav-frames'
+# SAVN curves were still ahead of A3C's per frame. A3C and random run beside them on the
+# same caches for savn > a3c > random. Everything else is nav-frames' protocol (setup 1,
+# all room types, uniform starts, one learner process per trial, best.pt by val SR, the
+# same 250 test episodes per room type).
+# full: 3 seeds; about two hours on the 2-core machine. It resumes.
+# Needs the prepared house world (oih nav prepare) and its prior (savn-gve).
+description: SAVN's family at equal frames - random / A3C / SAVN / SAVN+GVE / SAVN+ForeSI, 300k frames each, setup 1
+world: nav
+thesis: table-4-1
+grid:
+  - {method: [random], seed: [0, 1, 2], setup: [1], budget: [1000episodes]}
+  - {method: [a3c, savn, savn-gve, savn-foresi], seed: [0], setup: [1], budget: [300000frames]}
+  - {method: [a3c, savn, savn-gve, savn-foresi], seed: [1], setup: [1], budget: [300000frames]}
+  - {method: [a3c, savn, savn-gve, savn-foresi], seed: [2], setup: [1], budget: [300000frames]}
+split: [test]
+train: {workers: 1, val-every: 2500, val-episodes: 50}
+eval: {}
+scales:
+  mini:
+    grid:
+      - {method: [random], seed: [0], budget: [50episodes]}
+      - {method: [a3c, savn, savn-gve, savn-foresi], seed: [0], budget: [2000frames]}
+    train: {workers: 1, val-every: 100, val-episodes: 5, envs: 8}
+    eval: {episodes: 10}
+  full: {}
