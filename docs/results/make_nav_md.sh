@@ -6,7 +6,8 @@
 # ours, each claimed ordering tested) and `oih report nav` (per room type); figure 4.3 and
 # its ordering: `oih report value-error`; curves: `oih report curves`. The page is built
 # from the committed records (RECORDS), so it can be remade without the checkpoints.
-# Hand-written notes: nav_notes.md, nav_frames_notes.md, nav_graph_notes.md.
+# Hand-written notes: nav_notes.md, nav_frames_notes.md, nav_graph_notes.md,
+# nav_savn_notes.md.
 set -euo pipefail
 RECORDS=${RECORDS:-docs/results/nav-records}
 # the nav-frames sweep (every learned run 600,000 frames), when its records are there:
@@ -17,6 +18,10 @@ FRAMES=${FRAMES:-docs/results/nav-records-frames}
 #   oih sweep nav-graph --scale full --out runs/nav-graph
 #   bash docs/results/export_records.sh runs/nav-graph docs/results/nav-records-graph
 GRAPH=${GRAPH:-docs/results/nav-records-graph}
+# the nav-savn sweep (SAVN, SAVN+GVE, SAVN+ForeSI and A3C at 300,000 frames, on later caches):
+#   oih sweep nav-savn --scale full --out runs/nav-savn
+#   bash docs/results/export_records.sh runs/nav-savn docs/results/nav-records-savn
+SAVN=${SAVN:-docs/results/nav-records-savn}
 DOC=docs/results/nav.md
 evals_in() { root=$1; shift; for m in "$@"; do for d in "$root"/$m-b*-s[0-9]*/eval/test; do
   [ -f "$d/episodes.csv" ] && echo "$d"; done; done; return 0; }
@@ -40,7 +45,12 @@ if [ -d "$GRAPH" ]; then
   oih report curves $(trains_in "$GRAPH" a3c a3c-graph gve) --metric val_sr --x frames \
     --out docs/results/nav_val_frames_graph.png >/dev/null
 fi
-# frames each run reached in its budget, and ForeSI's generator fits (loss before -> after)
+if [ -d "$SAVN" ]; then
+  oih report curves $(trains_in "$SAVN" a3c savn savn-gve savn-foresi) --metric val_sr \
+    --x frames --out docs/results/nav_val_frames_savn.png >/dev/null
+fi
+# frames each run reached in its budget, its training episodes' length and SAVN's inner steps
+# per episode at the end, and ForeSI's generator fits (loss before -> after)
 frames_table() { python - "${1:-$RECORDS}" <<'PY'
 import json, sys
 from pathlib import Path
@@ -52,11 +62,15 @@ for run in sorted(Path(sys.argv[1]).glob("*-b*-s[0-9]*")):
     meta = json.loads((run / "run.json").read_text())
     prog = pd.read_csv(run / "progress.csv")
     fits = prog.dropna(subset=["generator_loss"]).drop_duplicates("generator_loss")
+    tail = prog.tail(max(1, len(prog) // 10))  # SAVN's inner steps come every 6 steps
     ratio = (fits.generator_fit / fits.generator_loss) if len(fits) else pd.Series(dtype=float)
     rows.append({"run": run.name, "method": meta["config"]["method"], "seed": meta["seed"],
                  "frames": int(prog.frames.iloc[-1]), "episodes": int(prog.episodes.iloc[-1]),
                  "train s": round(float(prog.wall_s.iloc[-1])),
                  "frames/s": round(prog.frames.iloc[-1] / max(prog.wall_s.iloc[-1], 1e-9)),
+                 "steps/episode, last 10 %": round(float(tail.steps.mean()), 1),
+                 "inner steps/episode, last 10 %": round(float(tail.inner_steps.mean()), 2)
+                 if "inner_steps" in tail and tail.inner_steps.notna().any() else "-",
                  "f_w fits": len(fits) or "-",
                  "f_w after / before (median)": round(float(ratio.median()), 2) if len(fits)
                  else "-"})
@@ -159,6 +173,30 @@ trap 'rm -f "$tmp"' EXIT
     echo "### Val SR against training frames, A3C+Graph sweep"
     echo
     echo "![val SR, A3C+Graph sweep](nav_val_frames_graph.png)"
+  fi
+  if [ -d "$SAVN" ]; then
+    echo
+    cat docs/results/nav_savn_notes.md
+    echo
+    echo "### Table 4.1's SAVN side at 300,000 frames: A3C, SAVN, SAVN+GVE"
+    echo
+    oih report table $(evals_in "$SAVN" random a3c savn savn-gve) --thesis table-4-1
+    echo
+    echo "### Table 5.1's SAVN side at 300,000 frames: SAVN, SAVN+ForeSI"
+    echo
+    oih report table $(evals_in "$SAVN" a3c savn savn-foresi) --thesis table-5-1
+    echo
+    echo "### Frames, episodes and wall time of the SAVN sweep's runs"
+    echo
+    frames_table "$SAVN"
+    echo
+    echo "### Per room type, SAVN sweep (mean ± std over seeds)"
+    echo
+    oih report nav $(evals_in "$SAVN" random a3c savn savn-gve savn-foresi)
+    echo
+    echo "### Val SR against training frames, SAVN sweep"
+    echo
+    echo "![val SR, SAVN sweep](nav_val_frames_savn.png)"
   fi
 } > "$tmp"
 mv "$tmp" "$DOC"
