@@ -92,7 +92,10 @@ trap 'rm -f "$tmp"' EXIT
   echo
   echo "## Frames reached in the budget"
   echo
-  echo "From each run's progress.csv. f_w fits: ForeSI's generator trainings on a full buffer"
+  echo "From each run's progress.csv. Steps and inner steps per episode: the mean length of"
+  echo "the training episodes and, for SAVN's family, its inner steps per episode (one every 6"
+  echo "steps, at most 4), over the last tenth of the progress rows."
+  echo "f_w fits: ForeSI's generator trainings on a full buffer"
   echo "(5 epochs, one step per tuple); after / before is its loss on that buffer at the end of"
   echo "a fit against the start (below 1: it learned the tuples)."
   echo
