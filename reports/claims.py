@@ -315,8 +315,10 @@ def value_error_frame(csv_files: Sequence[str | Path], max_step: int = VALUE_ERR
     return pd.DataFrame(rows, columns=["method", "source", "error", "steps"])
 
 
-VALUE_ERROR_CLAIM = Claim("error", "gve", "less", "a3c")
-"""Figure 4.3: GVE's value-estimation error is below the A3C baseline's."""
+VALUE_ERROR_CLAIMS = (Claim("error", "gve", "less", "a3c"),
+                      Claim("error", "savn-gve", "less", "savn"))
+"""Figure 4.3: GVE's value-estimation error is below its baseline's, A3C's for GVE, and
+SAVN's for SAVN+GVE (the chapter's method against the self-adaptive baseline)."""
 
 
 def value_error_lines(frame: pd.DataFrame) -> list[str]:
@@ -332,6 +334,10 @@ def value_error_lines(frame: pd.DataFrame) -> list[str]:
         mean, std = mean_and_std(group["error"])
         cell = mean_ci(mean, t_halfwidth(std, len(group)), 3)
         lines.append(f"- {method}: {cell} ({len(group)} runs)")
-    entry = {"source": "thesis figure 4.3: GVE's value error below A3C's", "context": [],
-             "claims": [asdict(VALUE_ERROR_CLAIM)]}
+    present = set(frame["method"])
+    # the pairs these runs touch (none: the first, so that its line says what is missing)
+    claims = [c for c in VALUE_ERROR_CLAIMS if {c.a, c.b} & present] or [VALUE_ERROR_CLAIMS[0]]
+    entry = {"source": "thesis figure 4.3: GVE's value error below its baseline's (A3C's; "
+                       "SAVN's for SAVN+GVE)", "context": [],
+             "claims": [asdict(c) for c in claims]}
     return lines + [""] + verdict_lines("figure-4-3", frame, {"figure-4-3": entry})

@@ -46,6 +46,8 @@ if [ -d "$GRAPH" ]; then
     --out docs/results/nav_val_frames_graph.png >/dev/null
 fi
 if [ -d "$SAVN" ]; then
+  ve_savn=$(oih report value-error $(trains_in "$SAVN" savn savn-gve) \
+    --out docs/results/nav_value_error_savn.png | tail -n +2)
   oih report curves $(trains_in "$SAVN" a3c savn savn-gve savn-foresi) --metric val_sr \
     --x frames --out docs/results/nav_val_frames_savn.png >/dev/null
 fi
@@ -196,6 +198,12 @@ trap 'rm -f "$tmp"' EXIT
     echo "### Per room type, SAVN sweep (mean ± std over seeds)"
     echo
     oih report nav $(evals_in "$SAVN" random a3c savn savn-gve savn-foresi)
+    echo
+    echo "### Value-estimation error, SAVN sweep: SAVN and SAVN+GVE (figure 4.3)"
+    echo
+    echo "$ve_savn"
+    echo
+    echo "![value error, SAVN sweep](nav_value_error_savn.png)"
     echo
     echo "### Val SR against training frames, SAVN sweep"
     echo

@@ -241,6 +241,18 @@ def test_value_error_report_tests_figure_4_3s_ordering(oih, tmp_path):
     res = oih("report", "value-error", *files[:3], "--out", tmp_path / "ve.png")
     assert res.returncode == 0 and "gve < a3c: not tested (too few seeds: gve has 0" \
         in res.stdout
+    # SAVN+GVE against SAVN, the chapter's method against its baseline: tested beside
+    # gve < a3c (Holm over the two), and alone when only SAVN's runs are given
+    savn = [write(f"s{i}", "savn", [(e, 90), (e, 90)]) for i, e in enumerate((1.0, 1.1, 0.9))]
+    savn_gve = [write(f"sg{i}", "savn-gve", [(e, 90), (e, 90)])
+                for i, e in enumerate((1.5, 1.6, 1.4))]
+    res = oih("report", "value-error", *files, *savn, *savn_gve, "--out", tmp_path / "ve.png")
+    assert res.returncode == 0, res.stderr
+    assert "Holm-corrected over the 2 tested claim(s)" in res.stdout
+    assert "- error: gve < a3c: holds" in res.stdout
+    assert "- error: savn-gve < savn: does not hold" in res.stdout
+    res = oih("report", "value-error", *savn, *savn_gve, "--out", tmp_path / "ve.png")
+    assert "savn-gve < savn: does not hold" in res.stdout and "gve < a3c" not in res.stdout
     few = write("few", "gve", [(1.0, 10)])  # no step in common with 50 trajectories
     res = oih("report", "value-error", files[0], few, "--out", tmp_path / "ve.png")
     assert res.returncode != 0 and "no time step below 20 has 50 trajectories" in res.stderr

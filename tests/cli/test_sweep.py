@@ -116,8 +116,8 @@ def test_nav_graph_preset_adds_a3c_graph_to_the_equal_frames_protocol():
 def test_nav_savn_preset_runs_savns_family_on_the_equal_frames_protocol():
     """SAVN, SAVN+GVE and SAVN+ForeSI (and A3C, random) at one frame budget: each learned
     trial's steps are nav-frames' A3C trial of the same seed with its method and budget
-    swapped, train then test eval and no value-error step, so the family differs from
-    nav-frames in method and frames alone."""
+    swapped (train, test eval and, for SAVN and SAVN+GVE alone, figure 4.3's value error),
+    so the family differs from nav-frames in method and frames alone."""
     savn = plan(load_preset("nav-savn", "full"), "/r")
     frames = {t.name: t for t in plan(load_preset("nav-frames", "full"), "/r")}
     learned = [t for t in savn if t.values["method"] != "random"]
@@ -129,9 +129,10 @@ def test_nav_savn_preset_runs_savns_family_on_the_equal_frames_protocol():
         twin = frames[f"a3c-b600000frames-s{seed}"]
         swapped = [[{"a3c": method, "600000frames": "300000frames"}.get(a, a).replace(
             "/a3c-b600000frames-", f"/{method}-b300000frames-") for a in s.args]
-            for s in twin.steps[:2]]
-        assert [s.kind for s in trial.steps] == ["train", "eval"]
-        assert [s.args for s in trial.steps] == swapped
+            for s in twin.steps]
+        value_error = method in ("savn", "savn-gve")
+        assert len(swapped) == 3 and len(trial.steps) == (3 if value_error else 2)
+        assert [s.args for s in trial.steps] == swapped[:len(trial.steps)]
     assert {t.values["seed"] for t in savn if t.values["method"] == "random"} == {0, 1, 2}
 
 def test_dry_run_lists_the_grid_and_runs_nothing(oih, tmp_path):
