@@ -4,20 +4,21 @@
 # steps make it the slowest learner here (about 250-300 frames/s per trial, two trials
 # at a time), so the budget is 300,000 frames, half of nav-frames': where nav-frames'
 # SAVN curves were still ahead of A3C's per frame. A3C and random run beside them on the
-# same caches for savn > a3c > random. Everything else is nav-frames' protocol (setup 1,
+# same caches for savn > a3c > random, and ForeSI for table 5.1's other claim (ForeSI lifts
+# A3C), added after the first pass (a rerun trains only its trials). Everything else is nav-frames' protocol (setup 1,
 # all room types, uniform starts, one learner process per trial, best.pt by val SR, the
 # same 250 test episodes per room type), and figure 4.3's value error for SAVN and SAVN+GVE
 # (the chapter's baseline and its method; 1,000 test trajectories).
 # full: 3 seeds; about two hours on the 2-core machine. It resumes.
 # Needs the prepared house world (oih nav prepare) and its prior (savn-gve).
-description: SAVN's family at equal frames - random / A3C / SAVN / SAVN+GVE / SAVN+ForeSI, 300k frames each, setup 1
+description: SAVN's family at equal frames - random / A3C / ForeSI / SAVN / SAVN+GVE / SAVN+ForeSI, 300k frames each, setup 1
 world: nav
 thesis: table-4-1
 grid:
   - {method: [random], seed: [0, 1, 2], setup: [1], budget: [1000episodes]}
-  - {method: [a3c, savn, savn-gve, savn-foresi], seed: [0], setup: [1], budget: [300000frames]}
-  - {method: [a3c, savn, savn-gve, savn-foresi], seed: [1], setup: [1], budget: [300000frames]}
-  - {method: [a3c, savn, savn-gve, savn-foresi], seed: [2], setup: [1], budget: [300000frames]}
+  - {method: [a3c, foresi, savn, savn-gve, savn-foresi], seed: [0], setup: [1], budget: [300000frames]}
+  - {method: [a3c, foresi, savn, savn-gve, savn-foresi], seed: [1], setup: [1], budget: [300000frames]}
+  - {method: [a3c, foresi, savn, savn-gve, savn-foresi], seed: [2], setup: [1], budget: [300000frames]}
 split: [test]
 value_error: 250
 value_error_options: {min-trajectories: 1000}
@@ -28,7 +29,7 @@ scales:
   mini:
     grid:
       - {method: [random], seed: [0], budget: [50episodes]}
-      - {method: [a3c, savn, savn-gve, savn-foresi], seed: [0], budget: [2000frames]}
+      - {method: [a3c, foresi, savn, savn-gve, savn-foresi], seed: [0], budget: [2000frames]}
     value_error: 5
     value_error_options: {min-trajectories: 20}
     train: {workers: 1, val-every: 100, val-episodes: 5, envs: 8}

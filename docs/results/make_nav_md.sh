@@ -18,7 +18,8 @@ FRAMES=${FRAMES:-docs/results/nav-records-frames}
 #   oih sweep nav-graph --scale full --out runs/nav-graph
 #   bash docs/results/export_records.sh runs/nav-graph docs/results/nav-records-graph
 GRAPH=${GRAPH:-docs/results/nav-records-graph}
-# the nav-savn sweep (SAVN, SAVN+GVE, SAVN+ForeSI and A3C at 300,000 frames, on later caches):
+# the nav-savn sweep (SAVN, SAVN+GVE, SAVN+ForeSI, A3C and ForeSI at 300,000 frames, on later
+# caches):
 #   oih sweep nav-savn --scale full --out runs/nav-savn
 #   bash docs/results/export_records.sh runs/nav-savn docs/results/nav-records-savn
 SAVN=${SAVN:-docs/results/nav-records-savn}
@@ -48,7 +49,7 @@ fi
 if [ -d "$SAVN" ]; then
   ve_savn=$(oih report value-error $(trains_in "$SAVN" savn savn-gve) \
     --out docs/results/nav_value_error_savn.png | tail -n +2)
-  oih report curves $(trains_in "$SAVN" a3c savn savn-gve savn-foresi) --metric val_sr \
+  oih report curves $(trains_in "$SAVN" a3c foresi savn savn-gve savn-foresi) --metric val_sr \
     --x frames --out docs/results/nav_val_frames_savn.png >/dev/null
 fi
 # frames each run reached in its budget, its training episodes' length and SAVN's inner steps
@@ -187,9 +188,9 @@ trap 'rm -f "$tmp"' EXIT
     echo
     oih report table $(evals_in "$SAVN" random a3c savn savn-gve) --thesis table-4-1
     echo
-    echo "### Table 5.1's SAVN side at 300,000 frames: SAVN, SAVN+ForeSI"
+    echo "### Table 5.1 at 300,000 frames: A3C, ForeSI, SAVN, SAVN+ForeSI"
     echo
-    oih report table $(evals_in "$SAVN" a3c savn savn-foresi) --thesis table-5-1
+    oih report table $(evals_in "$SAVN" a3c foresi savn savn-foresi) --thesis table-5-1
     echo
     echo "### Frames, episodes and wall time of the SAVN sweep's runs"
     echo
@@ -197,7 +198,7 @@ trap 'rm -f "$tmp"' EXIT
     echo
     echo "### Per room type, SAVN sweep (mean ± std over seeds)"
     echo
-    oih report nav $(evals_in "$SAVN" random a3c savn savn-gve savn-foresi)
+    oih report nav $(evals_in "$SAVN" random a3c foresi savn savn-gve savn-foresi)
     echo
     echo "### Value-estimation error, SAVN sweep: SAVN and SAVN+GVE (figure 4.3)"
     echo

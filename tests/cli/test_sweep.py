@@ -114,7 +114,7 @@ def test_nav_graph_preset_adds_a3c_graph_to_the_equal_frames_protocol():
 
 
 def test_nav_savn_preset_runs_savns_family_on_the_equal_frames_protocol():
-    """SAVN, SAVN+GVE and SAVN+ForeSI (and A3C, random) at one frame budget: each learned
+    """SAVN, SAVN+GVE and SAVN+ForeSI (and A3C, ForeSI, random) at one frame budget: each learned
     trial's steps are nav-frames' A3C trial of the same seed with its method and budget
     swapped (train, test eval and, for SAVN and SAVN+GVE alone, figure 4.3's value error),
     so the family differs from nav-frames in method and frames alone."""
@@ -122,7 +122,8 @@ def test_nav_savn_preset_runs_savns_family_on_the_equal_frames_protocol():
     frames = {t.name: t for t in plan(load_preset("nav-frames", "full"), "/r")}
     learned = [t for t in savn if t.values["method"] != "random"]
     assert {(t.values["method"], t.values["seed"]) for t in learned} == {
-        (m, s) for m in ("a3c", "savn", "savn-gve", "savn-foresi") for s in (0, 1, 2)}
+        (m, s) for m in ("a3c", "foresi", "savn", "savn-gve", "savn-foresi")
+        for s in (0, 1, 2)}
     assert {t.values["budget"] for t in learned} == {"300000frames"}
     for trial in learned:
         method, seed = trial.values["method"], trial.values["seed"]
