@@ -8,7 +8,9 @@
   training and evaluation settings that differ, `reports.nav_settings`).
 - `holm`: Holm's step-down adjusted p-values.
 - `value_error_frame`, `value_error_lines`: figure 4.3's ordering (GVE's value error below
-  A3C's) on one number per run, printed by `oih report value-error`.
+  its baseline's: A3C's, and SAVN's for SAVN+GVE) on one number per run, printed by `oih
+  report value-error`. The steps averaged are those every run given reached, so the runs
+  passed together set each pair's window.
 - `check_claims`, `Verdict`, `verdict_lines`: each claim tested on per-seed values (one
   value per evaluation run: `reports.drive_tables.drive_runs_frame`,
   `reports.nav_tables.nav_runs_frame`), the lines printed under `oih report table`'s
@@ -323,7 +325,8 @@ SAVN's for SAVN+GVE (the chapter's method against the self-adaptive baseline).""
 
 def value_error_lines(frame: pd.DataFrame) -> list[str]:
     """Per method, the mean over runs ± the 95 % t half-width of `value_error_frame`'s
-    error, and whether figure 4.3's ordering holds (Welch, one-sided, one claim)."""
+    error, and whether figure 4.3's orderings hold (Welch, one-sided, Holm over the pairs
+    the runs touch)."""
     from reports.result_table import mean_and_std, mean_ci, t_halfwidth
 
     steps = int(frame["steps"].iloc[0]) if len(frame) else 0

@@ -253,6 +253,16 @@ def test_value_error_report_tests_figure_4_3s_ordering(oih, tmp_path):
     assert "- error: savn-gve < savn: does not hold" in res.stdout
     res = oih("report", "value-error", *savn, *savn_gve, "--out", tmp_path / "ve.png")
     assert "savn-gve < savn: does not hold" in res.stdout and "gve < a3c" not in res.stdout
+    high = write("s2-high", "savn", [(2.0, 90)] * 2)  # SAVN 1.0, 1.1, 2.0 against 1.4-1.6
+    res = oih("report", "value-error", *savn_gve, *savn[:2], high, "--out", tmp_path / "ve.png")
+    assert "savn-gve < savn: does not hold" in res.stdout
+    low = [write(f"sl{i}", "savn-gve", [(e, 90), (e, 90)]) for i, e in enumerate((0.5, 0.6, 0.4))]
+    res = oih("report", "value-error", *savn, *low, "--out", tmp_path / "ve.png")
+    assert "- error: savn-gve < savn: holds" in res.stdout
+    # runs of neither pair: figure 4.3's first pair says what is missing
+    other = [write(f"f{i}", "foresi", [(1.0, 90), (1.0, 90)]) for i in range(2)]
+    res = oih("report", "value-error", *other, "--out", tmp_path / "ve.png")
+    assert "gve < a3c: not tested (too few seeds: gve has 0" in res.stdout
     few = write("few", "gve", [(1.0, 10)])  # no step in common with 50 trajectories
     res = oih("report", "value-error", files[0], few, "--out", tmp_path / "ve.png")
     assert res.returncode != 0 and "no time step below 20 has 50 trajectories" in res.stderr
