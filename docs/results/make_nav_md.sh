@@ -80,6 +80,27 @@ for run in sorted(Path(sys.argv[1]).glob("*-b*-s[0-9]*")):
 print(pd.DataFrame(rows).to_markdown(index=False))
 PY
 }
+# a later sweep's frames, per room type, value error and val SR curves: its records, its
+# name in the headings, the value-error lines, the PNGs' suffix, the methods per room type
+sweep_tail() { dir=$1 what=$2 ve=$3 png=$4; shift 4
+  echo "### Frames, episodes and wall time of the $what's runs"
+  echo
+  frames_table "$dir"
+  echo
+  echo "### Per room type, $what (mean ± std over seeds)"
+  echo
+  oih report nav $(evals_in "$dir" "$@")
+  echo
+  echo "### Value-estimation error, $what (figure 4.3)"
+  echo
+  echo "$ve"
+  echo
+  echo "![value error, $what](nav_value_error_$png.png)"
+  echo
+  echo "### Val SR against training frames, $what"
+  echo
+  echo "![val SR, $what](nav_val_frames_$png.png)"
+}
 tmp=$(mktemp)
 trap 'rm -f "$tmp"' EXIT
 {
@@ -162,23 +183,7 @@ trap 'rm -f "$tmp"' EXIT
     echo
     oih report table $(evals_in "$GRAPH" random a3c a3c-graph gve) --thesis table-4-1
     echo
-    echo "### Frames, episodes and wall time of the A3C+Graph sweep's runs"
-    echo
-    frames_table "$GRAPH"
-    echo
-    echo "### Per room type, A3C+Graph sweep (mean ± std over seeds)"
-    echo
-    oih report nav $(evals_in "$GRAPH" random a3c a3c-graph gve)
-    echo
-    echo "### Value-estimation error, A3C+Graph sweep (figure 4.3)"
-    echo
-    echo "$ve_graph"
-    echo
-    echo "![value error, A3C+Graph sweep](nav_value_error_graph.png)"
-    echo
-    echo "### Val SR against training frames, A3C+Graph sweep"
-    echo
-    echo "![val SR, A3C+Graph sweep](nav_val_frames_graph.png)"
+    sweep_tail "$GRAPH" "A3C+Graph sweep" "$ve_graph" graph random a3c a3c-graph gve
   fi
   if [ -d "$SAVN" ]; then
     echo
@@ -192,23 +197,7 @@ trap 'rm -f "$tmp"' EXIT
     echo
     oih report table $(evals_in "$SAVN" a3c foresi savn savn-foresi) --thesis table-5-1
     echo
-    echo "### Frames, episodes and wall time of the SAVN sweep's runs"
-    echo
-    frames_table "$SAVN"
-    echo
-    echo "### Per room type, SAVN sweep (mean ± std over seeds)"
-    echo
-    oih report nav $(evals_in "$SAVN" random a3c foresi savn savn-gve savn-foresi)
-    echo
-    echo "### Value-estimation error, SAVN sweep: SAVN and SAVN+GVE (figure 4.3)"
-    echo
-    echo "$ve_savn"
-    echo
-    echo "![value error, SAVN sweep](nav_value_error_savn.png)"
-    echo
-    echo "### Val SR against training frames, SAVN sweep"
-    echo
-    echo "![val SR, SAVN sweep](nav_val_frames_savn.png)"
+    sweep_tail "$SAVN" "SAVN sweep" "$ve_savn" savn random a3c foresi savn savn-gve savn-foresi
   fi
 } > "$tmp"
 mv "$tmp" "$DOC"
