@@ -504,7 +504,7 @@ def _scene_ints(text: str | None, what: str) -> tuple[int, ...] | None:
 @app.command("train")
 def train(
     method: str = typer.Option("a3c", help="random | a3c | a3c-graph | gve | savn | savn-gve "
-                                           "| foresi | savn-foresi"),
+                                           "| foresi | savn-foresi | foresi-att | foresi-rnd"),
     seed: int = typer.Option(0, help="seed of the model, episode draws and action sampling"),
     budget: str = typer.Option("2000episodes", help="N followed by episodes, frames or minutes "
                                                    "(e.g. 5000episodes, 1e6frames, 30minutes)"),

@@ -27,7 +27,7 @@ import torch
 import torch.nn.functional as F
 
 from algos.nav.config import A3CParams
-from algos.nav.foresi import imagine
+from algos.nav.foresi import imagine, perturb, random_subgoal
 from algos.nav.lstm_chain import Chain
 from algos.nav.model import CRITIC_PREFIXES, NO_ACTION, NavNet
 from algos.nav.savn import Deltas
@@ -136,9 +136,10 @@ class Agent:
              subgoal: torch.Tensor | None = None):
         """The state, action logits and dropout mask after this observation: (h [n, 512],
         logits [n, 6], mask). `starts` marks the envs whose observation begins an
-        episode; `noise` (standard normal [n, 512]) is ForeSI's η for those rows (None:
-        drawn from torch's RNG); `drop` a dropout mask and `subgoal` ForeSI's sub-goals to
-        reuse (a replay of a rollout; None: drawn when training, imagined)."""
+        episode; `noise` (standard normal [n, `noise_width`]) is ForeSI's η (and a random
+        sub-goal's draw) for those rows (None: drawn from torch's RNG); `drop` a dropout
+        mask and `subgoal` ForeSI's sub-goals to reuse (a replay of a rollout; None: drawn
+        when training, imagined)."""
         m = self.model
         self.target = target
         if bool(starts.any()):
@@ -196,12 +197,24 @@ class Agent:
         s0 = self.h[rows].detach()
         with torch.no_grad():
             g = m.word_vectors(target[rows])
-        eta = torch.randn(s0.shape, device=self.device) if noise is None else noise[rows]
-        sub = imagine(m.generator, s0, g, self.sigma2, noise=eta)
+        z = (torch.randn(len(rows), self.noise_width, device=self.device) if noise is None
+             else noise[rows])
+        eta = z[:, :s0.shape[1]]
+        if m.subgoal_rule == "random":  # table 5.3's Ours-RND: in f_w's place
+            sub = perturb(random_subgoal(z[:, s0.shape[1]:].to(self.device)), self.sigma2,
+                          noise=eta)
+        else:
+            sub = imagine(m.generator, s0, g, self.sigma2, noise=eta)
         dt = self.subgoal.dtype
         self.subgoal = self.subgoal.index_copy(0, rows, sub.to(dt))
         self.s0 = self.s0.index_copy(0, rows, s0.to(dt))
         self.g = self.g.index_copy(0, rows, g.to(dt))
+
+    @property
+    def noise_width(self) -> int:
+        """ForeSI: standard normals a new episode draws, η's (512) and, for a random
+        sub-goal, its own after them (`step`'s `noise`)."""
+        return self.h.shape[1] * (2 if self.model.subgoal_rule == "random" else 1)
 
     def acted(self, actions: torch.Tensor, done: torch.Tensor) -> None:
         """Record the actions taken; SAVN's due envs (not at their episode's end) take an

@@ -74,7 +74,7 @@ class NavTrainConfig:
 
     method: str = "a3c"
     """One of `METHODS`: random | a3c | a3c-graph | gve | savn | savn-gve | foresi |
-    savn-foresi."""
+    savn-foresi | foresi-att | foresi-rnd (ForeSI's ablations, thesis table 5.3)."""
     seed: int = 0
     """Seeds the model init, the episode draws and the action sampling."""
     budget: str = "2000episodes"

@@ -112,9 +112,9 @@ def _play(model, env_options, eps, seed, hp, greedy, values, on_episode, n, sigm
             starts = torch.from_numpy(vec.first & vec.active).to(dev)
             noise = None
             if agent.foresi:  # η of a new episode comes first in its stream
-                noise = torch.zeros(n, agent.h.shape[1])
+                noise = torch.zeros(n, agent.noise_width)
                 for i in np.flatnonzero(vec.first & vec.active):
-                    noise[i] = torch.randn(agent.h.shape[1], generator=streams[i])
+                    noise[i] = torch.randn(agent.noise_width, generator=streams[i])
             h, logits, _ = agent.step(f, target, starts, noise)
             if greedy:
                 a = logits.argmax(1)

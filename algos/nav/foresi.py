@@ -10,6 +10,10 @@ sees I = f_w(·) + η, η ~ N(0, σ² I) (eq 5.6), σ² = max(σ²_max − ρ, 0
 success rate ρ of the last 100 episodes. Eq 5.6 and the text ("adding Gaussian noise to the
 imagined states") put η on f_w's output; Algorithm 1's line writes it inside the bracket,
 which we read as a typesetting slip.
+Ablations (table 5.3): Ours-ATT trains f_w on the attention-weighted average of the
+episode's states instead of its state of maximal attention (`select_subgoal`'s
+"attended"); Ours-RND replaces f_w's output by tanh(s), s ~ N(0, 0.5 I)
+(`random_subgoal`), and η is added to it as to f_w's.
 """
 
 from __future__ import annotations
@@ -191,16 +195,32 @@ def imagine(gen: SubgoalGenerator, s0: Tensor, g: Tensor, sigma2: float,
     given (evaluation gives each episode its own stream). Detached because f_w learns only
     from its buffer (eq 5.5), never from the policy loss.
     """
+    with torch.no_grad():
+        return perturb(gen(s0, g), sigma2, generator, noise)
+
+
+def perturb(out: Tensor, sigma2: float, generator: torch.Generator | None = None,
+            noise: Tensor | None = None) -> Tensor:
+    """out + η, η ~ N(0, σ² I): eq 5.6's noise on an imagined sub-goal (see `imagine`)."""
     if sigma2 < 0:
         raise ValueError("sigma2 must be >= 0")
-    with torch.no_grad():
-        out = gen(s0, g)
-        if sigma2 > 0:
-            if noise is None:
-                noise = torch.randn(out.shape, generator=generator, dtype=out.dtype,
-                                    device="cpu" if generator is not None else out.device)
-            out = out + math.sqrt(sigma2) * noise.to(out.device, out.dtype)
-    return out.detach()
+    out = out.detach()
+    if sigma2 > 0:
+        if noise is None:
+            noise = torch.randn(out.shape, generator=generator, dtype=out.dtype,
+                                device="cpu" if generator is not None else out.device)
+        out = out + math.sqrt(sigma2) * noise.to(out.device, out.dtype)
+    return out
+
+
+RANDOM_VARIANCE = 0.5
+"""Ours-RND's s ~ N(0, 0.5 I) (table 5.3): a variance."""
+
+
+def random_subgoal(z: Tensor) -> Tensor:
+    """Ours-RND's sub-goal tanh(s), s = √0.5 z ~ N(0, 0.5 I), from standard normal z: values
+    in (−1, 1) like f_w's, carrying nothing about the episode."""
+    return torch.tanh(math.sqrt(RANDOM_VARIANCE) * z)
 
 
 def train_generator(gen: SubgoalGenerator, optimizer: torch.optim.Optimizer,
@@ -222,8 +242,20 @@ def train_generator(gen: SubgoalGenerator, optimizer: torch.optim.Optimizer,
     return before, after
 
 
-def select_subgoal(history: Tensor, alpha: Tensor) -> Tensor:
-    """ŝ = s_t*, t* = argmax_t α_t (Algorithm 1); α is the final step's attention (T,)."""
+SUBGOAL_RULES = ("argmax", "attended", "random")
+"""What f_w learns to imagine: the state of maximal attention (Algorithm 1), the
+attention-weighted average of the states (table 5.3's Ours-ATT), or nothing: a random
+sub-goal in f_w's place (Ours-RND)."""
+
+
+def select_subgoal(history: Tensor, alpha: Tensor, rule: str = "argmax") -> Tensor:
+    """f_w's target from a successful episode's states s_0..s_T (T, dim) and the final step's
+    attention α (T,): argmax: ŝ = s_t*, t* = argmax_t α_t (Algorithm 1); attended:
+    ŝ = Σ_t α_t s_t (Ours-ATT)."""
     if alpha.shape != history.shape[:1]:
         raise ValueError(f"alpha {tuple(alpha.shape)} does not match history length")
-    return history[int(torch.argmax(alpha))]
+    if rule == "argmax":
+        return history[int(torch.argmax(alpha))]
+    if rule == "attended":
+        return alpha.to(history.dtype) @ history
+    raise ValueError(f"no sub-goal target under rule {rule!r}; targets: argmax, attended")

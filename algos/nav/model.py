@@ -17,6 +17,8 @@ Method parts:
   node features are the visual features ⊕ the object word vectors (eqs. 4.2-4.5).
 - ``foresi``: the critic attends over the episode's past hidden states (eqs. 5.3-5.4); the
   actor also sees the imagined sub-goal I (eq. 5.6), made once per episode by f_w.
+  ``foresi-att`` trains f_w on the attended average of the states instead (table 5.3's
+  Ours-ATT); ``foresi-rnd`` has no f_w and sees a random sub-goal (Ours-RND).
 - ``savn``: a learned loss drives inner SGD steps on the backbone and actor during the
   episode (eq. 4.1); the critic and the learned loss are never adapted.
 
@@ -43,7 +45,8 @@ from algos.tanh import tanh
 from navsim.catalog import CATEGORIES, CATEGORY_INDEX
 from navsim.grid import ACTIONS
 
-METHODS = ("random", "a3c", "a3c-graph", "gve", "savn", "savn-gve", "foresi", "savn-foresi")
+METHODS = ("random", "a3c", "a3c-graph", "gve", "savn", "savn-gve", "foresi", "savn-foresi",
+           "foresi-att", "foresi-rnd")
 PARTS = {
     "random": frozenset(),
     "a3c": frozenset(),
@@ -53,7 +56,12 @@ PARTS = {
     "savn-gve": frozenset({"savn", "gve"}),
     "foresi": frozenset({"foresi"}),
     "savn-foresi": frozenset({"savn", "foresi"}),
+    "foresi-att": frozenset({"foresi"}),
+    "foresi-rnd": frozenset({"foresi"}),
 }
+SUBGOAL_RULE = {"foresi-att": "attended", "foresi-rnd": "random"}
+"""ForeSI's ablations of table 5.3 (Ours-ATT, Ours-RND; `foresi.SUBGOAL_RULES`); every
+other ForeSI method imagines the state of maximal attention ("argmax")."""
 N_ACTIONS = len(ACTIONS)
 NO_ACTION = N_ACTIONS  # the previous action at an episode's first step
 HIDDEN = 512
@@ -129,9 +137,12 @@ class NavNet(nn.Module):
             width += 256
         self.lstm = nn.LSTMCell(width, HIDDEN)
         actor_in = HIDDEN
+        self.subgoal_rule = SUBGOAL_RULE.get(method, "argmax") if "foresi" in self.parts \
+            else None
         if "foresi" in self.parts:
             self.attention = AttentionCritic(HIDDEN)
-            self.generator = SubgoalGenerator(HIDDEN, goal_dim=512)
+            if self.subgoal_rule != "random":
+                self.generator = SubgoalGenerator(HIDDEN, goal_dim=512)
             # σ² of eq 5.7 the policy was trained with (set at each checkpoint): evaluation
             # imagines with it, so the actor sees the sub-goals of its training
             self.register_buffer("noise_sigma2", torch.tensor(0.0))

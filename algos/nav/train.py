@@ -40,7 +40,13 @@ from algos.nav.acting import Agent
 from algos.nav.collect import EpisodeHistory, collect
 from algos.nav.config import NavTrainConfig, config_from_dict, parse_budget
 from algos.nav.eval import evaluate_model
-from algos.nav.foresi import SubgoalBuffer, SuccessTracker, noise_variance, train_generator
+from algos.nav.foresi import (
+    SubgoalBuffer,
+    SuccessTracker,
+    noise_variance,
+    select_subgoal,
+    train_generator,
+)
 from algos.nav.losses import a2c_loss
 from algos.nav.model import N_ACTIONS, build_model
 from algos.nav.vecenv import VecNavEnv, feature_shape
@@ -150,10 +156,12 @@ class RankActor:
                 "room_type": info["room_type"],
                 "inner_steps": e.inner if agent.savn else math.nan,
                 "sigma2": agent.sigma2 if agent.foresi else math.nan})
-            if agent.foresi and info["success"]:
-                j = int(vals.alpha[e.end.env, e.t].argmax())  # Algorithm 1: t* = argmax α
+            if agent.foresi and info["success"] and model.subgoal_rule != "random":
+                # Algorithm 1: ŝ = s_t*, t* = argmax α (Ours-ATT: Σ α_t s_t)
+                sub = select_subgoal(vals.states[e.end.env], vals.alpha[e.end.env, e.t],
+                                     model.subgoal_rule)
                 report.subgoals.append((e.s0.detach().cpu(), e.g.detach().cpu(),
-                                        vals.states[e.end.env, j].cpu()))
+                                        sub.detach().cpu()))
         yield report
         if cfg.algorithm == "ppo":
             for logs, _ in steps:
@@ -274,7 +282,7 @@ class Learner:
                       if not n.startswith("generator.")]
             self.optimizer = torch.optim.Adam(policy, lr=cfg.lr, amsgrad=True,
                                               fused=self.device.type == "cpu" or None)
-            if "foresi" in self.model.parts:
+            if hasattr(self.model, "generator"):
                 self.generator_optimizer = torch.optim.Adam(self.model.generator.parameters(),
                                                             lr=cfg.hp.generator_lr)
         self.counters = {"episodes": 0, "frames": 0, "wall_s": 0.0, "best_sr": -1.0,

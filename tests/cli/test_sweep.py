@@ -113,7 +113,8 @@ def test_nav_graph_preset_adds_a3c_graph_to_the_equal_frames_protocol():
 
 
 def test_nav_savn_preset_runs_savns_family_on_the_equal_frames_protocol():
-    """SAVN, SAVN+GVE and SAVN+ForeSI (and A3C, ForeSI, random) at one frame budget: each
+    """SAVN, SAVN+GVE and SAVN+ForeSI (and A3C, ForeSI, ForeSI's ablations, random) at one
+    frame budget: each
     learned trial's steps are nav-frames' A3C trial of the same seed with its method and budget
     swapped (train, test eval and, for SAVN and SAVN+GVE alone, figure 4.3's value error),
     so the family differs from nav-frames in method and frames alone."""
@@ -121,15 +122,22 @@ def test_nav_savn_preset_runs_savns_family_on_the_equal_frames_protocol():
     frames = {t.name: t for t in plan(load_preset("nav-frames", "full"), "/r")}
     learned = [t for t in savn if t.values["method"] != "random"]
     assert {(t.values["method"], t.values["seed"]) for t in learned} == {
-        (m, s) for m in ("a3c", "foresi", "savn", "savn-gve", "savn-foresi")
-        for s in (0, 1, 2)}
+        (m, s) for m in ("a3c", "foresi", "savn", "savn-gve", "savn-foresi", "foresi-att",
+                         "foresi-rnd")
+        for s in (0, 1, 2)} | {(m, s) for m in ("a3c", "foresi", "foresi-att", "foresi-rnd")
+                                for s in (3, 4)}
     assert {t.values["budget"] for t in learned} == {"300000frames"}
     for trial in learned:
         method, seed = trial.values["method"], trial.values["seed"]
-        twin = frames[f"a3c-b600000frames-s{seed}"]
+        # nav-frames has seeds 0-2: the later seeds' twin is seed 0's with its seed swapped
+        ts = seed if seed <= 2 else 0
+        twin = frames[f"a3c-b600000frames-s{ts}"]
         swapped = [[{"a3c": method, "600000frames": "300000frames"}.get(a, a).replace(
-            "/a3c-b600000frames-", f"/{method}-b300000frames-") for a in s.args]
+            f"/a3c-b600000frames-s{ts}", f"/{method}-b300000frames-s{seed}") for a in s.args]
             for s in twin.steps]
+        for args in swapped:
+            if "--seed" in args:
+                args[args.index("--seed") + 1] = str(seed)
         value_error = method in ("savn", "savn-gve")
         assert len(swapped) == 3 and len(trial.steps) == (3 if value_error else 2)
         assert [s.args for s in trial.steps] == swapped[:len(trial.steps)]

@@ -18,6 +18,7 @@ from algos.nav.acting import Agent
 from algos.nav.collect import EpisodeHistory, collect
 from algos.nav.config import A3CParams, NavEvalConfig, NavTrainConfig, parse_budget
 from algos.nav.eval import load_run_model
+from algos.nav.foresi import select_subgoal
 from algos.nav.losses import a2c_loss, gae, rollout_tensors
 from algos.nav.model import CRITIC_PREFIXES, METHODS, NO_ACTION, NavNet, build_model, load_prior
 from algos.nav.savn import adapted_names, inner_step
@@ -535,9 +536,45 @@ def test_foresi_values_across_rollouts_and_subgoals_of_successes(monkeypatch):
                 if end.end.info["success"]:
                     j = int(vals.alpha[e, t].argmax())
                     torch.testing.assert_close(vals.states[e, j], H[int(alpha[-1].argmax())])
+                    # Ours-ATT's target: the batched sequence holds other episodes' states
+                    # and padding, which must weigh nothing
+                    torch.testing.assert_close(
+                        select_subgoal(vals.states[e], vals.alpha[e, t], "attended"),
+                        alpha[-1] @ H)
                     checked["successes"] += 1
     # env 0 succeeds twice; env 1 is truncated, its second episode crossing two rollouts
     assert checked == {"episodes": 3, "successes": 2}
+
+
+def test_foresi_rnd_sees_a_random_subgoal_that_ignores_the_episode():
+    """Table 5.3's Ours-RND has no f_w: a new episode's sub-goal is tanh(s), s ~ N(0, 0.5 I),
+    plus eq 5.6's η; it is the same whatever the start and the target, and held for the
+    episode. ForeSI's own sub-goal, from the same draws, depends on the target."""
+    torch.manual_seed(0)
+    rnd, foresi = NavNet("foresi-rnd", None, (8,)), NavNet("foresi", None, (8,))
+    assert not hasattr(rnd, "generator") and hasattr(foresi, "generator")
+    g = torch.Generator().manual_seed(1)
+    z = torch.randn(1, 1024, generator=g).expand(2, 1024)  # both envs draw alike
+    feats, targets = torch.randn(2, 8, generator=g), torch.tensor([3, 7])
+    every, none = torch.ones(2, dtype=torch.bool), torch.zeros(2, dtype=torch.bool)
+    subgoals = {}
+    for name, model in (("rnd", rnd), ("foresi", foresi)):
+        agent = Agent(model, 2, A3CParams(), train=True, sigma2=0.25)
+        assert agent.noise_width == (1024 if name == "rnd" else 512)
+        agent.step(feats, targets, every, z[:, :agent.noise_width])
+        subgoals[name] = agent.subgoal.clone()
+        if name == "rnd":
+            # tanh of a normal of variance 0.5 (z = √2 gives tanh(1)), then η of σ² = 0.25
+            torch.testing.assert_close(
+                agent.subgoal, torch.tanh(math.sqrt(0.5) * z[:, 512:]) + 0.5 * z[:, :512])
+            agent.step(feats.flip(0), targets, none, torch.randn(2, 1024, generator=g))
+            torch.testing.assert_close(agent.subgoal, subgoals["rnd"])  # held
+            agent.step(feats, targets, torch.tensor([False, True]),
+                       torch.randn(2, 1024, generator=g))
+            assert torch.equal(agent.subgoal[0], subgoals["rnd"][0])
+            assert (agent.subgoal[1] - subgoals["rnd"][1]).abs().max() > 0.1  # a new draw
+    torch.testing.assert_close(subgoals["rnd"][0], subgoals["rnd"][1])
+    assert (subgoals["foresi"][0] - subgoals["foresi"][1]).abs().max() > 1e-3
 
 
 # ---- runs -------------------------------------------------------------------------------
@@ -794,10 +831,11 @@ def test_value_error_compares_the_critic_with_realised_returns(world, tmp_path):
 
 def test_evaluation_rows_do_not_depend_on_the_batch(world, tmp_path):
     """The fixed episodes give the same rows whether 1 or 3 run at once (each episode
-    samples from its own stream), SAVN's test-time adaptation and ForeSI's noise included."""
+    samples from its own stream), SAVN's test-time adaptation, ForeSI's noise and Ours-RND's
+    sub-goal included."""
     from algos.nav.eval import evaluate_model
 
-    for method in ("savn", "foresi"):
+    for method in ("savn", "foresi", "foresi-rnd"):
         run = train(tiny(world, method, val_every=0), tmp_path / method)
         model, cfg, _ = load_run_model(run.path, "latest")
         options = {**cfg.env_options("test"), "scenes": (26,)}

@@ -287,6 +287,16 @@ def test_select_subgoal_is_argmax():
     assert torch.equal(select_subgoal(h, torch.tensor([0.1, 0.1, 0.2, 0.6])), h[3])
 
 
+def test_select_subgoal_attended_is_the_attention_weighted_average():
+    """Table 5.3's Ours-ATT: Σ_t α_t s_t instead of the state of maximal attention."""
+    h = torch.tensor([[0.0, 4.0], [2.0, 0.0], [4.0, 8.0]])
+    alpha = torch.tensor([0.5, 0.25, 0.25])
+    assert torch.equal(select_subgoal(h, alpha, "attended"), torch.tensor([1.5, 4.0]))
+    assert torch.equal(select_subgoal(h, alpha), h[0])
+    with pytest.raises(ValueError, match="no sub-goal target under rule 'random'"):
+        select_subgoal(h, alpha, "random")
+
+
 # ---------------------------------------------------------------- SAVN (eq 4.1)
 
 def _reference_tcn(ll: LearnedLoss, H: torch.Tensor) -> torch.Tensor:
