@@ -18,8 +18,8 @@ FRAMES=${FRAMES:-docs/results/nav-records-frames}
 #   oih sweep nav-graph --scale full --out runs/nav-graph
 #   bash docs/results/export_records.sh runs/nav-graph docs/results/nav-records-graph
 GRAPH=${GRAPH:-docs/results/nav-records-graph}
-# the nav-savn sweep (SAVN, SAVN+GVE, SAVN+ForeSI, A3C and ForeSI at 300,000 frames, on later
-# caches):
+# the nav-savn sweep (SAVN, SAVN+GVE, SAVN+ForeSI, A3C, ForeSI and ForeSI's ablations at
+# 300,000 frames, on later caches):
 #   oih sweep nav-savn --scale full --out runs/nav-savn
 #   bash docs/results/export_records.sh runs/nav-savn docs/results/nav-records-savn
 SAVN=${SAVN:-docs/results/nav-records-savn}
@@ -51,6 +51,8 @@ if [ -d "$SAVN" ]; then
     --out docs/results/nav_value_error_savn.png | tail -n +2)
   oih report curves $(trains_in "$SAVN" a3c foresi savn savn-gve savn-foresi) --metric val_sr \
     --x frames --out docs/results/nav_val_frames_savn.png >/dev/null
+  oih report curves $(trains_in "$SAVN" a3c foresi foresi-att foresi-rnd) --metric val_sr \
+    --x frames --out docs/results/nav_val_frames_foresi.png >/dev/null
 fi
 # frames each run reached in its budget, its training episodes' length and SAVN's inner steps
 # per episode at the end, and ForeSI's generator fits (loss before -> after)
@@ -197,7 +199,14 @@ trap 'rm -f "$tmp"' EXIT
     echo
     oih report table $(evals_in "$SAVN" a3c foresi savn savn-foresi) --thesis table-5-1
     echo
-    sweep_tail "$SAVN" "SAVN sweep" "$ve_savn" savn random a3c foresi savn savn-gve savn-foresi
+    echo "### Table 5.3 at 300,000 frames: ForeSI against its ablations, Ours-ATT and Ours-RND"
+    echo
+    oih report table $(evals_in "$SAVN" a3c foresi foresi-att foresi-rnd) --thesis table-5-3
+    echo
+    echo "![val SR, ForeSI and its ablations](nav_val_frames_foresi.png)"
+    echo
+    sweep_tail "$SAVN" "SAVN sweep" "$ve_savn" savn random a3c foresi savn savn-gve savn-foresi \
+      foresi-att foresi-rnd
   fi
 } > "$tmp"
 mv "$tmp" "$DOC"

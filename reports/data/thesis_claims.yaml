@@ -41,6 +41,23 @@ table-5-1:
     - {metric: SR, a: savn-foresi, direction: greater, b: savn}
     - {metric: SPL, a: savn-foresi, direction: greater, b: savn}
 
+table-5-3:
+  # Table 5.3's ablations, as its text reads them: ForeSI's imagined sub-goal carries
+  # information (above a random one, Ours-RND, which falls below the baseline) and a
+  # single sub-goal beats the attended average of the states (Ours-ATT, itself a little
+  # above the baseline). The thesis ran them on A3C+ORG in its second setup; here they are
+  # tested on whatever setup and backbone the runs share (A3C's: foresi-rnd, foresi-att).
+  source: "thesis table 5.3: ForeSI > Ours-ATT > baseline > Ours-RND"
+  context: [split, setup, starts, rooms, training, evaluation]
+  match: {split: test}
+  claims:
+    - {metric: SR, a: foresi, direction: greater, b: foresi-rnd}
+    - {metric: SPL, a: foresi, direction: greater, b: foresi-rnd}
+    - {metric: SR, a: foresi, direction: greater, b: foresi-att}
+    - {metric: SPL, a: foresi, direction: greater, b: foresi-att}
+    - {metric: SR, a: foresi-att, direction: greater, b: a3c}
+    - {metric: SR, a: a3c, direction: greater, b: foresi-rnd}
+
 table-6-1:
   source: "thesis table 6.1: NePO's CV, success and safety better than IPPO's and CoPO's"
   match: {scenario: t-intersection, emotion: "off"}

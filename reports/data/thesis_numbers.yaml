@@ -47,6 +47,19 @@ table-5-1:
     - {label: "A3C+ORG+ForeSI (second setup)", match: null,
        values: {SPL: "39.41 ± 0.3", SR: "68.0 ± 0.6", "SPL>5": "36.85 ± 0.4", "SR>5": "56.11 ± 0.8"}}
 
+table-5-3:
+  # All on A3C+ORG in the second setup: no run of ours is that backbone (A3C+ORG's object
+  # detector graph is not built here), so every row stands alone
+  source: "thesis table 5.3 (chapter 5, ablations on A3C+ORG, second setup, test set, AI2-THOR)"
+  world: nav
+  columns: {SPL: SPL, SR: SR}
+  rows:
+    - {label: "A3C+ORG [23]", match: null, values: {SPL: "37.5", SR: "65.3"}}
+    - {label: "Ours-RND", match: null, values: {SPL: "37.57", SR: "64.8"}}
+    - {label: "Ours-INT", match: null, values: {SPL: "37.78", SR: "63.8"}}
+    - {label: "Ours-ATT", match: null, values: {SPL: "37.76", SR: "65.4"}}
+    - {label: "Ours-ForeSI", match: null, values: {SPL: "38.66", SR: "67.6"}}
+
 table-6-1:
   source: "thesis table 6.1 (chapter 6, T-intersection, MetaDrive, 5 seeds)"
   world: drive

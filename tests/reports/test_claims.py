@@ -130,8 +130,14 @@ def test_each_emotion_model_pairs_with_the_same_evals_at_emotion_off():
 
 def test_shipped_claims_are_well_formed():
     data = thesis_claims()
-    assert set(data) == {"table-4-1", "table-5-1", "table-6-1", "table-6-2", "table-6-3"}
+    assert set(data) == {"table-4-1", "table-5-1", "table-5-3", "table-6-1", "table-6-2",
+                         "table-6-3"}
     assert len(data["table-6-1"]["claims"]) == 6
+    from algos.nav.model import METHODS
+
+    for table in ("table-4-1", "table-5-1", "table-5-3"):  # a misspelt method tests nothing
+        named = {m for raw in data[table]["claims"] for m in (raw["a"], raw["b"])}
+        assert named <= set(METHODS), named - set(METHODS)
     for entry in data.values():
         for raw in entry["claims"]:
             claim = Claim(**raw)

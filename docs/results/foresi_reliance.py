@@ -1,0 +1,104 @@
+"""Does a trained ForeSI policy read its imagined sub-goal? (ForeSI diagnostic)
+
+The actor of `foresi` sees I = f_w([s_0 : g]) + η, η ~ N(0, σ² I) (eq 5.6), σ² = max(0.9 −
+ρ, 0) from the training success rate ρ (eq 5.7). With ρ near 0.2–0.3 the noise has a
+variance of 0.6–0.7, against f_w's output in (−1, 1): the policy may have learnt to ignore
+I. This script evaluates each trained run's checkpoint on the same fixed test episodes
+under three inputs:
+
+- ``trained``: I as in training and in `oih nav eval` (f_w's output plus η of the
+  checkpoint's σ²); it must give the committed evaluation's rows exactly;
+- ``noise-free``: f_w's output alone (σ² = 0);
+- ``random``: tanh(s), s ~ N(0, 0.5 I), plus η: table 5.3's Ours-RND input, put in f_w's
+  place at test time only (the model's ``subgoal_rule`` set to "random").
+
+If the policy relies on I, its success falls under ``random``. Output: one CSV row per
+(run, input) and, per method, the mean change from ``trained`` over seeds with a 95 %
+t-interval (paired by seed; each evaluation plays the same 1,000 episodes, but the random
+input draws more normals per episode, so the actions are sampled anew).
+
+    python docs/results/foresi_reliance.py runs/nav-savn --out docs/results/nav-foresi-reliance.csv
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from algos.nav.eval import _episodes, _rows, _sigma2, load_run_model
+
+INPUTS = ("trained", "noise-free", "random")
+METHODS = ("foresi", "foresi-att")
+
+
+def evaluate_inputs(run: Path) -> list[dict]:
+    model, cfg, used = load_run_model(run, "best")
+    options = cfg.env_options("test")
+    eps = _episodes(options, 250)
+    out, rule = [], model.subgoal_rule
+    for name in INPUTS:
+        model.subgoal_rule = "random" if name == "random" else rule
+        sigma2 = 0.0 if name == "noise-free" else _sigma2(model)
+        rows = _rows(model, options, eps, cfg.seed, cfg.hp, False, False, None, sigma2=sigma2)
+        df = pd.DataFrame(rows)
+        if name == "trained":
+            check_committed(run, df)
+        out.append({"run": run.name, "method": cfg.method, "seed": cfg.seed, "input": name,
+                    "checkpoint": used, "sigma2": round(sigma2, 4), "episodes": len(df),
+                    "SR": 100 * df.success.mean(), "SPL": 100 * df.spl.mean()})
+    return out
+
+
+def check_committed(run: Path, df: pd.DataFrame) -> None:
+    """The `trained` input replays `oih nav eval`: its rows must be the recorded ones."""
+    path = run / "eval" / "test" / "episodes.csv"
+    if not path.is_file():
+        return
+    rec = pd.read_csv(path)
+    keys = ["episode", "success", "steps"]
+    if not rec[keys].reset_index(drop=True).equals(df[keys].reset_index(drop=True)):
+        sys.exit(f"{run}: the trained input does not replay its recorded evaluation")
+
+
+def summary(table: pd.DataFrame) -> str:
+    lines = []
+    for method, part in table.groupby("method", sort=False):
+        wide = part.pivot(index="seed", columns="input", values="SR")
+        sig = part[part.input == "trained"].sigma2
+        lines.append(f"{method}: {len(wide)} seeds, checkpoint sigma2 {sig.min():.2f}-"
+                     f"{sig.max():.2f}; test SR trained {wide['trained'].mean():.1f}")
+        for name in INPUTS[1:]:
+            d = (wide[name] - wide["trained"]).to_numpy()
+            per_seed = ", ".join(f"{x:+.1f}" for x in d)
+            if len(d) < 2:
+                lines.append(f"  {name}: SR {wide[name].mean():.1f}, change {d.mean():+.1f} "
+                             "(one seed: no interval)")
+                continue
+            half = stats.t.ppf(0.975, len(d) - 1) * d.std(ddof=1) / np.sqrt(len(d))
+            p = stats.ttest_rel(wide[name], wide["trained"]).pvalue
+            lines.append(f"  {name}: SR {wide[name].mean():.1f}, change {d.mean():+.1f} ± "
+                         f"{half:.1f} (95 % t, paired t-test p = {p:.3f}); per seed {per_seed}")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("root", type=Path, help="a sweep root holding ForeSI training runs")
+    ap.add_argument("--out", type=Path, required=True, help="CSV of SR and SPL per run and input")
+    args = ap.parse_args()
+    runs = sorted(d for m in METHODS for d in args.root.glob(f"{m}-b*-s[0-9]*")
+                  if (d / "checkpoints").is_dir())
+    if not runs:
+        sys.exit(f"no ForeSI runs with checkpoints under {args.root}")
+    table = pd.DataFrame([r for run in runs for r in evaluate_inputs(run)])
+    table.round(3).to_csv(args.out, index=False)
+    print(summary(table))
+
+
+if __name__ == "__main__":
+    main()
