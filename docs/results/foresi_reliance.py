@@ -38,7 +38,7 @@ METHODS = ("foresi", "foresi-att")
 
 def evaluate_inputs(run: Path) -> list[dict]:
     model, cfg, used = load_run_model(run, "best")
-    options = cfg.env_options("test")
+    options = {**cfg.env_options("test"), "scenes": None}  # `oih nav eval`'s: every scene
     eps = _episodes(options, 250)
     out, rule = [], model.subgoal_rule
     for name in INPUTS:
@@ -48,7 +48,9 @@ def evaluate_inputs(run: Path) -> list[dict]:
         df = pd.DataFrame(rows)
         if name == "trained":
             check_committed(run, df)
-        out.append({"run": run.name, "method": cfg.method, "seed": cfg.seed, "input": name,
+        label = cfg.method if cfg.hp.sigma2_max == 0.9 else \
+            f"{cfg.method} (sigma2 max {cfg.hp.sigma2_max:g})"
+        out.append({"run": run.name, "method": label, "seed": cfg.seed, "input": name,
                     "checkpoint": used, "sigma2": round(sigma2, 4), "episodes": len(df),
                     "SR": 100 * df.success.mean(), "SPL": 100 * df.spl.mean()})
     return out
@@ -58,6 +60,7 @@ def check_committed(run: Path, df: pd.DataFrame) -> None:
     """The `trained` input replays `oih nav eval`: its rows must be the recorded ones."""
     path = run / "eval" / "test" / "episodes.csv"
     if not path.is_file():
+        print(f"{run}: no recorded test evaluation to check the replay against")
         return
     rec = pd.read_csv(path)
     keys = ["episode", "success", "steps"]
@@ -91,11 +94,14 @@ def main() -> None:
     ap.add_argument("root", type=Path, help="a sweep root holding ForeSI training runs")
     ap.add_argument("--out", type=Path, required=True, help="CSV of SR and SPL per run and input")
     args = ap.parse_args()
-    runs = sorted(d for m in METHODS for d in args.root.glob(f"{m}-b*-s[0-9]*")
-                  if (d / "checkpoints").is_dir())
+    # trials are named method-b<budget>-s<seed>, or method-s<seed> when one budget is swept
+    runs = sorted(d for m in METHODS for pattern in (f"{m}-b*-s[0-9]*", f"{m}-s[0-9]*")
+                  for d in args.root.glob(pattern) if (d / "checkpoints").is_dir())
     if not runs:
         sys.exit(f"no ForeSI runs with checkpoints under {args.root}")
     table = pd.DataFrame([r for run in runs for r in evaluate_inputs(run)])
+    if table.duplicated(["method", "seed", "input"]).any():
+        sys.exit(f"{args.root} holds two runs of one method and seed (other budgets?)")
     table.round(3).to_csv(args.out, index=False)
     print(summary(table))
 

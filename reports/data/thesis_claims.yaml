@@ -47,7 +47,9 @@ table-5-3:
   # single sub-goal beats the attended average of the states (Ours-ATT, itself a little
   # above the baseline). The thesis ran them on A3C+ORG in its second setup; here they are
   # tested on whatever setup and backbone the runs share (A3C's: foresi-rnd, foresi-att).
-  source: "thesis table 5.3: ForeSI > Ours-ATT > baseline > Ours-RND"
+  # The last two claims are the text's, on gaps of 0.1 and 0.5 SR points in the thesis
+  # (65.4 / 65.3 / 64.8): a replication that misses them says little.
+  source: "thesis table 5.3: ForeSI > Ours-ATT > baseline > Ours-RND (SR)"
   context: [split, setup, starts, rooms, training, evaluation]
   match: {split: test}
   claims:

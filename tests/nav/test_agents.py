@@ -577,6 +577,44 @@ def test_foresi_rnd_sees_a_random_subgoal_that_ignores_the_episode():
     assert (subgoals["foresi"][0] - subgoals["foresi"][1]).abs().max() > 1e-3
 
 
+def test_foresi_att_buffers_the_attended_average_of_each_success(world, monkeypatch):
+    """Ours-ATT through the learner's own rollout: each success of a process's rollout
+    reaches f_w's buffer as Σ_t α_t s_t over its episode's states, not as one of them
+    (plain ForeSI's Algorithm 1 target)."""
+    from algos.nav import train as train_module
+
+    torch.manual_seed(4)
+    cfg = tiny(world, "foresi-att", envs=2, rollout=4)
+    model = NavNet("foresi-att", None, (8,))
+    actor = train_module.RankActor(train_module.RankSpec(cfg, 0, 0), model)
+    actor.vec = Corridor(2, length=3, max_steps=7)
+    actor.history = EpisodeHistory(2, 8, 512, "cpu")
+    _scripted(monkeypatch, {(t, 0): 5 for t in (6, 11)})  # env 0 succeeds twice
+    hidden, subgoals = [[], []], []
+    real_collect = train_module.collect
+
+    def collect(*args, **kw):  # keep each env's states, as the episodes' truth
+        ro = real_collect(*args, **kw)
+        for t in range(ro.steps):
+            for e in range(2):
+                if ro.starts[t][e]:
+                    hidden[e].append([])
+                hidden[e][-1].append(ro.hidden[t][e].detach())
+        return ro
+
+    monkeypatch.setattr(train_module, "collect", collect)
+    for _ in range(3):
+        for report in actor.gradients():
+            subgoals += report.subgoals
+    assert len(subgoals) == 2
+    episodes = [torch.stack(h) for h in hidden[0][:2]]  # env 0's two successful episodes
+    for (s0, _, sub), H in zip(subgoals, episodes, strict=True):
+        alpha = model.attention.forward_all(H)[1][-1].detach()
+        torch.testing.assert_close(sub, alpha @ H)
+        torch.testing.assert_close(s0, H[0])
+        assert (H - sub).abs().amax(1).min() > 1e-3  # no single state of the episode
+
+
 # ---- runs -------------------------------------------------------------------------------
 def test_same_seed_same_progress_and_resume_continues(world, tmp_path):
     a = train(tiny(world, "a3c", val_every=0), tmp_path / "a")
@@ -599,6 +637,22 @@ def test_same_seed_same_progress_and_resume_continues(world, tmp_path):
                              "encoder": man["settings"]["encoder"]}
     assert load_checkpoint(r.path / "checkpoints" / "latest.pt")["counters"]["episodes"] == \
         r.meta["episodes"]
+
+
+def test_foresi_rnd_without_a_generator_resumes(world, tmp_path):
+    """Ours-RND has no f_w and no optimiser of its own: its checkpoint resumes (the
+    policy's optimiser and counters restored, nothing of f_w asked for)."""
+    a = train(tiny(world, "foresi-rnd", val_every=0), tmp_path / "a")
+    done = a.meta["episodes"]
+    first = load_checkpoint(tmp_path / "a" / "checkpoints" / "latest.pt")
+    assert first["generator_optimizer"] is None
+    assert not any(k.startswith("generator.") for k in first["model"])
+    r = train(tiny(world, "foresi-rnd", val_every=0, budget=f"{done + 12}episodes"),
+              tmp_path / "a", resume=True)
+    assert r.status == "complete" and r.meta["episodes"] >= done + 12
+    after = load_checkpoint(tmp_path / "a" / "checkpoints" / "latest.pt")
+    assert after["counters"]["updates"] > first["counters"]["updates"]
+    assert after["optimizer"]["state"][0]["step"] > first["optimizer"]["state"][0]["step"]
 
 
 def test_resume_refuses_a_cache_rebuilt_since(world, tmp_path):
