@@ -23,10 +23,17 @@ GRAPH=${GRAPH:-docs/results/nav-records-graph}
 #   oih sweep nav-savn --scale full --out runs/nav-savn
 #   bash docs/results/export_records.sh runs/nav-savn docs/results/nav-records-savn
 SAVN=${SAVN:-docs/results/nav-records-savn}
+# the nav-foresi-clean sweep (ForeSI with no noise on its sub-goal, 300,000 frames):
+#   oih sweep nav-foresi-clean --scale full --out runs/nav-foresi-clean
+#   bash docs/results/export_records.sh runs/nav-foresi-clean docs/results/nav-records-foresi-clean
+CLEAN=${CLEAN:-docs/results/nav-records-foresi-clean}
 DOC=docs/results/nav.md
-evals_in() { root=$1; shift; for m in "$@"; do for d in "$root"/$m-b*-s[0-9]*/eval/test; do
+# a trial is method-b<budget>-s<seed>, or method-s<seed> in a sweep of one budget
+evals_in() { root=$1; shift; for m in "$@"; do
+  for d in "$root"/$m-b*-s[0-9]*/eval/test "$root"/$m-s[0-9]*/eval/test; do
   [ -f "$d/episodes.csv" ] && echo "$d"; done; done; return 0; }
-trains_in() { root=$1; shift; for m in "$@"; do for d in "$root"/$m-b*-s[0-9]*; do
+trains_in() { root=$1; shift; for m in "$@"; do
+  for d in "$root"/$m-b*-s[0-9]* "$root"/$m-s[0-9]*; do
   [ -f "$d/progress.csv" ] && echo "$d"; done; done; return 0; }
 evals() { evals_in "$RECORDS" "$@"; }
 trains() { trains_in "$RECORDS" "$@"; }
@@ -63,7 +70,8 @@ from pathlib import Path
 import pandas as pd
 
 rows = []
-for run in sorted(Path(sys.argv[1]).glob("*-b*-s[0-9]*")):
+root = Path(sys.argv[1])
+for run in sorted({*root.glob("*-b*-s[0-9]*"), *root.glob("*-s[0-9]*")}):
     meta = json.loads((run / "run.json").read_text())
     prog = pd.read_csv(run / "progress.csv")
     fits = prog.dropna(subset=["generator_loss"]).drop_duplicates("generator_loss")
@@ -205,6 +213,35 @@ trap 'rm -f "$tmp"' EXIT
     echo
     echo "![val SR, ForeSI and its ablations](nav_val_frames_foresi.png)"
     echo
+    if [ -d "$CLEAN" ]; then
+      echo "### ForeSI with a clean sub-goal (no eq. 5.7 noise) against A3C and ForeSI, 300,000 frames"
+      echo
+      oih report table $(evals_in "$SAVN" a3c foresi) $(evals_in "$CLEAN" foresi) --thesis table-5-1
+      echo
+      echo "Frames of the clean runs:"
+      echo
+      frames_table "$CLEAN"
+      echo
+    fi
+    if [ -f docs/results/nav-foresi-reliance.csv ]; then
+      echo "### Does the policy read its sub-goal? Test SR with the sub-goal as trained, clean or random"
+      echo
+      echo "\`python docs/results/foresi_reliance.py ROOT --out CSV\` on each sweep's ForeSI runs (best.pt, the"
+      echo "same 1,000 test episodes; \"trained\" replays \`oih nav eval\` exactly):"
+      echo
+      python - docs/results/nav-foresi-reliance.csv docs/results/nav-foresi-clean-reliance.csv <<'PY'
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+frames = [pd.read_csv(p) for p in sys.argv[1:] if Path(p).is_file()]
+t = pd.concat(frames).pivot_table(index=["method", "seed"], columns="input", values="SR")
+t = t[["trained", "noise-free", "random"]].round(1)
+print(t.reset_index().to_markdown(index=False))
+PY
+      echo
+    fi
     sweep_tail "$SAVN" "SAVN sweep" "$ve_savn" savn random a3c foresi savn savn-gve savn-foresi \
       foresi-att foresi-rnd
   fi
