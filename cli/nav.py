@@ -518,6 +518,9 @@ def train(
     ppo_clip: float = typer.Option(0.2, help="ppo: clip range of the probability ratio"),
     dropout: float = typer.Option(0.0, help="dropout on the visual embedding in training "
                                             "(the SAVN reference's backbone: 0.25)"),
+    sigma2_max: float = typer.Option(0.9, help="ForeSI: the variance of eq. 5.7's noise on the "
+                                               "imagined sub-goal when nothing succeeds (0: "
+                                               "no noise)"),
     device: str = typer.Option("cpu", help="cpu | cuda: where the learner runs"),
     threads: int = typer.Option(1, help="torch CPU threads per learner process"),
     precision: str = typer.Option("fp32", help="fp32 | bf16 (bfloat16 autocast of the "
@@ -575,11 +578,13 @@ def train(
     positive(log_every, "log every")
     if not ppo_clip > 0:
         raise UserError(f"ppo clip must be positive, got {ppo_clip}")
+    if not sigma2_max >= 0:
+        raise UserError(f"sigma2 max must not be negative, got {sigma2_max}")
     value, unit = parse_budget(budget)
     cfg = NavTrainConfig(method=method, seed=seed, budget=budget, workers=workers, envs=envs,
                          rollout=rollout, algorithm=algorithm, ppo_epochs=ppo_epochs,
                          ppo_minibatches=ppo_minibatches, ppo_clip=ppo_clip,
-                         hp=A3CParams(dropout=dropout), device=device, threads=threads,
+                         hp=A3CParams(dropout=dropout, sigma2_max=sigma2_max), device=device, threads=threads,
                          precision=precision, rooms=_rooms(rooms), setup=setup,
                          start_rule=start_rule, features=features,
                          scenes=_scene_ints(scenes, "--scenes"),

@@ -190,6 +190,8 @@ class NavTrainConfig:
             self.hp = A3CParams(**self.hp)
         if not 0 <= self.hp.dropout < 1:
             raise ValueError(f"dropout must be within [0, 1), got {self.hp.dropout}")
+        if not self.hp.sigma2_max >= 0:
+            raise ValueError(f"sigma2 max must not be negative, got {self.hp.sigma2_max}")
 
     def env_options(self, split: str = "train") -> dict[str, Any]:
         scenes = self.scenes if split == "train" else self.val_scenes

@@ -143,6 +143,21 @@ def test_nav_savn_preset_runs_savns_family_on_the_equal_frames_protocol():
         assert [s.args for s in trial.steps] == swapped[:len(trial.steps)]
     assert {t.values["seed"] for t in savn if t.values["method"] == "random"} == {0, 1, 2}
 
+def test_nav_foresi_clean_preset_is_nav_savns_foresi_without_noise():
+    """Five seeds of ForeSI whose steps are nav-savn's ForeSI trials of the same seed with
+    `--sigma2-max 0` added to training: the noise is all that differs."""
+    clean = plan(load_preset("nav-foresi-clean", "full"), "/r")
+    savn = {t.name: t for t in plan(load_preset("nav-savn", "full"), "/r")}
+    assert [t.name for t in clean] == [f"foresi-s{s}" for s in range(5)]
+    for seed, trial in enumerate(clean):
+        twin = savn[f"foresi-b300000frames-s{seed}"]
+        named = [[a.replace(twin.name, trial.name) for a in s.args] for s in twin.steps]
+        train, *rest = trial.steps
+        assert train.args[-2:] == named[0][-2:] == ["--out", f"/r/foresi-s{seed}"]
+        assert train.args[:-2] == [*named[0][:-2], "--sigma2-max", "0"]
+        assert [s.args for s in rest] == named[1:]
+
+
 def test_dry_run_lists_the_grid_and_runs_nothing(oih, tmp_path):
     root = tmp_path / "root"
     res = oih("sweep", "table-6-3", "--dry-run", "--out", root)

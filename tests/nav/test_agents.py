@@ -837,6 +837,7 @@ def test_cli_errors_are_one_line_and_write_nothing(oih, world, tmp_path):
                       ([*cache, "--features", "cells"], "unknown features"),
                       ([*cache, "--start-rule", "near"], "unknown start rule"),
                       ([*cache, "--dropout", "1.5"], "dropout must be within [0, 1)"),
+                      ([*cache, "--sigma2-max", "-0.1"], "sigma2 max must not be negative"),
                       ([*cache, "--ppo-clip", "0"], "ppo clip must be positive"),
                       ([*cache, "--ppo-epochs", "0"], "ppo epochs must be positive")):
         res = oih("nav", "train", "--out", str(out), *args)
@@ -845,6 +846,25 @@ def test_cli_errors_are_one_line_and_write_nothing(oih, world, tmp_path):
         assert not out.exists()
     res = oih("nav", "eval", str(tmp_path / "missing"))
     assert res.returncode != 0 and res.stderr.startswith("error:")
+
+
+def test_sigma2_max_sets_foresi_noise_and_zero_turns_it_off(oih, world, tmp_path):
+    """`--sigma2-max` reaches eq 5.7: the run records it, and its noise variance per
+    episode is max(σ²_max − ρ, 0) (0 throughout at 0; 0.9 − ρ at the default)."""
+    base = ["nav", "train", "--method", "foresi", "--budget", "24episodes", "--workers", "0",
+            "--envs", "4", "--rollout", "8", "--rooms", "bathroom", "--scenes", "1",
+            "--val-every", "0", "--log-every", "6", "--resolution", str(RES),
+            "--cache-dir", world["cache"]]
+    for value, out in (("0", tmp_path / "off"), ("0.9", tmp_path / "on")):
+        res = oih(*base, "--sigma2-max", value, "--out", str(out))
+        assert res.returncode == 0, res.stderr
+        meta = json.loads((out / "run.json").read_text())
+        assert meta["config"]["hp"]["sigma2_max"] == float(value)
+        prog = pd.read_csv(out / "progress.csv")
+        expected = (0.9 - prog.sr / 100).clip(lower=0) if value == "0.9" else 0 * prog.sr
+        # σ² of the episodes of each row: ρ moves within the row, so compare loosely
+        assert (prog.sigma2 - expected).abs().max() < 0.2, prog[["sr", "sigma2"]]
+        assert (prog.sigma2 == 0).all() == (value == "0")
 
 
 def test_gve_graph_carries_observation_evidence_between_objects():
