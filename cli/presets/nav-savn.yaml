@@ -12,7 +12,8 @@
 # all room types, uniform starts, one learner process per trial, best.pt by val SR, the
 # same 250 test episodes per room type), and figure 4.3's value error for SAVN and SAVN+GVE
 # (the chapter's baseline and its method; 1,000 test trajectories).
-# full: 3 seeds (5 for A3C, ForeSI and its ablations); about 100 minutes on the 2-core machine (2026-12-25). It resumes.
+# full: 3 seeds (5 for A3C, ForeSI and its ablations); about 2 hours 15 minutes in all on the
+# 2-core machine (2026-12-25, in four passes: 5,364 + 165 + 629 + 1,795 s). It resumes.
 # Needs the prepared house world (oih nav prepare) and its prior (savn-gve).
 description: SAVN's family at equal frames - random / A3C / ForeSI / SAVN / SAVN+GVE / SAVN+ForeSI, and ForeSI's ablations (ATT, RND), 300k frames each, setup 1
 world: nav

@@ -78,6 +78,11 @@ def summary(table: pd.DataFrame) -> str:
         for name in INPUTS[1:]:
             d = (wide[name] - wide["trained"]).to_numpy()
             per_seed = ", ".join(f"{x:+.1f}" for x in d)
+            if not d.any():
+                lines.append(f"  {name}: SR {wide[name].mean():.1f}, the same episodes as "
+                             "trained (the checkpoint's sigma2 is 0)" if name == "noise-free"
+                             else f"  {name}: no change on any seed")
+                continue
             if len(d) < 2:
                 lines.append(f"  {name}: SR {wide[name].mean():.1f}, change {d.mean():+.1f} "
                              "(one seed: no interval)")
