@@ -1,6 +1,7 @@
 # ForeSI without eq. 5.7's noise: does the policy use the imagined sub-goal when it sees it
-# clean? At 300,000 frames the training success rate ρ is 0.12-0.21, so the thesis'
-# schedule σ² = max(0.9 − ρ, 0) keeps a noise of variance 0.7-0.8 on a sub-goal in (−1, 1),
+# clean? At 300,000 frames the training success rate ρ is 0.14-0.23 at the end, so the
+# thesis' schedule σ² = max(0.9 − ρ, 0) keeps a noise of variance 0.67-0.76 on a sub-goal
+# in (−1, 1),
 # and nav-savn's ForeSI policies barely read it (a random sub-goal in its place at test
 # time moved their test SR by −1.5 ± 3.2 points over 5 seeds, the noise taken off by
 # +1.2 ± 0.4: docs/results/foresi_reliance.py). This is not

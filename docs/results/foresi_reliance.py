@@ -14,8 +14,9 @@ under three inputs:
 
 If the policy relies on I, its success falls under ``random``. Output: one CSV row per
 (run, input) and, per method, the mean change from ``trained`` over seeds with a 95 %
-t-interval (paired by seed; each evaluation plays the same 1,000 episodes, but the random
-input draws more normals per episode, so the actions are sampled anew).
+t-interval and a two-sided paired t-test (paired by seed; each evaluation plays the same
+1,000 episodes, but the random input draws more normals per episode, so the actions are
+sampled anew).
 
     python docs/results/foresi_reliance.py runs/nav-savn --out docs/results/nav-foresi-reliance.csv
 """
@@ -90,7 +91,8 @@ def summary(table: pd.DataFrame) -> str:
             half = stats.t.ppf(0.975, len(d) - 1) * d.std(ddof=1) / np.sqrt(len(d))
             p = stats.ttest_rel(wide[name], wide["trained"]).pvalue
             lines.append(f"  {name}: SR {wide[name].mean():.1f}, change {d.mean():+.1f} ± "
-                         f"{half:.1f} (95 % t, paired t-test p = {p:.3f}); per seed {per_seed}")
+                         f"{half:.1f} (95 % t, two-sided paired t-test p = {p:.3f}); "
+                         f"per seed {per_seed}")
     return "\n".join(lines)
 
 
