@@ -3,8 +3,8 @@
 The actor of `foresi` sees I = f_w([s_0 : g]) + η, η ~ N(0, σ² I) (eq 5.6), σ² = max(0.9 −
 ρ, 0) from the training success rate ρ (eq 5.7). With ρ near 0.2–0.3 the noise has a
 variance of 0.6–0.7, against f_w's output in (−1, 1): the policy may have learnt to ignore
-I. This script evaluates each trained run's checkpoint on the same fixed test episodes
-under three inputs:
+I. This script evaluates each trained run's checkpoint (`foresi`, `foresi-att`,
+`savn-foresi`) on the same fixed test episodes under three inputs:
 
 - ``trained``: I as in training and in `oih nav eval` (f_w's output plus η of the
   checkpoint's σ²); it must give the committed evaluation's rows exactly;
@@ -34,7 +34,7 @@ from scipy import stats
 from algos.nav.eval import _episodes, _rows, _sigma2, load_run_model
 
 INPUTS = ("trained", "noise-free", "random")
-METHODS = ("foresi", "foresi-att")
+METHODS = ("foresi", "foresi-att", "savn-foresi")
 
 
 def evaluate_inputs(run: Path) -> list[dict]:

@@ -226,7 +226,7 @@ trap 'rm -f "$tmp"' EXIT
     if [ -f docs/results/nav-foresi-reliance.csv ]; then
       echo "### Does the policy read its sub-goal? Test SR with the sub-goal as trained, clean or random"
       echo
-      echo "\`python docs/results/foresi_reliance.py ROOT --out CSV\` on each sweep's ForeSI runs (best.pt, the"
+      echo "\`python docs/results/foresi_reliance.py ROOT --out CSV\` on each sweep's ForeSI, Ours-ATT and SAVN+ForeSI runs (best.pt, the"
       echo "same 1,000 test episodes; \"trained\" replays \`oih nav eval\` exactly):"
       echo
       python - docs/results/nav-foresi-reliance.csv docs/results/nav-foresi-clean-reliance.csv <<'PY'
