@@ -242,12 +242,6 @@ def train_generator(gen: SubgoalGenerator, optimizer: torch.optim.Optimizer,
     return before, after
 
 
-SUBGOAL_RULES = ("argmax", "attended", "random")
-"""What f_w learns to imagine: the state of maximal attention (Algorithm 1), the
-attention-weighted average of the states (table 5.3's Ours-ATT), or nothing: a random
-sub-goal in f_w's place (Ours-RND)."""
-
-
 def select_subgoal(history: Tensor, alpha: Tensor, rule: str = "argmax") -> Tensor:
     """f_w's target from a successful episode's states s_0..s_T (T, dim) and the final step's
     attention α (T,): argmax: ŝ = s_t*, t* = argmax_t α_t (Algorithm 1); attended:

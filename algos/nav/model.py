@@ -60,8 +60,10 @@ PARTS = {
     "foresi-rnd": frozenset({"foresi"}),
 }
 SUBGOAL_RULE = {"foresi-att": "attended", "foresi-rnd": "random"}
-"""ForeSI's ablations of table 5.3 (Ours-ATT, Ours-RND; `foresi.SUBGOAL_RULES`); every
-other ForeSI method imagines the state of maximal attention ("argmax")."""
+"""What f_w learns to imagine in ForeSI's ablations of table 5.3: the attention-weighted
+average of the states (Ours-ATT, `foresi.select_subgoal`) or nothing, a random sub-goal in
+f_w's place (Ours-RND, `foresi.random_subgoal`); every other ForeSI method imagines the
+state of maximal attention ("argmax", Algorithm 1)."""
 N_ACTIONS = len(ACTIONS)
 NO_ACTION = N_ACTIONS  # the previous action at an episode's first step
 HIDDEN = 512

@@ -31,7 +31,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from algos.nav.eval import _episodes, _rows, _sigma2, load_run_model
+from algos.nav.config import A3CParams
+from algos.nav.eval import evaluate_model, load_run_model
 
 INPUTS = ("trained", "noise-free", "random")
 METHODS = ("foresi", "foresi-att", "savn-foresi")
@@ -40,16 +41,16 @@ METHODS = ("foresi", "foresi-att", "savn-foresi")
 def evaluate_inputs(run: Path) -> list[dict]:
     model, cfg, used = load_run_model(run, "best")
     options = {**cfg.env_options("test"), "scenes": None}  # `oih nav eval`'s: every scene
-    eps = _episodes(options, 250)
     out, rule = [], model.subgoal_rule
     for name in INPUTS:
         model.subgoal_rule = "random" if name == "random" else rule
-        sigma2 = 0.0 if name == "noise-free" else _sigma2(model)
-        rows = _rows(model, options, eps, cfg.seed, cfg.hp, False, False, None, sigma2=sigma2)
-        df = pd.DataFrame(rows)
+        # the σ² the policy was trained with at its checkpoint, as `oih nav eval` uses
+        sigma2 = 0.0 if name == "noise-free" else float(model.noise_sigma2)
+        df = pd.DataFrame(evaluate_model(model, options, 250, seed=cfg.seed, hp=cfg.hp,
+                                         sigma2=sigma2))
         if name == "trained":
             check_committed(run, df)
-        label = cfg.method if cfg.hp.sigma2_max == 0.9 else \
+        label = cfg.method if cfg.hp.sigma2_max == A3CParams().sigma2_max else \
             f"{cfg.method} (sigma2 max {cfg.hp.sigma2_max:g})"
         out.append({"run": run.name, "method": label, "seed": cfg.seed, "input": name,
                     "checkpoint": used, "sigma2": round(sigma2, 4), "episodes": len(df),

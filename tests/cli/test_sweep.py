@@ -114,10 +114,9 @@ def test_nav_graph_preset_adds_a3c_graph_to_the_equal_frames_protocol():
 
 def test_nav_savn_preset_runs_savns_family_on_the_equal_frames_protocol():
     """SAVN, SAVN+GVE and SAVN+ForeSI (and A3C, ForeSI, ForeSI's ablations, random) at one
-    frame budget: each
-    learned trial's steps are nav-frames' A3C trial of the same seed with its method and budget
-    swapped (train, test eval and, for SAVN and SAVN+GVE alone, figure 4.3's value error),
-    so the family differs from nav-frames in method and frames alone."""
+    frame budget: each learned trial's steps are nav-frames' A3C trial of the same seed with
+    its method and budget swapped (train, test eval and, for SAVN and SAVN+GVE alone, figure
+    4.3's value error), so the family differs from nav-frames in method and frames alone."""
     savn = plan(load_preset("nav-savn", "full"), "/r")
     frames = {t.name: t for t in plan(load_preset("nav-frames", "full"), "/r")}
     learned = [t for t in savn if t.values["method"] != "random"]
