@@ -504,7 +504,8 @@ def _scene_ints(text: str | None, what: str) -> tuple[int, ...] | None:
 @app.command("train")
 def train(
     method: str = typer.Option("a3c", help="random | a3c | a3c-graph | gve | savn | savn-gve "
-                                           "| foresi | savn-foresi | foresi-att | foresi-rnd"),
+                                           "| foresi | savn-foresi | foresi-att | foresi-rnd "
+                                           "| foresi-int"),
     seed: int = typer.Option(0, help="seed of the model, episode draws and action sampling"),
     budget: str = typer.Option("2000episodes", help="N followed by episodes, frames or minutes "
                                                    "(e.g. 5000episodes, 1e6frames, 30minutes)"),
@@ -521,6 +522,9 @@ def train(
     sigma2_max: float = typer.Option(0.9, help="ForeSI: the variance of eq. 5.7's noise on the "
                                                "imagined sub-goal when nothing succeeds (0: "
                                                "no noise)"),
+    subgoal_interval: int = typer.Option(None, help="foresi-int only: steps between the "
+                                                    "sub-goals it imagines in an episode "
+                                                    "(default 5)"),
     device: str = typer.Option("cpu", help="cpu | cuda: where the learner runs"),
     threads: int = typer.Option(1, help="torch CPU threads per learner process"),
     precision: str = typer.Option("fp32", help="fp32 | bf16 (bfloat16 autocast of the "
@@ -558,7 +562,7 @@ def train(
         NavTrainConfig,
         parse_budget,
     )
-    from algos.nav.model import METHODS
+    from algos.nav.model import INTERVAL_METHODS, METHODS
     from algos.nav.train import train as run_train
     from navsim.cache import FEATURE_VIEWS
 
@@ -580,11 +584,19 @@ def train(
         raise UserError(f"ppo clip must be positive, got {ppo_clip}")
     if not sigma2_max >= 0:
         raise UserError(f"sigma2 max must not be negative, got {sigma2_max}")
+    if subgoal_interval is not None:
+        if method not in INTERVAL_METHODS:
+            raise UserError(f"--subgoal-interval is foresi-int's setting; method {method} "
+                            "imagines once per episode")
+        positive(subgoal_interval, "sub-goal interval")
     value, unit = parse_budget(budget)
     cfg = NavTrainConfig(method=method, seed=seed, budget=budget, workers=workers, envs=envs,
                          rollout=rollout, algorithm=algorithm, ppo_epochs=ppo_epochs,
                          ppo_minibatches=ppo_minibatches, ppo_clip=ppo_clip,
-                         hp=A3CParams(dropout=dropout, sigma2_max=sigma2_max), device=device,
+                         hp=A3CParams(dropout=dropout, sigma2_max=sigma2_max,
+                                      **({} if subgoal_interval is None else
+                                         {"subgoal_interval": subgoal_interval})),
+                         device=device,
                          threads=threads,
                          precision=precision, rooms=_rooms(rooms), setup=setup,
                          start_rule=start_rule, features=features,

@@ -1,6 +1,6 @@
 """The A3C family for object-goal navigation: ``random``, ``a3c``, ``a3c-graph``, ``gve``,
 ``savn``, ``savn-gve``, ``foresi``, ``savn-foresi`` (thesis chapters 4 and 5), and ForeSI's
-ablations ``foresi-att``, ``foresi-rnd`` (table 5.3).
+ablations ``foresi-att``, ``foresi-rnd``, ``foresi-int`` (table 5.3).
 
 One update, top to bottom (``train.train`` → ``train.Learner``, W learner processes, each a
 ``train.RankActor``):

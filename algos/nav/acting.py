@@ -2,7 +2,9 @@
 
 It holds every env's recurrent state and resets a row where a new episode starts: the
 LSTM state, the previous action, SAVN's inner-step updates (`savn.Deltas`) and ForeSI's
-imagined sub-goal, made from the first state of the episode and its target (eq 5.6).
+imagined sub-goal, made from the first state of the episode and its target (eq 5.6);
+Ours-INT (`model.INTERVAL_METHODS`) imagines again every `subgoal_interval` steps, from
+that step's state.
 
 SAVN: every `savn_interval` steps of an episode, at most `savn_steps` times, the envs due
 take an inner step on the learned loss of their last `savn_interval` steps: the gradient
@@ -29,7 +31,7 @@ import torch.nn.functional as F
 from algos.nav.config import A3CParams
 from algos.nav.foresi import imagine, perturb, random_subgoal
 from algos.nav.lstm_chain import Chain
-from algos.nav.model import CRITIC_PREFIXES, NO_ACTION, NavNet
+from algos.nav.model import CRITIC_PREFIXES, INTERVAL_METHODS, NO_ACTION, NavNet
 from algos.nav.savn import Deltas
 
 RECORDED_SHARE = 0.5
@@ -81,11 +83,15 @@ class Agent:
         """Steps taken (`collect`'s aligned episode starts count on it)."""
         self.goal_table = None  # without SAVN, the target input of every category
         self.chain = Chain()  # the recurrence since the last `detach` (not SAVN's)
+        self.interval = hp.subgoal_interval if model.method in INTERVAL_METHODS else 0
+        """ForeSI: steps between an episode's sub-goals (0: one, at its first state)."""
         if self.foresi:
             self.subgoal = torch.zeros(n, model.actor.in_features - self.h.shape[1],
                                        device=self.device)
             self.s0 = torch.zeros_like(self.h)
             self.g = torch.zeros(n, 512, device=self.device)
+            self.age = torch.zeros(n, dtype=torch.long, device=self.device)
+            """Observations of each env's episode taken so far."""
         else:
             self.subgoal = None
         if self.savn:
@@ -119,7 +125,8 @@ class Agent:
         snap = {"h": self.h.detach().clone(), "c": self.c.detach().clone(),
                 "prev": self.prev.clone()}
         if self.foresi:
-            snap.update(subgoal=self.subgoal.clone(), s0=self.s0.clone(), g=self.g.clone())
+            snap.update(subgoal=self.subgoal.clone(), s0=self.s0.clone(), g=self.g.clone(),
+                        age=self.age.clone())
         return snap
 
     def restore(self, snap: dict[str, torch.Tensor], rows: torch.Tensor) -> None:
@@ -161,8 +168,12 @@ class Agent:
                                 self.deltas, drop, None if self.savn else self.chain)
         if subgoal is not None:
             self.subgoal = subgoal
-        elif self.foresi and bool(starts.any()):
-            self._imagine(starts, target, noise)
+        elif self.foresi:
+            due = self.imagines(starts)
+            if bool(due.any()):
+                self._imagine(due, starts, target, noise)
+        if self.foresi:
+            self.age = self.age + 1
         logits = m.logits(self.h, self.subgoal, self.deltas)
         if self.savn:
             maps, self.deltas.recording = self.deltas.recording, None
@@ -186,29 +197,41 @@ class Agent:
         keep = (~starts).to(self.h.dtype).unsqueeze(1)
         self.h, self.c = self.h * keep, self.c * keep
         self.prev = torch.where(starts, torch.full_like(self.prev, NO_ACTION), self.prev)
+        if self.foresi:
+            self.age = self.age.masked_fill(starts, 0)
         if self.savn:
             self.deltas.reset(starts)
             self.since = self.since.masked_fill(starts, 0)
             self.inner = self.inner.masked_fill(starts, 0)
 
-    def _imagine(self, starts, target, noise) -> None:
-        """ForeSI: I = f_w([s_0 : g]) + η for the envs starting an episode (eq 5.6)."""
-        m, rows = self.model, starts.nonzero().squeeze(1)
-        s0 = self.h[rows].detach()
+    def imagines(self, starts: torch.Tensor) -> torch.Tensor:
+        """ForeSI: the envs that imagine a sub-goal at the coming `step`, given its
+        `starts`: those starting an episode and, with an interval (Ours-INT), those whose
+        observation is step k·interval of their episode."""
+        if not self.interval:
+            return starts
+        return starts | (self.age % self.interval == 0)
+
+    def _imagine(self, due, starts, target, noise) -> None:
+        """ForeSI: I = f_w([s_t : g]) + η for the envs `due`, s_t the state of this step
+        (eq 5.6; s_0 for those starting an episode)."""
+        m, rows = self.model, due.nonzero().squeeze(1)
+        s = self.h[rows].detach()
         with torch.no_grad():
             g = m.word_vectors(target[rows])
         z = (torch.randn(len(rows), self.noise_width, device=self.device) if noise is None
              else noise[rows])
-        eta = z[:, :s0.shape[1]]
+        eta = z[:, :s.shape[1]]
         if m.subgoal_rule == "random":  # table 5.3's Ours-RND: in f_w's place
-            sub = perturb(random_subgoal(z[:, s0.shape[1]:].to(self.device)), self.sigma2,
+            sub = perturb(random_subgoal(z[:, s.shape[1]:].to(self.device)), self.sigma2,
                           noise=eta)
         else:
-            sub = imagine(m.generator, s0, g, self.sigma2, noise=eta)
+            sub = imagine(m.generator, s, g, self.sigma2, noise=eta)
         dt = self.subgoal.dtype
         self.subgoal = self.subgoal.index_copy(0, rows, sub.to(dt))
-        self.s0 = self.s0.index_copy(0, rows, s0.to(dt))
-        self.g = self.g.index_copy(0, rows, g.to(dt))
+        first = starts[rows]
+        self.s0 = self.s0.index_copy(0, rows[first], s[first].to(dt))
+        self.g = self.g.index_copy(0, rows[first], g[first].to(dt))
 
     @property
     def noise_width(self) -> int:

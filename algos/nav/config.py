@@ -49,6 +49,11 @@ class A3CParams:
     """ForeSI: passes over a full buffer, one optimiser step per tuple (Algorithm 1)."""
     generator_lr: float = 1e-3
     """ForeSI: learning rate β of f_w's own Adam."""
+    subgoal_interval: int = 5
+    """foresi-int (table 5.3's Ours-INT) only: a new sub-goal is imagined every this many
+    steps of an episode, from the state of that step (the thesis gives no interval; 5 is
+    shorter than the median episode of a 300,000-frame run, so most episodes see two or
+    more)."""
     dropout: float = 0.0
     """Dropout on the visual embedding while training (the SAVN reference's backbone uses
     0.25 for A3C and SAVN alike; 0 keeps the thesis text's backbone)."""
@@ -74,7 +79,8 @@ class NavTrainConfig:
 
     method: str = "a3c"
     """One of `METHODS`: random | a3c | a3c-graph | gve | savn | savn-gve | foresi |
-    savn-foresi | foresi-att | foresi-rnd (ForeSI's ablations, thesis table 5.3)."""
+    savn-foresi | foresi-att | foresi-rnd | foresi-int (ForeSI's ablations, thesis table
+    5.3)."""
     seed: int = 0
     """Seeds the model init, the episode draws and the action sampling."""
     budget: str = "2000episodes"
@@ -192,6 +198,9 @@ class NavTrainConfig:
             raise ValueError(f"dropout must be within [0, 1), got {self.hp.dropout}")
         if not self.hp.sigma2_max >= 0:
             raise ValueError(f"sigma2 max must not be negative, got {self.hp.sigma2_max}")
+        if not self.hp.subgoal_interval >= 1:
+            raise ValueError(f"sub-goal interval must be at least 1, got "
+                             f"{self.hp.subgoal_interval}")
 
     def env_options(self, split: str = "train") -> dict[str, Any]:
         scenes = self.scenes if split == "train" else self.val_scenes

@@ -111,9 +111,9 @@ def _play(model, env_options, eps, seed, hp, greedy, values, on_episode, n, sigm
             target = torch.from_numpy(vec.targets).to(dev)
             starts = torch.from_numpy(vec.first & vec.active).to(dev)
             noise = None
-            if agent.foresi:  # η of a new episode comes first in its stream
+            if agent.foresi:  # η of a sub-goal comes before that step's action draw
                 noise = torch.zeros(n, agent.noise_width)
-                for i in np.flatnonzero(vec.first & vec.active):
+                for i in np.flatnonzero(agent.imagines(starts).cpu().numpy() & vec.active):
                     noise[i] = torch.randn(agent.noise_width, generator=streams[i])
             h, logits, _ = agent.step(f, target, starts, noise)
             if greedy:

@@ -13,7 +13,9 @@ which we read as a typesetting slip.
 Ablations (table 5.3): Ours-ATT trains f_w on the attention-weighted average of the
 episode's states instead of its state of maximal attention (`select_subgoal`'s
 "attended"); Ours-RND replaces f_w's output by tanh(s), s ~ N(0, 0.5 I)
-(`random_subgoal`), and η is added to it as to f_w's.
+(`random_subgoal`), and η is added to it as to f_w's; Ours-INT imagines a new sub-goal
+every few steps from that step's state, and f_w learns each from the state of maximal
+attention still ahead of it (`interval_subgoals`).
 """
 
 from __future__ import annotations
@@ -253,3 +255,17 @@ def select_subgoal(history: Tensor, alpha: Tensor, rule: str = "argmax") -> Tens
     if rule == "attended":
         return alpha.to(history.dtype) @ history
     raise ValueError(f"no sub-goal target under rule {rule!r}; targets: argmax, attended")
+
+
+def interval_subgoals(history: Tensor, alpha: Tensor, interval: int
+                      ) -> list[tuple[Tensor, Tensor]]:
+    """Ours-INT's f_w tuples from a successful episode's states s_0..s_T (T, dim) and the
+    final step's attention α (T,): for each step t = 0, k, 2k, ... (k = `interval`) at
+    which a sub-goal was imagined, (s_t, s_t*) with t* the step of maximal attention from
+    t on (Algorithm 1's rule over the part of the episode still ahead of s_t)."""
+    if interval < 1:
+        raise ValueError(f"interval must be at least 1, got {interval}")
+    if alpha.shape != history.shape[:1]:
+        raise ValueError(f"alpha {tuple(alpha.shape)} does not match history length")
+    return [(history[t], select_subgoal(history[t:], alpha[t:]))
+            for t in range(0, len(history), interval)]

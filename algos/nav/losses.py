@@ -28,6 +28,22 @@ class Values:
     """ForeSI: α [n, T, L] of every step over the sequence `states`."""
     states: torch.Tensor | None = None
     """ForeSI: [n, L, 512]: the episode history before the rollout, then the rollout."""
+    labels: torch.Tensor | None = None
+    """ForeSI: [n, L] the episode of each state of `states` (0: the one running at the
+    rollout's start)."""
+    valid: torch.Tensor | None = None
+    """ForeSI: [n, L] the state was played (not padding, not a waiting slot)."""
+    first: int = 0
+    """ForeSI: the index in `states` of the rollout's first step (the history's length)."""
+
+    def episode(self, env: int, t: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """ForeSI: the states of the episode that env `env` plays at rollout step `t`, from
+        its first to step t in time order (T_e, 512), and step t's attention over them
+        (T_e,): the states that attention may weigh (`AttentionCritic.attend`)."""
+        q = self.first + t
+        index = torch.arange(self.states.shape[1], device=self.states.device)
+        mine = (self.labels[env] == self.labels[env, q]) & self.valid[env] & (index <= q)
+        return self.states[env, mine], self.alpha[env, t, mine]
 
 
 def rollout_values(model, ro: Rollout, history=None) -> Values:
@@ -79,7 +95,7 @@ def _foresi_values(model, ro: Rollout, H, history) -> Values:
     for t, (rows, _, _) in ro.trunc.items():
         trunc[t, rows] = values[rows, T].detach()
     return Values(values[:, :T].T, trunc, values[:, T + 1].detach(), alpha[:, :T].detach(),
-                  states.detach())
+                  states.detach(), labels, valid, P)
 
 
 def gae(rewards: torch.Tensor, v: torch.Tensor, done: torch.Tensor, truncated: torch.Tensor,

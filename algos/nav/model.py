@@ -18,7 +18,9 @@ Method parts:
 - ``foresi``: the critic attends over the episode's past hidden states (eqs. 5.3-5.4); the
   actor also sees the imagined sub-goal I (eq. 5.6), made once per episode by f_w.
   ``foresi-att`` trains f_w on the attended average of the states instead (table 5.3's
-  Ours-ATT); ``foresi-rnd`` has no f_w and sees a random sub-goal (Ours-RND).
+  Ours-ATT); ``foresi-rnd`` has no f_w and sees a random sub-goal (Ours-RND);
+  ``foresi-int`` imagines a new sub-goal every ``A3CParams.subgoal_interval`` steps, from
+  that step's state (Ours-INT).
 - ``savn``: a learned loss drives inner SGD steps on the backbone and actor during the
   episode (eq. 4.1); the critic and the learned loss are never adapted.
 
@@ -46,7 +48,7 @@ from navsim.catalog import CATEGORIES, CATEGORY_INDEX
 from navsim.grid import ACTIONS
 
 METHODS = ("random", "a3c", "a3c-graph", "gve", "savn", "savn-gve", "foresi", "savn-foresi",
-           "foresi-att", "foresi-rnd")
+           "foresi-att", "foresi-rnd", "foresi-int")
 PARTS = {
     "random": frozenset(),
     "a3c": frozenset(),
@@ -58,12 +60,16 @@ PARTS = {
     "savn-foresi": frozenset({"savn", "foresi"}),
     "foresi-att": frozenset({"foresi"}),
     "foresi-rnd": frozenset({"foresi"}),
+    "foresi-int": frozenset({"foresi"}),
 }
 SUBGOAL_RULE = {"foresi-att": "attended", "foresi-rnd": "random"}
 """What f_w learns to imagine in ForeSI's ablations of table 5.3: the attention-weighted
 average of the states (Ours-ATT, `foresi.select_subgoal`) or nothing, a random sub-goal in
 f_w's place (Ours-RND, `foresi.random_subgoal`); every other ForeSI method imagines the
 state of maximal attention ("argmax", Algorithm 1)."""
+INTERVAL_METHODS = frozenset({"foresi-int"})
+"""ForeSI methods that imagine again every `A3CParams.subgoal_interval` steps (table 5.3's
+Ours-INT); the others imagine once, at the episode's first state."""
 N_ACTIONS = len(ACTIONS)
 NO_ACTION = N_ACTIONS  # the previous action at an episode's first step
 HIDDEN = 512

@@ -43,6 +43,7 @@ from algos.nav.eval import evaluate_model
 from algos.nav.foresi import (
     SubgoalBuffer,
     SuccessTracker,
+    interval_subgoals,
     noise_variance,
     select_subgoal,
     train_generator,
@@ -157,11 +158,15 @@ class RankActor:
                 "inner_steps": e.inner if agent.savn else math.nan,
                 "sigma2": agent.sigma2 if agent.foresi else math.nan})
             if agent.foresi and info["success"] and model.subgoal_rule != "random":
-                # Algorithm 1: ŝ = s_t*, t* = argmax α (Ours-ATT: Σ α_t s_t)
-                sub = select_subgoal(vals.states[e.end.env], vals.alpha[e.end.env, e.t],
-                                     model.subgoal_rule)
-                report.subgoals.append((e.s0.detach().cpu(), e.g.detach().cpu(),
-                                        sub.detach().cpu()))
+                g = e.g.detach().cpu()
+                if agent.interval:  # Ours-INT: one tuple per sub-goal it imagined
+                    states, alpha = vals.episode(e.end.env, e.t)
+                    report.subgoals += [(s.cpu(), g, sub.cpu()) for s, sub in
+                                        interval_subgoals(states, alpha, agent.interval)]
+                else:  # Algorithm 1: ŝ = s_t*, t* = argmax α (Ours-ATT: Σ α_t s_t)
+                    sub = select_subgoal(vals.states[e.end.env],
+                                         vals.alpha[e.end.env, e.t], model.subgoal_rule)
+                    report.subgoals.append((e.s0.detach().cpu(), g, sub.detach().cpu()))
         yield report
         if cfg.algorithm == "ppo":
             for logs, _ in steps:
@@ -341,16 +346,20 @@ class Learner:
             vals = [r.logs[key] for r in reports if key in r.logs]
             if vals:
                 logs[key] = float(np.mean(vals))
+        fits = []
+        learns = self.generator_optimizer is not None  # Ours-RND has no f_w to buffer for
         for r in reports:
-            for s in r.subgoals:
-                if not self.buffer.full:
-                    self.buffer.add(*s)
+            for s in r.subgoals if learns else ():
+                self.buffer.add(*s)
+                if self.buffer.full:  # Algorithm 1: train on M as soon as it is full, empty it
+                    fits.append(train_generator(self.model.generator, self.generator_optimizer,
+                                                self.buffer.drain(),
+                                                self.cfg.hp.generator_epochs))
             for e in r.episodes:
                 self.tracker.add(bool(e["success"]))
-        if self.generator_optimizer is not None and self.buffer.full:
-            before, after = train_generator(self.model.generator, self.generator_optimizer,
-                                            self.buffer.drain(), self.cfg.hp.generator_epochs)
-            logs["generator_loss"], logs["generator_fit"] = before, after
+        if fits:
+            logs["generator_loss"] = float(np.mean([before for before, _ in fits]))
+            logs["generator_fit"] = float(np.mean([after for _, after in fits]))
         return logs
 
 

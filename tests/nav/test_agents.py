@@ -577,19 +577,19 @@ def test_foresi_rnd_sees_a_random_subgoal_that_ignores_the_episode():
     assert (subgoals["foresi"][0] - subgoals["foresi"][1]).abs().max() > 1e-3
 
 
-def test_foresi_att_buffers_the_attended_average_of_each_success(world, monkeypatch):
-    """Ours-ATT through the learner's own rollout: each success of a process's rollout
-    reaches f_w's buffer as Σ_t α_t s_t over its episode's states, not as one of them
-    (plain ForeSI's Algorithm 1 target)."""
+def _successes_buffered(world, monkeypatch, method, **kw):
+    """Three rollouts of 4 steps of one learner process on two corridors in which env 0
+    succeeds twice (Stop at steps 6 and 11, episodes of 7 and 5 states): (model, env 0's
+    two episodes' states (T, 512) each, the f_w tuples the rollouts' reports carried)."""
     from algos.nav import train as train_module
 
     torch.manual_seed(4)
-    cfg = tiny(world, "foresi-att", envs=2, rollout=4)
-    model = NavNet("foresi-att", None, (8,))
+    cfg = tiny(world, method, envs=2, rollout=4, **kw)
+    model = NavNet(method, None, (8,))
     actor = train_module.RankActor(train_module.RankSpec(cfg, 0, 0), model)
     actor.vec = Corridor(2, length=3, max_steps=7)
     actor.history = EpisodeHistory(2, 8, 512, "cpu")
-    _scripted(monkeypatch, {(t, 0): 5 for t in (6, 11)})  # env 0 succeeds twice
+    _scripted(monkeypatch, {(t, 0): 5 for t in (6, 11)})
     hidden, subgoals = [[], []], []
     real_collect = train_module.collect
 
@@ -606,13 +606,124 @@ def test_foresi_att_buffers_the_attended_average_of_each_success(world, monkeypa
     for _ in range(3):
         for report in actor.gradients():
             subgoals += report.subgoals
+    return model, [torch.stack(h) for h in hidden[0][:2]], subgoals
+
+
+def test_foresi_att_buffers_the_attended_average_of_each_success(world, monkeypatch):
+    """Ours-ATT through the learner's own rollout: each success of a process's rollout
+    reaches f_w's buffer as Σ_t α_t s_t over its episode's states, not as one of them
+    (plain ForeSI's Algorithm 1 target)."""
+    model, episodes, subgoals = _successes_buffered(world, monkeypatch, "foresi-att")
     assert len(subgoals) == 2
-    episodes = [torch.stack(h) for h in hidden[0][:2]]  # env 0's two successful episodes
     for (s0, _, sub), H in zip(subgoals, episodes, strict=True):
         alpha = model.attention.forward_all(H)[1][-1].detach()
         torch.testing.assert_close(sub, alpha @ H)
         torch.testing.assert_close(s0, H[0])
         assert (H - sub).abs().amax(1).min() > 1e-3  # no single state of the episode
+
+
+def test_foresi_int_imagines_every_interval_from_that_steps_state():
+    """Table 5.3's Ours-INT: a sub-goal at each episode's steps 0, k, 2k, ..., each
+    f_w([s_t : g]) + η from that step's state s_t, held in between; a new episode starts
+    the count again. `imagines` names those envs before the step (evaluation draws their
+    η from their own streams), and plain ForeSI imagines once per episode."""
+    torch.manual_seed(3)
+    model = NavNet("foresi-int", None, (8,))
+    k = 3
+    agent = Agent(model, 2, A3CParams(subgoal_interval=k), train=True, sigma2=0.25)
+    plain = Agent(NavNet("foresi", None, (8,)), 2, A3CParams(subgoal_interval=k), train=True)
+    assert agent.interval == k and plain.interval == 0
+    g = torch.Generator().manual_seed(5)
+    targets = torch.tensor([3, 7])
+    # env 1 starts a new episode at step 4, so its sub-goals fall on steps 0, 3, 4 and 7
+    starts = {0: [True, True], 4: [False, True]}
+    expected_due = {0: [1, 1], 3: [1, 1], 4: [0, 1], 6: [1, 0], 7: [0, 1]}
+    made, first = {0: [], 1: []}, {}
+    for t in range(9):
+        st = torch.tensor(starts.get(t, [False, False]))
+        due = agent.imagines(st)
+        assert due.tolist() == [bool(x) for x in expected_due.get(t, [0, 0])], t
+        assert plain.imagines(st).tolist() == st.tolist()
+        noise = torch.randn(2, 512, generator=g)
+        before = agent.subgoal.clone()
+        h, _, _ = agent.step(torch.randn(2, 8, generator=g), targets, st, noise)
+        for e in range(2):
+            if due[e]:
+                with torch.no_grad():
+                    want = model.generator(h[e:e + 1].detach(),
+                                           model.word_vectors(targets[e:e + 1])) \
+                        + 0.5 * noise[e:e + 1]
+                torch.testing.assert_close(agent.subgoal[e:e + 1], want)
+                made[e].append(t)
+                if st[e]:
+                    first[e] = h[e].detach().clone()
+            else:
+                assert torch.equal(agent.subgoal[e], before[e])
+    assert made == {0: [0, 3, 6], 1: [0, 3, 4, 7]}
+    # the buffer's s_0 and g stay the episode's first state and target: only a start
+    # writes them, not the later sub-goals
+    for e in range(2):
+        torch.testing.assert_close(agent.s0[e], first[e])
+    with torch.no_grad():
+        torch.testing.assert_close(agent.g, model.word_vectors(targets))
+
+
+def test_foresi_int_buffers_one_tuple_per_subgoal_with_the_attention_ahead(world, monkeypatch):
+    """Ours-INT through the learner's own rollout: each success of a process's rollout
+    gives f_w one tuple per sub-goal the episode imagined (steps 0, k, 2k, ...), each
+    (s_t, g, s_t*) with t* the state of maximal final-step attention at or after t, over
+    episodes that cross rollout boundaries."""
+    k = 3
+    model, episodes, subgoals = _successes_buffered(world, monkeypatch, "foresi-int",
+                                                    hp=A3CParams(subgoal_interval=k))
+    anchors = [(i, t) for i, H in enumerate(episodes) for t in range(0, len(H), k)]
+    assert [len(H) for H in episodes] == [7, 5] and len(subgoals) == len(anchors) == 5
+    ahead = []
+    for (s, g, sub), (i, t) in zip(subgoals, anchors, strict=True):
+        H = episodes[i]
+        alpha = model.attention.forward_all(H)[1][-1].detach()
+        star = t + int(alpha[t:].argmax())
+        torch.testing.assert_close(s, H[t])
+        torch.testing.assert_close(sub, H[star])
+        torch.testing.assert_close(g, model.word_vectors(torch.tensor([3]))[0].detach())
+        ahead.append(star)
+    assert all(star >= t for star, (_, t) in zip(ahead, anchors, strict=True))
+
+
+
+def test_f_w_trains_each_time_its_buffer_fills_and_keeps_every_tuple(world, monkeypatch):
+    """Algorithm 1: M is trained on and emptied as soon as it holds M_max tuples, so an
+    update that brings more than fits (ten tuples, M_max = 4) trains twice, on its first
+    eight tuples in order, and keeps the last two for the next update; none is lost."""
+    from algos.nav import train as train_module
+
+    fitted = []
+
+    def train_generator(gen, optimizer, batch, epochs):
+        assert gen is learner.model.generator and optimizer is learner.generator_optimizer
+        assert epochs == A3CParams().generator_epochs
+        fitted.append(batch[2][:, 0].tolist())
+        return float(len(fitted)), 0.1 * len(fitted)  # each fit its own losses
+
+    monkeypatch.setattr(train_module, "train_generator", train_generator)
+    learner = train_module.Learner(tiny(world, "foresi", hp=A3CParams(buffer_size=4)))
+
+    def tuple_(k):  # (s_0, g, ŝ) with ŝ marked k
+        return torch.zeros(512), torch.zeros(512), torch.full((512,), float(k))
+
+    reports = [train_module.Report(0, subgoals=[tuple_(k) for k in range(6)]),
+               train_module.Report(0, subgoals=[tuple_(k) for k in range(6, 10)])]
+    logs = learner.step(reports)
+    assert fitted == [[0, 1, 2, 3], [4, 5, 6, 7]]
+    assert len(learner.buffer) == 2
+    # the update logs the mean of its two fits' losses
+    assert logs["generator_loss"] == pytest.approx(1.5)
+    assert logs["generator_fit"] == pytest.approx(0.15)
+    logs = learner.step([train_module.Report(0, subgoals=[tuple_(10), tuple_(11)])])
+    assert fitted[-1] == [8, 9, 10, 11] and len(learner.buffer) == 0
+    assert (logs["generator_loss"], logs["generator_fit"]) == pytest.approx((3, 0.3))
+    logs = learner.step([train_module.Report(0, subgoals=[tuple_(12)])])
+    assert "generator_loss" not in logs and len(learner.buffer) == 1  # no fit: nothing said
 
 
 # ---- runs -------------------------------------------------------------------------------
@@ -838,6 +949,10 @@ def test_cli_errors_are_one_line_and_write_nothing(oih, world, tmp_path):
                       ([*cache, "--start-rule", "near"], "unknown start rule"),
                       ([*cache, "--dropout", "1.5"], "dropout must be within [0, 1)"),
                       ([*cache, "--sigma2-max", "-0.1"], "sigma2 max must not be negative"),
+                      ([*cache, "--method", "foresi-int", "--subgoal-interval", "0"],
+                       "sub-goal interval must be a positive"),
+                      ([*cache, "--method", "foresi", "--subgoal-interval", "3"],
+                       "--subgoal-interval is foresi-int's setting"),
                       ([*cache, "--ppo-clip", "0"], "ppo clip must be positive"),
                       ([*cache, "--ppo-epochs", "0"], "ppo epochs must be positive")):
         res = oih("nav", "train", "--out", str(out), *args)
@@ -903,21 +1018,42 @@ def test_value_error_compares_the_critic_with_realised_returns(world, tmp_path):
                     "latest", scenes=(26,))
 
 
-def test_evaluation_rows_do_not_depend_on_the_batch(world, tmp_path):
+def test_evaluation_rows_do_not_depend_on_the_batch(world, tmp_path, monkeypatch):
     """The fixed episodes give the same rows whether 1 or 3 run at once (each episode
     samples from its own stream), SAVN's test-time adaptation, ForeSI's noise and Ours-RND's
-    sub-goal included."""
+    sub-goal included; Ours-INT's later sub-goals get η from their episode's stream too."""
     from algos.nav.eval import evaluate_model
 
-    for method in ("savn", "foresi", "foresi-rnd"):
-        run = train(tiny(world, method, val_every=0), tmp_path / method)
+    etas = []
+    real_imagine = Agent._imagine
+
+    def imagine(self, due, starts, target, noise):  # η of every sub-goal evaluation imagined
+        if noise is not None:  # training draws its own
+            etas.append(noise[due.nonzero().squeeze(1), :512].clone())
+        return real_imagine(self, due, starts, target, noise)
+
+    monkeypatch.setattr(Agent, "_imagine", imagine)
+    for method in ("savn", "foresi", "foresi-rnd", "foresi-int"):
+        hp = A3CParams(subgoal_interval=2)  # foresi-int: sub-goals within short episodes
+        run = train(tiny(world, method, val_every=0, hp=hp), tmp_path / method)
         model, cfg, _ = load_run_model(run.path, "latest")
         options = {**cfg.env_options("test"), "scenes": (26,)}
+        etas.clear()
         rows = [evaluate_model(model, options, 4, seed=0, hp=cfg.hp, envs=k, sigma2=0.5)
                 for k in (1, 3)]
         keys = ["episode", "success", "steps", "return"]
         assert [{k: r[k] for k in keys} for r in rows[0]] == \
             [{k: r[k] for k in keys} for r in rows[1]]
+        if "foresi" in method:
+            # every sub-goal of a played episode has its η (the slots left idle at the end
+            # of the 3-env run imagine too, with none): one per episode, or one every 2
+            # of its steps
+            drawn = int((torch.cat(etas).abs().amax(1) > 0).sum())
+            per = [math.ceil(r["steps"] / 2) if method == "foresi-int" else 1
+                   for r in rows[0]]
+            assert drawn == 2 * sum(per), (method, drawn, per)
+            if method == "foresi-int":
+                assert sum(per) > len(rows[0])  # some episode imagined again
 
 
 @pytest.mark.slow
