@@ -6,7 +6,9 @@
   frames.
 - `training_figures`: both for the training runs `reports.runs.find_runs` found.
 - `value_error_figure`: value_error.csv files (`oih nav value-error`), thesis figure 4.3.
-- `plot_bands`: the panels of mean ± std bands the training curves are drawn with.
+- `plot_bands`: the panels of mean ± std bands the training curves are drawn with: solid
+  with its band where every seed has a value, dotted where only some have (before a late
+  seed's first value or after an early seed's last; `seed_band`).
 
 A drive line is one method under one set of training settings
 (`reports.runs.training_settings`, without the budget: a longer run is the same curve,
@@ -21,6 +23,7 @@ average. Rows whose metric is NaN (no episode ended in that update) are dropped 
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -71,6 +74,16 @@ def plot_curves(run_dirs: Iterable[str | Path], out: str | Path,
     return plot_bands(data, out, "agent-steps", metric.replace("_", " "), smooth, points)
 
 
+def seed_band(curves: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and std over seeds (rows of `curves`, NaN where a seed has no value) per grid
+    point, and where every seed has one. Where only some do, mean and std are those
+    seeds'; NaN where none does."""
+    with warnings.catch_warnings():  # a point no seed reaches is NaN, said or not
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean, std = np.nanmean(curves, axis=0), np.nanstd(curves, axis=0)
+    return mean, std, ~np.isnan(curves).any(axis=0)
+
+
 def plot_bands(data: pd.DataFrame, out: str | Path, xlabel: str, ylabel: str,
                smooth: int = 3, points: int = 60) -> Path:
     """Panels of mean ± std bands over seeds: ``data`` has panel, method, seed, x, value."""
@@ -92,12 +105,18 @@ def plot_bands(data: pd.DataFrame, out: str | Path, xlabel: str, ylabel: str,
                 v = run["value"].rolling(smooth, center=True, min_periods=1).mean()
                 y = np.interp(grid, run["x"], v, left=np.nan, right=np.nan)
                 curves.append(y)
-            arr = np.vstack(curves)
-            mean = np.nanmean(arr, axis=0)
-            std = np.nanstd(arr, axis=0) if len(curves) > 1 else np.zeros_like(mean)
+            mean, std, every = seed_band(np.vstack(curves))
             label = f"{method} ({len(curves)} seed{'s' if len(curves) > 1 else ''})"
-            line, = ax.plot(grid, mean, label=label)
-            ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+            line, = ax.plot(grid, np.where(every, mean, np.nan), label=label)
+            # where only some seeds have a value (one has not begun or has ended): their
+            # mean, dotted, without a band (the mean of fewer seeds jumps where one drops out)
+            some = ~every & ~np.isnan(mean)
+            if some.any():
+                near = np.convolve(some.astype(int), [1, 1, 1], "same") > 0
+                edge = some | (near & every)  # joined to the solid part
+                ax.plot(grid, np.where(edge, mean, np.nan), ":", color=line.get_color())
+            ax.fill_between(grid, mean - std, mean + std, where=every, color=line.get_color(),
+                            alpha=0.2)
         ax.set_title(str(panel))
         ax.set_xlabel(xlabel)
         # 200k, 1.5M: frames and agent-steps run to millions, whose plain ticks collide

@@ -53,6 +53,9 @@ LEGACY_SETTINGS = {"features": "pooled"}
 PART_SETTINGS = {"savn": ("hp.savn_",),
                  "foresi": ("hp.sigma2_max", "hp.buffer_size", "hp.generator_")}
 """A method part -> the prefixes of the settings only it reads."""
+METHOD_SETTINGS = {"hp.subgoal_interval": ("foresi-int",)}
+"""A setting -> the only methods that read it (Ours-INT's interval): own settings of those,
+moot for every other method."""
 LABELS = {"budget": "budget", "workers": "learners", "envs": "envs", "rollout": "rollout",
           "algorithm": "algorithm", "features": "features", "encoder": "encoder",
           "lr": "lr", "grad_clip": "grad clip", "precision": "precision",
@@ -114,6 +117,10 @@ def training_settings(config: dict[str, Any], meta: dict[str, Any]
     parts = _parts(method)
     shared, own = {}, {}
     for key, value in flat.items():
+        if key in METHOD_SETTINGS:
+            if method in METHOD_SETTINGS[key]:
+                own[key] = _text(value)
+            continue
         part = next((p for p, prefixes in PART_SETTINGS.items() if key.startswith(prefixes)),
                     None)
         if part is not None:

@@ -226,6 +226,19 @@ class ResultTable:
                 ".html": self.to_html}[suffix.lower()]()
 
 
+def _matches(ours, theirs, protocol: dict | None = None) -> bool:
+    """A key cell of ours equals the thesis row's; with a `protocol`, also a variant of the
+    method whose label names only the protocol's values ("foresi (hp.sigma2_max 0.9)")."""
+    ours, theirs = str(ours), str(theirs)
+    if ours == theirs or not protocol:
+        return ours == theirs
+    base, sep, said = ours.partition(" (")
+    if base != theirs or not sep or not said.endswith(")"):
+        return False
+    pairs = [part.rsplit(" ", 1) for part in said[:-1].split(", ")]
+    return all(len(p) == 2 and str(protocol.get(p[0])) == p[1] for p in pairs)
+
+
 def _thesis_mean(text: str) -> float:
     found = re.match(r"\s*(-?[0-9.]+)", text or "")
     return float(found.group(1)) if found else float("nan")
@@ -250,8 +263,9 @@ def thesis_numbers() -> dict:
 
 
 def add_thesis(table: ResultTable, thesis_id: str, data: dict | None = None) -> ResultTable:
-    """Put the thesis' cells of `thesis_id` beside ours, for rows whose keys match
-    (`data`: the entries to use instead of the shipped thesis_numbers.yaml)."""
+    """Put the thesis' cells of `thesis_id` beside ours, for rows whose keys match (a
+    method's variant matches when its label names only the entry's `protocol` values;
+    `data`: the entries to use instead of the shipped thesis_numbers.yaml)."""
     data = thesis_numbers() if data is None else data
     if thesis_id not in data:
         raise ValueError(f"unknown thesis table {thesis_id!r}; valid: {', '.join(data)}")
@@ -260,6 +274,7 @@ def add_thesis(table: ResultTable, thesis_id: str, data: dict | None = None) -> 
     percent = entry.get("unit") == "percent"
     lowered = {c.lower(): c for c in table.keys.columns}
     matched: set[int] = set()
+    protocol = entry.get("protocol") or {}
     for col, key in entry["columns"].items():
         metric = by_key.get(key)
         if metric is None:
@@ -270,7 +285,8 @@ def add_thesis(table: ResultTable, thesis_id: str, data: dict | None = None) -> 
             cell = ""
             for i, trow in enumerate(entry["rows"]):
                 match = trow.get("match")
-                if match and all(str(row.get(lowered.get(k, k), "")) == str(v)
+                if match and all(_matches(row.get(lowered.get(k, k), ""), v,
+                                          protocol if k == "method" else None)
                                  for k, v in match.items()):
                     cell = str(trow["values"].get(col, ""))
                     matched.add(i)

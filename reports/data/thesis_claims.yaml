@@ -46,10 +46,13 @@ table-5-3:
   # information (above a random one, Ours-RND, which falls below the baseline) and a
   # single sub-goal beats the attended average of the states (Ours-ATT, itself a little
   # above the baseline). The thesis ran them on A3C+ORG in its second setup; here they are
-  # tested on whatever setup and backbone the runs share (A3C's: foresi-rnd, foresi-att).
-  # The last two claims are the text's, on gaps of 0.1 and 0.5 SR points in the thesis
-  # (65.4 / 65.3 / 64.8): a replication that misses them says little.
-  source: "thesis table 5.3: ForeSI > Ours-ATT > baseline > Ours-RND (SR)"
+  # tested on whatever setup and backbone the runs share (A3C's: foresi-rnd, foresi-att,
+  # foresi-int). Sub-goals imagined at intervals (Ours-INT) "lead to a performance
+  # degradation": below ForeSI in SR and SPL, and below the baseline in SR (63.8 against
+  # 65.3; its SPL, 37.78, is above the baseline's 37.5, so that is not claimed).
+  # The claims of ATT > baseline > RND are the text's, on gaps of 0.1 and 0.5 SR points in
+  # the thesis (65.4 / 65.3 / 64.8): a replication that misses them says little.
+  source: "thesis table 5.3: ForeSI > Ours-ATT > baseline > Ours-RND, and ForeSI and the baseline > Ours-INT (SR)"
   context: [split, setup, starts, rooms, training, evaluation]
   match: {split: test}
   claims:
@@ -59,6 +62,9 @@ table-5-3:
     - {metric: SPL, a: foresi, direction: greater, b: foresi-att}
     - {metric: SR, a: foresi-att, direction: greater, b: a3c}
     - {metric: SR, a: a3c, direction: greater, b: foresi-rnd}
+    - {metric: SR, a: foresi, direction: greater, b: foresi-int}
+    - {metric: SPL, a: foresi, direction: greater, b: foresi-int}
+    - {metric: SR, a: a3c, direction: greater, b: foresi-int}
 
 table-6-1:
   source: "thesis table 6.1: NePO's CV, success and safety better than IPPO's and CoPO's"

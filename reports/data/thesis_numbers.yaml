@@ -6,10 +6,18 @@
 # match). Rows with `match: null` have no counterpart in oih and are listed under the table.
 # `columns` maps the thesis' column names to our metric keys; `unit: percent` marks
 # tables whose numbers are percentages where ours are fractions.
+# `protocol` (nav) gives the thesis' values of the settings a method's variants can differ
+# in (`reports.nav_settings`' own settings, as the variant's label says them): a variant
+# row ("foresi (hp.sigma2_max 0.9)") matches its method's thesis row when every setting
+# its label names has the thesis' value, and no other variant does. These are the
+# trainer's defaults (ForeSI's noise ceiling, buffer and f_w schedule; SAVN's inner steps).
 
 table-4-1:
   source: "thesis table 4.1 (chapter 4, test set, AI2-THOR, setup 1)"
   world: nav
+  protocol: &nav_protocol {hp.sigma2_max: "0.9", hp.buffer_size: "32",
+                           hp.generator_epochs: "5", hp.generator_lr: "0.001",
+                           hp.savn_interval: "6", hp.savn_steps: "4", hp.savn_lr: "0.0001"}
   columns: {SPL: SPL, Success: SR, "SPL >5": "SPL>5", "Success >5": "SR>5"}
   rows:
     - {label: Random, match: {method: random, split: test, setup: "1", starts: uniform, rooms: all},
@@ -32,6 +40,7 @@ table-4-1:
 table-5-1:
   source: "thesis table 5.1 (chapter 5, test set, AI2-THOR)"
   world: nav
+  protocol: *nav_protocol
   columns: {SPL: SPL, SR: SR, "SPL>5": "SPL>5", "SR>5": "SR>5"}
   rows:
     - {label: "A3C [115] (first setup)", match: {method: a3c, split: test, setup: "1", starts: uniform, rooms: all},
@@ -52,6 +61,7 @@ table-5-3:
   # detector graph is not built here), so every row stands alone
   source: "thesis table 5.3 (chapter 5, ablations on A3C+ORG, second setup, test set, AI2-THOR)"
   world: nav
+  protocol: *nav_protocol
   columns: {SPL: SPL, SR: SR}
   rows:
     - {label: "A3C+ORG [23]", match: null, values: {SPL: "37.5", SR: "65.3"}}

@@ -122,6 +122,38 @@ def test_nav_table_with_thesis_table_4_1(tmp_path):
                           "far a3c": ""}
 
 
+def test_a_variant_at_the_thesis_protocol_keeps_its_thesis_numbers(tmp_path):
+    """Two ForeSI variants, trained with eq 5.7's noise ceiling at the thesis' 0.9 and at 0:
+    each is its own row, and only the thesis' variant has table 5.1's ForeSI numbers
+    beside it. The protocol is the trainer's own defaults."""
+    from dataclasses import asdict
+
+    from algos.nav.config import A3CParams
+    from reports.result_table import thesis_numbers
+    from reports.runs import _flatten, _text
+
+    for name, sigma2_max, won in (("noisy", 0.9, 1), ("clean", 0.0, 2)):
+        train = RunDir.create(tmp_path / name, world="nav", command="nav train", seed=0,
+                              config={"method": "foresi", "setup": 1, "start_rule": "uniform",
+                                      "hp": {"sigma2_max": sigma2_max}})
+        train.set_status("complete")
+        run = RunDir.create(tmp_path / name / "eval" / "test", world="nav", command="nav eval",
+                            seed=0, config={"method": "foresi", "env": {
+                                "split": "test", "setup": 1, "start_rule": "uniform"}})
+        run.append_rows("episodes.csv", [
+            {"episode": i, "room_type": "kitchen", "success": int(i < won),
+             "spl": 0.5 * (i < won), "shortest_path": 6} for i in range(4)])
+        run.set_status("complete")
+    table = add_thesis(nav_result_table(find_runs([tmp_path]).table["nav"]), "table-5-1")
+    thesis_sr = dict(zip(table.keys["Method"], table.thesis["SR (thesis)"], strict=True))
+    assert thesis_sr == {"foresi (hp.sigma2_max 0.9)": "36.80 ± 1.1",
+                         "foresi (hp.sigma2_max 0)": ""}
+    defaults = {k: _text(v) for k, v in _flatten({"hp": asdict(A3CParams())}).items()}
+    for entry in thesis_numbers().values():
+        for key, value in (entry.get("protocol") or {}).items():
+            assert defaults[key] == value, key
+
+
 def _chromium() -> str | None:
     if Path(CHROMIUM).exists():
         return CHROMIUM

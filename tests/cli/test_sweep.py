@@ -124,7 +124,7 @@ def test_nav_savn_preset_runs_savns_family_on_the_equal_frames_protocol():
         (m, s) for m in ("a3c", "foresi", "savn", "savn-gve", "savn-foresi", "foresi-att",
                          "foresi-rnd")
         for s in (0, 1, 2)} | {(m, s) for m in ("a3c", "foresi", "foresi-att", "foresi-rnd")
-                                for s in (3, 4)}
+                                for s in (3, 4)} | {("foresi-int", s) for s in range(5)}
     assert {t.values["budget"] for t in learned} == {"300000frames"}
     for trial in learned:
         method, seed = trial.values["method"], trial.values["seed"]
@@ -155,6 +155,24 @@ def test_nav_foresi_clean_preset_is_nav_savns_foresi_without_noise():
         assert train.args[-2:] == named[0][-2:] == ["--out", f"/r/foresi-s{seed}"]
         assert train.args[:-2] == [*named[0][:-2], "--sigma2-max", "0"]
         assert [s.args for s in rest] == named[1:]
+
+
+def test_nav_ablations_setup2_preset_is_nav_savns_ablations_in_setup_2():
+    """Table 5.3 in setup 2: A3C, ForeSI and its three ablations, seeds 0-4, whose steps are
+    nav-savn's trials of the same method and seed with `--setup 2`: the success distance
+    is all that differs. Seeds come whole, one after another."""
+    s2 = plan(load_preset("nav-ablations-setup2", "full"), "/r")
+    savn = {t.name: t for t in plan(load_preset("nav-savn", "full"), "/r")}
+    methods = ("a3c", "foresi", "foresi-att", "foresi-rnd", "foresi-int")
+    assert [t.name for t in s2] == [f"{m}-s{s}" for s in range(5) for m in methods]
+    for trial in s2:
+        method, seed = trial.values["method"], trial.values["seed"]
+        twin = savn[f"{method}-b300000frames-s{seed}"]
+        named = [[{"1": "2"}.get(a, a) if i and s.args[i - 1] == "--setup" else
+                  a.replace(twin.name, trial.name) for i, a in enumerate(s.args)]
+                 for s in twin.steps]
+        assert [s.args for s in trial.steps] == named
+        assert trial.steps[0].args[trial.steps[0].args.index("--setup") + 1] == "2"
 
 
 def test_dry_run_lists_the_grid_and_runs_nothing(oih, tmp_path):

@@ -703,6 +703,43 @@ def test_training_curves_figure(tmp_path, monkeypatch):
     np.testing.assert_allclose(y, x / 100)  # one seed: a band of zero width on its line
 
 
+def test_curves_of_seeds_that_end_apart_go_dotted_where_some_have_ended(tmp_path, monkeypatch):
+    """Seeds whose records end at different steps: the solid mean and its band stop where
+    the first seed ends; beyond it the mean of the seeds left is dotted, so the mean of
+    fewer seeds is not drawn as the same curve (it jumps where a seed drops out)."""
+    from matplotlib.figure import Figure
+
+    from reports.curves import plot_curves, seed_band
+    from reports.records import RunDir
+
+    dirs = []
+    for seed, last in ((0, 3), (1, 5)):  # seed 0 ends at step 300, seed 1 at 500
+        run = RunDir.create(tmp_path / f"s{seed}", world="drive", command="drive train",
+                            config={"scenario": "t-intersection", "method": "ippo"},
+                            seed=seed)
+        run.append_rows("progress.csv", [{"steps": 100 * k, "episode_return": 10 * seed + k}
+                                         for k in range(1, last + 1)])
+        dirs.append(run.path)
+    drawn = []
+    real_savefig = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig",
+                        lambda fig, *a, **k: (drawn.append(fig), real_savefig(fig, *a, **k)))
+    plot_curves(dirs, tmp_path / "curves.png", smooth=1, points=5)
+    (ax,) = drawn[0].axes
+    solid, dotted = ax.get_lines()
+    assert solid.get_label() == "ippo (2 seeds)" and dotted.get_linestyle() == ":"
+    np.testing.assert_allclose(solid.get_xdata(), [100, 200, 300, 400, 500])
+    # both seeds to step 300 (means 6, 7, 8), then seed 1 alone (14, 15), joined at 300
+    np.testing.assert_allclose(solid.get_ydata(), [6, 7, 8, np.nan, np.nan])
+    np.testing.assert_allclose(dotted.get_ydata(), [np.nan, np.nan, 8, 14, 15])
+    (band,) = ax.collections
+    assert band.get_paths()[0].vertices[:, 0].max() == 300  # no band past the first end
+    mean, std, every = seed_band(np.array([[1.0, 2.0, np.nan], [3.0, np.nan, np.nan]]))
+    np.testing.assert_allclose(mean, [2, 2, np.nan])
+    np.testing.assert_allclose(std, [1, 0, np.nan])
+    assert every.tolist() == [True, False, False]
+
+
 def test_same_seed_same_records(tmp_path):
     cfg = TrainConfig(method="copo", steps=1024, workers=0, seed=7, **SMALL)
     a, b = train(cfg, tmp_path / "a"), train(cfg, tmp_path / "b")

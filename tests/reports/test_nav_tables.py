@@ -329,3 +329,21 @@ def test_the_committed_nav_records_pool_their_seeds_and_only_them():
     for (_folder, _method), group in learned.groupby(["folder", "method"]):
         assert group.groupby(keys).ngroups == 1, group["source"].tolist()
     assert set(per_run[per_run.method == "random"].training) == {""}
+
+
+def test_the_subgoal_interval_is_ours_int_s_own_setting_only():
+    """`hp.subgoal_interval` changes what foresi-int learns and nothing else: two foresi-int
+    runs that differ in it are variants, a foresi run's value is moot (no variant, and the
+    thesis' protocol still matches it)."""
+    from reports.nav_settings import training_settings
+
+    def own(method, interval):
+        config = {"method": method, "hp": {"sigma2_max": 0.9, "subgoal_interval": interval}}
+        shared, mine = training_settings(config, {})
+        assert "hp.subgoal_interval" not in shared
+        return mine
+
+    assert own("foresi-int", 3) == {"hp.sigma2_max": "0.9", "hp.subgoal_interval": "3"}
+    assert own("foresi-int", 3) != own("foresi-int", 5)
+    assert own("foresi", 3) == own("foresi", 5) == {"hp.sigma2_max": "0.9"}
+    assert own("a3c", 3) == {}
