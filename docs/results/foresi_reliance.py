@@ -3,7 +3,7 @@
 The actor of `foresi` sees I = f_w([s_0 : g]) + η, η ~ N(0, σ² I) (eq 5.6), σ² = max(0.9 −
 ρ, 0) from the training success rate ρ (eq 5.7). With ρ near 0.2–0.3 the noise has a
 variance of 0.6–0.7, against f_w's output in (−1, 1): the policy may have learnt to ignore
-I. This script evaluates each trained run's checkpoint (`foresi`, `foresi-att`,
+I. This script evaluates each trained run's checkpoint (`foresi`, `foresi-att`, `foresi-int`,
 `savn-foresi`) on the same fixed test episodes under three inputs:
 
 - ``trained``: I as in training and in `oih nav eval` (f_w's output plus η of the
@@ -35,7 +35,7 @@ from algos.nav.config import A3CParams
 from algos.nav.eval import evaluate_model, load_run_model
 
 INPUTS = ("trained", "noise-free", "random")
-METHODS = ("foresi", "foresi-att", "savn-foresi")
+METHODS = ("foresi", "foresi-att", "foresi-int", "savn-foresi")
 
 
 def evaluate_inputs(run: Path) -> list[dict]:
@@ -101,9 +101,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("root", type=Path, help="a sweep root holding ForeSI training runs")
     ap.add_argument("--out", type=Path, required=True, help="CSV of SR and SPL per run and input")
+    ap.add_argument("--methods", default=",".join(METHODS),
+                    help="comma-separated, of " + ", ".join(METHODS) + " (default: all)")
     args = ap.parse_args()
+    methods = args.methods.split(",")
+    if not set(methods) <= set(METHODS):
+        sys.exit(f"unknown method in {args.methods!r}; valid: {', '.join(METHODS)}")
     # trials are named method-b<budget>-s<seed>, or method-s<seed> when one budget is swept
-    runs = sorted(d for m in METHODS for pattern in (f"{m}-b*-s[0-9]*", f"{m}-s[0-9]*")
+    runs = sorted(d for m in methods for pattern in (f"{m}-b*-s[0-9]*", f"{m}-s[0-9]*")
                   for d in args.root.glob(pattern) if (d / "checkpoints").is_dir())
     if not runs:
         sys.exit(f"no ForeSI runs with checkpoints under {args.root}")

@@ -7,7 +7,7 @@
 # its ordering: `oih report value-error`; curves: `oih report curves`. The page is built
 # from the committed records (RECORDS), so it can be remade without the checkpoints.
 # Hand-written notes: nav_notes.md, nav_frames_notes.md, nav_graph_notes.md,
-# nav_savn_notes.md.
+# nav_savn_notes.md, nav_ablations_s2_notes.md.
 set -euo pipefail
 RECORDS=${RECORDS:-docs/results/nav-records}
 # the nav-frames sweep (every learned run 600,000 frames), when its records are there:
@@ -27,6 +27,10 @@ SAVN=${SAVN:-docs/results/nav-records-savn}
 #   oih sweep nav-foresi-clean --scale full --out runs/nav-foresi-clean
 #   bash docs/results/export_records.sh runs/nav-foresi-clean docs/results/nav-records-foresi-clean
 CLEAN=${CLEAN:-docs/results/nav-records-foresi-clean}
+# the nav-ablations-setup2 sweep (table 5.3 in setup 2: A3C, ForeSI and its ablations):
+#   oih sweep nav-ablations-setup2 --scale full --out runs/nav-ablations-s2
+#   bash docs/results/export_records.sh runs/nav-ablations-s2 docs/results/nav-records-ablations-s2
+S2=${S2:-docs/results/nav-records-ablations-s2}
 DOC=docs/results/nav.md
 # a trial is method-b<budget>-s<seed>, or method-s<seed> in a sweep of one budget
 evals_in() { root=$1; shift; for m in "$@"; do
@@ -58,8 +62,12 @@ if [ -d "$SAVN" ]; then
     --out docs/results/nav_value_error_savn.png | tail -n +2)
   oih report curves $(trains_in "$SAVN" a3c foresi savn savn-gve savn-foresi) --metric val_sr \
     --x frames --out docs/results/nav_val_frames_savn.png >/dev/null
-  oih report curves $(trains_in "$SAVN" a3c foresi foresi-att foresi-rnd) --metric val_sr \
+  oih report curves $(trains_in "$SAVN" a3c foresi foresi-att foresi-rnd foresi-int) --metric val_sr \
     --x frames --out docs/results/nav_val_frames_foresi.png >/dev/null
+fi
+if [ -d "$S2" ]; then
+  oih report curves $(trains_in "$S2" a3c foresi foresi-att foresi-rnd foresi-int) --metric val_sr \
+    --x frames --out docs/results/nav_val_frames_setup2.png >/dev/null
 fi
 # frames each run reached in its budget, its training episodes' length and SAVN's inner steps
 # per episode at the end, and ForeSI's generator fits (loss before -> after)
@@ -207,9 +215,9 @@ trap 'rm -f "$tmp"' EXIT
     echo
     oih report table $(evals_in "$SAVN" a3c foresi savn savn-foresi) --thesis table-5-1
     echo
-    echo "### Table 5.3 at 300,000 frames: ForeSI against its ablations, Ours-ATT and Ours-RND"
+    echo "### Table 5.3 at 300,000 frames: ForeSI against its ablations, Ours-ATT, Ours-RND and Ours-INT"
     echo
-    oih report table $(evals_in "$SAVN" a3c foresi foresi-att foresi-rnd) --thesis table-5-3
+    oih report table $(evals_in "$SAVN" a3c foresi foresi-att foresi-rnd foresi-int) --thesis table-5-3
     echo
     echo "![val SR, ForeSI and its ablations](nav_val_frames_foresi.png)"
     echo
@@ -226,7 +234,7 @@ trap 'rm -f "$tmp"' EXIT
     if [ -f docs/results/nav-foresi-reliance.csv ]; then
       echo "### Does the policy read its sub-goal? Test SR with the sub-goal as trained, clean or random"
       echo
-      echo "\`python docs/results/foresi_reliance.py ROOT --out CSV\` on each sweep's ForeSI, Ours-ATT and SAVN+ForeSI runs (best.pt, the"
+      echo "\`python docs/results/foresi_reliance.py ROOT --out CSV\` on each sweep's ForeSI, Ours-ATT, Ours-INT and SAVN+ForeSI runs (best.pt, the"
       echo "same 1,000 test episodes; \"trained\" replays \`oih nav eval\` exactly):"
       echo
       python - docs/results/nav-foresi-reliance.csv docs/results/nav-foresi-clean-reliance.csv <<'PY'
@@ -243,7 +251,35 @@ PY
       echo
     fi
     sweep_tail "$SAVN" "SAVN sweep" "$ve_savn" savn random a3c foresi savn savn-gve savn-foresi \
-      foresi-att foresi-rnd
+      foresi-att foresi-rnd foresi-int
+  fi
+  if [ -d "$S2" ]; then
+    echo
+    cat docs/results/nav_ablations_s2_notes.md
+    echo
+    echo "### Table 5.3 in setup 2 at 300,000 frames"
+    echo
+    oih report table $(evals_in "$S2" a3c foresi foresi-att foresi-rnd foresi-int) --thesis table-5-3
+    echo
+    echo "![val SR, table 5.3 in setup 2](nav_val_frames_setup2.png)"
+    echo
+    if [ -f docs/results/nav-ablations-s2-reliance.csv ]; then
+      echo "Test SR with the sub-goal as trained, clean or random (\`python docs/results/foresi_reliance.py runs/nav-ablations-s2 --out docs/results/nav-ablations-s2-reliance.csv\`):"
+      echo
+      python - docs/results/nav-ablations-s2-reliance.csv <<'PY'
+import sys
+
+import pandas as pd
+
+t = pd.read_csv(sys.argv[1]).pivot_table(index=["method", "seed"], columns="input", values="SR")
+print(t[["trained", "noise-free", "random"]].round(1).reset_index().to_markdown(index=False))
+PY
+      echo
+    fi
+    echo "Frames of the setup-2 runs:"
+    echo
+    frames_table "$S2"
+    echo
   fi
 } > "$tmp"
 mv "$tmp" "$DOC"

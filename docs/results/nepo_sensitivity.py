@@ -27,10 +27,16 @@ Method (counterfactual branches in SUMO, SUMO's own drivers on every vehicle):
    γ = 0.98) after the H-th step, as the training worker reads it; a neighbour that ends
    (success/crash) before t+H gives its SA at its end, as in training.
 
+With ``--push K`` the ±accel lasts K decisions (an action sequence a_i(t..t+K−1), the input
+of Klyubin's K-step empowerment, not eq. 6.4's single action); H still counts from t, and the
+column ``ego_dv_after_decision`` holds the ego's speed difference after the K-th decision.
+
 Output: one CSV row per (sample point, neighbour) and a printed summary of |ΔSA_j| = |SA_j(A)
 − SA_j(B)| against the spread of SA(t+H) over all agents, plus the ego's own |ΔSA_i|.
 
     nice -n 19 python docs/results/nepo_sensitivity.py --out docs/results/nepo-sensitivity.csv
+    nice -n 19 python docs/results/nepo_sensitivity.py --push 10 \
+        --out docs/results/nepo-sensitivity-push10.csv
 """
 
 from __future__ import annotations
@@ -82,15 +88,16 @@ def restore(env: DrivingEnv, path: str, py_state: dict) -> None:
     sim.subscribe(libsumo.vehicle.getIDList())
 
 
-def branch(env, path, py_state, ego, accel, horizon):
-    """Restore, push ego with `accel` for one decision, let SUMO drive H decisions in all;
-    returns ({agent: SA at t+H or at its end}, {agent: (x, y)}, ego speed after decision 1)."""
+def branch(env, path, py_state, ego, accel, horizon, push=1):
+    """Restore, push ego with `accel` for `push` decisions, let SUMO drive H decisions in
+    all; returns ({agent: SA at t+H or at its end}, {agent: (x, y)}, ego speed after the
+    push)."""
     restore(env, path, py_state)
-    libsumo.vehicle.setAcceleration(ego, accel, env.decision_dt)
+    libsumo.vehicle.setAcceleration(ego, accel, push * env.decision_dt)
     sa, xy, v1, ended = {}, {}, float("nan"), set()
     for h in range(horizon):
         _, _, term, _, infos = env.step({})
-        if h == 0:
+        if h == push - 1:
             v1 = infos[ego]["speed"] if ego in infos else float("nan")
             if ego in libsumo.vehicle.getIDList():
                 libsumo.vehicle.setSpeed(ego, -1)
@@ -132,9 +139,11 @@ def run(args) -> list[dict]:
         dist = {j: math.hypot(infos[j]["x"] - ex, infos[j]["y"] - ey) for j in nbrs}
         v0 = infos[ego]["speed"]
         py_state = snapshot(env, path)
-        sa_a, xy_a, v_a = branch(env, path, py_state, ego, +args.accel, args.horizon)
-        sa_b, xy_b, v_b = branch(env, path, py_state, ego, -args.accel, args.horizon)
-        sa_a2, _, _ = branch(env, path, py_state, ego, +args.accel, args.horizon)
+        sa_a, xy_a, v_a = branch(env, path, py_state, ego, +args.accel, args.horizon,
+                                 args.push)
+        sa_b, xy_b, v_b = branch(env, path, py_state, ego, -args.accel, args.horizon,
+                                 args.push)
+        sa_a2, _, _ = branch(env, path, py_state, ego, +args.accel, args.horizon, args.push)
         all_sa_a += [v for v in sa_a.values() if not math.isnan(v)]
         for j in [ego] + nbrs:
             rows.append({
@@ -177,7 +186,7 @@ def summary(rows, all_sa) -> None:
         print(f"neighbours of egos whose speed A - B > 0.05 m/s ({len(pushed)} samples, "
               f"n={len(d)}): |dSA| median {np.median(d):.2e} p90 {np.percentile(d, 90):.2e}"
               f" frac > 0.1 std {np.mean(d > 0.1 * std):.3f}")
-    print(f"ego speed A - B after the decision: median {np.nanmedian(dv):.3f} m/s, "
+    print(f"ego speed A - B after the push: median {np.nanmedian(dv):.3f} m/s, "
           f"min {np.nanmin(dv):.3f}, max {np.nanmax(dv):.3f}")
 
 
@@ -189,8 +198,13 @@ def main() -> None:
     p.add_argument("--gap", type=int, default=15, help="decisions between sample points")
     p.add_argument("--horizon", type=int, default=50, help="H (decisions)")
     p.add_argument("--accel", type=float, default=3.0, help="|acceleration| of A / B (m/s^2)")
+    p.add_argument("--push", type=int, default=1,
+                   help="decisions the push lasts (1: one action, eq. 6.4's a_i(t); more: an "
+                        "action sequence, n-step empowerment's input)")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args()
+    if not 1 <= args.push <= args.horizon:
+        p.error(f"--push must lie in 1..--horizon ({args.horizon}), got {args.push}")
     rows, all_sa = run(args)
     with open(args.out, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
