@@ -99,7 +99,9 @@ class AttentionCritic(nn.Module):
         xq = x[:, first_query:]
         L = x.shape[1]
         scale = (pos[:, first_query:].to(x.dtype) + 1).sqrt().unsqueeze(2)  # √(t+1), eq 5.4
-        scores = self.q(xq) @ self.k(x).transpose(1, 2) / scale
+        # q·k(x_j) = (q W_k)·x_j + q·b_k, and q·b_k is the same for every key of a query,
+        # which softmax ignores: so the keys need no projection, only the Q queries do
+        scores = (self.q(xq) @ self.k.weight) @ x.transpose(1, 2) / scale
         index = torch.arange(L, device=x.device)
         qi = index[first_query:]
         allowed = (episode[:, first_query:, None] == episode[:, None, :]) \
@@ -107,7 +109,8 @@ class AttentionCritic(nn.Module):
         allowed |= index[None, None, :] == qi[None, :, None]  # itself: no empty row
         alpha = torch.softmax(scores.masked_fill(~allowed, float("-inf")), dim=-1)
         # Residual on the raw state s_t (eq 5.3); positions only steer the attention.
-        s_star = alpha @ self.v(x) + states[:, first_query:]
+        # Σ_j α_j v(x_j) = v(Σ_j α_j x_j), as each row of α sums to 1: Q projections, not L
+        s_star = self.v(alpha @ x) + states[:, first_query:]
         return self.value(s_star).squeeze(-1), alpha
 
 

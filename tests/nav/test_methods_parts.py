@@ -188,6 +188,50 @@ def test_forward_all_equals_each_prefix():
         critic.forward_all(torch.randn(33, 8))
 
 
+def test_attend_equals_eqs_5_3_and_5_4_by_hand_with_their_gradients():
+    """The batched form (keys and values left unprojected: q·k(x_j) up to a per-query
+    constant, v of the attended average) against the equations written per query, over
+    rows holding two episodes and an unplayed slot: values, α and every gradient (states
+    and parameters; k's bias has none, as softmax cancels it) agree in float64."""
+    torch.manual_seed(8)
+    critic = AttentionCritic(dim=6, max_len=16, hidden=8).double()
+    states = torch.randn(2, 7, 6, dtype=torch.float64, requires_grad=True)
+    pos = torch.tensor([[3, 4, 5, 0, 1, 2, 3], [0, 1, 2, 3, 4, 0, 1]])
+    episode = torch.tensor([[0, 0, 0, 1, 1, 1, 1], [0, 0, 0, 0, 0, 1, 1]])
+    valid = torch.ones(2, 7, dtype=torch.bool)
+    valid[1, 3] = False  # a waiting slot: no state to attend to
+    first = 2
+    values, alpha = critic.attend(states, pos, episode, valid, first)
+    by_hand_v, by_hand_a = [], torch.zeros_like(alpha)
+    x = states + critic.positions[pos]
+    for e in range(2):
+        row = []
+        for qi in range(first, 7):
+            keys = [j for j in range(qi + 1)
+                    if episode[e, j] == episode[e, qi] and (valid[e, j] or j == qi)]
+            scores = torch.stack([critic.q(x[e, qi]) @ critic.k(x[e, j]) for j in keys])
+            a = torch.softmax(scores / math.sqrt(pos[e, qi] + 1), 0)
+            by_hand_a[e, qi - first, keys] = a
+            s_star = sum(a[m] * critic.v(x[e, j]) for m, j in enumerate(keys)) + states[e, qi]
+            row.append(critic.value(s_star)[0])
+        by_hand_v.append(torch.stack(row))
+    by_hand_v = torch.stack(by_hand_v)
+    torch.testing.assert_close(values, by_hand_v)
+    torch.testing.assert_close(alpha, by_hand_a)
+    w = torch.randn_like(alpha)
+    params = dict(critic.named_parameters())
+    fast = torch.autograd.grad(values.sum() + (w * alpha).sum(), [states, *params.values()],
+                               allow_unused=True)
+    slow = torch.autograd.grad(by_hand_v.sum() + (w * by_hand_a).sum(),
+                               [states, *params.values()])
+    for name, f, s in zip(["states", *params], fast, slow, strict=True):
+        if name == "k.bias":
+            assert f is None
+            torch.testing.assert_close(s, torch.zeros_like(s))
+        else:
+            torch.testing.assert_close(f, s, msg=name)
+
+
 def test_positions_make_the_critic_order_dependent():
     torch.manual_seed(6)
     critic = AttentionCritic(dim=8, max_len=16, hidden=16)
