@@ -16,6 +16,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -195,3 +196,55 @@ class ActorCritic(nn.Module):
         dist = self.distribution(obs)
         action, raw = dist.rsample(generator)
         return action, raw, dist.log_prob(raw)
+
+
+class NumpyForward:
+    """An ``ActorCritic``'s no-gradient forward in numpy, for rollout workers: the same
+    Gaussian, log-probability and values from the same parameters (equal to float32
+    rounding), at about 130 µs instead of 300–400 µs per env step for a dozen agents
+    (torch's per-op cost dominates at that batch). Built from a state dict of numpy
+    arrays, the form parameters travel to the workers in. Run it with one BLAS thread
+    (``threadpoolctl``): OpenBLAS splits these small products over every core, and then
+    a step took 0.7–1.9 ms beside a busy learner."""
+
+    def __init__(self, params: dict[str, np.ndarray]) -> None:
+        self.actor = self._layers(params, "actor")
+        self.critic = self._layers(params, "critic")
+        self.log_std = np.clip(np.asarray(params["log_std"], np.float32),
+                               LOG_STD_MIN, LOG_STD_MAX)
+        self.std = np.exp(self.log_std)
+
+    @staticmethod
+    def _layers(params: dict[str, np.ndarray], net: str) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(Wᵀ, b) of each linear layer of ``net`` in order (tanh between them, `mlp`)."""
+        index = sorted(int(k.split(".")[1]) for k in params
+                       if k.startswith(f"{net}.") and k.endswith(".weight"))
+        return [(np.ascontiguousarray(np.asarray(params[f"{net}.{i}.weight"], np.float32).T),
+                 np.asarray(params[f"{net}.{i}.bias"], np.float32)) for i in index]
+
+    @staticmethod
+    def _mlp(x: np.ndarray, layers: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        for w, b in layers[:-1]:
+            x = np.tanh(x @ w + b)
+        w, b = layers[-1]
+        return x @ w + b
+
+    def values(self, obs: np.ndarray, central: np.ndarray | None = None) -> np.ndarray:
+        """All critics' values (batch, heads); ``central`` as ``ActorCritic.values``."""
+        x = obs if central is None else np.concatenate([obs, central], axis=-1)
+        x = x.astype(np.float32, copy=False)
+        if x.shape[-1] != self.critic[0][0].shape[0]:
+            raise ValueError(f"the critic reads {self.critic[0][0].shape[0]} features, "
+                             f"got {x.shape[-1]}")
+        return self._mlp(x, self.critic)
+
+    def act(self, obs: np.ndarray, eps: np.ndarray, central: np.ndarray | None = None
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(pre-tanh mean, raw = mean + std·eps, log π(tanh(raw) | obs), values) for the
+        standard-normal noise ``eps`` (batch, act_dim)."""
+        mean = self._mlp(obs, self.actor)
+        raw = mean + self.std * eps
+        gauss = (-0.5 * eps**2 - self.log_std - 0.5 * _LOG_2PI).sum(-1)
+        # log(1 − tanh²u) as `tanh_log_det_jacobian`: 2·(log 2 − u − softplus(−2u))
+        jac = (2.0 * (math.log(2.0) - raw - np.logaddexp(0.0, -2.0 * raw))).sum(-1)
+        return mean, raw, (gauss - jac).astype(np.float32), self.values(obs, central)

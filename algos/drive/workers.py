@@ -29,11 +29,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
+from threadpoolctl import threadpool_limits
 
 from algos.copo import lcf_input
 from algos.drive.rollout import ended_records, trajectory_row
 from algos.nepo import PAIR_FIELDS
-from algos.policy import ActorCritic
+from algos.policy import ActorCritic, NumpyForward
 
 # Salts of a worker's seed streams (SeedSequence entropy beside the episode index), far
 # above any episode count so no stream meets an env episode's reset seed.
@@ -137,9 +138,15 @@ class Collector:
         from sumo_nets import make_env
 
         torch.set_num_threads(1)
+        # one BLAS thread too: the rollout's small products (`NumpyForward`) gain nothing
+        # from more, and OpenBLAS's threads would contend with the learner for the cores
+        threadpool_limits(1, user_api="blas")
         self.env = make_env(scenario, **env_options)
         self.spec = spec
         self.policy = build_policy(spec)
+        # the training rollouts' forward (`run_episode` keeps torch's, so evaluations
+        # replay the records they made)
+        self.forward = NumpyForward({k: v.numpy() for k, v in self.policy.state_dict().items()})
         self.seed, self.worker, self.episode = seed, worker, episode0
         self.gen = torch.Generator().manual_seed(
             episode_seed(seed, worker, ACTION_NOISE_SALT + episode0))
@@ -188,13 +195,9 @@ class Collector:
         col = lcf_input(np.asarray(phis, np.float32))[:, None]
         return np.concatenate([x, col], axis=1)
 
-    def _values(self, x: np.ndarray, central: np.ndarray | None) -> np.ndarray:
-        with torch.no_grad():
-            c = None if central is None else torch.as_tensor(central)
-            return self.policy.values(torch.as_tensor(x), c).numpy()
-
     def load(self, params: dict[str, np.ndarray], lcf: tuple[float, float]) -> None:
         self.policy.load_state_dict({k: torch.as_tensor(v) for k, v in params.items()})
+        self.forward = NumpyForward(params)
         self.lcf = lcf
 
     # ---- training rollouts ----------------------------------------------------------
@@ -222,21 +225,15 @@ class Collector:
                     self.key_of[a] = len(self.key_of)
             full = self._inputs(agents, self.obs, self.phi)
             central = self._central(agents, self.infos)
-            x = torch.as_tensor(full)
-            with torch.no_grad():  # the one batched forward of this env step
-                dist = self.policy.distribution(x)
-                eps = torch.randn(dist.mean.shape, generator=self.gen)
-                raw = dist.mean + dist.std * eps
-                logp = dist.log_prob(raw).numpy()
-                values = self.policy.values(x, None if central is None
-                                            else torch.as_tensor(central)).numpy()
-            raw_np, eps_np = raw.numpy(), eps.numpy()
+            eps_np = torch.randn((len(agents), self.spec.act_dim), generator=self.gen).numpy()
+            # the one batched forward of this env step
+            mean, raw_np, logp, values = self.forward.act(full, eps_np, central)
             for i, a in enumerate(agents):
                 if a in last_row:
                     next_v[last_row[a]] = values[i]
             if self.mi_horizon > 0:
-                self._queue_pairs(agents, full, raw_np, eps_np, dist.mean.numpy(),
-                                  dist.std.numpy())
+                self._queue_pairs(agents, full, raw_np, eps_np, mean,
+                                  np.broadcast_to(self.forward.std, mean.shape))
             obs2, rew, term, trunc, infos2 = self._step(
                 dict(zip(agents, np.tanh(raw_np), strict=True)))
             frag.env_steps += 1
@@ -305,7 +302,7 @@ class Collector:
         """V(final observation) of truncated segments: one batched critic forward."""
         aids = [a for _, a in items]
         x = self._inputs(aids, obs, self.phi)
-        v = self._values(x, self._central(aids, infos))
+        v = self.forward.values(x, self._central(aids, infos))
         for (row, _), value in zip(items, v, strict=True):
             next_v[row] = value
 

@@ -139,3 +139,36 @@ def test_output_layers_keep_float32_resolution_under_autocast():
     # the hidden layers' bfloat16 rounding only, far below bfloat16's spacing of 1 at 250
     assert (low - exact).abs().max() < 0.05
     assert (low - 250.3).abs().min() < 0.2 and not torch.equal(low, low.round())
+
+
+def test_numpy_forward_is_the_torch_policy():
+    """The rollout workers' numpy forward against the torch policy it mirrors, with three
+    critic heads on centralised features, a log-std beyond its clamp and actions deep in
+    tanh's saturation: the mean, the action, its log-probability and every value agree."""
+    import numpy as np
+
+    from algos.policy import NumpyForward
+
+    net = ActorCritic(obs_dim=7, act_dim=2, hidden=(16, 12), value_heads=("a", "b", "c"),
+                      central_dim=3)
+    with torch.no_grad():
+        net.log_std.copy_(torch.tensor([3.0, -0.7]))  # the first clamps to LOG_STD_MAX
+        for p in net.parameters():
+            p.add_(0.3 * torch.randn_like(p))  # far from the small-output init
+    fwd = NumpyForward({k: v.numpy() for k, v in net.state_dict().items()})
+    obs, central = torch.randn(9, 7), torch.randn(9, 3)
+    eps = torch.randn(9, 2)
+    eps[0] = torch.tensor([6.0, -9.0])  # |raw| near 40 and 6: saturated actions
+    mean, raw, log_prob, values = fwd.act(obs.numpy(), eps.numpy(), central.numpy())
+    with torch.no_grad():
+        dist = net.distribution(obs)
+        np.testing.assert_allclose(mean, dist.mean.numpy(), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(raw, (dist.mean + dist.std * eps).numpy(), rtol=1e-5,
+                                   atol=1e-5)
+        assert abs(raw[0, 0]) > 30
+        np.testing.assert_allclose(log_prob, dist.log_prob(torch.as_tensor(raw)).numpy(),
+                                   rtol=1e-5, atol=1e-4)
+        np.testing.assert_allclose(values, net.values(obs, central).numpy(), rtol=1e-5,
+                                   atol=1e-5)
+    with pytest.raises(ValueError, match="reads 10 features, got 7"):
+        fwd.values(obs.numpy())  # the centralised critic without its features

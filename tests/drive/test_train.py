@@ -71,6 +71,34 @@ def test_fragment_segments_and_bootstrap():
     assert (frag.next_values[frag.truncated] != 0).all()
 
 
+def test_rollout_log_probs_and_values_are_the_learners_at_the_loaded_parameters():
+    """A worker acts with the parameters it was last sent (a numpy copy of the policy):
+    the learner's policy, given those parameters, gives each stored action the fragment's
+    log-probability and each observation its values, and the actions are mean + std·eps
+    of that policy. Parameters far from the initial ones, so a stale copy would show."""
+    cfg = TrainConfig(method="nepo", **SMALL)
+    opts = env_options_for(cfg)
+    spec = policy_spec(cfg, opts)
+    col = Collector(cfg.scenario, opts, spec, seed=3, worker=0)
+    learner = build_policy(spec)
+    with torch.no_grad():
+        for p in learner.parameters():
+            p.add_(0.2 * torch.randn_like(p))
+    try:
+        col.load({k: v.numpy() for k, v in learner.state_dict().items()}, (0.0, 0.0))
+        frag = col.collect(300)
+    finally:
+        col.close()
+    obs, raw = torch.as_tensor(frag.obs), torch.as_tensor(frag.raw)
+    with torch.no_grad():
+        log_prob, _, values = learner.evaluate(obs, raw, torch.as_tensor(frag.central))
+        dist = learner.distribution(obs)
+    np.testing.assert_allclose(frag.log_prob, log_prob.numpy(), rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(frag.values, values.numpy(), rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(frag.raw, (dist.mean + dist.std * torch.as_tensor(frag.eps))
+                               .numpy(), rtol=1e-5, atol=1e-5)
+
+
 def test_ippo_two_workers_checkpoint_and_resume(tmp_path):
     out = tmp_path / "ippo"
     cfg = TrainConfig(method="ippo", steps=1024, workers=2, seed=1, snapshot_every=1,
