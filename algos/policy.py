@@ -219,8 +219,9 @@ class NumpyForward:
         """(Wᵀ, b) of each linear layer of ``net`` in order (tanh between them, `mlp`)."""
         index = sorted(int(k.split(".")[1]) for k in params
                        if k.startswith(f"{net}.") and k.endswith(".weight"))
-        return [(np.ascontiguousarray(np.asarray(params[f"{net}.{i}.weight"], np.float32).T),
-                 np.asarray(params[f"{net}.{i}.bias"], np.float32)) for i in index]
+        # copies: a view of a torch parameter would change with it, half-updating the copy
+        return [(np.array(np.asarray(params[f"{net}.{i}.weight"], np.float32).T, order="C"),
+                 np.array(params[f"{net}.{i}.bias"], np.float32)) for i in index]
 
     @staticmethod
     def _mlp(x: np.ndarray, layers: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
@@ -242,9 +243,11 @@ class NumpyForward:
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(pre-tanh mean, raw = mean + std·eps, log π(tanh(raw) | obs), values) for the
         standard-normal noise ``eps`` (batch, act_dim)."""
+        obs = obs.astype(np.float32, copy=False)
         mean = self._mlp(obs, self.actor)
         raw = mean + self.std * eps
-        gauss = (-0.5 * eps**2 - self.log_std - 0.5 * _LOG_2PI).sum(-1)
+        z = (raw - mean) / self.std  # as the learner recomputes it (`base_log_prob`), not eps
+        gauss = (-0.5 * z**2 - self.log_std - 0.5 * _LOG_2PI).sum(-1)
         # log(1 − tanh²u) as `tanh_log_det_jacobian`: 2·(log 2 − u − softplus(−2u))
         jac = (2.0 * (math.log(2.0) - raw - np.logaddexp(0.0, -2.0 * raw))).sum(-1)
         return mean, raw, (gauss - jac).astype(np.float32), self.values(obs, central)

@@ -10,9 +10,8 @@
 The roofline (`algos.roofline`) stands beside them: the matrix-product FLOPs the learner
 process spends per agent-step (counted in a separate two-update run, since counting
 slows the ops it counts), this machine's best one-thread product rate, and the
-agent-steps/s the learner's one thread could reach at that rate. With rollout processes
-the policy's rollout forwards run in them and are not counted; with ``workers=0`` they
-run in the learner process and are (about 7 % more for IPPO).
+agent-steps/s the learner's one thread could reach at that rate. The rollout forwards are
+not counted: they run in numpy (`algos.policy.NumpyForward`), in the rollout processes.
 """
 
 from __future__ import annotations

@@ -138,8 +138,8 @@ class Collector:
         from sumo_nets import make_env
 
         torch.set_num_threads(1)
-        # one BLAS thread too: the rollout's small products (`NumpyForward`) gain nothing
-        # from more, and OpenBLAS's threads would contend with the learner for the cores
+        # one BLAS thread too (process-wide, as torch's setting): OpenBLAS's threads made
+        # the rollout's small products (`NumpyForward`) 5-14x slower, beside a learner
         threadpool_limits(1, user_api="blas")
         self.env = make_env(scenario, **env_options)
         self.spec = spec

@@ -80,6 +80,7 @@ def test_rollout_log_probs_and_values_are_the_learners_at_the_loaded_parameters(
     opts = env_options_for(cfg)
     spec = policy_spec(cfg, opts)
     col = Collector(cfg.scenario, opts, spec, seed=3, worker=0)
+    torch.manual_seed(11)
     learner = build_policy(spec)
     with torch.no_grad():
         for p in learner.parameters():
