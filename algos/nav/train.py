@@ -288,8 +288,11 @@ class Learner:
             self.optimizer = torch.optim.Adam(policy, lr=cfg.lr, amsgrad=True,
                                               fused=self.device.type == "cpu" or None)
             if hasattr(self.model, "generator"):
-                self.generator_optimizer = torch.optim.Adam(self.model.generator.parameters(),
-                                                            lr=cfg.hp.generator_lr)
+                # fused on the CPU as the policy's: Algorithm 1 steps once per tuple, and
+                # the per-tensor loop's ~120 small ops took most of f_w's training time
+                self.generator_optimizer = torch.optim.Adam(
+                    self.model.generator.parameters(), lr=cfg.hp.generator_lr,
+                    fused=self.device.type == "cpu" or None)
         self.counters = {"episodes": 0, "frames": 0, "wall_s": 0.0, "best_sr": -1.0,
                          "updates": 0}
         self.window: deque = deque(maxlen=cfg.log_every)
