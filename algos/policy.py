@@ -205,7 +205,7 @@ class NumpyForward:
     (torch's per-op cost dominates at that batch). Built from a state dict of numpy
     arrays, the form parameters travel to the workers in. Run it with one BLAS thread
     (``threadpoolctl``): OpenBLAS splits these small products over every core, and then
-    a step took 0.7–1.9 ms beside a busy learner."""
+    a step took 0.7–1.9 ms with the other core busy."""
 
     def __init__(self, params: dict[str, np.ndarray]) -> None:
         self.actor = self._layers(params, "actor")

@@ -139,7 +139,7 @@ class Collector:
 
         torch.set_num_threads(1)
         # one BLAS thread too (process-wide, as torch's setting): OpenBLAS's threads made
-        # the rollout's small products (`NumpyForward`) 5-14x slower, beside a learner
+        # the rollout's small products (`NumpyForward`) 5-14x slower, the other core busy
         threadpool_limits(1, user_api="blas")
         self.env = make_env(scenario, **env_options)
         self.spec = spec
